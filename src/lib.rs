@@ -1,0 +1,10 @@
+//! koparka: an excavator's boom, arm and bucket on compliant hydraulic cylinders, striking a fixed obstacle.
+//!
+//! Data flow: a scene file ([`scene`]) is loaded and validated into an immutable [`model::Model`];
+//! [`sim`] steps it (dynamics on nalgebra, contact geometry from [`collision`] on parry, the impact
+//! map and the energy ledger) and reports samples and events to an observer; [`summary`] turns a
+//! finished run into the printed and JSON summary.
+
+pub mod collision;
+pub mod model;
+pub mod sim;

@@ -1,0 +1,244 @@
+//! The immutable description of one run: machine, drive, obstacles, contact and step settings (≈ MuJoCo's mjModel).
+
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::SharedShape;
+
+/// The most links a planar chain may have; the stepping core is monomorphised for 1..=MAX_LINKS.
+pub const MAX_LINKS: usize = 4;
+
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Short name, used for output files (`recordings/<name>.mcap`).
+    pub name: String,
+    pub title: String,
+    pub description: String,
+    pub sim: SimSettings,
+    pub machine: Machine,
+    /// One working-angle profile per link, in link order.
+    pub drive: Vec<DriveProfile>,
+    /// Deflection rates added to `q̇(0)` (MODEL.md §8's "initial deflection rate").
+    pub initial_phidot: Vec<f64>,
+    pub obstacles: Vec<Obstacle>,
+    pub contact: ContactSettings,
+    /// The impact pose the scene asked for, when it was given that way.
+    pub impact_pose: Option<ImpactPose>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SimSettings {
+    pub duration_s: f64,
+    pub dt_s: f64,
+    pub integrator: Integrator,
+    /// Magnitude of gravity along −y.
+    pub gravity_m_per_s2: f64,
+    pub start: Start,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Integrator {
+    /// Classical 4th-order Runge–Kutta with cubic Hermite dense output.
+    Rk4,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Start {
+    /// `q(0)` balances gravity against the cylinders at `a(0)` (MODEL.md §2).
+    Static,
+    /// `q(0) = a(0)`: no initial deflection.
+    Rigid,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CylinderLaw {
+    Exact,
+    Linearized,
+}
+
+#[derive(Clone, Debug)]
+pub struct Machine {
+    pub links: Vec<Link>,
+    pub cylinder_law: CylinderLaw,
+    /// Width of the cutting edge along z (the bucket's width).
+    pub edge_width_m: f64,
+    /// Radius of the capsule parry uses for the edge; the gap is measured from its axis.
+    pub edge_radius_m: f64,
+}
+
+#[derive(Clone, Debug)]
+pub struct Link {
+    pub name: String,
+    pub length_m: f64,
+    pub mass_kg: f64,
+    /// Moment of inertia about the centre of mass, about z.
+    pub inertia_kg_m2: f64,
+    /// Distance of the centre of mass from the proximal joint.
+    pub com_m: f64,
+    /// Angle of the centre of mass from the link line, counter-clockwise.
+    pub com_angle_rad: f64,
+    /// `None`: a free hinge (nothing drives or holds it).
+    pub cylinder: Option<Cylinder>,
+}
+
+/// A Kelvin–Voigt cylinder between the parent body and this link (MODEL.md §4).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cylinder {
+    /// Attachment on the parent, in the parent's frame (the world for the first link).
+    pub parent_point_m: [f64; 2],
+    /// Attachment on this link, in this link's frame (origin at its proximal joint, x along the link).
+    pub child_point_m: [f64; 2],
+    pub stiffness_n_per_m: f64,
+    pub damping_n_s_per_m: f64,
+}
+
+/// A joint's working angle: `a(0)` plus the integral of a piecewise-linear rate.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DriveProfile {
+    pub a0_rad: f64,
+    /// `(t_s, rate_rad_per_s)`, sorted by time; empty means no motion. The rate is held
+    /// constant before the first and after the last keyframe.
+    pub keyframes: Vec<(f64, f64)>,
+}
+
+impl DriveProfile {
+    pub fn still(a0_rad: f64) -> Self {
+        Self { a0_rad, keyframes: Vec::new() }
+    }
+
+    /// Rate at time `t`.
+    pub fn rate(&self, t: f64) -> f64 {
+        let k = &self.keyframes;
+        match k.len() {
+            0 => 0.0,
+            _ if t <= k[0].0 => k[0].1,
+            _ => {
+                let i = k.partition_point(|&(tk, _)| tk <= t);
+                if i == k.len() {
+                    k[i - 1].1
+                } else {
+                    let (t0, r0) = k[i - 1];
+                    let (t1, r1) = k[i];
+                    r0 + (r1 - r0) * (t - t0) / (t1 - t0)
+                }
+            }
+        }
+    }
+
+    /// Rate of change of the rate at time `t` (piecewise constant).
+    pub fn accel(&self, t: f64) -> f64 {
+        let k = &self.keyframes;
+        if k.len() < 2 || t < k[0].0 {
+            return 0.0;
+        }
+        let i = k.partition_point(|&(tk, _)| tk <= t);
+        if i == k.len() {
+            0.0
+        } else {
+            (k[i].1 - k[i - 1].1) / (k[i].0 - k[i - 1].0)
+        }
+    }
+
+    /// Working angle at time `t`: the exact integral of the piecewise-linear rate from 0.
+    pub fn angle(&self, t: f64) -> f64 {
+        self.a0_rad + self.integral(0.0, t)
+    }
+
+    /// ∫ rate dt from `t0` to `t1` (`t0 ≤ t1`), exact for the piecewise-linear rate.
+    pub fn integral(&self, t0: f64, t1: f64) -> f64 {
+        let k = &self.keyframes;
+        if k.is_empty() || t1 <= t0 {
+            return 0.0;
+        }
+        // Breakpoints inside (t0, t1) split the integral into pieces on which the rate is linear,
+        // so the trapezoid rule is exact on each.
+        let mut total = 0.0;
+        let mut a = t0;
+        for &(tk, _) in k.iter().filter(|&&(tk, _)| tk > t0 && tk < t1) {
+            total += 0.5 * (self.rate(a) + self.rate(tk)) * (tk - a);
+            a = tk;
+        }
+        total + 0.5 * (self.rate(a) + self.rate(t1)) * (t1 - a)
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct Obstacle {
+    pub name: String,
+    pub shape: SharedShape,
+    /// Placement of the shape in the world.
+    pub pose: Pose,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Strikes {
+    /// One strike per obstacle, then it takes no further part (the paper's assumption).
+    First,
+    /// Every contact is an impact; below the rest speed the contact holds.
+    All,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactSettings {
+    /// Newton's coefficient of restitution `k`.
+    pub restitution: f64,
+    pub strikes: Strikes,
+    /// With `all`, approach speeds below this give a plastic impact and a holding contact.
+    pub rest_speed_m_per_s: f64,
+}
+
+/// The pose at impact the scene was written for (MODEL.md §7).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImpactPose {
+    /// Time after the start at which the working angles reach the impact pose.
+    pub t_s: f64,
+    /// Working angles at impact, relative joint angles.
+    pub a_rad: Vec<f64>,
+    /// The edge of the statically deflected machine at those angles, world x, y.
+    pub edge_m: [f64; 2],
+    /// Unit vector opposite to the edge's velocity under the rigid drive there (3D, z = 0).
+    pub head_on_normal: [f64; 3],
+}
+
+impl Model {
+    pub fn n_links(&self) -> usize {
+        self.machine.links.len()
+    }
+
+    /// Working angles at time `t`.
+    pub fn working_angles(&self, t: f64) -> Vec<f64> {
+        self.drive.iter().map(|d| d.angle(t)).collect()
+    }
+
+    /// Number of steps the run takes (the last one may be shorter to land on `duration_s`).
+    pub fn steps(&self) -> u64 {
+        (self.sim.duration_s / self.sim.dt_s - 1e-9).ceil().max(0.0) as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn drive_angle_integrates_piecewise_linear_rates_exactly() {
+        let d = DriveProfile { a0_rad: 1.0, keyframes: vec![(0.1, 2.0), (0.3, -2.0), (0.4, -2.0)] };
+        // Before the first keyframe the rate is held at 2.
+        assert!((d.angle(0.1) - 1.2).abs() < 1e-15);
+        // Ramp 2 → −2 over 0.2 s integrates to zero.
+        assert!((d.angle(0.3) - 1.2).abs() < 1e-14);
+        // Half the ramp: 0.1 s with average rate 1.
+        assert!((d.angle(0.2) - 1.3).abs() < 1e-14);
+        // Held at −2 after the last keyframe.
+        assert!((d.angle(0.6) - (1.2 - 0.6)).abs() < 1e-14);
+        assert_eq!(d.rate(0.2), 0.0);
+        assert!((d.accel(0.2) + 20.0).abs() < 1e-12);
+        assert_eq!(d.accel(0.35), 0.0);
+        assert_eq!(d.accel(0.5), 0.0);
+    }
+
+    #[test]
+    fn still_drive_never_moves() {
+        let d = DriveProfile::still(0.5);
+        assert_eq!(d.angle(10.0), 0.5);
+        assert_eq!(d.rate(1.0), 0.0);
+    }
+}

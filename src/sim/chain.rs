@@ -1,0 +1,278 @@
+//! The planar serial chain: kinematics, mass matrix, bias forces and cylinder forces for N links (MODEL.md §3–5).
+
+use nalgebra::{SMatrix, SVector};
+
+use super::cylinder::{CylinderGeom, CylinderState};
+use crate::model::{CylinderLaw, Machine};
+
+pub type Vector<const N: usize> = SVector<f64, N>;
+pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
+
+/// `ẑ × v` in the plane.
+#[inline]
+pub fn perp(v: [f64; 2]) -> [f64; 2] {
+    [-v[1], v[0]]
+}
+
+#[inline]
+pub fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+#[inline]
+fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    [a[0] - b[0], a[1] - b[1]]
+}
+
+/// The machine's links and cylinders, flattened for the stepping core.
+#[derive(Clone, Debug)]
+pub struct Chain<const N: usize> {
+    pub length: [f64; N],
+    pub mass: [f64; N],
+    pub inertia: [f64; N],
+    pub com: [f64; N],
+    pub com_angle: [f64; N],
+    pub cylinders: [Option<CylinderGeom>; N],
+    pub law: CylinderLaw,
+    pub gravity: f64,
+}
+
+/// Positions of every body at one configuration.
+#[derive(Clone, Copy, Debug)]
+pub struct Kinematics<const N: usize> {
+    /// Absolute link angles θ.
+    pub theta: [f64; N],
+    /// Proximal joint of each link (world x, y).
+    pub joint: [[f64; 2]; N],
+    pub com: [[f64; 2]; N],
+    /// Tip of the last link: the middle of the cutting edge, K.
+    pub edge: [f64; 2],
+}
+
+impl<const N: usize> Chain<N> {
+    pub fn new(machine: &Machine, gravity: f64) -> Self {
+        assert_eq!(machine.links.len(), N, "chain size must match the machine");
+        let links = &machine.links;
+        Self {
+            length: std::array::from_fn(|i| links[i].length_m),
+            mass: std::array::from_fn(|i| links[i].mass_kg),
+            inertia: std::array::from_fn(|i| links[i].inertia_kg_m2),
+            com: std::array::from_fn(|i| links[i].com_m),
+            com_angle: std::array::from_fn(|i| links[i].com_angle_rad),
+            cylinders: std::array::from_fn(|i| {
+                let pivot = if i == 0 { [0.0, 0.0] } else { [links[i - 1].length_m, 0.0] };
+                links[i].cylinder.as_ref().map(|c| CylinderGeom::new(c, pivot))
+            }),
+            law: machine.cylinder_law,
+            gravity,
+        }
+    }
+
+    pub fn kinematics(&self, q: &Vector<N>) -> Kinematics<N> {
+        let mut theta = [0.0; N];
+        let mut joint = [[0.0; 2]; N];
+        let mut com = [[0.0; 2]; N];
+        let mut acc = 0.0;
+        let mut p = [0.0, 0.0];
+        for i in 0..N {
+            acc += q[i];
+            theta[i] = acc;
+            joint[i] = p;
+            let (s, c) = (acc + self.com_angle[i]).sin_cos();
+            com[i] = [p[0] + self.com[i] * c, p[1] + self.com[i] * s];
+            let (s, c) = acc.sin_cos();
+            p = [p[0] + self.length[i] * c, p[1] + self.length[i] * s];
+        }
+        Kinematics { theta, joint, com, edge: p }
+    }
+
+    /// The edge's planar Jacobian: column j is `ẑ × (K − J_j)`.
+    pub fn edge_jacobian(&self, k: &Kinematics<N>) -> [[f64; 2]; N] {
+        std::array::from_fn(|j| perp(sub(k.edge, k.joint[j])))
+    }
+
+    /// The edge's acceleration from velocities alone, `J̇ q̇`.
+    pub fn edge_bias_accel(&self, k: &Kinematics<N>, qd: &Vector<N>) -> [f64; 2] {
+        let mut w = 0.0;
+        let mut a = [0.0, 0.0];
+        for i in 0..N {
+            w += qd[i];
+            let (s, c) = k.theta[i].sin_cos();
+            a[0] -= self.length[i] * w * w * c;
+            a[1] -= self.length[i] * w * w * s;
+        }
+        a
+    }
+
+    /// Mass matrix: `M_jk = Σ_{i ≥ max(j,k)} m_i (c_i − J_j)·(c_i − J_k) + B_i`.
+    pub fn mass_matrix(&self, k: &Kinematics<N>) -> Matrix<N> {
+        let mut m = Matrix::<N>::zeros();
+        for i in 0..N {
+            for j in 0..=i {
+                let rj = sub(k.com[i], k.joint[j]);
+                for l in 0..=j {
+                    let rl = sub(k.com[i], k.joint[l]);
+                    m[(j, l)] += self.mass[i] * dot(rj, rl) + self.inertia[i];
+                }
+            }
+        }
+        for j in 0..N {
+            for l in 0..j {
+                m[(l, j)] = m[(j, l)];
+            }
+        }
+        m
+    }
+
+    /// Coriolis, centrifugal and gravity terms `h(q, q̇)`.
+    pub fn bias(&self, k: &Kinematics<N>, qd: &Vector<N>) -> Vector<N> {
+        let mut h = Vector::<N>::zeros();
+        // Velocity-product acceleration of each centre of mass, plus gravity's "acceleration".
+        let mut w = 0.0;
+        let mut chain_acc = [0.0, 0.0];
+        for i in 0..N {
+            w += qd[i];
+            let (s, c) = (k.theta[i] + self.com_angle[i]).sin_cos();
+            let a = [
+                chain_acc[0] - self.com[i] * w * w * c,
+                chain_acc[1] - self.com[i] * w * w * s + self.gravity,
+            ];
+            for j in 0..=i {
+                h[j] += self.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
+            }
+            let (s, c) = k.theta[i].sin_cos();
+            chain_acc[0] -= self.length[i] * w * w * c;
+            chain_acc[1] -= self.length[i] * w * w * s;
+        }
+        h
+    }
+
+    pub fn kinetic_energy(&self, k: &Kinematics<N>, qd: &Vector<N>) -> f64 {
+        0.5 * qd.dot(&(self.mass_matrix(k) * qd))
+    }
+
+    /// Gravity potential, zero at the height of the boom foot pin.
+    pub fn gravity_energy(&self, k: &Kinematics<N>) -> f64 {
+        (0..N).map(|i| self.mass[i] * self.gravity * k.com[i][1]).sum()
+    }
+
+    /// Every cylinder's state; a free hinge gives the default (all zero).
+    pub fn cylinders(
+        &self,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        a: &Vector<N>,
+        ad: &Vector<N>,
+    ) -> [CylinderState; N] {
+        std::array::from_fn(|i| match &self.cylinders[i] {
+            Some(c) => c.state(self.law, q[i], qd[i], a[i], ad[i]),
+            None => CylinderState::default(),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{Cylinder, Link};
+
+    fn machine() -> Machine {
+        let link = |name: &str, l: f64, m: f64, b: f64, c: f64, e: f64| Link {
+            name: name.into(),
+            length_m: l,
+            mass_kg: m,
+            inertia_kg_m2: b,
+            com_m: c,
+            com_angle_rad: e,
+            cylinder: Some(Cylinder {
+                parent_point_m: [0.5, -0.8],
+                child_point_m: [1.0, 0.2],
+                stiffness_n_per_m: 1e7,
+                damping_n_s_per_m: 1e4,
+            }),
+        };
+        Machine {
+            links: vec![
+                link("boom", 5.6, 4200.0, 5600.0, 2.96, 0.242),
+                link("arm", 2.7, 1950.0, 1500.0, 0.86, 0.210),
+                link("bucket", 1.6, 1100.0, 250.0, 0.77, 0.690),
+            ],
+            cylinder_law: CylinderLaw::Exact,
+            edge_width_m: 1.0,
+            edge_radius_m: 0.005,
+        }
+    }
+
+    /// Lagrangian of the free chain at (q, q̇), by direct summation over bodies.
+    fn lagrangian(ch: &Chain<3>, q: &Vector<3>, qd: &Vector<3>) -> f64 {
+        // Velocities by differentiating positions numerically along q̇: independent of the mass matrix.
+        let h = 1e-6;
+        let kp = ch.kinematics(&(q + qd * h));
+        let km = ch.kinematics(&(q - qd * h));
+        let mut t = 0.0;
+        let mut w = 0.0;
+        for i in 0..3 {
+            w += qd[i];
+            let v = [(kp.com[i][0] - km.com[i][0]) / (2.0 * h), (kp.com[i][1] - km.com[i][1]) / (2.0 * h)];
+            t += 0.5 * ch.mass[i] * dot(v, v) + 0.5 * ch.inertia[i] * w * w;
+        }
+        t - ch.gravity_energy(&ch.kinematics(q))
+    }
+
+    #[test]
+    fn kinetic_energy_matches_body_velocities() {
+        let ch = Chain::<3>::new(&machine(), 9.81);
+        let q = Vector::<3>::new(-0.4, -2.3, 0.05);
+        let qd = Vector::<3>::new(0.2, -0.5, -1.0);
+        let k = ch.kinematics(&q);
+        let t = ch.kinetic_energy(&k, &qd);
+        let t_bodies = lagrangian(&ch, &q, &qd) + ch.gravity_energy(&k);
+        assert!((t - t_bodies).abs() < 1e-6 * t, "{t} vs {t_bodies}");
+    }
+
+    #[test]
+    fn bias_matches_euler_lagrange_by_finite_differences() {
+        // h = d/dt(∂T/∂q̇) − M q̈ − ∂L/∂q evaluated with q̈ = 0: h_j = Σ_k ∂M_jk/∂q · q̇ q̇ terms − ∂L/∂q_j.
+        let ch = Chain::<3>::new(&machine(), 9.81);
+        let q = Vector::<3>::new(0.3, -2.0, -0.6);
+        let qd = Vector::<3>::new(0.7, -1.1, 2.0);
+        let k = ch.kinematics(&q);
+        let h = ch.bias(&k, &qd);
+        let eps = 1e-5;
+        for j in 0..3 {
+            let mut e = Vector::<3>::zeros();
+            e[j] = 1.0;
+            // d/dt (M q̇)_j with q̈ = 0 is (dM/dt q̇)_j, dM/dt = Σ_i ∂M/∂q_i q̇_i.
+            let mp = ch.mass_matrix(&ch.kinematics(&(q + qd * eps)));
+            let mm = ch.mass_matrix(&ch.kinematics(&(q - qd * eps)));
+            let ddt = ((mp - mm) / (2.0 * eps) * qd)[j];
+            let dl = (lagrangian(&ch, &(q + e * eps), &qd) - lagrangian(&ch, &(q - e * eps), &qd)) / (2.0 * eps);
+            let expect = ddt - dl;
+            assert!((h[j] - expect).abs() < 1e-3 * h.norm(), "h[{j}] = {} vs {expect}", h[j]);
+        }
+    }
+
+    #[test]
+    fn mass_matrix_is_symmetric_positive_definite() {
+        let ch = Chain::<3>::new(&machine(), 9.81);
+        let m = ch.mass_matrix(&ch.kinematics(&Vector::<3>::new(0.1, -1.5, 0.4)));
+        assert_eq!(m, m.transpose());
+        assert!(m.cholesky().is_some());
+    }
+
+    #[test]
+    fn edge_jacobian_matches_finite_differences() {
+        let ch = Chain::<3>::new(&machine(), 9.81);
+        let q = Vector::<3>::new(-0.41, -2.32, 0.03);
+        let jac = ch.edge_jacobian(&ch.kinematics(&q));
+        for j in 0..3 {
+            let mut e = Vector::<3>::zeros();
+            e[j] = 1e-6;
+            let kp = ch.kinematics(&(q + e)).edge;
+            let km = ch.kinematics(&(q - e)).edge;
+            for d in 0..2 {
+                assert!(((kp[d] - km[d]) / 2e-6 - jac[j][d]).abs() < 1e-7);
+            }
+        }
+    }
+}

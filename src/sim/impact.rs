@@ -1,0 +1,72 @@
+//! The impact map (MODEL.md §6): Newton's restitution along the contact normal, the impulse into the deflection rates, and the start of holding contacts.
+
+use nalgebra::Cholesky;
+
+use super::chain::{Vector, dot};
+use super::dynamics::{Hold, MAX_HOLDS};
+use super::{ImpactEvent, SimError, Simulation};
+
+impl<const N: usize> Simulation<'_, N> {
+    /// Applies the impact with obstacle `i` at the current instant. `None` when the edge is not
+    /// approaching (it touched while leaving): then there is no impulse, but under `all` the
+    /// contact starts to hold and under `first` the obstacle is done.
+    pub(super) fn impact(&mut self, i: usize) -> Result<Option<ImpactEvent>, SimError> {
+        let d = self.derivative_here()?;
+        let chain = &self.system.chain;
+        let Some(c) = self.edge.contact(d.kin.edge, &self.model.obstacles[i])? else {
+            return Ok(None);
+        };
+        let n2 = [c.normal[0], c.normal[1]];
+        let jac = chain.edge_jacobian(&d.kin);
+        let g = Vector::<N>::from_fn(|j, _| dot(jac[j], n2));
+        let vn = g.dot(&self.y.qd);
+        let settings = self.model.contact;
+        let holds_next = self.strikes_all() && -vn < settings.rest_speed_m_per_s && self.holds.len() < MAX_HOLDS;
+        if !self.strikes_all() {
+            self.retired[i] = true;
+        }
+        let hold = Hold { obstacle: i, normal: c.normal, gap0: c.gap_m, edge0: d.kin.edge, point: c.point };
+        let mut event = None;
+        if vn < 0.0 {
+            let m = chain.mass_matrix(&d.kin);
+            let chol = Cholesky::new(m).ok_or(SimError::MassMatrix { t_s: self.t })?;
+            let minv_g = chol.solve(&g);
+            let m_eff = 1.0 / g.dot(&minv_g);
+            let k = if holds_next { 0.0 } else { settings.restitution };
+            let impulse = -(1.0 + k) * m_eff * vn;
+            let qd_before = self.y.qd;
+            let kinetic_before = 0.5 * qd_before.dot(&(m * qd_before));
+            self.y.qd += minv_g * impulse;
+            let kinetic_after = 0.5 * self.y.qd.dot(&(m * self.y.qd));
+            let energy_lost = 0.5 * (1.0 - k * k) * m_eff * vn * vn;
+            self.impact_loss_j += energy_lost;
+            event = Some(ImpactEvent {
+                t_s: self.t,
+                obstacle: i,
+                point_m: c.point,
+                normal: c.normal,
+                gap_m: c.gap_m,
+                vn_before_m_per_s: vn,
+                vn_after_m_per_s: g.dot(&self.y.qd),
+                restitution: k,
+                effective_mass_kg: m_eff,
+                impulse_n_s: impulse,
+                energy_lost_j: energy_lost,
+                kinetic_before_j: kinetic_before,
+                kinetic_after_j: kinetic_after,
+                qd_before: qd_before.as_slice().to_vec(),
+                qd_after: self.y.qd.as_slice().to_vec(),
+                holds: holds_next,
+            });
+        }
+        if holds_next {
+            self.holds.push(hold);
+        }
+        self.here = None;
+        let edge = d.kin.edge;
+        for j in 0..self.gaps.len() {
+            self.gaps[j] = self.gap_now(j, edge)?;
+        }
+        Ok(event)
+    }
+}

@@ -1,0 +1,451 @@
+//! The simulation: state, fixed-step RK4 with dense output, contact events split inside the step, the impact map and the energy ledger.
+
+pub mod chain;
+pub mod cylinder;
+pub mod dynamics;
+mod impact;
+pub mod output;
+mod rootfind;
+pub mod statics;
+
+use chain::{Chain, Vector};
+use dynamics::{Derivative, DynamicsError, Hold, State, System};
+pub use output::{ImpactEvent, Ledger, NoObserver, Observer, ReleaseEvent, RunOutput, Sample};
+
+use crate::collision::{Edge, UnsupportedShape};
+use crate::model::{MAX_LINKS, Model, Start, Strikes};
+
+/// The first contact is located to this gap.
+pub const GAP_TOL_M: f64 = 1e-10;
+
+/// Most impacts allowed inside one step before the run is called chattering.
+const MAX_EVENTS_PER_STEP: usize = 32;
+
+#[derive(Clone, Debug, thiserror::Error, PartialEq)]
+pub enum SimError {
+    #[error("the state became non-finite at t = {t_s:.9} s: {quantity} is {value}; try a smaller simulation.dt_s")]
+    NonFinite { t_s: f64, quantity: String, value: f64 },
+    #[error("the cylinder of link `{link}` collapsed to zero length at t = {t_s:.9} s")]
+    CylinderCollapsed { t_s: f64, link: String },
+    #[error("the mass matrix is not positive definite at t = {t_s:.9} s (is the state finite?)")]
+    MassMatrix { t_s: f64 },
+    #[error(transparent)]
+    Unsupported(#[from] UnsupportedShape),
+    #[error("more than {MAX_EVENTS_PER_STEP} impacts inside the step ending at t = {t_s:.9} s: the edge is chattering; raise contact.rest_speed_m_per_s")]
+    Chattering { t_s: f64 },
+    #[error("link `{link}` has no cylinder, so nothing holds it against gravity and a static start is impossible; set simulation.start = \"rigid\"")]
+    FreeJointStatic { link: String },
+    #[error("no static balance near the working angles (residual torque {residual_n_m:.3e} N·m): are the cylinders far too soft for the load?")]
+    NoBalance { residual_n_m: f64 },
+    #[error("a machine has 1 to {MAX_LINKS} links; this one has {0}")]
+    LinkCount(usize),
+    #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
+    StartsInside { obstacle: String, depth_m: f64 },
+}
+
+/// Calls `$f::<N>(args)` for the model's number of links.
+macro_rules! dispatch {
+    ($n:expr, $f:ident ( $($arg:expr),* )) => {
+        match $n {
+            1 => $f::<1>($($arg),*),
+            2 => $f::<2>($($arg),*),
+            3 => $f::<3>($($arg),*),
+            4 => $f::<4>($($arg),*),
+            n => Err(SimError::LinkCount(n)),
+        }
+    };
+}
+
+/// Runs the whole scene, feeding every sample and event to `observer`.
+pub fn run(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
+    fn go<const N: usize>(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
+        Simulation::<N>::new(model)?.run(observer)
+    }
+    dispatch!(model.n_links(), go(model, observer))
+}
+
+/// The statically deflected joint angles at working angles `a` (MODEL.md §2).
+pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
+    fn go<const N: usize>(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
+        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        balance(model, &chain, &Vector::<N>::from_column_slice(a)).map(|q| q.as_slice().to_vec())
+    }
+    dispatch!(model.n_links(), go(model, a))
+}
+
+/// Edge position K and its planar Jacobian columns at joint angles `q`.
+pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
+    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
+        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        let kin = chain.kinematics(&Vector::<N>::from_column_slice(q));
+        Ok((kin.edge, chain.edge_jacobian(&kin).to_vec()))
+    }
+    dispatch!(model.n_links(), go(model, q))
+}
+
+/// Cylinder lengths `L(q)` at joint angles `q` (`None` for a free hinge).
+pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
+    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
+        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        Ok((0..N).map(|i| chain.cylinders[i].map(|c| c.length(q[i]).l)).collect())
+    }
+    dispatch!(model.n_links(), go(model, q))
+}
+
+fn balance<const N: usize>(model: &Model, chain: &Chain<N>, a: &Vector<N>) -> Result<Vector<N>, SimError> {
+    statics::balance(chain, a).map_err(|e| match e {
+        statics::BalanceError::FreeJoint(i) => SimError::FreeJointStatic { link: model.machine.links[i].name.clone() },
+        statics::BalanceError::NoConvergence(r) => SimError::NoBalance { residual_n_m: r },
+    })
+}
+
+/// One run in progress, for a machine of `N` links.
+pub struct Simulation<'m, const N: usize> {
+    model: &'m Model,
+    system: System<N>,
+    edge: Edge,
+    t: f64,
+    step: u64,
+    y: State<N>,
+    /// The right-hand side at `(t, y)`, reused as the next step's first stage.
+    here: Option<Derivative<N>>,
+    holds: Vec<Hold>,
+    /// Obstacles that take no further part (`first` strikes, once struck).
+    retired: Vec<bool>,
+    /// Gap to each obstacle at `(t, y)`.
+    gaps: Vec<f64>,
+    impact_loss_j: f64,
+    initial_total_j: f64,
+}
+
+impl<'m, const N: usize> Simulation<'m, N> {
+    pub fn new(model: &'m Model) -> Result<Self, SimError> {
+        if model.n_links() != N {
+            return Err(SimError::LinkCount(model.n_links()));
+        }
+        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        let system = System {
+            chain,
+            drive: model.drive.clone(),
+            // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
+            hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
+        };
+        let (a0, ad0) = system.drive_at(0.0);
+        let q0 = match model.sim.start {
+            Start::Static => balance(model, &system.chain, &a0)?,
+            Start::Rigid => a0,
+        };
+        let qd0 = ad0 + Vector::<N>::from_fn(|i, _| model.initial_phidot.get(i).copied().unwrap_or(0.0));
+        let mut sim = Self {
+            model,
+            system,
+            edge: Edge::new(&model.machine),
+            t: 0.0,
+            step: 0,
+            y: State { q: q0, qd: qd0, work: [0.0; 3] },
+            here: None,
+            holds: Vec::new(),
+            retired: vec![false; model.obstacles.len()],
+            gaps: vec![f64::INFINITY; model.obstacles.len()],
+            impact_loss_j: 0.0,
+            initial_total_j: 0.0,
+        };
+        let edge0 = sim.derivative_here()?.kin.edge;
+        for (i, o) in model.obstacles.iter().enumerate() {
+            let gap = sim.edge.gap(edge0, o)?;
+            if gap < 0.0 {
+                return Err(SimError::StartsInside { obstacle: o.name.clone(), depth_m: -gap });
+            }
+            sim.gaps[i] = gap;
+        }
+        sim.initial_total_j = sim.sample()?.ledger.total_j();
+        Ok(sim)
+    }
+
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    pub fn finished(&self) -> bool {
+        self.step >= self.model.steps()
+    }
+
+    fn rhs(&self, t: f64, y: &State<N>) -> Result<Derivative<N>, SimError> {
+        self.system.derivative(t, y, &self.holds).map_err(|e| match e {
+            DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
+            DynamicsError::CylinderCollapsed { link } => {
+                SimError::CylinderCollapsed { t_s: t, link: self.model.machine.links[link].name.clone() }
+            }
+        })
+    }
+
+    fn derivative_here(&mut self) -> Result<Derivative<N>, SimError> {
+        match self.here {
+            Some(d) => Ok(d),
+            None => {
+                let d = self.rhs(self.t, &self.y)?;
+                self.here = Some(d);
+                Ok(d)
+            }
+        }
+    }
+
+    /// One classical RK4 step of size `h` from `(t, y)` with first stage `k1`; returns the new state.
+    fn rk4(&self, t: f64, y: &State<N>, k1: &Derivative<N>, h: f64) -> Result<State<N>, SimError> {
+        let k2 = self.rhs(t + 0.5 * h, &y.axpy(0.5 * h, k1))?;
+        let k3 = self.rhs(t + 0.5 * h, &y.axpy(0.5 * h, &k2))?;
+        let k4 = self.rhs(t + h, &y.axpy(h, &k3))?;
+        let w = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * (b + c) + d) * (h / 6.0);
+        let next = State {
+            q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
+            qd: y.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * (h / 6.0),
+            work: std::array::from_fn(|i| {
+                y.work[i] + w(k1.work_rate[i], k2.work_rate[i], k3.work_rate[i], k4.work_rate[i])
+            }),
+        };
+        self.check_finite(t + h, &next)?;
+        Ok(next)
+    }
+
+    fn check_finite(&self, t: f64, y: &State<N>) -> Result<(), SimError> {
+        let links = &self.model.machine.links;
+        let bad = |quantity: String, value: f64| Err(SimError::NonFinite { t_s: t, quantity, value });
+        for i in 0..N {
+            if !y.q[i].is_finite() {
+                return bad(format!("the joint angle q of link `{}`", links[i].name), y.q[i]);
+            }
+            if !y.qd[i].is_finite() {
+                return bad(format!("the joint rate q̇ of link `{}`", links[i].name), y.qd[i]);
+            }
+        }
+        const NAMES: [&str; 3] = ["the damper loss", "the drive work", "the contact work"];
+        match y.work.iter().position(|w| !w.is_finite()) {
+            Some(i) => bad(NAMES[i].to_string(), y.work[i]),
+            None => Ok(()),
+        }
+    }
+
+    /// Advances one step of `dt_s` (shorter at the end), splitting it at every impact inside.
+    pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        let dt = self.model.sim.dt_s;
+        let t_end = ((self.step + 1) as f64 * dt).min(self.model.sim.duration_s);
+        for _ in 0..MAX_EVENTS_PER_STEP {
+            self.refresh_holds()?;
+            let h = t_end - self.t;
+            let k1 = self.derivative_here()?;
+            let next = self.rk4(self.t, &self.y, &k1, h)?;
+            let k_next = self.rhs(t_end, &next)?;
+            if let Some((obstacle, tau)) = self.first_crossing(&k1, &next, &k_next, h)? {
+                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &k1, tau)? } else { self.y };
+                self.t += tau;
+                self.here = None;
+                if let Some(event) = self.impact(obstacle)? {
+                    observer.impact(&event);
+                }
+                if tau >= h {
+                    // The contact fell on the step's end: the step is done.
+                    self.t = t_end;
+                    return self.finish_step(observer);
+                }
+                continue;
+            }
+            self.t = t_end;
+            self.y = next;
+            self.here = Some(k_next);
+            for i in 0..self.gaps.len() {
+                self.gaps[i] = self.gap_now(i, k_next.kin.edge)?;
+            }
+            self.release_pulling(&k_next, observer);
+            return self.finish_step(observer);
+        }
+        Err(SimError::Chattering { t_s: t_end })
+    }
+
+    fn finish_step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        self.step += 1;
+        observer.sample(&self.sample()?);
+        Ok(())
+    }
+
+    fn gap_now(&self, i: usize, edge: [f64; 2]) -> Result<f64, SimError> {
+        if self.retired[i] || self.holds.iter().any(|h| h.obstacle == i) {
+            return Ok(f64::INFINITY);
+        }
+        Ok(self.edge.gap(edge, &self.model.obstacles[i])?)
+    }
+
+    /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
+    fn first_crossing(
+        &self,
+        k1: &Derivative<N>,
+        next: &State<N>,
+        k_next: &Derivative<N>,
+        h: f64,
+    ) -> Result<Option<(usize, f64)>, SimError> {
+        let mut best: Option<(usize, f64)> = None;
+        for i in 0..self.gaps.len() {
+            let g0 = self.gaps[i];
+            let g1 = self.gap_now(i, k_next.kin.edge)?;
+            if !(g1 < 0.0) || g0 < -GAP_TOL_M {
+                continue;
+            }
+            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.locate(i, k1, next, h, g0, g1)? };
+            if best.is_none_or(|(_, b)| tau < b) {
+                best = Some((i, tau));
+            }
+        }
+        Ok(best)
+    }
+
+    /// Time into the step at which the gap to obstacle `i` closes: first on the dense output,
+    /// then polished on true RK4 sub-steps so the state the impact acts on has `|gap| < GAP_TOL_M`.
+    fn locate(&self, i: usize, k1: &Derivative<N>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+        let obstacle = &self.model.obstacles[i];
+        let chain = &self.system.chain;
+        let dense_gap = |s: f64| {
+            let q = rootfind::hermite(&self.y.q, &self.y.qd, &next.q, &next.qd, h, s);
+            self.edge.gap(chain.kinematics(&q).edge, obstacle)
+        };
+        let guess = rootfind::illinois(dense_gap, (0.0, g0), (h, g1), None, 0.1 * GAP_TOL_M)?;
+        let true_gap = |s: f64| -> Result<f64, SimError> {
+            let y = self.rk4(self.t, &self.y, k1, s)?;
+            Ok(self.edge.gap(chain.kinematics(&y.q).edge, obstacle)?)
+        };
+        rootfind::illinois(true_gap, (0.0, g0), (h, g1), Some(guess), GAP_TOL_M)
+    }
+
+    /// Re-reads each held contact's normal and gap from the collision layer at the step's start.
+    fn refresh_holds(&mut self) -> Result<(), SimError> {
+        if self.holds.is_empty() {
+            return Ok(());
+        }
+        let edge = self.derivative_here()?.kin.edge;
+        let mut kept = Vec::with_capacity(self.holds.len());
+        for hold in &self.holds {
+            if let Some(c) = self.edge.contact(edge, &self.model.obstacles[hold.obstacle])? {
+                kept.push(Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold });
+            }
+        }
+        self.holds = kept;
+        self.here = None;
+        Ok(())
+    }
+
+    /// Lets go of every hold that would have to pull at the step's end.
+    fn release_pulling(&mut self, d: &Derivative<N>, observer: &mut dyn Observer) {
+        if !d.pulling.iter().take(self.holds.len()).any(|&p| p) {
+            return;
+        }
+        let mut k = 0;
+        let t = self.t;
+        self.holds.retain(|h| {
+            let keep = !d.pulling[k];
+            k += 1;
+            if !keep {
+                observer.release(&ReleaseEvent { t_s: t, obstacle: h.obstacle });
+            }
+            keep
+        });
+        self.here = None;
+    }
+
+    /// The state now, with its energy ledger.
+    pub fn sample(&mut self) -> Result<Sample, SimError> {
+        let d = self.derivative_here()?;
+        let ch = &self.system.chain;
+        let (a, ad) = self.system.drive_at(self.t);
+        let mut s = Sample {
+            t_s: self.t,
+            n: N,
+            q: [0.0; MAX_LINKS],
+            qd: [0.0; MAX_LINKS],
+            a: [0.0; MAX_LINKS],
+            ad: [0.0; MAX_LINKS],
+            cylinders: Default::default(),
+            edge_m: d.kin.edge,
+            ledger: Ledger {
+                kinetic_j: ch.kinetic_energy(&d.kin, &self.y.qd),
+                gravity_j: ch.gravity_energy(&d.kin),
+                spring_j: d.cylinders.iter().map(|c| c.spring_energy_j).sum(),
+                damper_loss_j: self.y.work[0],
+                impact_loss_j: self.impact_loss_j,
+                drive_work_j: self.y.work[1],
+                contact_work_j: self.y.work[2],
+            },
+            contact_force_n: d.lambda.iter().sum(),
+            holds: self.holds.len(),
+        };
+        for i in 0..N {
+            s.q[i] = self.y.q[i];
+            s.qd[i] = self.y.qd[i];
+            s.a[i] = a[i];
+            s.ad[i] = ad[i];
+            s.cylinders[i] = d.cylinders[i];
+        }
+        Ok(s)
+    }
+
+    /// Steps to the end, collecting the run's totals.
+    pub fn run(mut self, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
+        struct Collect<'o> {
+            inner: &'o mut dyn Observer,
+            impacts: Vec<ImpactEvent>,
+            releases: Vec<ReleaseEvent>,
+            min: Vec<f64>,
+            max: Vec<f64>,
+            initial_total: f64,
+            max_error: f64,
+            scale: f64,
+        }
+        impl Observer for Collect<'_> {
+            fn sample(&mut self, s: &Sample) {
+                for i in 0..s.n {
+                    self.min[i] = self.min[i].min(s.phidot(i));
+                    self.max[i] = self.max[i].max(s.phidot(i));
+                }
+                self.max_error = self.max_error.max((s.ledger.total_j() - self.initial_total).abs());
+                self.scale = self.scale.max(s.ledger.scale_j());
+                self.inner.sample(s);
+            }
+            fn impact(&mut self, e: &ImpactEvent) {
+                self.impacts.push(e.clone());
+                self.inner.impact(e);
+            }
+            fn release(&mut self, e: &ReleaseEvent) {
+                self.releases.push(e.clone());
+                self.inner.release(e);
+            }
+        }
+        let initial = self.sample()?;
+        let mut c = Collect {
+            inner: observer,
+            impacts: Vec::new(),
+            releases: Vec::new(),
+            min: vec![f64::INFINITY; N],
+            max: vec![f64::NEG_INFINITY; N],
+            initial_total: self.initial_total_j,
+            max_error: 0.0,
+            scale: 0.0,
+        };
+        c.sample(&initial);
+        while !self.finished() {
+            self.step(&mut c)?;
+        }
+        Ok(RunOutput {
+            steps: self.step,
+            impacts: c.impacts,
+            releases: c.releases,
+            phidot_min: c.min,
+            phidot_max: c.max,
+            initial,
+            last: self.sample()?,
+            max_ledger_error_j: c.max_error,
+            ledger_scale_j: c.scale,
+        })
+    }
+
+    /// Whether `strikes` keeps this obstacle in play after an impact.
+    fn strikes_all(&self) -> bool {
+        self.model.contact.strikes == Strikes::All
+    }
+}

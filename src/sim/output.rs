@@ -1,0 +1,136 @@
+//! What a run reports: per-step samples, impact events, the energy ledger and the run's totals.
+
+use super::cylinder::CylinderState;
+use crate::model::MAX_LINKS;
+
+/// The energy ledger at one instant (MODEL.md §5). `total` must stay equal to its initial value.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Ledger {
+    pub kinetic_j: f64,
+    pub gravity_j: f64,
+    pub spring_j: f64,
+    /// Dissipated in the cylinders' dampers since the start.
+    pub damper_loss_j: f64,
+    /// Lost in impacts since the start.
+    pub impact_loss_j: f64,
+    /// Work the drive did on the machine since the start.
+    pub drive_work_j: f64,
+    /// Work of holding-contact forces since the start (zero but for constraint drift).
+    pub contact_work_j: f64,
+}
+
+impl Ledger {
+    /// Kinetic + gravity + spring + dissipated + lost − work put in.
+    pub fn total_j(&self) -> f64 {
+        self.kinetic_j + self.gravity_j + self.spring_j + self.damper_loss_j + self.impact_loss_j
+            - self.drive_work_j
+            - self.contact_work_j
+    }
+
+    /// The energy in motion and in the springs, plus what has flowed: the scale the ledger's error is judged against.
+    pub fn scale_j(&self) -> f64 {
+        self.kinetic_j + self.spring_j + self.damper_loss_j + self.impact_loss_j + self.drive_work_j.abs()
+    }
+}
+
+/// The machine's state at one instant, for observers (recording, viewer, tests).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Sample {
+    pub t_s: f64,
+    pub n: usize,
+    pub q: [f64; MAX_LINKS],
+    pub qd: [f64; MAX_LINKS],
+    pub a: [f64; MAX_LINKS],
+    pub ad: [f64; MAX_LINKS],
+    pub cylinders: [CylinderState; MAX_LINKS],
+    /// Middle of the cutting edge, K (world x, y).
+    pub edge_m: [f64; 2],
+    pub ledger: Ledger,
+    /// Total normal force of the holding contacts.
+    pub contact_force_n: f64,
+    pub holds: usize,
+}
+
+impl Sample {
+    pub fn phi(&self, i: usize) -> f64 {
+        self.q[i] - self.a[i]
+    }
+
+    pub fn phidot(&self, i: usize) -> f64 {
+        self.qd[i] - self.ad[i]
+    }
+}
+
+/// One impact, at the instant located inside its step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ImpactEvent {
+    pub t_s: f64,
+    pub obstacle: usize,
+    /// Contact point on the obstacle (world).
+    pub point_m: [f64; 3],
+    /// Unit normal, obstacle towards edge.
+    pub normal: [f64; 3],
+    /// Gap at the located instant (|gap| < 1e-9 m).
+    pub gap_m: f64,
+    pub vn_before_m_per_s: f64,
+    pub vn_after_m_per_s: f64,
+    /// The restitution this impact used (0 for a plastic impact below the rest speed).
+    pub restitution: f64,
+    pub effective_mass_kg: f64,
+    pub impulse_n_s: f64,
+    /// `½ (1 − k²) m_eff v_n²`.
+    pub energy_lost_j: f64,
+    pub kinetic_before_j: f64,
+    pub kinetic_after_j: f64,
+    pub qd_before: Vec<f64>,
+    pub qd_after: Vec<f64>,
+    /// The contact holds from here on.
+    pub holds: bool,
+}
+
+impl ImpactEvent {
+    /// Jump of the deflection rates: the drive does not jump, so it is the jump of `q̇`.
+    pub fn phidot_jump(&self) -> Vec<f64> {
+        self.qd_after.iter().zip(&self.qd_before).map(|(a, b)| a - b).collect()
+    }
+}
+
+/// A holding contact let go because it would have had to pull.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReleaseEvent {
+    pub t_s: f64,
+    pub obstacle: usize,
+}
+
+/// Receives the run as it happens.
+pub trait Observer {
+    fn sample(&mut self, _sample: &Sample) {}
+    fn impact(&mut self, _event: &ImpactEvent) {}
+    fn release(&mut self, _event: &ReleaseEvent) {}
+}
+
+/// Observes nothing.
+pub struct NoObserver;
+impl Observer for NoObserver {}
+
+/// The totals of a finished run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunOutput {
+    pub steps: u64,
+    pub impacts: Vec<ImpactEvent>,
+    pub releases: Vec<ReleaseEvent>,
+    pub phidot_min: Vec<f64>,
+    pub phidot_max: Vec<f64>,
+    pub initial: Sample,
+    pub last: Sample,
+    /// Largest |total − initial total| over the run.
+    pub max_ledger_error_j: f64,
+    /// Largest ledger scale over the run (see [`Ledger::scale_j`]).
+    pub ledger_scale_j: f64,
+}
+
+impl RunOutput {
+    pub fn relative_ledger_error(&self) -> f64 {
+        self.max_ledger_error_j / self.ledger_scale_j.max(f64::MIN_POSITIVE)
+    }
+}
