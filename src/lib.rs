@@ -5,6 +5,9 @@
 //! map and the energy ledger) and reports samples and events to an observer; [`summary`] turns a
 //! finished run into the printed and JSON summary.
 
+pub mod cli;
 pub mod collision;
 pub mod model;
+pub mod scene;
 pub mod sim;
+pub mod summary;

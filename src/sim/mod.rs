@@ -40,7 +40,7 @@ pub enum SimError {
     #[error("a machine has 1 to {MAX_LINKS} links; this one has {0}")]
     LinkCount(usize),
     #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
-    StartsInside { obstacle: String, depth_m: f64 },
+    StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
 
 /// Calls `$f::<N>(args)` for the model's number of links.
@@ -62,6 +62,14 @@ pub fn run(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimE
         Simulation::<N>::new(model)?.run(observer)
     }
     dispatch!(model.n_links(), go(model, observer))
+}
+
+/// Sets up the start state without stepping: the static balance, and the edge clear of every obstacle.
+pub fn check_start(model: &Model) -> Result<(), SimError> {
+    fn go<const N: usize>(model: &Model) -> Result<(), SimError> {
+        Simulation::<N>::new(model).map(|_| ())
+    }
+    dispatch!(model.n_links(), go(model))
 }
 
 /// The statically deflected joint angles at working angles `a` (MODEL.md §2).
@@ -154,7 +162,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         for (i, o) in model.obstacles.iter().enumerate() {
             let gap = sim.edge.gap(edge0, o)?;
             if gap < 0.0 {
-                return Err(SimError::StartsInside { obstacle: o.name.clone(), depth_m: -gap });
+                return Err(SimError::StartsInside { index: i, obstacle: o.name.clone(), depth_m: -gap });
             }
             sim.gaps[i] = gap;
         }
@@ -393,6 +401,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             releases: Vec<ReleaseEvent>,
             min: Vec<f64>,
             max: Vec<f64>,
+            force: Vec<f64>,
             initial_total: f64,
             max_error: f64,
             scale: f64,
@@ -402,6 +411,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
                 for i in 0..s.n {
                     self.min[i] = self.min[i].min(s.phidot(i));
                     self.max[i] = self.max[i].max(s.phidot(i));
+                    self.force[i] = self.force[i].max(s.cylinders[i].force_n.abs());
                 }
                 self.max_error = self.max_error.max((s.ledger.total_j() - self.initial_total).abs());
                 self.scale = self.scale.max(s.ledger.scale_j());
@@ -423,6 +433,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             releases: Vec::new(),
             min: vec![f64::INFINITY; N],
             max: vec![f64::NEG_INFINITY; N],
+            force: vec![0.0; N],
             initial_total: self.initial_total_j,
             max_error: 0.0,
             scale: 0.0,
@@ -437,6 +448,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             releases: c.releases,
             phidot_min: c.min,
             phidot_max: c.max,
+            force_max_n: c.force,
             initial,
             last: self.sample()?,
             max_ledger_error_j: c.max_error,

@@ -121,6 +121,8 @@ pub struct RunOutput {
     pub releases: Vec<ReleaseEvent>,
     pub phidot_min: Vec<f64>,
     pub phidot_max: Vec<f64>,
+    /// Largest |axial force| of each cylinder over the run (0 for a free hinge).
+    pub force_max_n: Vec<f64>,
     pub initial: Sample,
     pub last: Sample,
     /// Largest |total − initial total| over the run.

@@ -1,0 +1,537 @@
+//! Checks every value of a parsed scene and builds the [`Model`]: units, ranges, reachability, drive, obstacles and their placement.
+
+use std::collections::HashSet;
+use std::path::Path;
+
+use parry3d_f64::glamx::{DQuat, DVec3, EulerRot};
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::SharedShape;
+
+use super::file::*;
+use super::geometry::inverse_kinematics;
+use super::keys::KeyPath;
+use super::mesh;
+use crate::collision::Edge;
+use crate::model::*;
+use crate::sim;
+
+type Problems = Vec<(KeyPath, String)>;
+
+/// Collects problems while reading values.
+#[derive(Default)]
+struct Check {
+    problems: Problems,
+}
+
+impl Check {
+    fn push(&mut self, at: &KeyPath, msg: impl Into<String>) {
+        self.problems.push((at.clone(), msg.into()));
+    }
+
+    fn finite(&mut self, at: &KeyPath, v: f64) -> f64 {
+        if !v.is_finite() {
+            self.push(at, format!("must be a finite number, not {v}"));
+        }
+        v
+    }
+
+    fn positive(&mut self, at: &KeyPath, v: f64) -> f64 {
+        if !(v.is_finite() && v > 0.0) {
+            self.push(at, format!("must be a finite number greater than 0, not {v}"));
+        }
+        v
+    }
+
+    fn non_negative(&mut self, at: &KeyPath, v: f64) -> f64 {
+        if !(v.is_finite() && v >= 0.0) {
+            self.push(at, format!("must be a finite number ≥ 0, not {v}"));
+        }
+        v
+    }
+
+    fn finite_all<const K: usize>(&mut self, at: &KeyPath, v: [f64; K]) -> [f64; K] {
+        if v.iter().any(|x| !x.is_finite()) {
+            self.push(at, format!("must hold {K} finite numbers, not {v:?}"));
+        }
+        v
+    }
+
+    /// Stops here if anything was wrong, since what follows relies on it.
+    fn done(&mut self) -> Result<(), Problems> {
+        if self.problems.is_empty() { Ok(()) } else { Err(std::mem::take(&mut self.problems)) }
+    }
+}
+
+fn root(k: &str) -> KeyPath {
+    KeyPath::default().key(k)
+}
+
+pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problems> {
+    let mut c = Check::default();
+    let sim_settings = simulation(&mut c, &file.simulation);
+    let machine = machine(&mut c, &file.machine);
+    let contact = contact(&mut c, &file.contact);
+    c.done()?;
+    let n = machine.links.len();
+    let drive_rates = drive(&mut c, &file, &machine, sim_settings.duration_s);
+    let phidot = match &file.pose.phidot_rad_per_s {
+        Some(v) => {
+            let at = root("pose").key("phidot_rad_per_s");
+            if v.len() != n {
+                c.push(&at, format!("needs one rate per link ({n}), not {}", v.len()));
+            }
+            v.iter().for_each(|x| {
+                c.finite(&at, *x);
+            });
+            v.clone()
+        }
+        None => vec![0.0; n],
+    };
+    c.done()?;
+    let mut model = Model {
+        name,
+        title: String::new(),
+        description: file.description.clone().unwrap_or_default(),
+        sim: sim_settings,
+        machine,
+        drive: drive_rates.into_iter().map(|k| DriveProfile { a0_rad: 0.0, keyframes: k }).collect(),
+        initial_phidot: phidot,
+        obstacles: Vec::new(),
+        contact,
+        impact_pose: None,
+    };
+    model.title = file.title.clone().unwrap_or_else(|| model.name.clone());
+    pose(&mut c, &file.pose, &mut model)?;
+    check_cylinder_lengths(&mut c, &model);
+    c.done()?;
+    model.obstacles = obstacles(&mut c, &file.obstacle, &model, dir);
+    c.done()?;
+    check_start(&mut c, &model);
+    c.done()?;
+    Ok(model)
+}
+
+fn simulation(c: &mut Check, s: &SimulationSection) -> SimSettings {
+    let at = root("simulation");
+    let duration_s = c.positive(&at.key("duration_s"), s.duration_s);
+    let dt_s = c.positive(&at.key("dt_s"), s.dt_s);
+    if dt_s > 0.0 && duration_s > 0.0 {
+        if dt_s > duration_s {
+            c.push(&at.key("dt_s"), format!("the step {dt_s} s is longer than the run ({duration_s} s)"));
+        } else if duration_s / dt_s > 1e9 {
+            c.push(&at.key("dt_s"), format!("{:.3e} steps is more than the 1e9 a run may take: raise dt_s or shorten duration_s", duration_s / dt_s));
+        }
+    }
+    let gravity = c.finite(&at.key("gravity_m_per_s2"), s.gravity_m_per_s2);
+    SimSettings {
+        duration_s,
+        dt_s,
+        integrator: match s.integrator {
+            IntegratorName::Rk4 => Integrator::Rk4,
+        },
+        gravity_m_per_s2: gravity,
+        start: match s.start {
+            StartName::Static => Start::Static,
+            StartName::Rigid => Start::Rigid,
+        },
+    }
+}
+
+fn machine(c: &mut Check, m: &MachineSection) -> Machine {
+    let at = root("machine");
+    let width = c.positive(&at.key("bucket_width_m"), m.bucket_width_m);
+    let radius = c.positive(&at.key("edge_radius_m"), m.edge_radius_m);
+    if radius > 0.0 && width > 0.0 && radius >= 0.5 * width {
+        c.push(&at.key("edge_radius_m"), format!("the edge's radius {radius} m must be less than half the bucket's width ({width} m)"));
+    }
+    let links_at = at.key("links");
+    if m.links.is_empty() || m.links.len() > MAX_LINKS {
+        c.push(&links_at, format!("a machine has 1 to {MAX_LINKS} links ([[machine.links]] tables), not {}", m.links.len()));
+    }
+    let mut names = HashSet::new();
+    let links = m
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let at = links_at.index(i);
+            if l.name.trim().is_empty() {
+                c.push(&at.key("name"), "a link needs a name (it is how drive.<name> refers to it)");
+            } else if !names.insert(l.name.clone()) {
+                c.push(&at.key("name"), format!("link name `{}` is used twice", l.name));
+            }
+            let cylinder = l.cylinder.as_ref().map(|cy| {
+                let at = at.key("cylinder");
+                Cylinder {
+                    parent_point_m: c.finite_all(&at.key("parent_point_m"), cy.parent_point_m),
+                    child_point_m: c.finite_all(&at.key("child_point_m"), cy.child_point_m),
+                    stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), cy.stiffness_n_per_m),
+                    damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), cy.damping_n_s_per_m),
+                }
+            });
+            Link {
+                name: l.name.clone(),
+                length_m: c.positive(&at.key("length_m"), l.length_m),
+                mass_kg: c.positive(&at.key("mass_kg"), l.mass_kg),
+                inertia_kg_m2: c.positive(&at.key("inertia_kg_m2"), l.inertia_kg_m2),
+                com_m: c.non_negative(&at.key("com_m"), l.com_m),
+                com_angle_rad: c.finite(&at.key("com_angle_rad"), l.com_angle_rad),
+                cylinder,
+            }
+        })
+        .collect();
+    Machine {
+        links,
+        cylinder_law: match m.cylinder_law {
+            LawName::Exact => CylinderLaw::Exact,
+            LawName::Linearized => CylinderLaw::Linearized,
+        },
+        edge_width_m: width,
+        edge_radius_m: radius,
+    }
+}
+
+fn contact(c: &mut Check, s: &ContactSection) -> ContactSettings {
+    let at = root("contact");
+    let k = s.restitution;
+    if !(0.0..=1.0).contains(&k) {
+        c.push(&at.key("restitution"), format!("Newton's coefficient of restitution is between 0 and 1, not {k}"));
+    }
+    ContactSettings {
+        restitution: k,
+        strikes: match s.strikes {
+            StrikesName::First => Strikes::First,
+            StrikesName::All => Strikes::All,
+        },
+        rest_speed_m_per_s: c.non_negative(&at.key("rest_speed_m_per_s"), s.rest_speed_m_per_s),
+    }
+}
+
+/// Keyframes per link, in link order.
+fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> Vec<Vec<(f64, f64)>> {
+    let names: Vec<&str> = machine.links.iter().map(|l| l.name.as_str()).collect();
+    let mut out = vec![Vec::new(); names.len()];
+    for (joint, d) in &file.drive {
+        let at = root("drive").key(joint);
+        let Some(i) = names.iter().position(|n| n == joint) else {
+            c.push(&at, format!("there is no link `{joint}`; the links are {}", names.join(", ")));
+            continue;
+        };
+        if machine.links[i].cylinder.is_none() {
+            c.push(&at, format!("link `{joint}` has no cylinder, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"));
+        }
+        if d.t_s.is_empty() || d.t_s.len() != d.rate_rad_per_s.len() {
+            c.push(&at, format!("t_s and rate_rad_per_s need the same number (≥ 1) of entries; they have {} and {}", d.t_s.len(), d.rate_rad_per_s.len()));
+            continue;
+        }
+        for (k, (&t, &r)) in d.t_s.iter().zip(&d.rate_rad_per_s).enumerate() {
+            c.non_negative(&at.key("t_s").index(k), t);
+            c.finite(&at.key("rate_rad_per_s").index(k), r);
+            if k > 0 && !(t > d.t_s[k - 1]) {
+                c.push(&at.key("t_s").index(k), format!("keyframe times must increase: {t} s after {} s", d.t_s[k - 1]));
+            }
+        }
+        if d.t_s[0] > duration {
+            c.push(&at.key("t_s"), format!("the first keyframe ({} s) is after the run ends ({duration} s)", d.t_s[0]));
+        }
+        out[i] = d.t_s.iter().copied().zip(d.rate_rad_per_s.iter().copied()).collect();
+    }
+    out
+}
+
+fn pose(c: &mut Check, p: &PoseSection, model: &mut Model) -> Result<(), Problems> {
+    let at = root("pose");
+    let n = model.n_links();
+    match (&p.q_rad, &p.impact) {
+        (Some(_), Some(_)) => c.push(&at, "give either pose.q_deg (working angles at the start) or [pose.impact], not both"),
+        (None, None) => c.push(&at, "give pose.q_deg (working angles at the start) or a [pose.impact] table (edge and bucket angle at impact)"),
+        (Some(q), None) => {
+            let at = at.key("q_rad");
+            if q.len() != n {
+                c.push(&at, format!("needs one angle per link ({n}), not {}", q.len()));
+            } else {
+                for (i, &x) in q.iter().enumerate() {
+                    model.drive[i].a0_rad = c.finite(&at.index(i), x);
+                }
+            }
+        }
+        (None, Some(imp)) => impact_pose(c, imp, model)?,
+    }
+    c.done()
+}
+
+/// Working angles at the start from the pose at impact: inverse kinematics, then back along the drive.
+fn impact_pose(c: &mut Check, imp: &ImpactSection, model: &mut Model) -> Result<(), Problems> {
+    let at = root("pose").key("impact");
+    let n = model.n_links();
+    if n != 3 {
+        c.push(&at, format!("an impact pose (edge and bucket angle) fixes a three-link machine; this one has {n} links: use pose.q_deg"));
+        return c.done();
+    }
+    let edge = c.finite_all(&at.key("edge_m"), imp.edge_m);
+    let angle = c.finite(&at.key("bucket_angle_rad"), imp.bucket_angle_rad);
+    let approach = c.non_negative(&at.key("approach_s"), imp.approach_s);
+    if approach >= model.sim.duration_s {
+        c.push(&at.key("approach_s"), format!("the impact at {approach} s must come before the run ends ({} s)", model.sim.duration_s));
+    }
+    c.done()?;
+    let l = &model.machine.links;
+    let a_imp = inverse_kinematics([l[0].length_m, l[1].length_m, l[2].length_m], edge, angle, imp.elbow)
+        .map_err(|m| vec![(at.key("edge_m"), m)])?;
+    for (i, d) in model.drive.iter_mut().enumerate() {
+        d.a0_rad = a_imp[i] - d.integral(0.0, approach);
+    }
+    // The obstacle's face goes through the edge of the statically deflected pose at impact.
+    let q_s = match model.sim.start {
+        Start::Static => sim::static_pose(model, &a_imp).map_err(|e| vec![(at.clone(), e.to_string())])?,
+        Start::Rigid => a_imp.to_vec(),
+    };
+    let (edge_s, jac) = sim::edge_at(model, &q_s).map_err(|e| vec![(at.clone(), e.to_string())])?;
+    let rates: Vec<f64> = model.drive.iter().map(|d| d.rate(approach)).collect();
+    let v = jac.iter().zip(&rates).fold([0.0, 0.0], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r]);
+    let speed = v[0].hypot(v[1]);
+    model.impact_pose = Some(ImpactPose {
+        t_s: approach,
+        a_rad: a_imp.to_vec(),
+        edge_m: edge_s,
+        head_on_normal: if speed > 0.0 { [-v[0] / speed, -v[1] / speed, 0.0] } else { [0.0; 3] },
+    });
+    Ok(())
+}
+
+/// Cylinders must keep a length over the motion the drive asks for, and at the start.
+fn check_cylinder_lengths(c: &mut Check, model: &Model) {
+    let samples = 400;
+    let mut times: Vec<f64> = (0..=samples).map(|k| model.sim.duration_s * k as f64 / samples as f64).collect();
+    times.extend(model.drive.iter().flat_map(|d| d.keyframes.iter().map(|k| k.0)).filter(|&t| t <= model.sim.duration_s));
+    for t in times {
+        let Ok(lengths) = sim::cylinder_lengths(model, &model.working_angles(t)) else { return };
+        for (i, l) in lengths.iter().enumerate() {
+            if let Some(l) = l
+                && !(*l > 1e-3)
+            {
+                let at = root("machine").key("links").index(i).key("cylinder");
+                c.push(&at, format!("the cylinder of link `{}` shrinks to {l:.4} m at t = {t:.4} s: move its attachment points apart or change the drive", model.machine.links[i].name));
+                return;
+            }
+        }
+    }
+}
+
+fn obstacles(c: &mut Check, list: &[ObstacleSection], model: &Model, dir: &Path) -> Vec<Obstacle> {
+    let mut names = HashSet::new();
+    let mut out = Vec::new();
+    for (i, o) in list.iter().enumerate() {
+        let at = root("obstacle").index(i);
+        let name = o.name.clone().unwrap_or_else(|| format!("obstacle {}", i + 1));
+        if !names.insert(name.clone()) {
+            c.push(&at.key("name"), format!("obstacle name `{name}` is used twice"));
+        }
+        let before = c.problems.len();
+        let shape = shape(c, o, &at, dir);
+        let pose = placement(c, o, &at, model);
+        if let (Some(shape), Some(pose)) = (shape, pose)
+            && c.problems.len() == before
+        {
+            let obstacle = Obstacle { name, shape, pose };
+            if Edge::new(&model.machine).gap([0.0, 0.0], &obstacle).is_err() {
+                c.push(&at.key("shape"), "the collision layer cannot test the edge against this shape");
+            }
+            out.push(obstacle);
+        }
+    }
+    out
+}
+
+/// Keys each shape uses; any other shape key given is an error, so a typo'd shape is caught.
+fn shape_keys(s: ShapeName) -> &'static [&'static str] {
+    match s {
+        ShapeName::HalfSpace => &["normal"],
+        ShapeName::Cuboid => &["half_extents_m", "rotation_rad"],
+        ShapeName::Ball => &["radius_m"],
+        ShapeName::Convex => &["points_m", "file", "scale", "rotation_rad"],
+        ShapeName::Mesh => &["vertices_m", "triangles", "file", "scale", "rotation_rad"],
+    }
+}
+
+fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, dir: &Path) -> Option<SharedShape> {
+    let given: [(&str, bool); 9] = [
+        ("normal", o.normal.is_some()),
+        ("half_extents_m", o.half_extents_m.is_some()),
+        ("radius_m", o.radius_m.is_some()),
+        ("points_m", o.points_m.is_some()),
+        ("vertices_m", o.vertices_m.is_some()),
+        ("triangles", o.triangles.is_some()),
+        ("file", o.file.is_some()),
+        ("scale", o.scale.is_some()),
+        ("rotation_rad", o.rotation_rad.is_some()),
+    ];
+    let allowed = shape_keys(o.shape);
+    for (key, present) in given {
+        if present && !allowed.contains(&key) {
+            c.push(&at.key(key), format!("shape `{}` takes no `{key}`; it takes {}", shape_name(o.shape), allowed.join(", ")));
+        }
+    }
+    let need = |c: &mut Check, key: &str| c.push(&at.key(key), format!("shape `{}` needs `{key}`", shape_name(o.shape)));
+    match o.shape {
+        ShapeName::HalfSpace => {
+            let n = match (o.normal, o.placement) {
+                (Some(n), Placement::Absolute) => c.finite_all(&at.key("normal"), n),
+                (None, Placement::Absolute) => {
+                    need(c, "normal");
+                    return None;
+                }
+                (Some(_), Placement::HeadOn) => {
+                    c.push(&at.key("normal"), "a head-on half-space faces the edge's motion: leave out `normal`");
+                    return None;
+                }
+                // The pose turns local +x onto the head-on normal.
+                (None, Placement::HeadOn) => [1.0, 0.0, 0.0],
+            };
+            let v = DVec3::from_array(n);
+            if !(v.length() > 1e-12) {
+                c.push(&at.key("normal"), "the normal must not be zero");
+                return None;
+            }
+            Some(SharedShape::halfspace(v.normalize()))
+        }
+        ShapeName::Cuboid => {
+            let Some(h) = o.half_extents_m else {
+                need(c, "half_extents_m");
+                return None;
+            };
+            let k = at.key("half_extents_m");
+            h.iter().for_each(|&x| {
+                c.positive(&k, x);
+            });
+            Some(SharedShape::cuboid(h[0], h[1], h[2]))
+        }
+        ShapeName::Ball => {
+            let Some(r) = o.radius_m else {
+                need(c, "radius_m");
+                return None;
+            };
+            Some(SharedShape::ball(c.positive(&at.key("radius_m"), r)))
+        }
+        ShapeName::Convex => {
+            let points = match (&o.points_m, &o.file) {
+                (Some(p), None) => p.clone(),
+                (None, Some(f)) => mesh_file(c, at, dir, f)?.vertices,
+                _ => {
+                    c.push(at, "a convex shape needs `points_m` (a list of [x, y, z]) or `file` (OBJ or STL), one of them");
+                    return None;
+                }
+            };
+            let scale = scale(c, o, at);
+            let pts: Vec<DVec3> = points.iter().map(|p| DVec3::from_array(*p) * scale).collect();
+            if pts.iter().any(|p| !p.is_finite()) {
+                c.push(&at.key("points_m"), "every point must be finite");
+                return None;
+            }
+            let hull = SharedShape::convex_hull(&pts);
+            if hull.is_none() {
+                c.push(&at.key("points_m"), "these points have no convex hull with volume: give at least 4 points not all in one plane");
+            }
+            hull
+        }
+        ShapeName::Mesh => {
+            let m = match (&o.vertices_m, &o.triangles, &o.file) {
+                (Some(v), Some(t), None) => mesh::Mesh { vertices: v.clone(), triangles: t.clone() },
+                (None, None, Some(f)) => mesh_file(c, at, dir, f)?,
+                _ => {
+                    c.push(at, "a mesh needs `vertices_m` and `triangles` together, or `file` (OBJ or STL), one of them");
+                    return None;
+                }
+            };
+            let scale = scale(c, o, at);
+            let n = m.vertices.len();
+            if let Some(k) = m.triangles.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
+                c.push(&at.key("triangles").index(k), format!("triangle {k} names a vertex past the last ({n} vertices, counted from 0)"));
+                return None;
+            }
+            if m.vertices.iter().flatten().any(|x| !x.is_finite()) {
+                c.push(&at.key("vertices_m"), "every vertex must be finite");
+                return None;
+            }
+            let vertices = m.vertices.iter().map(|v| DVec3::from_array(*v) * scale).collect();
+            match SharedShape::trimesh(vertices, m.triangles) {
+                Ok(s) => Some(s),
+                Err(e) => {
+                    c.push(at, format!("not a usable triangle mesh: {e}"));
+                    None
+                }
+            }
+        }
+    }
+}
+
+fn shape_name(s: ShapeName) -> &'static str {
+    match s {
+        ShapeName::HalfSpace => "half_space",
+        ShapeName::Cuboid => "cuboid",
+        ShapeName::Ball => "ball",
+        ShapeName::Convex => "convex",
+        ShapeName::Mesh => "mesh",
+    }
+}
+
+fn scale(c: &mut Check, o: &ObstacleSection, at: &KeyPath) -> f64 {
+    o.scale.map_or(1.0, |s| c.positive(&at.key("scale"), s))
+}
+
+fn mesh_file(c: &mut Check, at: &KeyPath, dir: &Path, f: &str) -> Option<mesh::Mesh> {
+    mesh::read(&dir.join(f)).map_err(|e| c.push(&at.key("file"), e)).ok()
+}
+
+/// Where the shape sits: given outright, or against the edge at the impact pose.
+fn placement(c: &mut Check, o: &ObstacleSection, at: &KeyPath, model: &Model) -> Option<Pose> {
+    let offset = DVec3::from_array(o.offset_m.map_or([0.0; 3], |v| c.finite_all(&at.key("offset_m"), v)));
+    match o.placement {
+        Placement::Absolute => {
+            let Some(p) = o.point_m else {
+                c.push(&at.key("point_m"), "an obstacle placed absolutely needs `point_m` ([x, y, z] in m), or use placement = \"head_on\" with [pose.impact]");
+                return None;
+            };
+            let p = DVec3::from_array(c.finite_all(&at.key("point_m"), p));
+            let r = o.rotation_rad.map_or([0.0; 3], |v| c.finite_all(&at.key("rotation_rad"), v));
+            Some(Pose::from_parts(p + offset, DQuat::from_euler(EulerRot::XYZ, r[0], r[1], r[2])))
+        }
+        Placement::HeadOn => {
+            if o.point_m.is_some() {
+                c.push(&at.key("point_m"), "a head-on obstacle is placed at the impact pose: leave out `point_m` (use `offset_m` to shift it)");
+                return None;
+            }
+            let Some(imp) = &model.impact_pose else {
+                c.push(&at.key("placement"), "placement = \"head_on\" needs the pose given at impact ([pose.impact])");
+                return None;
+            };
+            let n = DVec3::from_array(imp.head_on_normal);
+            if n.length() < 0.5 {
+                c.push(&at.key("placement"), "the edge does not move at the impact pose, so there is no head-on direction: give the drive a rate at impact");
+                return None;
+            }
+            let contact = DVec3::new(imp.edge_m[0], imp.edge_m[1], 0.0);
+            // Local +x is the face's outward normal; the shape extends behind it.
+            let depth = match o.shape {
+                ShapeName::Cuboid => o.half_extents_m.map_or(0.0, |h| h[0]),
+                ShapeName::Ball => o.radius_m.unwrap_or(0.0),
+                ShapeName::HalfSpace => 0.0,
+                ShapeName::Convex | ShapeName::Mesh => {
+                    c.push(&at.key("placement"), "head-on placement is for half_space, cuboid and ball; place convex shapes and meshes with `point_m`");
+                    return None;
+                }
+            };
+            let rotation = DQuat::from_rotation_arc(DVec3::X, n);
+            Some(Pose::from_parts(contact - n * depth + offset, rotation))
+        }
+    }
+}
+
+/// The start state must be computable and must not have the edge inside an obstacle.
+fn check_start(c: &mut Check, model: &Model) {
+    match sim::check_start(model) {
+        Ok(()) => {}
+        Err(e @ sim::SimError::StartsInside { index, .. }) => c.push(&root("obstacle").index(index), e.to_string()),
+        Err(e) => c.push(&root("simulation").key("start"), e.to_string()),
+    }
+}

@@ -1,0 +1,207 @@
+//! The scene file's structure as serde sees it, after `_deg` keys became `_rad` (every unknown key is an error).
+
+use std::collections::BTreeMap;
+
+use serde::Deserialize;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneFile {
+    pub title: Option<String>,
+    pub description: Option<String>,
+    pub simulation: SimulationSection,
+    pub machine: MachineSection,
+    pub pose: PoseSection,
+    #[serde(default)]
+    pub drive: BTreeMap<String, DriveSection>,
+    #[serde(default)]
+    pub obstacle: Vec<ObstacleSection>,
+    #[serde(default)]
+    pub contact: ContactSection,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SimulationSection {
+    pub duration_s: f64,
+    #[serde(default = "default_dt")]
+    pub dt_s: f64,
+    #[serde(default)]
+    pub integrator: IntegratorName,
+    #[serde(default = "default_gravity")]
+    pub gravity_m_per_s2: f64,
+    #[serde(default)]
+    pub start: StartName,
+}
+
+pub const DEFAULT_DT_S: f64 = 1e-5;
+fn default_dt() -> f64 {
+    DEFAULT_DT_S
+}
+fn default_gravity() -> f64 {
+    9.81
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub enum IntegratorName {
+    #[default]
+    Rk4,
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub enum StartName {
+    #[default]
+    Static,
+    Rigid,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MachineSection {
+    #[serde(default)]
+    pub cylinder_law: LawName,
+    pub bucket_width_m: f64,
+    #[serde(default = "default_edge_radius")]
+    pub edge_radius_m: f64,
+    pub links: Vec<LinkSection>,
+}
+
+fn default_edge_radius() -> f64 {
+    0.005
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub enum LawName {
+    #[default]
+    Exact,
+    Linearized,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LinkSection {
+    pub name: String,
+    pub length_m: f64,
+    pub mass_kg: f64,
+    pub inertia_kg_m2: f64,
+    pub com_m: f64,
+    #[serde(default)]
+    pub com_angle_rad: f64,
+    pub cylinder: Option<CylinderSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderSection {
+    pub parent_point_m: [f64; 2],
+    pub child_point_m: [f64; 2],
+    pub stiffness_n_per_m: f64,
+    pub damping_n_s_per_m: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseSection {
+    pub q_rad: Option<Vec<f64>>,
+    pub impact: Option<ImpactSection>,
+    pub phidot_rad_per_s: Option<Vec<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpactSection {
+    pub edge_m: [f64; 2],
+    pub bucket_angle_rad: f64,
+    #[serde(default)]
+    pub elbow: Elbow,
+    pub approach_s: f64,
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Elbow {
+    /// The arm folded under the boom (`q2 < 0`).
+    #[default]
+    Up,
+    Down,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DriveSection {
+    pub t_s: Vec<f64>,
+    pub rate_rad_per_s: Vec<f64>,
+}
+
+#[derive(Debug, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapeName {
+    HalfSpace,
+    Cuboid,
+    Ball,
+    Convex,
+    Mesh,
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    #[default]
+    Absolute,
+    HeadOn,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleSection {
+    pub name: Option<String>,
+    pub shape: ShapeName,
+    #[serde(default)]
+    pub placement: Placement,
+    pub point_m: Option<[f64; 3]>,
+    pub normal: Option<[f64; 3]>,
+    pub rotation_rad: Option<[f64; 3]>,
+    pub offset_m: Option<[f64; 3]>,
+    pub half_extents_m: Option<[f64; 3]>,
+    pub radius_m: Option<f64>,
+    pub points_m: Option<Vec<[f64; 3]>>,
+    pub vertices_m: Option<Vec<[f64; 3]>>,
+    pub triangles: Option<Vec<[u32; 3]>>,
+    pub file: Option<String>,
+    pub scale: Option<f64>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactSection {
+    #[serde(default = "default_restitution")]
+    pub restitution: f64,
+    #[serde(default)]
+    pub strikes: StrikesName,
+    #[serde(default = "default_rest_speed")]
+    pub rest_speed_m_per_s: f64,
+}
+
+impl Default for ContactSection {
+    fn default() -> Self {
+        Self { restitution: default_restitution(), strikes: StrikesName::default(), rest_speed_m_per_s: default_rest_speed() }
+    }
+}
+
+fn default_restitution() -> f64 {
+    0.8
+}
+fn default_rest_speed() -> f64 {
+    0.01
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy)]
+#[serde(rename_all = "snake_case")]
+pub enum StrikesName {
+    #[default]
+    First,
+    All,
+}

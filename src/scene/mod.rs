@@ -1,0 +1,122 @@
+//! Scene files: TOML read, `_deg` keys converted, `--set` overrides applied, checked and turned into a [`Model`].
+
+mod build;
+mod error;
+mod file;
+mod geometry;
+mod keys;
+mod mesh;
+
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+pub use error::{Problem, SceneError};
+pub use file::DEFAULT_DT_S;
+use keys::KeyPath;
+use toml::{Table, Value};
+
+use crate::model::Model;
+
+/// A `--set KEY=VALUE` override: VALUE is read as TOML, a bare word as a string.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Override {
+    pub arg: String,
+    key: KeyPath,
+    value: Value,
+}
+
+impl FromStr for Override {
+    type Err = String;
+    fn from_str(arg: &str) -> Result<Self, String> {
+        let Some((key, value)) = arg.split_once('=') else {
+            return Err(format!("`{arg}` is not KEY=VALUE (for example contact.restitution=0.6)"));
+        };
+        let key = KeyPath::parse(key.trim())?;
+        Ok(Self { arg: arg.to_string(), key, value: keys::parse_override_value(value.trim()) })
+    }
+}
+
+/// A scene's text and where it came from, for messages and for files it names.
+pub struct Source<'a> {
+    pub text: &'a str,
+    /// The scene's path; meshes it names are found next to it.
+    pub path: &'a Path,
+}
+
+/// Reads, checks and builds the scene at `path`.
+pub fn load(path: &Path, overrides: &[Override]) -> Result<Model, SceneError> {
+    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })?;
+    from_source(&Source { text: &text, path }, overrides)
+}
+
+/// Checks and builds a scene from its text.
+pub fn from_source(src: &Source<'_>, overrides: &[Override]) -> Result<Model, SceneError> {
+    let file_name = src.path.display().to_string();
+    let invalid = |problems: Vec<Problem>| SceneError::Invalid { file: file_name.clone(), problems };
+    let mut table: Table = toml::from_str(src.text).map_err(|e| {
+        invalid(vec![Problem {
+            line_col: e.span().map(|s| keys::line_col(src.text, s.start)),
+            key: String::new(),
+            message: e.message().trim().to_string(),
+            set_by: None,
+        }])
+    })?;
+    let locate = |key: &KeyPath, message: String| -> Problem {
+        let set_by = overrides.iter().rev().find(|o| o.key.covers(key)).map(|o| o.arg.clone());
+        let line_col = match set_by {
+            Some(_) => None,
+            None => keys::locate(src.text, key).map(|s| keys::line_col(src.text, s.start)),
+        };
+        Problem { line_col, key: key.to_string(), message, set_by }
+    };
+    keys::degrees_to_radians(&mut table, &KeyPath::default()).map_err(|(k, m)| invalid(vec![locate(&k, m)]))?;
+    for o in overrides {
+        apply_override(&mut table, o)?;
+    }
+    let parsed: file::SceneFile = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+        let key = serde_path(e.path());
+        invalid(vec![locate(&key, serde_message(&e.inner().to_string()))])
+    })?;
+    let name = src.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+    let dir = src.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    build::build(parsed, name, &dir).map_err(|problems| invalid(problems.into_iter().map(|(k, m)| locate(&k, m)).collect()))
+}
+
+fn apply_override(table: &mut Table, o: &Override) -> Result<(), SceneError> {
+    let mut key = o.key.clone();
+    let mut value = o.value.clone();
+    // `--set pose.q_deg=[...]` lands on the radians key the file's degrees became.
+    if let Some(keys::Seg::Key(last)) = key.0.last_mut()
+        && let Some(rad) = keys::radians_name(last)
+    {
+        keys::to_radians(&mut value).map_err(|()| SceneError::Override {
+            arg: o.arg.clone(),
+            message: format!("`{last}` is in degrees: give a number or an array of numbers"),
+        })?;
+        *last = rad;
+    }
+    keys::set(table, &key, value).map_err(|message| SceneError::Override { arg: o.arg.clone(), message })
+}
+
+fn serde_path(path: &serde_path_to_error::Path) -> KeyPath {
+    use serde_path_to_error::Segment;
+    KeyPath(
+        path.iter()
+            .filter_map(|s| match s {
+                Segment::Seq { index } => Some(keys::Seg::Index(*index)),
+                Segment::Map { key } => Some(keys::Seg::Key(key.clone())),
+                Segment::Enum { variant } => Some(keys::Seg::Key(variant.clone())),
+                Segment::Unknown => None,
+            })
+            .collect(),
+    )
+}
+
+/// serde names fields as they are after `_deg` became `_rad`; say so where it matters.
+fn serde_message(msg: &str) -> String {
+    if msg.contains("_rad") && msg.contains("expected") && msg.contains("unknown field") {
+        format!("{msg} (any `_rad` key may be given in degrees as `_deg`)")
+    } else {
+        msg.to_string()
+    }
+}

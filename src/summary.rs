@@ -1,0 +1,188 @@
+//! The run summary: impacts, peak deflection rates and the energy ledger, as readable text and as JSON.
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use crate::model::{CylinderLaw, Model, Strikes};
+use crate::sim::RunOutput;
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct Summary {
+    pub scene: String,
+    pub title: String,
+    pub duration_s: f64,
+    pub dt_s: f64,
+    pub steps: u64,
+    pub links: Vec<String>,
+    pub impacts: Vec<ImpactSummary>,
+    pub releases: Vec<ReleaseSummary>,
+    pub phidot_min_rad_per_s: Vec<f64>,
+    pub phidot_max_rad_per_s: Vec<f64>,
+    pub cylinder_force_max_n: Vec<f64>,
+    pub energy: EnergySummary,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ImpactSummary {
+    pub t_s: f64,
+    pub obstacle: String,
+    pub point_m: [f64; 3],
+    pub normal: [f64; 3],
+    pub vn_before_m_per_s: f64,
+    pub vn_after_m_per_s: f64,
+    pub restitution: f64,
+    pub effective_mass_kg: f64,
+    pub impulse_n_s: f64,
+    pub energy_lost_j: f64,
+    pub phidot_jump_rad_per_s: Vec<f64>,
+    pub holds: bool,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct ReleaseSummary {
+    pub t_s: f64,
+    pub obstacle: String,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct EnergySummary {
+    pub initial_j: f64,
+    pub final_j: f64,
+    pub max_ledger_error_j: f64,
+    /// The error relative to the energy in play (kinetic + spring + dissipated + drive work).
+    pub max_ledger_error_relative: f64,
+    pub kinetic_final_j: f64,
+    pub spring_final_j: f64,
+    pub gravity_final_j: f64,
+    pub damper_loss_j: f64,
+    pub impact_loss_j: f64,
+    pub drive_work_j: f64,
+    pub contact_work_j: f64,
+}
+
+impl Summary {
+    pub fn new(scene: &str, model: &Model, out: &RunOutput) -> Self {
+        let obstacle = |i: usize| model.obstacles.get(i).map_or_else(|| format!("#{i}"), |o| o.name.clone());
+        let last = &out.last.ledger;
+        Self {
+            scene: scene.to_string(),
+            title: model.title.clone(),
+            duration_s: model.sim.duration_s,
+            dt_s: model.sim.dt_s,
+            steps: out.steps,
+            links: model.machine.links.iter().map(|l| l.name.clone()).collect(),
+            impacts: out
+                .impacts
+                .iter()
+                .map(|e| ImpactSummary {
+                    t_s: e.t_s,
+                    obstacle: obstacle(e.obstacle),
+                    point_m: e.point_m,
+                    normal: e.normal,
+                    vn_before_m_per_s: e.vn_before_m_per_s,
+                    vn_after_m_per_s: e.vn_after_m_per_s,
+                    restitution: e.restitution,
+                    effective_mass_kg: e.effective_mass_kg,
+                    impulse_n_s: e.impulse_n_s,
+                    energy_lost_j: e.energy_lost_j,
+                    phidot_jump_rad_per_s: e.phidot_jump(),
+                    holds: e.holds,
+                })
+                .collect(),
+            releases: out.releases.iter().map(|r| ReleaseSummary { t_s: r.t_s, obstacle: obstacle(r.obstacle) }).collect(),
+            phidot_min_rad_per_s: out.phidot_min.clone(),
+            phidot_max_rad_per_s: out.phidot_max.clone(),
+            cylinder_force_max_n: out.force_max_n.clone(),
+            energy: EnergySummary {
+                initial_j: out.initial.ledger.total_j(),
+                final_j: last.total_j(),
+                max_ledger_error_j: out.max_ledger_error_j,
+                max_ledger_error_relative: out.relative_ledger_error(),
+                kinetic_final_j: last.kinetic_j,
+                spring_final_j: last.spring_j,
+                gravity_final_j: last.gravity_j,
+                damper_loss_j: last.damper_loss_j,
+                impact_loss_j: last.impact_loss_j,
+                drive_work_j: last.drive_work_j,
+                contact_work_j: last.contact_work_j,
+            },
+        }
+    }
+
+    pub fn to_json(&self) -> String {
+        serde_json::to_string_pretty(self).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+    }
+
+    /// The summary as a person reads it.
+    pub fn to_text(&self, model: &Model) -> String {
+        let mut s = String::new();
+        let law = match model.machine.cylinder_law {
+            CylinderLaw::Exact => "exact",
+            CylinderLaw::Linearized => "linearized",
+        };
+        let strikes = match model.contact.strikes {
+            Strikes::First => "first",
+            Strikes::All => "all",
+        };
+        let _ = writeln!(s, "{} — {}", self.scene, self.title);
+        let _ = writeln!(
+            s,
+            "  {} links ({}), {law} cylinders; RK4, dt = {:e} s, {} steps over {} s; restitution k = {}, strikes = {strikes}",
+            self.links.len(),
+            self.links.join(", "),
+            self.dt_s,
+            self.steps,
+            self.duration_s,
+            model.contact.restitution
+        );
+        if self.impacts.is_empty() {
+            let _ = writeln!(s, "  no impact");
+        }
+        for (i, e) in self.impacts.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "  impact {} at t = {:.9} s on `{}`{}: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J",
+                i + 1,
+                e.t_s,
+                e.obstacle,
+                if e.holds { " (holds)" } else { "" },
+                e.vn_before_m_per_s,
+                e.vn_after_m_per_s,
+                e.restitution,
+                e.impulse_n_s,
+                e.energy_lost_j
+            );
+            let _ = writeln!(
+                s,
+                "    at ({:.4}, {:.4}, {:.4}) m, normal ({:.4}, {:.4}, {:.4}); effective mass {:.2} kg",
+                e.point_m[0], e.point_m[1], e.point_m[2], e.normal[0], e.normal[1], e.normal[2], e.effective_mass_kg
+            );
+            let jumps: Vec<String> = self.links.iter().zip(&e.phidot_jump_rad_per_s).map(|(n, j)| format!("{n} {j:+.5}")).collect();
+            let _ = writeln!(s, "    jump of deflection rate φ̇ [rad/s]: {}", jumps.join(", "));
+        }
+        for r in &self.releases {
+            let _ = writeln!(s, "  released from `{}` at t = {:.6} s", r.obstacle, r.t_s);
+        }
+        let _ = writeln!(s, "  deflection rate φ̇ over the run [rad/s], and peak cylinder force:");
+        for (i, n) in self.links.iter().enumerate() {
+            let _ = writeln!(
+                s,
+                "    {n:<10} min {:+.5}  max {:+.5}   |F| ≤ {:.4e} N",
+                self.phidot_min_rad_per_s[i], self.phidot_max_rad_per_s[i], self.cylinder_force_max_n[i]
+            );
+        }
+        let e = &self.energy;
+        let _ = writeln!(
+            s,
+            "  energy [J]: kinetic {:.4}, spring {:.4}; dissipated {:.4} in dampers, {:.4} in impacts; drive work {:+.4}",
+            e.kinetic_final_j, e.spring_final_j, e.damper_loss_j, e.impact_loss_j, e.drive_work_j
+        );
+        let _ = writeln!(
+            s,
+            "  ledger: total {:.6} → {:.6} J, largest error {:.3e} J ({:.2e} of the energy in play)",
+            e.initial_j, e.final_j, e.max_ledger_error_j, e.max_ledger_error_relative
+        );
+        s
+    }
+}
