@@ -5,7 +5,7 @@ use std::path::Path;
 
 use parry3d_f64::glamx::{DQuat, DVec3, EulerRot};
 use parry3d_f64::math::Pose;
-use parry3d_f64::shape::SharedShape;
+use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 
 use super::file::*;
 use super::geometry::inverse_kinematics;
@@ -454,7 +454,9 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, dir: &Path) -> Option
                 return None;
             }
             let vertices = m.vertices.iter().map(|v| DVec3::from_array(*v) * scale).collect();
-            match SharedShape::trimesh(vertices, m.triangles) {
+            // Oriented, so that the collision layer can tell which side of the surface the edge is on.
+            let flags = TriMeshFlags::ORIENTED | TriMeshFlags::MERGE_DUPLICATE_VERTICES;
+            match SharedShape::trimesh_with_flags(vertices, m.triangles, flags) {
                 Ok(s) => Some(s),
                 Err(e) => {
                     c.push(at, format!("not a usable triangle mesh: {e}"));

@@ -13,7 +13,7 @@ impl<const N: usize> Simulation<'_, N> {
     pub(super) fn impact(&mut self, i: usize) -> Result<Option<ImpactEvent>, SimError> {
         let d = self.derivative_here()?;
         let chain = &self.system.chain;
-        let Some(c) = self.edge.contact(d.kin.edge, &self.model.obstacles[i])? else {
+        let Some(c) = self.edge.contact_for_report(d.kin.edge, &self.model.obstacles[i])? else {
             return Ok(None);
         };
         let n2 = [c.normal[0], c.normal[1]];

@@ -330,7 +330,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         let edge = self.derivative_here()?.kin.edge;
         let mut kept = Vec::with_capacity(self.holds.len());
         for hold in &self.holds {
-            if let Some(c) = self.edge.contact(edge, &self.model.obstacles[hold.obstacle])? {
+            if let Some(c) = self.edge.contact_for_report(edge, &self.model.obstacles[hold.obstacle])? {
                 kept.push(Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold });
             }
         }
