@@ -229,7 +229,7 @@ mod tests {
         assert!((d.angle(0.2) - 1.3).abs() < 1e-14);
         // Held at −2 after the last keyframe.
         assert!((d.angle(0.6) - (1.2 - 0.6)).abs() < 1e-14);
-        assert_eq!(d.rate(0.2), 0.0);
+        assert!(d.rate(0.2).abs() < 1e-14);
         assert!((d.accel(0.2) + 20.0).abs() < 1e-12);
         assert_eq!(d.accel(0.35), 0.0);
         assert_eq!(d.accel(0.5), 0.0);

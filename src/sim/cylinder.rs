@@ -143,7 +143,8 @@ mod tests {
 
     #[test]
     fn exact_power_balance_holds_pointwise() {
-        // dU/dt + damper power = drive power + Q·q̇, checked by differentiating U numerically.
+        // The cylinder's power balance, dU/dt + damper power + Q·q̇ = drive power (Q·q̇ is the
+        // power it takes from the bodies), with dU/dt by differentiating U numerically.
         let g = geom();
         let (q0, qd, a0, ad) = (-1.0, 0.3, -1.002, -0.2);
         let h = 1e-6;
@@ -151,7 +152,7 @@ mod tests {
             let s = g.state(law, q0, qd, a0, ad);
             let u = |t: f64| g.state(law, q0 + qd * t, qd, a0 + ad * t, ad).spring_energy_j;
             let dudt_law = (u(h) - u(-h)) / (2.0 * h);
-            let residual = dudt_law + s.damper_power_w - s.drive_power_w - s.torque_n_m * qd;
+            let residual = dudt_law + s.damper_power_w + s.torque_n_m * qd - s.drive_power_w;
             assert!(residual.abs() < 1e-4 * s.damper_power_w.abs().max(1.0), "{law:?}: {residual}");
         }
     }

@@ -1,0 +1,73 @@
+//! Helpers shared by the integration tests: loading bundled and inline scenes, running them.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use koparka::model::Model;
+use koparka::scene::{self, Override, SceneError, Source};
+use koparka::sim::{self, NoObserver, Observer, RunOutput, Sample};
+
+pub fn scenes_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
+}
+
+/// Every bundled scene file.
+pub fn bundled_scenes() -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(scenes_dir())
+        .expect("scenes/ exists")
+        .map(|e| e.expect("readable entry").path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    v.sort();
+    assert!(v.len() >= 5, "the paper's three cases and at least two of our own");
+    v
+}
+
+pub fn overrides(list: &[&str]) -> Vec<Override> {
+    list.iter().map(|s| s.parse().expect("valid override")).collect()
+}
+
+pub fn load(name: &str, sets: &[&str]) -> Model {
+    scene::load(&scenes_dir().join(name), &overrides(sets)).unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+/// A scene written in the test, as if it were a file in scenes/ (so meshes resolve there).
+pub fn inline(text: &str) -> Result<Model, SceneError> {
+    scene::from_source(&Source { text, path: &scenes_dir().join("inline-test.toml") }, &[])
+}
+
+pub fn run(model: &Model) -> RunOutput {
+    sim::run(model, &mut NoObserver).unwrap_or_else(|e| panic!("{}: {e}", model.name))
+}
+
+/// Runs and keeps every sample.
+pub fn run_samples(model: &Model) -> (RunOutput, Vec<Sample>) {
+    struct Keep(Vec<Sample>);
+    impl Observer for Keep {
+        fn sample(&mut self, s: &Sample) {
+            self.0.push(*s);
+        }
+    }
+    let mut keep = Keep(Vec::new());
+    let out = sim::run(model, &mut keep).unwrap_or_else(|e| panic!("{}: {e}", model.name));
+    (out, keep.0)
+}
+
+/// Case a's text with its `[drive.*]` and `[[obstacle]]` tables removed, for experiments on the bare machine.
+pub fn case_a_machine_only() -> String {
+    let text = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml")).unwrap();
+    let mut out = String::new();
+    let mut skipping = false;
+    for line in text.lines() {
+        let header = line.trim_start().starts_with('[');
+        if header {
+            skipping = line.starts_with("[drive.") || line.starts_with("[[obstacle]]") || line.starts_with("[contact]");
+        }
+        if !skipping {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    out
+}
