@@ -71,9 +71,9 @@ pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problem
     let sim_settings = simulation(&mut c, &file.simulation);
     let machine = machine(&mut c, &file.machine);
     let contact = contact(&mut c, &file.contact);
+    let drive_rates = drive(&mut c, &file, &machine, sim_settings.duration_s);
     c.done()?;
     let n = machine.links.len();
-    let drive_rates = drive(&mut c, &file, &machine, sim_settings.duration_s);
     let phidot = match &file.pose.phidot_rad_per_s {
         Some(v) => {
             let at = root("pose").key("phidot_rad_per_s");
@@ -221,7 +221,7 @@ fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> V
             c.push(&at, format!("link `{joint}` has no cylinder, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"));
         }
         if d.t_s.is_empty() || d.t_s.len() != d.rate_rad_per_s.len() {
-            c.push(&at, format!("t_s and rate_rad_per_s need the same number (≥ 1) of entries; they have {} and {}", d.t_s.len(), d.rate_rad_per_s.len()));
+            c.push(&at.key("rate_rad_per_s"), format!("t_s and rate_rad_per_s need the same number (≥ 1) of entries; they have {} and {}", d.t_s.len(), d.rate_rad_per_s.len()));
             continue;
         }
         for (k, (&t, &r)) in d.t_s.iter().zip(&d.rate_rad_per_s).enumerate() {

@@ -75,7 +75,7 @@ pub fn from_source(src: &Source<'_>, overrides: &[Override]) -> Result<Model, Sc
     }
     let parsed: file::SceneFile = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
         let key = serde_path(e.path());
-        invalid(vec![locate(&key, serde_message(&e.inner().to_string()))])
+        invalid(vec![locate(&key, serde_message(e.inner().message()))])
     })?;
     let name = src.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
     let dir = src.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
@@ -112,11 +112,12 @@ fn serde_path(path: &serde_path_to_error::Path) -> KeyPath {
     )
 }
 
-/// serde names fields as they are after `_deg` became `_rad`; say so where it matters.
+/// serde names fields as they are after `_deg` became `_rad`: where the unknown key was one of
+/// those, say how the file spelled it.
 fn serde_message(msg: &str) -> String {
-    if msg.contains("_rad") && msg.contains("expected") && msg.contains("unknown field") {
-        format!("{msg} (any `_rad` key may be given in degrees as `_deg`)")
-    } else {
-        msg.to_string()
+    let unknown = msg.strip_prefix("unknown field `").and_then(|rest| rest.split('`').next());
+    match unknown {
+        Some(key) if key.contains("_rad") => format!("{msg} (the file's `{}` is read as `{key}`)", key.replacen("_rad", "_deg", 1)),
+        _ => msg.to_string(),
     }
 }

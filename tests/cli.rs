@@ -1,0 +1,120 @@
+//! The `koparka` command as a user runs it: `run` with `--set` and `--summary`, `check`, exit codes and messages.
+
+mod common;
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use common::scenes_dir;
+use serde_json::Value;
+
+fn koparka(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("koparka-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
+    let json = temp("case_a.json");
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--summary", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = text(&o);
+    for needle in ["impact 1 at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket"] {
+        assert!(out.contains(needle), "`{needle}` missing from:\n{out}");
+    }
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in ["scene", "duration_s", "dt_s", "steps", "impacts", "phidot_min_rad_per_s", "phidot_max_rad_per_s", "energy"] {
+        assert!(v.get(key).is_some(), "summary lacks `{key}`");
+    }
+    assert_eq!(v["steps"], 10000);
+    assert_eq!(v["dt_s"], 1e-5);
+    let imp = &v["impacts"][0];
+    for key in ["t_s", "vn_before_m_per_s", "vn_after_m_per_s", "impulse_n_s", "energy_lost_j"] {
+        assert!(imp[key].as_f64().is_some(), "impact lacks `{key}`");
+    }
+    for (key, len) in [("point_m", 3), ("normal", 3), ("phidot_jump_rad_per_s", 3)] {
+        assert_eq!(imp[key].as_array().map(Vec::len), Some(len), "impact `{key}`");
+    }
+    for key in ["phidot_min_rad_per_s", "phidot_max_rad_per_s"] {
+        assert_eq!(v[key].as_array().map(Vec::len), Some(3));
+    }
+    for key in ["initial_j", "final_j", "max_ledger_error_j"] {
+        assert!(v["energy"][key].as_f64().is_some(), "energy lacks `{key}`");
+    }
+    let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
+    assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.8 * vn).abs() < 1e-9 * vn.abs());
+}
+
+#[test]
+fn set_overrides_the_named_keys() {
+    let json = temp("overrides.json");
+    let o = koparka(&[
+        "run",
+        "scenes/krajewski2012_case_a.toml",
+        "--set",
+        "contact.restitution=0.6",
+        "--set",
+        "contact.strikes=all",
+        "--set",
+        "simulation.dt_s=2e-5",
+        "--set",
+        "simulation.duration_s=0.05",
+        "--set",
+        "machine.cylinder_law=linearized",
+        "--summary",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let out = text(&o);
+    assert!(out.contains("linearized cylinders") && out.contains("strikes = all") && out.contains("k = 0.6"), "{out}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["steps"], 2500);
+    assert_eq!(v["duration_s"], 0.05);
+    let imp = &v["impacts"][0];
+    let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
+    assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.6 * vn).abs() < 1e-9 * vn.abs());
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_a_message() {
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--set", "contact.strikes=sometimes"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--set contact.strikes=sometimes"), "{}", text(&o));
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--set", "no-equals"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("KEY=VALUE"), "{}", text(&o));
+    let o = koparka(&["run", "scenes/does-not-exist.toml"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("cannot read scene file scenes/does-not-exist.toml"), "{}", text(&o));
+    let bad = temp("bad.toml");
+    std::fs::write(&bad, "[simulation]\nduration_s = -1\n").unwrap();
+    let o = koparka(&["check", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("bad.toml"), "{}", text(&o));
+}
+
+#[test]
+fn every_bundled_scene_passes_check() {
+    let mut args = vec!["check".to_string()];
+    for p in common::bundled_scenes() {
+        args.push(p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap().to_str().unwrap().trim_start_matches('/').to_string());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = koparka(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(text(&o).matches(": ok").count(), args.len() - 1);
+    assert!(scenes_dir().join("trench.obj").exists());
+}
