@@ -95,9 +95,9 @@ impl Edge {
         Ok(Some(c))
     }
 
-    /// Signed gap only, `+∞` when far.
+    /// Signed gap only; when farther than the prediction distance, that distance (a lower bound).
     pub fn gap(&self, edge_xy: [f64; 2], obstacle: &Obstacle) -> Result<f64, UnsupportedShape> {
-        Ok(self.contact(edge_xy, obstacle)?.map_or(f64::INFINITY, |c| c.gap_m))
+        Ok(self.contact(edge_xy, obstacle)?.map_or(PREDICTION_M, |c| c.gap_m))
     }
 }
 
@@ -166,8 +166,8 @@ mod tests {
     }
 
     #[test]
-    fn far_obstacles_have_infinite_gap() {
+    fn far_obstacles_report_the_prediction_distance_as_a_lower_bound() {
         let o = obstacle(SharedShape::cuboid(0.5, 0.5, 0.5), Pose::translation(10.0, 0.0, 0.0));
-        assert_eq!(edge().gap([0.0, 0.0], &o).unwrap(), f64::INFINITY);
+        assert_eq!(edge().gap([0.0, 0.0], &o).unwrap(), PREDICTION_M);
     }
 }

@@ -139,7 +139,12 @@ impl DriveProfile {
 
     /// Working angle at time `t`: the exact integral of the piecewise-linear rate from 0.
     pub fn angle(&self, t: f64) -> f64 {
-        self.a0_rad + self.integral(0.0, t)
+        match self.keyframes[..] {
+            // The common case, a constant rate, without the general integral's bookkeeping.
+            [] => self.a0_rad,
+            [(_, r)] => self.a0_rad + r * t,
+            _ => self.a0_rad + self.integral(0.0, t),
+        }
     }
 
     /// ∫ rate dt from `t0` to `t1` (`t0 ≤ t1`), exact for the piecewise-linear rate.

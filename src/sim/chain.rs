@@ -2,8 +2,8 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::cylinder::{CylinderGeom, CylinderState};
-use crate::model::{CylinderLaw, Machine};
+use super::cylinder::{CylinderGeom, CylinderState, Length};
+use crate::model::{CylinderLaw, DriveProfile, Machine};
 
 pub type Vector<const N: usize> = SVector<f64, N>;
 pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
@@ -32,16 +32,24 @@ pub struct Chain<const N: usize> {
     pub inertia: [f64; N],
     pub com: [f64; N],
     pub com_angle: [f64; N],
+    /// `(sin ε_i, cos ε_i)`.
+    com_angle_sc: [(f64, f64); N],
     pub cylinders: [Option<CylinderGeom>; N],
     pub law: CylinderLaw,
     pub gravity: f64,
 }
 
-/// Positions of every body at one configuration.
+/// Positions of every body at one configuration, with the trigonometry the dynamics reuses.
 #[derive(Clone, Copy, Debug)]
 pub struct Kinematics<const N: usize> {
     /// Absolute link angles θ.
     pub theta: [f64; N],
+    /// `(sin θ_i, cos θ_i)`.
+    pub sc: [(f64, f64); N],
+    /// `(sin, cos)` of θ_i + ε_i, the direction of the centre of mass.
+    pub sc_com: [(f64, f64); N],
+    /// `(sin q_i, cos q_i)` of the relative joint angles.
+    pub sc_joint: [(f64, f64); N],
     /// Proximal joint of each link (world x, y).
     pub joint: [[f64; 2]; N],
     pub com: [[f64; 2]; N],
@@ -59,6 +67,7 @@ impl<const N: usize> Chain<N> {
             inertia: std::array::from_fn(|i| links[i].inertia_kg_m2),
             com: std::array::from_fn(|i| links[i].com_m),
             com_angle: std::array::from_fn(|i| links[i].com_angle_rad),
+            com_angle_sc: std::array::from_fn(|i| links[i].com_angle_rad.sin_cos()),
             cylinders: std::array::from_fn(|i| {
                 let pivot = if i == 0 { [0.0, 0.0] } else { [links[i - 1].length_m, 0.0] };
                 links[i].cylinder.as_ref().map(|c| CylinderGeom::new(c, pivot))
@@ -69,21 +78,34 @@ impl<const N: usize> Chain<N> {
     }
 
     pub fn kinematics(&self, q: &Vector<N>) -> Kinematics<N> {
-        let mut theta = [0.0; N];
-        let mut joint = [[0.0; 2]; N];
-        let mut com = [[0.0; 2]; N];
+        let mut k = Kinematics {
+            theta: [0.0; N],
+            sc: [(0.0, 1.0); N],
+            sc_com: [(0.0, 1.0); N],
+            sc_joint: [(0.0, 1.0); N],
+            joint: [[0.0; 2]; N],
+            com: [[0.0; 2]; N],
+            edge: [0.0; 2],
+        };
         let mut acc = 0.0;
         let mut p = [0.0, 0.0];
+        let mut prev = (0.0, 1.0);
         for i in 0..N {
             acc += q[i];
-            theta[i] = acc;
-            joint[i] = p;
-            let (s, c) = (acc + self.com_angle[i]).sin_cos();
-            com[i] = [p[0] + self.com[i] * c, p[1] + self.com[i] * s];
             let (s, c) = acc.sin_cos();
+            let (se, ce) = self.com_angle_sc[i];
+            k.theta[i] = acc;
+            k.sc[i] = (s, c);
+            k.sc_com[i] = (s * ce + c * se, c * ce - s * se);
+            // q_i = θ_i − θ_{i−1}, by the difference formulas rather than another sin_cos.
+            k.sc_joint[i] = (s * prev.1 - c * prev.0, c * prev.1 + s * prev.0);
+            prev = (s, c);
+            k.joint[i] = p;
+            k.com[i] = [p[0] + self.com[i] * k.sc_com[i].1, p[1] + self.com[i] * k.sc_com[i].0];
             p = [p[0] + self.length[i] * c, p[1] + self.length[i] * s];
         }
-        Kinematics { theta, joint, com, edge: p }
+        k.edge = p;
+        k
     }
 
     /// The edge's planar Jacobian: column j is `ẑ × (K − J_j)`.
@@ -97,7 +119,7 @@ impl<const N: usize> Chain<N> {
         let mut a = [0.0, 0.0];
         for i in 0..N {
             w += qd[i];
-            let (s, c) = k.theta[i].sin_cos();
+            let (s, c) = k.sc[i];
             a[0] -= self.length[i] * w * w * c;
             a[1] -= self.length[i] * w * w * s;
         }
@@ -132,7 +154,7 @@ impl<const N: usize> Chain<N> {
         let mut chain_acc = [0.0, 0.0];
         for i in 0..N {
             w += qd[i];
-            let (s, c) = (k.theta[i] + self.com_angle[i]).sin_cos();
+            let (s, c) = k.sc_com[i];
             let a = [
                 chain_acc[0] - self.com[i] * w * w * c,
                 chain_acc[1] - self.com[i] * w * w * s + self.gravity,
@@ -140,7 +162,7 @@ impl<const N: usize> Chain<N> {
             for j in 0..=i {
                 h[j] += self.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
             }
-            let (s, c) = k.theta[i].sin_cos();
+            let (s, c) = k.sc[i];
             chain_acc[0] -= self.length[i] * w * w * c;
             chain_acc[1] -= self.length[i] * w * w * s;
         }
@@ -156,19 +178,45 @@ impl<const N: usize> Chain<N> {
         (0..N).map(|i| self.mass[i] * self.gravity * k.com[i][1]).sum()
     }
 
-    /// Every cylinder's state; a free hinge gives the default (all zero).
-    pub fn cylinders(
-        &self,
-        q: &Vector<N>,
-        qd: &Vector<N>,
-        a: &Vector<N>,
-        ad: &Vector<N>,
-    ) -> [CylinderState; N] {
+    /// Every cylinder's state at configuration `k` (rates `qd`) with the drive at `drive`; a free hinge gives all zero.
+    pub fn cylinders(&self, k: &Kinematics<N>, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
         std::array::from_fn(|i| match &self.cylinders[i] {
-            Some(c) => c.state(self.law, q[i], qd[i], a[i], ad[i]),
+            Some(c) => {
+                let (s, co) = k.sc_joint[i];
+                let now = c.length_trig(s, co);
+                c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i])
+            }
             None => CylinderState::default(),
         })
     }
+
+    /// Working angles, their rates and the cylinders' rest lengths at time `t`.
+    pub fn drive_state(&self, drive: &[DriveProfile], t: f64) -> DriveState<N> {
+        let a = Vector::<N>::from_fn(|i, _| drive[i].angle(t));
+        DriveState {
+            a,
+            ad: Vector::<N>::from_fn(|i, _| drive[i].rate(t)),
+            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length(a[i]))),
+        }
+    }
+
+    /// The drive frozen at working angles `a`: no motion.
+    pub fn held_at(&self, a: &Vector<N>) -> DriveState<N> {
+        DriveState {
+            a: *a,
+            ad: Vector::<N>::zeros(),
+            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length(a[i]))),
+        }
+    }
+}
+
+/// The drive at one instant, with what the cylinders need of it.
+#[derive(Clone, Copy, Debug)]
+pub struct DriveState<const N: usize> {
+    pub a: Vector<N>,
+    pub ad: Vector<N>,
+    /// Each cylinder's rest length `L(a)` and its derivatives.
+    pub rest: [Length; N],
 }
 
 #[cfg(test)]

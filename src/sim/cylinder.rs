@@ -14,7 +14,7 @@ pub struct CylinderGeom {
 }
 
 /// `L(q)` and its first two derivatives with respect to the joint angle.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Length {
     pub l: f64,
     pub d1: f64,
@@ -54,6 +54,11 @@ impl CylinderGeom {
     /// Length at joint angle `q`: `r(q) = pivot + R(q)·b − a`, `L = |r|`.
     pub fn length(&self, q: f64) -> Length {
         let (s, c) = q.sin_cos();
+        self.length_trig(s, c)
+    }
+
+    /// [`Self::length`] from `sin q` and `cos q`.
+    pub fn length_trig(&self, s: f64, c: f64) -> Length {
         let [bx, by] = self.child_point;
         // R(q)·b and its derivative ẑ × R(q)·b.
         let rbx = c * bx - s * by;
@@ -70,26 +75,24 @@ impl CylinderGeom {
         Length { l, d1, d2 }
     }
 
-    /// Forces, energy and power at joint angle `q`, rate `qd`, working angle `a`, rate `ad`.
-    pub fn state(&self, law: CylinderLaw, q: f64, qd: f64, a: f64, ad: f64) -> CylinderState {
-        let rest = self.length(a);
-        let (length_m, delta, delta_rate, lever, drive_extra) = match law {
-            CylinderLaw::Exact => {
-                let now = self.length(q);
-                (now.l, now.l - rest.l, now.d1 * qd - rest.d1 * ad, now.d1, 0.0)
-            }
+    /// Forces, energy and power with the cylinder at `now = L(q)` and its rest length `rest = L(a)`,
+    /// the joint at `q`, rate `qd`, the drive at `a`, rate `ad`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn state(&self, law: CylinderLaw, now: Length, rest: Length, q: f64, qd: f64, a: f64, ad: f64) -> CylinderState {
+        let (delta, delta_rate, lever, drive_extra) = match law {
+            CylinderLaw::Exact => (now.l - rest.l, now.d1 * qd - rest.d1 * ad, now.d1, 0.0),
             CylinderLaw::Linearized => {
                 let phi = q - a;
                 let delta = rest.d1 * phi;
                 // The stiffness seen by the joint, K·L'(a)², changes as the drive moves;
                 // that is work the drive does, and the ledger must count it.
                 let extra = self.stiffness * delta * rest.d2 * ad * phi;
-                (self.length(q).l, delta, rest.d1 * (qd - ad), rest.d1, extra)
+                (delta, rest.d1 * (qd - ad), rest.d1, extra)
             }
         };
         let force = self.stiffness * delta + self.damping * delta_rate;
         CylinderState {
-            length_m,
+            length_m: now.l,
             delta_m: delta,
             delta_rate_m_per_s: delta_rate,
             force_n: force,
@@ -104,6 +107,11 @@ impl CylinderGeom {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The state at joint angle `q` with the drive at `a`.
+    fn at(g: &CylinderGeom, law: CylinderLaw, q: f64, qd: f64, a: f64, ad: f64) -> CylinderState {
+        g.state(law, g.length(q), g.length(a), q, qd, a, ad)
+    }
 
     fn geom() -> CylinderGeom {
         CylinderGeom {
@@ -133,8 +141,8 @@ mod tests {
         let g = geom();
         let a = -1.1;
         for &phi in &[1e-3, 1e-4, 1e-5] {
-            let e = g.state(CylinderLaw::Exact, a + phi, 0.0, a, 0.0);
-            let l = g.state(CylinderLaw::Linearized, a + phi, 0.0, a, 0.0);
+            let e = at(&g, CylinderLaw::Exact, a + phi, 0.0, a, 0.0);
+            let l = at(&g, CylinderLaw::Linearized, a + phi, 0.0, a, 0.0);
             let rel = (e.torque_n_m - l.torque_n_m).abs() / l.torque_n_m.abs();
             // The difference is second order: relative error shrinks linearly with φ.
             assert!(rel < 20.0 * phi, "φ = {phi}: relative torque difference {rel}");
@@ -149,8 +157,8 @@ mod tests {
         let (q0, qd, a0, ad) = (-1.0, 0.3, -1.002, -0.2);
         let h = 1e-6;
         for law in [CylinderLaw::Exact, CylinderLaw::Linearized] {
-            let s = g.state(law, q0, qd, a0, ad);
-            let u = |t: f64| g.state(law, q0 + qd * t, qd, a0 + ad * t, ad).spring_energy_j;
+            let s = at(&g, law, q0, qd, a0, ad);
+            let u = |t: f64| at(&g, law, q0 + qd * t, qd, a0 + ad * t, ad).spring_energy_j;
             let dudt_law = (u(h) - u(-h)) / (2.0 * h);
             let residual = dudt_law + s.damper_power_w + s.torque_n_m * qd - s.drive_power_w;
             assert!(residual.abs() < 1e-4 * s.damper_power_w.abs().max(1.0), "{law:?}: {residual}");

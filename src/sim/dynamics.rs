@@ -2,7 +2,7 @@
 
 use nalgebra::Cholesky;
 
-use super::chain::{Chain, Kinematics, Vector, dot};
+use super::chain::{Chain, DriveState, Kinematics, Vector, dot};
 use super::cylinder::CylinderState;
 use crate::model::DriveProfile;
 
@@ -65,6 +65,9 @@ pub struct Derivative<const N: usize> {
     pub pulling: [bool; MAX_HOLDS],
     pub cylinders: [CylinderState; N],
     pub kin: Kinematics<N>,
+    pub kinetic_j: f64,
+    /// The drive the derivative was taken with.
+    pub drive: DriveState<N>,
 }
 
 /// Why the right-hand side could not be evaluated.
@@ -86,30 +89,29 @@ pub struct System<const N: usize> {
 }
 
 impl<const N: usize> System<N> {
-    pub fn drive_at(&self, t: f64) -> (Vector<N>, Vector<N>) {
-        (
-            Vector::<N>::from_fn(|i, _| self.drive[i].angle(t)),
-            Vector::<N>::from_fn(|i, _| self.drive[i].rate(t)),
-        )
+    pub fn drive_state(&self, t: f64) -> DriveState<N> {
+        self.chain.drive_state(&self.drive, t)
     }
 
-    pub fn derivative(&self, t: f64, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N>, DynamicsError> {
-        let (a, ad) = self.drive_at(t);
+    #[inline]
+    pub fn derivative(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N>, DynamicsError> {
         let ch = &self.chain;
         let kin = ch.kinematics(&y.q);
-        let cylinders = ch.cylinders(&y.q, &y.qd, &a, &ad);
+        let cylinders = ch.cylinders(&kin, &y.q, &y.qd, drive);
         let mut force = -ch.bias(&kin, &y.qd);
         let mut damper = 0.0;
-        let mut drive = 0.0;
+        let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
             if ch.cylinders[i].is_some() && !(c.length_m > 1e-9) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
             force[i] += c.torque_n_m;
             damper += c.damper_power_w;
-            drive += c.drive_power_w;
+            drive_power += c.drive_power_w;
         }
-        let chol = Cholesky::new(ch.mass_matrix(&kin)).ok_or(DynamicsError::MassMatrix)?;
+        let mass = ch.mass_matrix(&kin);
+        let kinetic_j = 0.5 * y.qd.dot(&(mass * y.qd));
+        let chol = Cholesky::new(mass).ok_or(DynamicsError::MassMatrix)?;
         let mut qdd = chol.solve(&force);
         let mut lambda = [0.0; MAX_HOLDS];
         let mut pulling = [false; MAX_HOLDS];
@@ -130,11 +132,13 @@ impl<const N: usize> System<N> {
         Ok(Derivative {
             qd: y.qd,
             qdd,
-            work_rate: [damper, drive, contact_power],
+            work_rate: [damper, drive_power, contact_power],
             lambda,
             pulling,
             cylinders,
             kin,
+            kinetic_j,
+            drive: *drive,
         })
     }
 

@@ -63,10 +63,7 @@ impl<const N: usize> Simulation<'_, N> {
             self.holds.push(hold);
         }
         self.here = None;
-        let edge = d.kin.edge;
-        for j in 0..self.gaps.len() {
-            self.gaps[j] = self.gap_now(j, edge)?;
-        }
+        self.refresh_gaps(d.kin.edge)?;
         Ok(event)
     }
 }

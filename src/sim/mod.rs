@@ -8,7 +8,7 @@ pub mod output;
 mod rootfind;
 pub mod statics;
 
-use chain::{Chain, Vector};
+use chain::{Chain, DriveState, Vector};
 use dynamics::{Derivative, DynamicsError, Hold, State, System};
 pub use output::{ImpactEvent, Ledger, NoObserver, Observer, ReleaseEvent, RunOutput, Sample};
 
@@ -41,6 +41,21 @@ pub enum SimError {
     LinkCount(usize),
     #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
+}
+
+/// An exactly computed gap and the edge position it was computed at.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct GapRef {
+    gap_m: f64,
+    edge: [f64; 2],
+}
+
+impl GapRef {
+    /// The gap cannot have shrunk by more than the edge has moved (the edge translates in the plane
+    /// and distance is 1-Lipschitz).
+    fn lower_bound(&self, edge: [f64; 2]) -> f64 {
+        self.gap_m - (edge[0] - self.edge[0]).hypot(edge[1] - self.edge[1])
+    }
 }
 
 /// Calls `$f::<N>(args)` for the model's number of links.
@@ -120,8 +135,9 @@ pub struct Simulation<'m, const N: usize> {
     holds: Vec<Hold>,
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
-    /// Gap to each obstacle at `(t, y)`.
-    gaps: Vec<f64>,
+    /// The last gap to each obstacle computed exactly, and where the edge was then: the gap can
+    /// have shrunk since by no more than the edge has moved, which spares most queries.
+    gaps: Vec<GapRef>,
     impact_loss_j: f64,
     initial_total_j: f64,
 }
@@ -138,7 +154,8 @@ impl<'m, const N: usize> Simulation<'m, N> {
             // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
             hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
         };
-        let (a0, ad0) = system.drive_at(0.0);
+        let start = system.drive_state(0.0);
+        let (a0, ad0) = (start.a, start.ad);
         let q0 = match model.sim.start {
             Start::Static => balance(model, &system.chain, &a0)?,
             Start::Rigid => a0,
@@ -154,7 +171,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             here: None,
             holds: Vec::new(),
             retired: vec![false; model.obstacles.len()],
-            gaps: vec![f64::INFINITY; model.obstacles.len()],
+            gaps: vec![GapRef { gap_m: f64::INFINITY, edge: [0.0; 2] }; model.obstacles.len()],
             impact_loss_j: 0.0,
             initial_total_j: 0.0,
         };
@@ -164,7 +181,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             if gap < 0.0 {
                 return Err(SimError::StartsInside { index: i, obstacle: o.name.clone(), depth_m: -gap });
             }
-            sim.gaps[i] = gap;
+            sim.gaps[i] = GapRef { gap_m: gap, edge: edge0 };
         }
         sim.initial_total_j = sim.sample()?.ledger.total_j();
         Ok(sim)
@@ -178,8 +195,8 @@ impl<'m, const N: usize> Simulation<'m, N> {
         self.step >= self.model.steps()
     }
 
-    fn rhs(&self, t: f64, y: &State<N>) -> Result<Derivative<N>, SimError> {
-        self.system.derivative(t, y, &self.holds).map_err(|e| match e {
+    fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N>, SimError> {
+        self.system.derivative(drive, y, &self.holds).map_err(|e| match e {
             DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
             DynamicsError::CylinderCollapsed { link } => {
                 SimError::CylinderCollapsed { t_s: t, link: self.model.machine.links[link].name.clone() }
@@ -191,18 +208,21 @@ impl<'m, const N: usize> Simulation<'m, N> {
         match self.here {
             Some(d) => Ok(d),
             None => {
-                let d = self.rhs(self.t, &self.y)?;
+                let d = self.rhs(self.t, &self.system.drive_state(self.t), &self.y)?;
                 self.here = Some(d);
                 Ok(d)
             }
         }
     }
 
-    /// One classical RK4 step of size `h` from `(t, y)` with first stage `k1`; returns the new state.
-    fn rk4(&self, t: f64, y: &State<N>, k1: &Derivative<N>, h: f64) -> Result<State<N>, SimError> {
-        let k2 = self.rhs(t + 0.5 * h, &y.axpy(0.5 * h, k1))?;
-        let k3 = self.rhs(t + 0.5 * h, &y.axpy(0.5 * h, &k2))?;
-        let k4 = self.rhs(t + h, &y.axpy(h, &k3))?;
+    /// One classical RK4 step of size `h` from `(t, y)` with first stage `k1`; returns the new state
+    /// and the drive at its end.
+    fn rk4(&self, t: f64, y: &State<N>, k1: &Derivative<N>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
+        let mid = self.system.drive_state(t + 0.5 * h);
+        let end = self.system.drive_state(t + h);
+        let k2 = self.rhs(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1))?;
+        let k3 = self.rhs(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2))?;
+        let k4 = self.rhs(t + h, &end, &y.axpy(h, &k3))?;
         let w = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * (b + c) + d) * (h / 6.0);
         let next = State {
             q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
@@ -212,10 +232,14 @@ impl<'m, const N: usize> Simulation<'m, N> {
             }),
         };
         self.check_finite(t + h, &next)?;
-        Ok(next)
+        Ok((next, end))
     }
 
     fn check_finite(&self, t: f64, y: &State<N>) -> Result<(), SimError> {
+        // Any NaN or infinity makes the sum non-finite: one test on the hot path, the search only on failure.
+        if (y.q.sum() + y.qd.sum() + y.work.iter().sum::<f64>()).is_finite() {
+            return Ok(());
+        }
         let links = &self.model.machine.links;
         let bad = |quantity: String, value: f64| Err(SimError::NonFinite { t_s: t, quantity, value });
         for i in 0..N {
@@ -229,6 +253,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         const NAMES: [&str; 3] = ["the damper loss", "the drive work", "the contact work"];
         match y.work.iter().position(|w| !w.is_finite()) {
             Some(i) => bad(NAMES[i].to_string(), y.work[i]),
+            // Finite terms whose sum overflowed: nothing is wrong yet.
             None => Ok(()),
         }
     }
@@ -241,10 +266,10 @@ impl<'m, const N: usize> Simulation<'m, N> {
             self.refresh_holds()?;
             let h = t_end - self.t;
             let k1 = self.derivative_here()?;
-            let next = self.rk4(self.t, &self.y, &k1, h)?;
-            let k_next = self.rhs(t_end, &next)?;
+            let (next, drive_end) = self.rk4(self.t, &self.y, &k1, h)?;
+            let k_next = self.rhs(t_end, &drive_end, &next)?;
             if let Some((obstacle, tau)) = self.first_crossing(&k1, &next, &k_next, h)? {
-                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &k1, tau)? } else { self.y };
+                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &k1, tau)?.0 } else { self.y };
                 self.t += tau;
                 self.here = None;
                 if let Some(event) = self.impact(obstacle)? {
@@ -260,10 +285,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             self.t = t_end;
             self.y = next;
             self.here = Some(k_next);
-            for i in 0..self.gaps.len() {
-                self.gaps[i] = self.gap_now(i, k_next.kin.edge)?;
-            }
-            self.release_pulling(&k_next, observer);
+            self.release_pulling(&k_next, observer)?;
             return self.finish_step(observer);
         }
         Err(SimError::Chattering { t_s: t_end })
@@ -275,6 +297,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         Ok(())
     }
 
+    /// The gap to obstacle `i` with the edge at `edge`; `+∞` for an obstacle out of play (held or retired).
     fn gap_now(&self, i: usize, edge: [f64; 2]) -> Result<f64, SimError> {
         if self.retired[i] || self.holds.iter().any(|h| h.obstacle == i) {
             return Ok(f64::INFINITY);
@@ -282,19 +305,35 @@ impl<'m, const N: usize> Simulation<'m, N> {
         Ok(self.edge.gap(edge, &self.model.obstacles[i])?)
     }
 
+    /// Takes every obstacle's gap afresh with the edge at `edge`.
+    fn refresh_gaps(&mut self, edge: [f64; 2]) -> Result<(), SimError> {
+        for i in 0..self.gaps.len() {
+            self.gaps[i] = GapRef { gap_m: self.gap_now(i, edge)?, edge };
+        }
+        Ok(())
+    }
+
     /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
     fn first_crossing(
-        &self,
+        &mut self,
         k1: &Derivative<N>,
         next: &State<N>,
         k_next: &Derivative<N>,
         h: f64,
     ) -> Result<Option<(usize, f64)>, SimError> {
         let mut best: Option<(usize, f64)> = None;
+        let (start, end) = (k1.kin.edge, k_next.kin.edge);
         for i in 0..self.gaps.len() {
-            let g0 = self.gaps[i];
-            let g1 = self.gap_now(i, k_next.kin.edge)?;
-            if !(g1 < 0.0) || g0 < -GAP_TOL_M {
+            if self.gaps[i].lower_bound(end) > 0.0 {
+                continue;
+            }
+            let g1 = self.gap_now(i, end)?;
+            if !(g1 < 0.0) {
+                self.gaps[i] = GapRef { gap_m: g1, edge: end };
+                continue;
+            }
+            let g0 = if self.gaps[i].edge == start { self.gaps[i].gap_m } else { self.gap_now(i, start)? };
+            if g0 < -GAP_TOL_M {
                 continue;
             }
             let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.locate(i, k1, next, h, g0, g1)? };
@@ -316,7 +355,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         };
         let guess = rootfind::illinois(dense_gap, (0.0, g0), (h, g1), None, 0.1 * GAP_TOL_M)?;
         let true_gap = |s: f64| -> Result<f64, SimError> {
-            let y = self.rk4(self.t, &self.y, k1, s)?;
+            let (y, _) = self.rk4(self.t, &self.y, k1, s)?;
             Ok(self.edge.gap(chain.kinematics(&y.q).edge, obstacle)?)
         };
         rootfind::illinois(true_gap, (0.0, g0), (h, g1), Some(guess), GAP_TOL_M)
@@ -329,20 +368,29 @@ impl<'m, const N: usize> Simulation<'m, N> {
         }
         let edge = self.derivative_here()?.kin.edge;
         let mut kept = Vec::with_capacity(self.holds.len());
+        let mut changed = false;
         for hold in &self.holds {
-            if let Some(c) = self.edge.contact_for_report(edge, &self.model.obstacles[hold.obstacle])? {
-                kept.push(Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold });
+            if let Some(c) = self.edge.contact(edge, &self.model.obstacles[hold.obstacle])? {
+                let fresh = Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold };
+                // On a flat face the constraint is the same one: keep the derivative already taken.
+                let same_normal = (0..3).all(|k| (fresh.normal[k] - hold.normal[k]).abs() < 1e-13);
+                changed |= !same_normal || (fresh.gap0 - hold.gap(edge)).abs() > 1e-13;
+                kept.push(fresh);
+            } else {
+                changed = true;
             }
         }
         self.holds = kept;
-        self.here = None;
+        if changed {
+            self.here = None;
+        }
         Ok(())
     }
 
     /// Lets go of every hold that would have to pull at the step's end.
-    fn release_pulling(&mut self, d: &Derivative<N>, observer: &mut dyn Observer) {
+    fn release_pulling(&mut self, d: &Derivative<N>, observer: &mut dyn Observer) -> Result<(), SimError> {
         if !d.pulling.iter().take(self.holds.len()).any(|&p| p) {
-            return;
+            return Ok(());
         }
         let mut k = 0;
         let t = self.t;
@@ -355,13 +403,15 @@ impl<'m, const N: usize> Simulation<'m, N> {
             keep
         });
         self.here = None;
+        // The released obstacles are in play again.
+        self.refresh_gaps(d.kin.edge)
     }
 
     /// The state now, with its energy ledger.
     pub fn sample(&mut self) -> Result<Sample, SimError> {
         let d = self.derivative_here()?;
         let ch = &self.system.chain;
-        let (a, ad) = self.system.drive_at(self.t);
+        let (a, ad) = (d.drive.a, d.drive.ad);
         let mut s = Sample {
             t_s: self.t,
             n: N,
@@ -372,7 +422,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             cylinders: Default::default(),
             edge_m: d.kin.edge,
             ledger: Ledger {
-                kinetic_j: ch.kinetic_energy(&d.kin, &self.y.qd),
+                kinetic_j: d.kinetic_j,
                 gravity_j: ch.gravity_energy(&d.kin),
                 spring_j: d.cylinders.iter().map(|c| c.spring_energy_j).sum(),
                 damper_loss_j: self.y.work[0],

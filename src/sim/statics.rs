@@ -1,13 +1,13 @@
 //! Static balance: the joint angles at which the cylinders hold the machine against gravity at given working angles (Newton iteration).
 
-use super::chain::{Chain, Matrix, Vector};
+use super::chain::{Chain, DriveState, Matrix, Vector};
 
-/// Generalized force left over at rest at `q` with the drive at `a`: cylinders minus gravity.
-fn residual<const N: usize>(chain: &Chain<N>, q: &Vector<N>, a: &Vector<N>) -> Vector<N> {
+/// Generalized force left over at rest at `q` with the drive held: cylinders minus gravity.
+fn residual<const N: usize>(chain: &Chain<N>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
     let zero = Vector::<N>::zeros();
     let kin = chain.kinematics(q);
     let mut r = -chain.bias(&kin, &zero);
-    for (i, c) in chain.cylinders(q, &zero, a, &zero).iter().enumerate() {
+    for (i, c) in chain.cylinders(&kin, q, &zero, drive).iter().enumerate() {
         r[i] += c.torque_n_m;
     }
     r
@@ -28,7 +28,9 @@ pub fn balance<const N: usize>(chain: &Chain<N>, a: &Vector<N>) -> Result<Vector
         return Err(BalanceError::FreeJoint(i));
     }
     let scale = (0..N).map(|i| chain.mass[i] * chain.gravity * chain.length[i]).sum::<f64>().max(1.0);
-    let mut q = *a;
+    let drive = chain.held_at(a);
+    let a = &drive;
+    let mut q = drive.a;
     let mut r = residual(chain, &q, a);
     for _ in 0..60 {
         let h = 1e-7;
