@@ -109,6 +109,7 @@ impl DriveProfile {
         let k = &self.keyframes;
         match k.len() {
             0 => 0.0,
+            1 => k[0].1,
             _ if t <= k[0].0 => k[0].1,
             _ => {
                 let i = k.partition_point(|&(tk, _)| tk <= t);

@@ -24,6 +24,27 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
 }
 
+/// How far from a known angle [`sin_cos_near`] updates rather than recomputes.
+const NEAR_RAD: f64 = 1e-2;
+
+/// sin and cos of `x`, from those of a nearby angle `near = (x0, (sin x0, cos x0))` when it is
+/// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
+/// there (the next terms are below 1e-21 relative) and several times cheaper than libm's sincos,
+/// which was a quarter of a step's work. The inner stages of a step are that close to its start.
+#[inline]
+pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
+    if let Some((x0, (s0, c0))) = near {
+        let d = x - x0;
+        if d.abs() < NEAR_RAD {
+            let d2 = d * d;
+            let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+            let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+            return (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+        }
+    }
+    x.sin_cos()
+}
+
 /// The machine's links and cylinders, flattened for the stepping core.
 #[derive(Clone, Debug)]
 pub struct Chain<const N: usize> {
@@ -78,6 +99,11 @@ impl<const N: usize> Chain<N> {
     }
 
     pub fn kinematics(&self, q: &Vector<N>) -> Kinematics<N> {
+        self.kinematics_near(q, None)
+    }
+
+    /// [`Self::kinematics`], taking the trigonometry from a nearby configuration where it can.
+    pub fn kinematics_near(&self, q: &Vector<N>, near: Option<&Kinematics<N>>) -> Kinematics<N> {
         let mut k = Kinematics {
             theta: [0.0; N],
             sc: [(0.0, 1.0); N],
@@ -92,7 +118,7 @@ impl<const N: usize> Chain<N> {
         let mut prev = (0.0, 1.0);
         for i in 0..N {
             acc += q[i];
-            let (s, c) = acc.sin_cos();
+            let (s, c) = sin_cos_near(acc, near.map(|n| (n.theta[i], n.sc[i])));
             let (se, ce) = self.com_angle_sc[i];
             k.theta[i] = acc;
             k.sc[i] = (s, c);
@@ -128,45 +154,38 @@ impl<const N: usize> Chain<N> {
 
     /// Mass matrix: `M_jk = Σ_{i ≥ max(j,k)} m_i (c_i − J_j)·(c_i − J_k) + B_i`.
     pub fn mass_matrix(&self, k: &Kinematics<N>) -> Matrix<N> {
-        let mut m = Matrix::<N>::zeros();
+        // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
+        let mut m = [[0.0; N]; N];
         for i in 0..N {
+            let r: [[f64; 2]; N] = std::array::from_fn(|j| sub(k.com[i], k.joint[j]));
             for j in 0..=i {
-                let rj = sub(k.com[i], k.joint[j]);
                 for l in 0..=j {
-                    let rl = sub(k.com[i], k.joint[l]);
-                    m[(j, l)] += self.mass[i] * dot(rj, rl) + self.inertia[i];
+                    m[j][l] += self.mass[i] * dot(r[j], r[l]) + self.inertia[i];
                 }
             }
         }
-        for j in 0..N {
-            for l in 0..j {
-                m[(l, j)] = m[(j, l)];
-            }
-        }
-        m
+        Matrix::<N>::from_fn(|r, c| if r >= c { m[r][c] } else { m[c][r] })
     }
 
     /// Coriolis, centrifugal and gravity terms `h(q, q̇)`.
     pub fn bias(&self, k: &Kinematics<N>, qd: &Vector<N>) -> Vector<N> {
-        let mut h = Vector::<N>::zeros();
+        let mut h = [0.0; N];
         // Velocity-product acceleration of each centre of mass, plus gravity's "acceleration".
         let mut w = 0.0;
         let mut chain_acc = [0.0, 0.0];
         for i in 0..N {
             w += qd[i];
+            let w2 = w * w;
             let (s, c) = k.sc_com[i];
-            let a = [
-                chain_acc[0] - self.com[i] * w * w * c,
-                chain_acc[1] - self.com[i] * w * w * s + self.gravity,
-            ];
-            for j in 0..=i {
-                h[j] += self.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
+            let a = [chain_acc[0] - self.com[i] * w2 * c, chain_acc[1] - self.com[i] * w2 * s + self.gravity];
+            for (j, hj) in h.iter_mut().enumerate().take(i + 1) {
+                *hj += self.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
             }
             let (s, c) = k.sc[i];
-            chain_acc[0] -= self.length[i] * w * w * c;
-            chain_acc[1] -= self.length[i] * w * w * s;
+            chain_acc[0] -= self.length[i] * w2 * c;
+            chain_acc[1] -= self.length[i] * w2 * s;
         }
-        h
+        Vector::<N>::from_column_slice(&h)
     }
 
     pub fn kinetic_energy(&self, k: &Kinematics<N>, qd: &Vector<N>) -> f64 {
@@ -190,22 +209,26 @@ impl<const N: usize> Chain<N> {
         })
     }
 
-    /// Working angles, their rates and the cylinders' rest lengths at time `t`.
-    pub fn drive_state(&self, drive: &[DriveProfile], t: f64) -> DriveState<N> {
+    /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
+    /// trigonometry from the drive at a nearby instant where it can.
+    pub fn drive_state(&self, drive: &[DriveProfile], t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
         let a = Vector::<N>::from_fn(|i, _| drive[i].angle(t));
-        DriveState {
-            a,
-            ad: Vector::<N>::from_fn(|i, _| drive[i].rate(t)),
-            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length(a[i]))),
-        }
+        let ad = Vector::<N>::from_fn(|i, _| drive[i].rate(t));
+        self.drive_at(a, ad, near)
     }
 
     /// The drive frozen at working angles `a`: no motion.
     pub fn held_at(&self, a: &Vector<N>) -> DriveState<N> {
+        self.drive_at(*a, Vector::<N>::zeros(), None)
+    }
+
+    fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
+        let sc: [(f64, f64); N] = std::array::from_fn(|i| sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i]))));
         DriveState {
-            a: *a,
-            ad: Vector::<N>::zeros(),
-            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length(a[i]))),
+            a,
+            ad,
+            sc,
+            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length_trig(sc[i].0, sc[i].1))),
         }
     }
 }
@@ -215,6 +238,8 @@ impl<const N: usize> Chain<N> {
 pub struct DriveState<const N: usize> {
     pub a: Vector<N>,
     pub ad: Vector<N>,
+    /// `(sin a_i, cos a_i)`.
+    pub sc: [(f64, f64); N],
     /// Each cylinder's rest length `L(a)` and its derivatives.
     pub rest: [Length; N],
 }
@@ -297,6 +322,23 @@ mod tests {
             let dl = (lagrangian(&ch, &(q + e * eps), &qd) - lagrangian(&ch, &(q - e * eps), &qd)) / (2.0 * eps);
             let expect = ddt - dl;
             assert!((h[j] - expect).abs() < 1e-3 * h.norm(), "h[{j}] = {} vs {expect}", h[j]);
+        }
+    }
+
+    #[test]
+    fn near_trigonometry_matches_libm() {
+        for &(x0, d) in &[(0.3, 1e-6), (-2.0, 9e-3), (3.1, -5e-3), (1.0, 0.5)] {
+            let x = x0 + d;
+            let (s, c) = sin_cos_near(x, Some((x0, f64::sin_cos(x0))));
+            assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "{x0} + {d}");
+        }
+        let ch = Chain::<3>::new(&machine(), 9.81);
+        let q = Vector::<3>::new(-0.41, -2.32, 0.03);
+        let k0 = ch.kinematics(&q);
+        let q1 = q + Vector::<3>::new(1e-4, -3e-4, 2e-3);
+        let (a, b) = (ch.kinematics(&q1), ch.kinematics_near(&q1, Some(&k0)));
+        for i in 0..3 {
+            assert!((a.sc[i].0 - b.sc[i].0).abs() < 1e-15 && (a.sc[i].1 - b.sc[i].1).abs() < 1e-15);
         }
     }
 

@@ -1,9 +1,8 @@
 //! Equations of motion `M q̈ + h = Q_cyl + Q_contact`, solved through a Cholesky factor, with holding contacts as unilateral constraints.
 
-use nalgebra::Cholesky;
-
 use super::chain::{Chain, DriveState, Kinematics, Vector, dot};
 use super::cylinder::CylinderState;
+use super::factor::Factor;
 use crate::model::DriveProfile;
 
 /// At most this many contacts hold at once: the edge is one point in the plane, so two normals span every constraint it can have.
@@ -44,7 +43,7 @@ pub struct State<const N: usize> {
 }
 
 impl<const N: usize> State<N> {
-    pub fn axpy(&self, h: f64, d: &Derivative<N>) -> Self {
+    pub fn axpy(&self, h: f64, d: &Rates<N>) -> Self {
         Self {
             q: self.q + d.qd * h,
             qd: self.qd + d.qdd * h,
@@ -53,12 +52,18 @@ impl<const N: usize> State<N> {
     }
 }
 
-/// Everything the right-hand side computes at one instant.
+/// The time derivative of the integrated state.
 #[derive(Clone, Copy, Debug)]
-pub struct Derivative<const N: usize> {
+pub struct Rates<const N: usize> {
     pub qd: Vector<N>,
     pub qdd: Vector<N>,
     pub work_rate: [f64; 3],
+}
+
+/// Everything the right-hand side computes at one instant.
+#[derive(Clone, Copy, Debug)]
+pub struct Derivative<const N: usize> {
+    pub rates: Rates<N>,
     /// Normal force of each hold (≥ 0), in the order of the holds given.
     pub lambda: [f64; MAX_HOLDS],
     /// The hold would need to pull to stay closed: it must be released.
@@ -89,14 +94,25 @@ pub struct System<const N: usize> {
 }
 
 impl<const N: usize> System<N> {
-    pub fn drive_state(&self, t: f64) -> DriveState<N> {
-        self.chain.drive_state(&self.drive, t)
+    pub fn drive_state(&self, t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
+        self.chain.drive_state(&self.drive, t, near)
     }
 
-    #[inline]
+    /// The full right-hand side, with the forces, kinematics and energies an observer reads.
     pub fn derivative(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N>, DynamicsError> {
+        self.evaluate(drive, y, holds, None)
+    }
+
+    /// The rates alone, for the inner stages of a step, with the trigonometry taken from the
+    /// step's start `near`: inlined, so nothing else is stored.
+    pub fn rates(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: &Kinematics<N>) -> Result<Rates<N>, DynamicsError> {
+        self.evaluate(drive, y, holds, Some(near)).map(|d| d.rates)
+    }
+
+    #[inline(always)]
+    fn evaluate(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: Option<&Kinematics<N>>) -> Result<Derivative<N>, DynamicsError> {
         let ch = &self.chain;
-        let kin = ch.kinematics(&y.q);
+        let kin = ch.kinematics_near(&y.q, near);
         let cylinders = ch.cylinders(&kin, &y.q, &y.qd, drive);
         let mut force = -ch.bias(&kin, &y.qd);
         let mut damper = 0.0;
@@ -111,7 +127,7 @@ impl<const N: usize> System<N> {
         }
         let mass = ch.mass_matrix(&kin);
         let kinetic_j = 0.5 * y.qd.dot(&(mass * y.qd));
-        let chol = Cholesky::new(mass).ok_or(DynamicsError::MassMatrix)?;
+        let chol = Factor::new(&mass).ok_or(DynamicsError::MassMatrix)?;
         let mut qdd = chol.solve(&force);
         let mut lambda = [0.0; MAX_HOLDS];
         let mut pulling = [false; MAX_HOLDS];
@@ -130,9 +146,7 @@ impl<const N: usize> System<N> {
             qdd += chol.solve(&generalized);
         }
         Ok(Derivative {
-            qd: y.qd,
-            qdd,
-            work_rate: [damper, drive_power, contact_power],
+            rates: Rates { qd: y.qd, qdd, work_rate: [damper, drive_power, contact_power] },
             lambda,
             pulling,
             cylinders,
@@ -151,7 +165,7 @@ impl<const N: usize> System<N> {
     /// (at most two holds, so at most three sets to try).
     fn hold_forces(
         &self,
-        chol: &Cholesky<f64, nalgebra::Const<N>>,
+        chol: &Factor<N>,
         kin: &Kinematics<N>,
         y: &State<N>,
         qdd_free: &Vector<N>,

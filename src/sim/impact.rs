@@ -1,9 +1,8 @@
 //! The impact map (MODEL.md §6): Newton's restitution along the contact normal, the impulse into the deflection rates, and the start of holding contacts.
 
-use nalgebra::Cholesky;
-
 use super::chain::{Vector, dot};
 use super::dynamics::{Hold, MAX_HOLDS};
+use super::factor::Factor;
 use super::{ImpactEvent, SimError, Simulation};
 
 impl<const N: usize> Simulation<'_, N> {
@@ -11,13 +10,13 @@ impl<const N: usize> Simulation<'_, N> {
     /// approaching (it touched while leaving): then there is no impulse, but under `all` the
     /// contact starts to hold and under `first` the obstacle is done.
     pub(super) fn impact(&mut self, i: usize) -> Result<Option<ImpactEvent>, SimError> {
-        let d = self.derivative_here()?;
         let chain = &self.system.chain;
-        let Some(c) = self.edge.contact_for_report(d.kin.edge, &self.model.obstacles[i])? else {
+        let kin = chain.kinematics(&self.y.q);
+        let Some(c) = self.edge.contact_for_report(kin.edge, &self.model.obstacles[i])? else {
             return Ok(None);
         };
         let n2 = [c.normal[0], c.normal[1]];
-        let jac = chain.edge_jacobian(&d.kin);
+        let jac = chain.edge_jacobian(&kin);
         let g = Vector::<N>::from_fn(|j, _| dot(jac[j], n2));
         let vn = g.dot(&self.y.qd);
         let settings = self.model.contact;
@@ -25,11 +24,11 @@ impl<const N: usize> Simulation<'_, N> {
         if !self.strikes_all() {
             self.retired[i] = true;
         }
-        let hold = Hold { obstacle: i, normal: c.normal, gap0: c.gap_m, edge0: d.kin.edge, point: c.point };
+        let hold = Hold { obstacle: i, normal: c.normal, gap0: c.gap_m, edge0: kin.edge, point: c.point };
         let mut event = None;
         if vn < 0.0 {
-            let m = chain.mass_matrix(&d.kin);
-            let chol = Cholesky::new(m).ok_or(SimError::MassMatrix { t_s: self.t })?;
+            let m = chain.mass_matrix(&kin);
+            let chol = Factor::new(&m).ok_or(SimError::MassMatrix { t_s: self.t })?;
             let minv_g = chol.solve(&g);
             let m_eff = 1.0 / g.dot(&minv_g);
             let k = if holds_next { 0.0 } else { settings.restitution };
@@ -63,7 +62,7 @@ impl<const N: usize> Simulation<'_, N> {
             self.holds.push(hold);
         }
         self.here = None;
-        self.refresh_gaps(d.kin.edge)?;
+        self.refresh_gaps(kin.edge)?;
         Ok(event)
     }
 }

@@ -3,13 +3,14 @@
 pub mod chain;
 pub mod cylinder;
 pub mod dynamics;
+mod factor;
 mod impact;
 pub mod output;
 mod rootfind;
 pub mod statics;
 
-use chain::{Chain, DriveState, Vector};
-use dynamics::{Derivative, DynamicsError, Hold, State, System};
+use chain::{Chain, DriveState, Kinematics, Vector};
+use dynamics::{Derivative, DynamicsError, Hold, Rates, State, System};
 pub use output::{ImpactEvent, Ledger, NoObserver, Observer, ReleaseEvent, RunOutput, Sample};
 
 use crate::collision::{Edge, UnsupportedShape};
@@ -41,6 +42,21 @@ pub enum SimError {
     LinkCount(usize),
     #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
+}
+
+/// What the next step needs of the right-hand side at its start.
+#[derive(Clone, Copy, Debug)]
+struct Here<const N: usize> {
+    rates: Rates<N>,
+    /// Exact kinematics and drive, for the inner stages to take their trigonometry from.
+    kin: Kinematics<N>,
+    drive: DriveState<N>,
+}
+
+impl<const N: usize> Here<N> {
+    fn of(d: &Derivative<N>) -> Self {
+        Self { rates: d.rates, kin: d.kin, drive: d.drive }
+    }
 }
 
 /// An exactly computed gap and the edge position it was computed at.
@@ -130,8 +146,8 @@ pub struct Simulation<'m, const N: usize> {
     t: f64,
     step: u64,
     y: State<N>,
-    /// The right-hand side at `(t, y)`, reused as the next step's first stage.
-    here: Option<Derivative<N>>,
+    /// The rates at `(t, y)`, reused as the next step's first stage.
+    here: Option<Here<N>>,
     holds: Vec<Hold>,
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
@@ -154,7 +170,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
             hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
         };
-        let start = system.drive_state(0.0);
+        let start = system.drive_state(0.0, None);
         let (a0, ad0) = (start.a, start.ad);
         let q0 = match model.sim.start {
             Start::Static => balance(model, &system.chain, &a0)?,
@@ -196,33 +212,44 @@ impl<'m, const N: usize> Simulation<'m, N> {
     }
 
     fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N>, SimError> {
-        self.system.derivative(drive, y, &self.holds).map_err(|e| match e {
+        self.system.derivative(drive, y, &self.holds).map_err(|e| self.dynamics_error(t, e))
+    }
+
+    fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &Kinematics<N>) -> Result<Rates<N>, SimError> {
+        self.system.rates(drive, y, &self.holds, near).map_err(|e| self.dynamics_error(t, e))
+    }
+
+    #[cold]
+    fn dynamics_error(&self, t: f64, e: DynamicsError) -> SimError {
+        match e {
             DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
             DynamicsError::CylinderCollapsed { link } => {
                 SimError::CylinderCollapsed { t_s: t, link: self.model.machine.links[link].name.clone() }
             }
-        })
+        }
     }
 
-    fn derivative_here(&mut self) -> Result<Derivative<N>, SimError> {
+    fn derivative_here(&mut self) -> Result<Here<N>, SimError> {
         match self.here {
-            Some(d) => Ok(d),
+            Some(h) => Ok(h),
             None => {
-                let d = self.rhs(self.t, &self.system.drive_state(self.t), &self.y)?;
-                self.here = Some(d);
-                Ok(d)
+                let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y)?;
+                let h = Here::of(&d);
+                self.here = Some(h);
+                Ok(h)
             }
         }
     }
 
-    /// One classical RK4 step of size `h` from `(t, y)` with first stage `k1`; returns the new state
-    /// and the drive at its end.
-    fn rk4(&self, t: f64, y: &State<N>, k1: &Derivative<N>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
-        let mid = self.system.drive_state(t + 0.5 * h);
-        let end = self.system.drive_state(t + h);
-        let k2 = self.rhs(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1))?;
-        let k3 = self.rhs(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2))?;
-        let k4 = self.rhs(t + h, &end, &y.axpy(h, &k3))?;
+    /// One classical RK4 step of size `h` from `(t, y)`, whose right-hand side is `here`; returns
+    /// the new state and the drive at its end (computed afresh, as the next step's reference).
+    fn rk4(&self, t: f64, y: &State<N>, here: &Here<N>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
+        let mid = self.system.drive_state(t + 0.5 * h, Some(&here.drive));
+        let end = self.system.drive_state(t + h, None);
+        let (k1, near) = (&here.rates, &here.kin);
+        let k2 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1), near)?;
+        let k3 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2), near)?;
+        let k4 = self.stage(t + h, &end, &y.axpy(h, &k3), near)?;
         let w = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * (b + c) + d) * (h / 6.0);
         let next = State {
             q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
@@ -265,11 +292,11 @@ impl<'m, const N: usize> Simulation<'m, N> {
         for _ in 0..MAX_EVENTS_PER_STEP {
             self.refresh_holds()?;
             let h = t_end - self.t;
-            let k1 = self.derivative_here()?;
-            let (next, drive_end) = self.rk4(self.t, &self.y, &k1, h)?;
+            let here = self.derivative_here()?;
+            let (next, drive_end) = self.rk4(self.t, &self.y, &here, h)?;
             let k_next = self.rhs(t_end, &drive_end, &next)?;
-            if let Some((obstacle, tau)) = self.first_crossing(&k1, &next, &k_next, h)? {
-                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &k1, tau)?.0 } else { self.y };
+            if let Some((obstacle, tau)) = self.first_crossing(&here, &next, &k_next, h)? {
+                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &here, tau)?.0 } else { self.y };
                 self.t += tau;
                 self.here = None;
                 if let Some(event) = self.impact(obstacle)? {
@@ -278,23 +305,21 @@ impl<'m, const N: usize> Simulation<'m, N> {
                 if tau >= h {
                     // The contact fell on the step's end: the step is done.
                     self.t = t_end;
-                    return self.finish_step(observer);
+                    self.step += 1;
+                    observer.sample(&self.sample()?);
+                    return Ok(());
                 }
                 continue;
             }
             self.t = t_end;
             self.y = next;
-            self.here = Some(k_next);
+            self.here = Some(Here::of(&k_next));
             self.release_pulling(&k_next, observer)?;
-            return self.finish_step(observer);
+            self.step += 1;
+            observer.sample(&self.sample_of(&k_next));
+            return Ok(());
         }
         Err(SimError::Chattering { t_s: t_end })
-    }
-
-    fn finish_step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
-        self.step += 1;
-        observer.sample(&self.sample()?);
-        Ok(())
     }
 
     /// The gap to obstacle `i` with the edge at `edge`; `+∞` for an obstacle out of play (held or retired).
@@ -316,13 +341,13 @@ impl<'m, const N: usize> Simulation<'m, N> {
     /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
     fn first_crossing(
         &mut self,
-        k1: &Derivative<N>,
+        here: &Here<N>,
         next: &State<N>,
         k_next: &Derivative<N>,
         h: f64,
     ) -> Result<Option<(usize, f64)>, SimError> {
         let mut best: Option<(usize, f64)> = None;
-        let (start, end) = (k1.kin.edge, k_next.kin.edge);
+        let (start, end) = (here.kin.edge, k_next.kin.edge);
         for i in 0..self.gaps.len() {
             if self.gaps[i].lower_bound(end) > 0.0 {
                 continue;
@@ -336,7 +361,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
             if g0 < -GAP_TOL_M {
                 continue;
             }
-            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.locate(i, k1, next, h, g0, g1)? };
+            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.locate(i, here, next, h, g0, g1)? };
             if best.is_none_or(|(_, b)| tau < b) {
                 best = Some((i, tau));
             }
@@ -346,7 +371,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
 
     /// Time into the step at which the gap to obstacle `i` closes: first on the dense output,
     /// then polished on true RK4 sub-steps so the state the impact acts on has `|gap| < GAP_TOL_M`.
-    fn locate(&self, i: usize, k1: &Derivative<N>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+    fn locate(&self, i: usize, here: &Here<N>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
         let obstacle = &self.model.obstacles[i];
         let chain = &self.system.chain;
         let dense_gap = |s: f64| {
@@ -355,7 +380,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         };
         let guess = rootfind::illinois(dense_gap, (0.0, g0), (h, g1), None, 0.1 * GAP_TOL_M)?;
         let true_gap = |s: f64| -> Result<f64, SimError> {
-            let (y, _) = self.rk4(self.t, &self.y, k1, s)?;
+            let (y, _) = self.rk4(self.t, &self.y, here, s)?;
             Ok(self.edge.gap(chain.kinematics(&y.q).edge, obstacle)?)
         };
         rootfind::illinois(true_gap, (0.0, g0), (h, g1), Some(guess), GAP_TOL_M)
@@ -409,9 +434,13 @@ impl<'m, const N: usize> Simulation<'m, N> {
 
     /// The state now, with its energy ledger.
     pub fn sample(&mut self) -> Result<Sample, SimError> {
-        let d = self.derivative_here()?;
+        let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y)?;
+        Ok(self.sample_of(&d))
+    }
+
+    /// The sample at `(t, y)` from the right-hand side `d` taken there.
+    fn sample_of(&self, d: &Derivative<N>) -> Sample {
         let ch = &self.system.chain;
-        let (a, ad) = (d.drive.a, d.drive.ad);
         let mut s = Sample {
             t_s: self.t,
             n: N,
@@ -436,11 +465,11 @@ impl<'m, const N: usize> Simulation<'m, N> {
         for i in 0..N {
             s.q[i] = self.y.q[i];
             s.qd[i] = self.y.qd[i];
-            s.a[i] = a[i];
-            s.ad[i] = ad[i];
+            s.a[i] = d.drive.a[i];
+            s.ad[i] = d.drive.ad[i];
             s.cylinders[i] = d.cylinders[i];
         }
-        Ok(s)
+        s
     }
 
     /// Steps to the end, collecting the run's totals.

@@ -1,6 +1,7 @@
 //! Static balance: the joint angles at which the cylinders hold the machine against gravity at given working angles (Newton iteration).
 
 use super::chain::{Chain, DriveState, Matrix, Vector};
+use super::factor::Factor;
 
 /// Generalized force left over at rest at `q` with the drive held: cylinders minus gravity.
 fn residual<const N: usize>(chain: &Chain<N>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
@@ -44,7 +45,7 @@ pub fn balance<const N: usize>(chain: &Chain<N>, a: &Vector<N>) -> Result<Vector
         // At a stable balance the stiffness −∂r/∂q is symmetric positive definite; the
         // symmetrised difference quotient is a Newton matrix good to round-off.
         let stiffness = -(jac + jac.transpose()) * 0.5;
-        let Some(chol) = stiffness.cholesky() else {
+        let Some(chol) = Factor::new(&stiffness) else {
             return Err(BalanceError::NoConvergence(r.norm()));
         };
         let dq = chol.solve(&r);
