@@ -5,7 +5,7 @@ use std::fmt::Write as _;
 use serde::Serialize;
 
 use crate::model::{CylinderLaw, Model, Strikes};
-use crate::sim::RunOutput;
+use crate::sim::{ImpactEvent, RunOutput};
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct Summary {
@@ -23,20 +23,13 @@ pub struct Summary {
     pub energy: EnergySummary,
 }
 
+/// An impact as the summary gives it: the event, with its obstacle's name and the jump of `φ̇`.
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ImpactSummary {
-    pub t_s: f64,
     pub obstacle: String,
-    pub point_m: [f64; 3],
-    pub normal: [f64; 3],
-    pub vn_before_m_per_s: f64,
-    pub vn_after_m_per_s: f64,
-    pub restitution: f64,
-    pub effective_mass_kg: f64,
-    pub impulse_n_s: f64,
-    pub energy_lost_j: f64,
+    #[serde(flatten)]
+    pub event: ImpactEvent,
     pub phidot_jump_rad_per_s: Vec<f64>,
-    pub holds: bool,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -75,20 +68,7 @@ impl Summary {
             impacts: out
                 .impacts
                 .iter()
-                .map(|e| ImpactSummary {
-                    t_s: e.t_s,
-                    obstacle: obstacle(e.obstacle),
-                    point_m: e.point_m,
-                    normal: e.normal,
-                    vn_before_m_per_s: e.vn_before_m_per_s,
-                    vn_after_m_per_s: e.vn_after_m_per_s,
-                    restitution: e.restitution,
-                    effective_mass_kg: e.effective_mass_kg,
-                    impulse_n_s: e.impulse_n_s,
-                    energy_lost_j: e.energy_lost_j,
-                    phidot_jump_rad_per_s: e.phidot_jump(),
-                    holds: e.holds,
-                })
+                .map(|e| ImpactSummary { obstacle: obstacle(e.obstacle), event: e.clone(), phidot_jump_rad_per_s: e.phidot_jump() })
                 .collect(),
             releases: out.releases.iter().map(|r| ReleaseSummary { t_s: r.t_s, obstacle: obstacle(r.obstacle) }).collect(),
             phidot_min_rad_per_s: out.phidot_min.clone(),
@@ -144,19 +124,19 @@ impl Summary {
                 s,
                 "  impact {} at t = {:.9} s on `{}`{}: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J",
                 i + 1,
-                e.t_s,
+                e.event.t_s,
                 e.obstacle,
-                if e.holds { " (holds)" } else { "" },
-                e.vn_before_m_per_s,
-                e.vn_after_m_per_s,
-                e.restitution,
-                e.impulse_n_s,
-                e.energy_lost_j
+                if e.event.holds { " (holds)" } else { "" },
+                e.event.vn_before_m_per_s,
+                e.event.vn_after_m_per_s,
+                e.event.restitution,
+                e.event.impulse_n_s,
+                e.event.energy_lost_j
             );
             let _ = writeln!(
                 s,
                 "    at ({:.4}, {:.4}, {:.4}) m, normal ({:.4}, {:.4}, {:.4}); effective mass {:.2} kg",
-                e.point_m[0], e.point_m[1], e.point_m[2], e.normal[0], e.normal[1], e.normal[2], e.effective_mass_kg
+                e.event.point_m[0], e.event.point_m[1], e.event.point_m[2], e.event.normal[0], e.event.normal[1], e.event.normal[2], e.event.effective_mass_kg
             );
             let jumps: Vec<String> = self.links.iter().zip(&e.phidot_jump_rad_per_s).map(|(n, j)| format!("{n} {j:+.5}")).collect();
             let _ = writeln!(s, "    jump of deflection rate φ̇ [rad/s]: {}", jumps.join(", "));

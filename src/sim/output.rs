@@ -62,9 +62,10 @@ impl Sample {
 }
 
 /// One impact, at the instant located inside its step.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ImpactEvent {
     pub t_s: f64,
+    #[serde(rename = "obstacle_index")]
     pub obstacle: usize,
     /// Contact point on the obstacle (world).
     pub point_m: [f64; 3],
@@ -82,7 +83,9 @@ pub struct ImpactEvent {
     pub energy_lost_j: f64,
     pub kinetic_before_j: f64,
     pub kinetic_after_j: f64,
+    #[serde(rename = "qd_before_rad_per_s")]
     pub qd_before: Vec<f64>,
+    #[serde(rename = "qd_after_rad_per_s")]
     pub qd_after: Vec<f64>,
     /// The contact holds from here on.
     pub holds: bool,
