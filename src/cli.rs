@@ -15,10 +15,14 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Simulate a scene and print a summary of its impacts, deflection rates and energy ledger.
+    /// Simulate a scene, record it to <OUT>/<scene>.mcap and print a summary of its impacts,
+    /// deflection rates and energy ledger.
     Run {
         /// The scene file (TOML).
         scene: PathBuf,
+        /// Where the recording goes.
+        #[arg(long, value_name = "DIR", default_value = "recordings")]
+        out: PathBuf,
         /// Override a scene key by its dotted path, typed and checked like the file: KEY=VALUE,
         /// VALUE read as TOML (a bare word is a string). May be repeated.
         #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
@@ -31,6 +35,17 @@ pub enum Command {
     Check {
         #[arg(required = true)]
         scenes: Vec<PathBuf>,
+    },
+    /// Describe a recording: scene, duration, topics and message counts, impacts, metadata.
+    Info {
+        recording: PathBuf,
+    },
+    /// Export a recording's /state time series.
+    Export {
+        recording: PathBuf,
+        /// Write CSV here (one row per recorded sample, named columns with units).
+        #[arg(long, value_name = "FILE")]
+        csv: PathBuf,
     },
 }
 

@@ -3,11 +3,15 @@
 //! Data flow: a scene file ([`scene`]) is loaded and validated into an immutable [`model::Model`];
 //! [`sim`] steps it (dynamics on nalgebra, contact geometry from [`collision`] on parry, the impact
 //! map and the energy ledger) and reports samples and events to an observer; [`summary`] turns a
-//! finished run into the printed and JSON summary.
+//! finished run into the printed and JSON summary; [`record`] writes every run to MCAP and reads
+//! it back as [`frame::Frame`]s, the renderer's view of one instant.
 
 pub mod cli;
 pub mod collision;
+pub mod frame;
+pub mod geometry;
 pub mod model;
+pub mod record;
 pub mod scene;
 pub mod sim;
 pub mod summary;

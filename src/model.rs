@@ -22,6 +22,8 @@ pub struct Model {
     pub contact: ContactSettings,
     /// The impact pose the scene asked for, when it was given that way.
     pub impact_pose: Option<ImpactPose>,
+    /// How often a recording samples the state; `None` for every step.
+    pub recording_interval_s: Option<f64>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

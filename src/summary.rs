@@ -21,6 +21,9 @@ pub struct Summary {
     pub phidot_max_rad_per_s: Vec<f64>,
     pub cylinder_force_max_n: Vec<f64>,
     pub energy: EnergySummary,
+    /// Where the run was recorded, if it was.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub recording: Option<String>,
 }
 
 /// An impact as the summary gives it: the event, with its obstacle's name and the jump of `φ̇`.
@@ -87,6 +90,7 @@ impl Summary {
                 drive_work_j: last.drive_work_j,
                 contact_work_j: last.contact_work_j,
             },
+            recording: None,
         }
     }
 
@@ -163,6 +167,9 @@ impl Summary {
             "  ledger: total {:.6} → {:.6} J, largest error {:.3e} J ({:.2e} of the energy in play)",
             e.initial_j, e.final_j, e.max_ledger_error_j, e.max_ledger_error_relative
         );
+        if let Some(r) = &self.recording {
+            let _ = writeln!(s, "  recorded to {r}");
+        }
         s
     }
 }

@@ -29,11 +29,12 @@ fn temp(name: &str) -> PathBuf {
 #[test]
 fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     let json = temp("case_a.json");
-    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--summary", json.to_str().unwrap()]);
+    let out = temp("runs");
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
-    let out = text(&o);
-    for needle in ["impact 1 at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket"] {
-        assert!(out.contains(needle), "`{needle}` missing from:\n{out}");
+    let printed = text(&o);
+    for needle in ["impact 1 at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket", "recorded to"] {
+        assert!(printed.contains(needle), "`{needle}` missing from:\n{printed}");
     }
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     for key in ["scene", "duration_s", "dt_s", "steps", "impacts", "phidot_min_rad_per_s", "phidot_max_rad_per_s", "energy"] {
@@ -56,14 +57,31 @@ fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     }
     let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
     assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.8 * vn).abs() < 1e-9 * vn.abs());
+    // The run was recorded where --out says, and the summary says where.
+    let recording = out.join("krajewski2012_case_a.mcap");
+    assert_eq!(v["recording"].as_str(), Some(recording.to_str().unwrap()));
+    assert!(recording.exists());
+    let info = koparka(&["info", recording.to_str().unwrap()]);
+    assert!(info.status.success());
+    let t = text(&info);
+    for needle in ["complete", "/state", "koparka.State", "10003 messages", "impacts: 1", "scene_sha256"] {
+        assert!(t.contains(needle), "`{needle}` missing from info:\n{t}");
+    }
+    let csv = temp("a.csv");
+    let e = koparka(&["export", recording.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(e.status.success(), "{}", text(&e));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 10003 + 1);
 }
 
 #[test]
 fn set_overrides_the_named_keys() {
     let json = temp("overrides.json");
+    let out = temp("runs-overrides");
     let o = koparka(&[
         "run",
         "scenes/krajewski2012_case_a.toml",
+        "--out",
+        out.to_str().unwrap(),
         "--set",
         "contact.restitution=0.6",
         "--set",
@@ -78,8 +96,8 @@ fn set_overrides_the_named_keys() {
         json.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", text(&o));
-    let out = text(&o);
-    assert!(out.contains("linearized cylinders") && out.contains("strikes = all") && out.contains("k = 0.6"), "{out}");
+    let printed = text(&o);
+    assert!(printed.contains("linearized cylinders") && printed.contains("strikes = all") && printed.contains("k = 0.6"), "{printed}");
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
     assert_eq!(v["steps"], 2500);
     assert_eq!(v["duration_s"], 0.05);
@@ -90,6 +108,9 @@ fn set_overrides_the_named_keys() {
 
 #[test]
 fn bad_input_exits_non_zero_with_a_message() {
+    let o = koparka(&["info", "scenes/krajewski2012_case_a.toml"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("not an MCAP file"), "{}", text(&o));
     let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--set", "contact.strikes=sometimes"]);
     assert!(!o.status.success());
     assert!(text(&o).contains("--set contact.strikes=sometimes"), "{}", text(&o));

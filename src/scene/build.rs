@@ -72,6 +72,9 @@ pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problem
     let machine = machine(&mut c, &file.machine);
     let contact = contact(&mut c, &file.contact);
     let drive_rates = drive(&mut c, &file, &machine, sim_settings.duration_s);
+    if let Some(i) = file.recording.interval_s {
+        c.positive(&root("recording").key("interval_s"), i);
+    }
     c.done()?;
     let n = machine.links.len();
     let phidot = match &file.pose.phidot_rad_per_s {
@@ -99,6 +102,7 @@ pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problem
         obstacles: Vec::new(),
         contact,
         impact_pose: None,
+        recording_interval_s: file.recording.interval_s,
     };
     model.title = file.title.clone().unwrap_or_else(|| model.name.clone());
     pose(&mut c, &file.pose, &mut model)?;

@@ -18,6 +18,14 @@ pub struct SceneFile {
     pub obstacle: Vec<ObstacleSection>,
     #[serde(default)]
     pub contact: ContactSection,
+    #[serde(default)]
+    pub recording: RecordingSection,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RecordingSection {
+    pub interval_s: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]

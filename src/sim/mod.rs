@@ -40,6 +40,8 @@ pub enum SimError {
     NoBalance { residual_n_m: f64 },
     #[error("a machine has 1 to {MAX_LINKS} links; this one has {0}")]
     LinkCount(usize),
+    #[error("{got} joint values given for a machine of {expected} links")]
+    JointCount { expected: usize, got: usize },
     #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
@@ -72,6 +74,11 @@ impl GapRef {
     fn lower_bound(&self, edge: [f64; 2]) -> f64 {
         self.gap_m - (edge[0] - self.edge[0]).hypot(edge[1] - self.edge[1])
     }
+}
+
+/// A slice of one value per joint as a vector, checked: slices come from files too.
+fn joints<const N: usize>(v: &[f64]) -> Result<Vector<N>, SimError> {
+    if v.len() == N { Ok(Vector::<N>::from_column_slice(v)) } else { Err(SimError::JointCount { expected: N, got: v.len() }) }
 }
 
 /// Calls `$f::<N>(args)` for the model's number of links.
@@ -107,7 +114,7 @@ pub fn check_start(model: &Model) -> Result<(), SimError> {
 pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
     fn go<const N: usize>(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
         let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        balance(model, &chain, &Vector::<N>::from_column_slice(a)).map(|q| q.as_slice().to_vec())
+        balance(model, &chain, &joints::<N>(a)?).map(|q| q.as_slice().to_vec())
     }
     dispatch!(model.n_links(), go(model, a))
 }
@@ -116,8 +123,18 @@ pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
 pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
     fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
         let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        let kin = chain.kinematics(&Vector::<N>::from_column_slice(q));
+        let kin = chain.kinematics(&joints::<N>(q)?);
         Ok((kin.edge, chain.edge_jacobian(&kin).to_vec()))
+    }
+    dispatch!(model.n_links(), go(model, q))
+}
+
+/// Each link's proximal pin (world x, y) and absolute angle at joint angles `q`.
+pub fn link_frames(model: &Model, q: &[f64]) -> Result<Vec<([f64; 2], f64)>, SimError> {
+    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<Vec<([f64; 2], f64)>, SimError> {
+        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        let kin = chain.kinematics(&joints::<N>(q)?);
+        Ok((0..N).map(|i| (kin.joint[i], kin.theta[i])).collect())
     }
     dispatch!(model.n_links(), go(model, q))
 }
@@ -126,6 +143,7 @@ pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), Si
 pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
     fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
         let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
+        let q = joints::<N>(q)?;
         Ok((0..N).map(|i| chain.cylinders[i].map(|c| c.length(q[i]).l)).collect())
     }
     dispatch!(model.n_links(), go(model, q))
@@ -299,8 +317,9 @@ impl<'m, const N: usize> Simulation<'m, N> {
                 self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &here, tau)?.0 } else { self.y };
                 self.t += tau;
                 self.here = None;
+                let before = self.sample()?;
                 if let Some(event) = self.impact(obstacle)? {
-                    observer.impact(&event);
+                    observer.impact(&event, &before, &self.sample()?);
                 }
                 if tau >= h {
                     // The contact fell on the step's end: the step is done.
@@ -461,6 +480,8 @@ impl<'m, const N: usize> Simulation<'m, N> {
             },
             contact_force_n: d.lambda.iter().sum(),
             holds: self.holds.len(),
+            contact_point_m: self.holds.first().map_or([0.0; 3], |h| h.point),
+            contact_normal: self.holds.first().map_or([0.0; 3], |h| h.normal),
         };
         for i in 0..N {
             s.q[i] = self.y.q[i];
@@ -496,9 +517,9 @@ impl<'m, const N: usize> Simulation<'m, N> {
                 self.scale = self.scale.max(s.ledger.scale_j());
                 self.inner.sample(s);
             }
-            fn impact(&mut self, e: &ImpactEvent) {
+            fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
                 self.impacts.push(e.clone());
-                self.inner.impact(e);
+                self.inner.impact(e, before, after);
             }
             fn release(&mut self, e: &ReleaseEvent) {
                 self.releases.push(e.clone());

@@ -49,6 +49,9 @@ pub struct Sample {
     /// Total normal force of the holding contacts.
     pub contact_force_n: f64,
     pub holds: usize,
+    /// Where the first holding contact touches, and its normal (zero when none holds).
+    pub contact_point_m: [f64; 3],
+    pub contact_normal: [f64; 3],
 }
 
 impl Sample {
@@ -107,8 +110,10 @@ pub struct ReleaseEvent {
 
 /// Receives the run as it happens.
 pub trait Observer {
+    /// The state after each step (and at the start).
     fn sample(&mut self, _sample: &Sample) {}
-    fn impact(&mut self, _event: &ImpactEvent) {}
+    /// An impact, with the state just before and just after it.
+    fn impact(&mut self, _event: &ImpactEvent, _before: &Sample, _after: &Sample) {}
     fn release(&mut self, _event: &ReleaseEvent) {}
 }
 

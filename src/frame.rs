@@ -1,0 +1,98 @@
+//! A `Frame`: everything the renderer draws at one instant (link poses, cylinders, edge, contact), built the same way from a live sample or a recorded state.
+
+use crate::model::Model;
+use crate::record::messages::{PHASE_POST_IMPACT, StateMsg};
+use crate::sim::{self, ImpactEvent, SimError};
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frame {
+    pub t_s: f64,
+    pub links: Vec<LinkFrame>,
+    /// One per link; `None` for a free hinge.
+    pub cylinders: Vec<Option<CylinderFrame>>,
+    /// Middle of the cutting edge, K (world x, y).
+    pub edge_m: [f64; 2],
+    pub contact: Option<ContactFrame>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct LinkFrame {
+    pub name: String,
+    /// The proximal pin (world x, y): the link frame's origin.
+    pub origin_m: [f64; 2],
+    /// Absolute angle of the link line.
+    pub angle_rad: f64,
+    pub length_m: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CylinderFrame {
+    /// The attachment on the parent body (world x, y).
+    pub parent_end_m: [f64; 2],
+    /// The attachment on the link (world x, y).
+    pub child_end_m: [f64; 2],
+    pub extension_m: f64,
+    pub force_n: f64,
+}
+
+/// A contact being drawn: an impact at its instant, or a holding contact.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ContactFrame {
+    pub point_m: [f64; 3],
+    /// Unit normal, obstacle towards edge.
+    pub normal: [f64; 3],
+    /// The impact's impulse (0 while holding).
+    pub impulse_n_s: f64,
+    /// The holding force (0 at an impact).
+    pub force_n: f64,
+}
+
+fn to_world(origin: [f64; 2], angle: f64, p: [f64; 2]) -> [f64; 2] {
+    let (s, c) = angle.sin_cos();
+    [origin[0] + c * p[0] - s * p[1], origin[1] + s * p[0] + c * p[1]]
+}
+
+impl Frame {
+    /// The frame for recorded state `s`; `impact` is the impact this state directly follows, if any.
+    pub fn from_state(model: &Model, s: &StateMsg, impact: Option<&ImpactEvent>) -> Result<Self, SimError> {
+        let poses = sim::link_frames(model, &s.q_rad)?;
+        let links = &model.machine.links;
+        let frames: Vec<LinkFrame> = links
+            .iter()
+            .zip(&poses)
+            .map(|(l, &(origin, angle))| LinkFrame { name: l.name.clone(), origin_m: origin, angle_rad: angle, length_m: l.length_m })
+            .collect();
+        let cylinders = links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                l.cylinder.map(|c| {
+                    let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { poses[i - 1] };
+                    CylinderFrame {
+                        parent_end_m: to_world(po, pa, c.parent_point_m),
+                        child_end_m: to_world(poses[i].0, poses[i].1, c.child_point_m),
+                        extension_m: s.cylinder_extension_m.get(i).copied().unwrap_or(0.0),
+                        force_n: s.cylinder_force_n.get(i).copied().unwrap_or(0.0),
+                    }
+                })
+            })
+            .collect();
+        let contact = match impact {
+            Some(e) if s.phase == PHASE_POST_IMPACT => {
+                Some(ContactFrame { point_m: e.point_m, normal: e.normal, impulse_n_s: e.impulse_n_s, force_n: 0.0 })
+            }
+            _ if s.holds > 0 && s.contact_point_m.len() == 3 && s.contact_normal.len() == 3 => Some(ContactFrame {
+                point_m: [s.contact_point_m[0], s.contact_point_m[1], s.contact_point_m[2]],
+                normal: [s.contact_normal[0], s.contact_normal[1], s.contact_normal[2]],
+                impulse_n_s: 0.0,
+                force_n: s.contact_force_n,
+            }),
+            _ => None,
+        };
+        let edge_m = match s.edge_m[..] {
+            [x, y] => [x, y],
+            _ => sim::edge_at(model, &s.q_rad)?.0,
+        };
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact })
+    }
+}

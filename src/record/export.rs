@@ -1,0 +1,70 @@
+//! The `/state` time series as CSV: one row per recorded sample, named columns with units.
+
+use std::io::Write;
+
+use super::Recording;
+use super::messages::StateMsg;
+
+/// Column names for a machine of `n` links.
+pub fn header(n: usize) -> Vec<String> {
+    let mut h = vec!["t_s".to_string(), "step".into(), "phase".into()];
+    let per_link: [(&str, &str); 10] = [
+        ("q", "rad"),
+        ("qd", "rad_per_s"),
+        ("a", "rad"),
+        ("ad", "rad_per_s"),
+        ("phi", "rad"),
+        ("phidot", "rad_per_s"),
+        ("cyl_length", "m"),
+        ("cyl_extension", "m"),
+        ("cyl_extension_rate", "m_per_s"),
+        ("cyl_force", "n"),
+    ];
+    for (name, unit) in per_link {
+        h.extend((1..=n).map(|i| format!("{name}{i}_{unit}")));
+    }
+    h.extend(
+        [
+            "edge_x_m",
+            "edge_y_m",
+            "kinetic_j",
+            "gravity_j",
+            "spring_j",
+            "damper_loss_j",
+            "impact_loss_j",
+            "drive_work_j",
+            "contact_work_j",
+            "ledger_error_j",
+            "contact_force_n",
+            "holds",
+        ]
+        .map(String::from),
+    );
+    h
+}
+
+fn row(s: &StateMsg, n: usize) -> Vec<String> {
+    // Shortest round-trip formatting: the CSV holds the recorded doubles exactly.
+    let f = |x: f64| format!("{x:?}");
+    let mut r = vec![f(s.t_s), s.step.to_string(), ["step", "pre_impact", "post_impact"].get(s.phase as usize).unwrap_or(&"?").to_string()];
+    for v in [&s.q_rad, &s.qd_rad_per_s, &s.a_rad, &s.ad_rad_per_s, &s.phi_rad, &s.phidot_rad_per_s, &s.cylinder_length_m, &s.cylinder_extension_m, &s.cylinder_extension_rate_m_per_s, &s.cylinder_force_n] {
+        r.extend((0..n).map(|i| v.get(i).map_or_else(String::new, |x| f(*x))));
+    }
+    r.extend((0..2).map(|i| s.edge_m.get(i).map_or_else(String::new, |x| f(*x))));
+    r.extend(
+        [s.kinetic_j, s.gravity_j, s.spring_j, s.damper_loss_j, s.impact_loss_j, s.drive_work_j, s.contact_work_j, s.ledger_error_j, s.contact_force_n]
+            .map(f),
+    );
+    r.push(s.holds.to_string());
+    r
+}
+
+/// Writes the recording's states; returns the number of rows.
+pub fn csv(rec: &Recording, out: &mut dyn Write) -> std::io::Result<usize> {
+    let n = rec.states.iter().map(|s| s.q_rad.len()).max().unwrap_or(0);
+    writeln!(out, "{}", header(n).join(","))?;
+    for s in &rec.states {
+        writeln!(out, "{}", row(s, n).join(","))?;
+    }
+    Ok(rec.states.len())
+}

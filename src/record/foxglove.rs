@@ -1,0 +1,187 @@
+//! Foxglove's well-known messages for a run: `/tf` link frames, `/scene` bodies, cylinders and obstacles, `/contacts` markers, `/log` lines.
+
+use foxglove::schemas::{
+    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion,
+    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
+};
+use parry3d_f64::glamx::DQuat;
+
+use crate::model::Model;
+use crate::sim::{ImpactEvent, Sample};
+
+pub const WORLD: &str = "world";
+pub const CHASSIS: &str = "chassis";
+
+/// Simulation time as a message timestamp (the same value as the log time).
+pub fn stamp(t_s: f64) -> Timestamp {
+    let ns = time_ns(t_s);
+    Timestamp::new((ns / 1_000_000_000) as u32, (ns % 1_000_000_000) as u32)
+}
+
+/// Simulation time in whole nanoseconds.
+pub fn time_ns(t_s: f64) -> u64 {
+    (t_s.max(0.0) * 1e9).round() as u64
+}
+
+fn v3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+fn about_z(angle: f64) -> Quaternion {
+    let (s, c) = (0.5 * angle).sin_cos();
+    Quaternion { x: 0.0, y: 0.0, z: s, w: c }
+}
+
+fn quat(q: DQuat) -> Quaternion {
+    Quaternion { x: q.x, y: q.y, z: q.z, w: q.w }
+}
+
+fn pose(p: Vector3, q: Quaternion) -> Option<Pose> {
+    Some(Pose { position: Some(p), orientation: Some(q) })
+}
+
+fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
+    Some(Color { r, g, b, a })
+}
+
+/// world → chassis → each link, with each link's frame at its proximal pin, x along the link line.
+pub fn transforms(model: &Model, s: &Sample) -> FrameTransforms {
+    let links = &model.machine.links;
+    let mut out = vec![FrameTransform {
+        timestamp: Some(stamp(s.t_s)),
+        parent_frame_id: WORLD.into(),
+        child_frame_id: CHASSIS.into(),
+        translation: Some(v3(0.0, 0.0, 0.0)),
+        rotation: Some(about_z(0.0)),
+    }];
+    for (i, l) in links.iter().enumerate() {
+        let (parent, along) = if i == 0 { (CHASSIS.to_string(), 0.0) } else { (links[i - 1].name.clone(), links[i - 1].length_m) };
+        out.push(FrameTransform {
+            timestamp: Some(stamp(s.t_s)),
+            parent_frame_id: parent,
+            child_frame_id: l.name.clone(),
+            translation: Some(v3(along, 0.0, 0.0)),
+            rotation: Some(about_z(s.q[i])),
+        });
+    }
+    FrameTransforms { transforms: out }
+}
+
+fn entity(t_s: f64, frame: &str, id: &str) -> SceneEntity {
+    SceneEntity { timestamp: Some(stamp(t_s)), frame_id: frame.into(), id: id.into(), frame_locked: true, ..Default::default() }
+}
+
+/// The bodies and obstacles, once at the start: each link a box along its line in its own frame
+/// (so it follows `/tf`), the cutting edge, and every obstacle from its parry shape.
+pub fn scene(model: &Model) -> SceneUpdate {
+    let links = &model.machine.links;
+    let mut entities = Vec::new();
+    for (i, l) in links.iter().enumerate() {
+        let mut e = entity(0.0, &l.name, &l.name);
+        let depth = 0.3 * model.machine.edge_width_m.min(1.0);
+        e.cubes.push(CubePrimitive {
+            pose: pose(v3(0.5 * l.length_m, 0.0, 0.0), about_z(0.0)),
+            size: Some(v3(l.length_m, 0.12 + 0.04 * (links.len() - i) as f64, depth)),
+            color: color(0.95, 0.68, 0.1, 1.0),
+        });
+        e.spheres.push(SpherePrimitive { pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)), size: Some(v3(0.18, 0.18, depth + 0.1)), color: color(0.2, 0.2, 0.22, 1.0) });
+        if i + 1 == links.len() {
+            e.lines.push(LinePrimitive {
+                r#type: line_primitive::Type::LineStrip as i32,
+                pose: pose(v3(l.length_m, 0.0, 0.0), about_z(0.0)),
+                thickness: 0.03,
+                points: vec![Point3 { x: 0.0, y: 0.0, z: -0.5 * model.machine.edge_width_m }, Point3 { x: 0.0, y: 0.0, z: 0.5 * model.machine.edge_width_m }],
+                color: color(0.85, 0.1, 0.1, 1.0),
+                ..Default::default()
+            });
+        }
+        entities.push(e);
+    }
+    for (i, o) in model.obstacles.iter().enumerate() {
+        let mut e = entity(0.0, WORLD, &format!("obstacle/{i}/{}", o.name));
+        let p = o.pose.translation;
+        let q = quat(o.pose.rotation);
+        let grey = color(0.55, 0.5, 0.45, 0.8);
+        let shape = o.shape.as_ref();
+        if let Some(h) = shape.as_halfspace() {
+            // A thin slab behind the face stands for the half-space.
+            let n = o.pose.rotation * h.normal;
+            let r = DQuat::from_rotation_arc(parry3d_f64::glamx::DVec3::Z, n);
+            let c = p - n * 0.025;
+            e.cubes.push(CubePrimitive { pose: pose(v3(c.x, c.y, c.z), quat(r)), size: Some(v3(8.0, 8.0, 0.05)), color: grey });
+        } else if let Some(b) = shape.as_cuboid() {
+            let h = b.half_extents * 2.0;
+            e.cubes.push(CubePrimitive { pose: pose(v3(p.x, p.y, p.z), q), size: Some(v3(h.x, h.y, h.z)), color: grey });
+        } else if let Some(b) = shape.as_ball() {
+            let d = 2.0 * b.radius;
+            e.spheres.push(SpherePrimitive { pose: pose(v3(p.x, p.y, p.z), q), size: Some(v3(d, d, d)), color: grey });
+        } else if let Some((vertices, triangles)) = crate::geometry::triangles(shape) {
+            let points = triangles.iter().flatten().map(|&k| {
+                let v = vertices[k as usize];
+                Point3 { x: v[0], y: v[1], z: v[2] }
+            });
+            e.triangles.push(TriangleListPrimitive { pose: pose(v3(p.x, p.y, p.z), q), points: points.collect(), color: grey, ..Default::default() });
+        }
+        entities.push(e);
+    }
+    SceneUpdate { entities, ..Default::default() }
+}
+
+/// The cylinders as lines between their attachments, in the world, at one instant.
+pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
+    let mut e = entity(s.t_s, WORLD, "cylinders");
+    e.frame_locked = false;
+    let frames = crate::sim::link_frames(model, &s.q[..s.n]).unwrap_or_default();
+    for (i, l) in model.machine.links.iter().enumerate() {
+        let (Some(c), Some(&(o, a))) = (l.cylinder, frames.get(i)) else { continue };
+        let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { frames[i - 1] };
+        let w = |origin: [f64; 2], angle: f64, p: [f64; 2]| {
+            let (sn, cs) = angle.sin_cos();
+            Point3 { x: origin[0] + cs * p[0] - sn * p[1], y: origin[1] + sn * p[0] + cs * p[1], z: 0.0 }
+        };
+        // Red when stretched, blue when compressed, by the force as a share of 1 MN.
+        let f = (s.cylinders[i].force_n / 1e6).clamp(-1.0, 1.0);
+        e.lines.push(LinePrimitive {
+            r#type: line_primitive::Type::LineStrip as i32,
+            pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)),
+            thickness: 0.08,
+            points: vec![w(po, pa, c.parent_point_m), w(o, a, c.child_point_m)],
+            color: color(0.5 + 0.5 * f.max(0.0), 0.5 - 0.5 * f.abs(), 0.5 - 0.5 * f.min(0.0), 1.0),
+            ..Default::default()
+        });
+    }
+    SceneUpdate { entities: vec![e], ..Default::default() }
+}
+
+/// The contact at an impact, or while holding: a sphere at the point, an arrow along the normal
+/// whose length grows with the impulse (1 m per 5 kN·s) or the force (1 m per 500 kN).
+pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> SceneUpdate {
+    let mut e = entity(t_s, WORLD, "contact");
+    e.frame_locked = false;
+    let p = v3(point[0], point[1], point[2]);
+    e.spheres.push(SpherePrimitive { pose: pose(p, about_z(0.0)), size: Some(v3(0.06, 0.06, 0.06)), color: color(0.1, 0.8, 0.2, 1.0) });
+    let n = parry3d_f64::glamx::DVec3::from_array(normal);
+    let r = DQuat::from_rotation_arc(parry3d_f64::glamx::DVec3::X, n.normalize_or(parry3d_f64::glamx::DVec3::X));
+    let length = length.clamp(0.05, 3.0);
+    e.arrows.push(ArrowPrimitive {
+        pose: pose(p, quat(r)),
+        shaft_length: 0.8 * length,
+        shaft_diameter: 0.03,
+        head_length: 0.2 * length,
+        head_diameter: 0.08,
+        color: color(0.1, 0.8, 0.2, 1.0),
+    });
+    SceneUpdate { entities: vec![e], ..Default::default() }
+}
+
+pub fn impact_marker(e: &ImpactEvent) -> SceneUpdate {
+    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / 5e3)
+}
+
+pub fn hold_marker(s: &Sample) -> SceneUpdate {
+    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / 5e5)
+}
+
+pub fn log_line(t_s: f64, level: log::Level, message: String) -> Log {
+    Log { timestamp: Some(stamp(t_s)), level: level as i32, message, name: "koparka".into(), ..Default::default() }
+}

@@ -1,0 +1,184 @@
+//! Recordings: every run written to MCAP (Foxglove's schemas and our own, protobuf throughout), read back, replayed as frames, exported.
+
+pub mod export;
+mod foxglove;
+pub mod messages;
+mod reader;
+mod writer;
+
+use std::path::{Path, PathBuf};
+
+pub use reader::{AttachmentInfo, ChannelInfo, Recording, seek_state};
+pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, output_interval};
+
+use crate::frame::Frame;
+use crate::model::Model;
+use crate::scene::{self, Override, Source};
+use crate::sim::{self, ImpactEvent, Observer, RunOutput};
+
+/// The metadata record written at the start: program, scene hash, step, interval, overrides.
+pub const METADATA_RUN: &str = "koparka.run";
+/// The metadata record written at the end: how the run ended.
+pub const METADATA_OUTCOME: &str = "koparka.outcome";
+
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    #[error("cannot read {}: {source}", path.display())]
+    Read { path: PathBuf, source: std::io::Error },
+    #[error("cannot write {}: {source}", path.display())]
+    Write { path: PathBuf, source: std::io::Error },
+    #[error("{}: at byte {offset}: {what}", path.display())]
+    Damaged { path: PathBuf, offset: u64, what: String },
+    #[error("writing the recording: {0}")]
+    Mcap(#[from] mcap::McapError),
+    #[error("a message could not be encoded")]
+    Encode,
+    #[error("{}: the recording holds no scene to replay it with", path.display())]
+    NoScene { path: PathBuf },
+    #[error("{}: its scene no longer loads: {source}", path.display())]
+    Scene { path: PathBuf, source: Box<scene::SceneError> },
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+}
+
+/// Runs `model` and records it to `path`; the file is finished (footer and indexes) even when
+/// the run fails, with the failure in its outcome metadata.
+pub fn run_recorded(model: &Model, info: &RecordInfo, path: &Path, extra: &mut dyn Observer) -> Result<RunOutput, RecordError> {
+    let write_err = |source| RecordError::Write { path: path.to_path_buf(), source };
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(write_err)?;
+    }
+    let file = std::fs::File::create(path).map_err(write_err)?;
+    let mut rec = Recorder::new(model, info, file)?;
+    struct Both<'a, 'b> {
+        a: &'a mut dyn Observer,
+        b: &'b mut dyn Observer,
+    }
+    impl Observer for Both<'_, '_> {
+        fn sample(&mut self, s: &sim::Sample) {
+            self.a.sample(s);
+            self.b.sample(s);
+        }
+        fn impact(&mut self, e: &ImpactEvent, before: &sim::Sample, after: &sim::Sample) {
+            self.a.impact(e, before, after);
+            self.b.impact(e, before, after);
+        }
+        fn release(&mut self, e: &sim::ReleaseEvent) {
+            self.a.release(e);
+            self.b.release(e);
+        }
+    }
+    let result = sim::run(model, &mut Both { a: &mut rec, b: extra });
+    let outcome = match &result {
+        Ok(_) => "complete".to_string(),
+        Err(e) => format!("failed: {e}"),
+    };
+    rec.finish(&outcome)?.sync_all().map_err(write_err)?;
+    Ok(result?)
+}
+
+impl Recording {
+    /// The model the run was made from: the attached scene with the recorded overrides. Meshes
+    /// are looked for next to the scene's original path.
+    pub fn model(&self) -> Result<Model, RecordError> {
+        let (name, text) = self.scene().ok_or_else(|| RecordError::NoScene { path: self.path.clone() })?;
+        let scene_path = self.run_metadata("scene_path").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(name));
+        let overrides: Vec<Override> = self
+            .run_metadata("overrides")
+            .unwrap_or("")
+            .lines()
+            .filter(|l| !l.is_empty())
+            .filter_map(|l| l.parse().ok())
+            .collect();
+        scene::from_source(&Source { text, path: &scene_path }, &overrides)
+            .map_err(|e| RecordError::Scene { path: self.path.clone(), source: Box::new(e) })
+    }
+
+    /// The recorded impacts, as the simulation reported them.
+    pub fn impacts(&self) -> Vec<ImpactEvent> {
+        self.events
+            .iter()
+            .filter(|e| e.kind == messages::EVENT_IMPACT)
+            .map(|e| ImpactEvent {
+                t_s: e.t_s,
+                obstacle: e.obstacle_index as usize,
+                point_m: arr3(&e.point_m),
+                normal: arr3(&e.normal),
+                gap_m: e.gap_m,
+                vn_before_m_per_s: e.vn_before_m_per_s,
+                vn_after_m_per_s: e.vn_after_m_per_s,
+                restitution: e.restitution,
+                effective_mass_kg: e.effective_mass_kg,
+                impulse_n_s: e.impulse_n_s,
+                energy_lost_j: e.energy_lost_j,
+                kinetic_before_j: e.kinetic_before_j,
+                kinetic_after_j: e.kinetic_after_j,
+                qd_before: e.qd_before_rad_per_s.clone(),
+                qd_after: e.qd_after_rad_per_s.clone(),
+                holds: e.holds,
+            })
+            .collect()
+    }
+
+    /// Every recorded state as a frame, in order.
+    pub fn frames<'a>(&'a self, model: &'a Model) -> impl Iterator<Item = Result<Frame, RecordError>> + 'a {
+        let impacts = self.impacts();
+        self.states.iter().map(move |s| {
+            let at = impacts.iter().find(|e| e.t_s == s.t_s);
+            Frame::from_state(model, s, at).map_err(RecordError::from)
+        })
+    }
+}
+
+fn arr3(v: &[f64]) -> [f64; 3] {
+    match v {
+        [x, y, z] => [*x, *y, *z],
+        _ => [0.0; 3],
+    }
+}
+
+/// A recording described for a person: scene, time range, topics, impacts, metadata.
+pub fn describe(rec: &Recording) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let title = rec.run_metadata("title").unwrap_or("(no title)");
+    let _ = writeln!(s, "{} — {title}", rec.path.display());
+    let _ = writeln!(s, "  {}", if rec.complete { "complete" } else { "INCOMPLETE: the run did not finish writing it" });
+    if let Some(o) = rec.metadata.get(METADATA_OUTCOME).and_then(|m| m.get("outcome")) {
+        let _ = writeln!(s, "  run: {o}");
+    }
+    if let Some((a, b)) = rec.time_range_ns {
+        let _ = writeln!(s, "  time {:.6} s to {:.6} s", a as f64 * 1e-9, b as f64 * 1e-9);
+    }
+    if let Some((name, text)) = rec.scene() {
+        let _ = writeln!(s, "  scene {name} attached ({} bytes)", text.len());
+    }
+    let _ = writeln!(s, "  topics:");
+    for c in rec.channels.values() {
+        let _ = writeln!(s, "    {:<10} {:<26} {:>8} messages", c.topic, c.schema, c.messages);
+    }
+    let impacts = rec.impacts();
+    let _ = writeln!(s, "  impacts: {}", impacts.len());
+    for (i, e) in impacts.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "    {} at t = {:.9} s: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J{}",
+            i + 1,
+            e.t_s,
+            e.vn_before_m_per_s,
+            e.vn_after_m_per_s,
+            e.restitution,
+            e.impulse_n_s,
+            e.energy_lost_j,
+            if e.holds { ", holds" } else { "" }
+        );
+    }
+    if let Some(m) = rec.metadata.get(METADATA_RUN) {
+        let _ = writeln!(s, "  metadata:");
+        for (k, v) in m {
+            let v = if v.is_empty() { "(none)".to_string() } else { v.replace('\n', "; ") };
+            let _ = writeln!(s, "    {k}: {v}");
+        }
+    }
+    s
+}

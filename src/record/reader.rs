@@ -1,0 +1,283 @@
+//! Reading recordings back: every record walked with bounds checked against the file, complete chunks recovered from a killed run, seeking by the chunk index.
+
+use std::collections::BTreeMap;
+use std::io::{Read, Seek, SeekFrom};
+use std::path::{Path, PathBuf};
+
+use mcap::records::{ChunkHeader, Record};
+use prost::Message;
+
+use super::RecordError;
+use super::messages::{EventMsg, STATE_SCHEMA, StateMsg};
+
+const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// A chunk may not claim to unpack to more than this (a hostile length would otherwise be an allocation).
+const MAX_CHUNK_BYTES: u64 = 256 << 20;
+
+/// A recording's channel and how many messages it holds.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ChannelInfo {
+    pub topic: String,
+    pub schema: String,
+    pub messages: u64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct AttachmentInfo {
+    pub name: String,
+    pub media_type: String,
+    pub data: Vec<u8>,
+}
+
+/// A recording read back.
+#[derive(Clone, Debug, Default)]
+pub struct Recording {
+    pub path: PathBuf,
+    /// The file ends with its footer and magic: the run finished writing it.
+    pub complete: bool,
+    /// What is wrong with an incomplete or damaged file, with the byte offset; what came before is kept.
+    pub warning: Option<String>,
+    pub attachments: Vec<AttachmentInfo>,
+    /// Metadata records by name.
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    pub channels: BTreeMap<u16, ChannelInfo>,
+    /// `/state` messages in file order, with their log times.
+    pub states: Vec<StateMsg>,
+    pub events: Vec<EventMsg>,
+    /// Earliest and latest message log times, ns.
+    pub time_range_ns: Option<(u64, u64)>,
+}
+
+/// Reading stopped: where, and why.
+struct Stop {
+    offset: usize,
+    what: String,
+}
+
+impl Recording {
+    /// Reads `path` whole. A damaged or cut file is an error only if nothing at all can be
+    /// read from it; otherwise [`Recording::warning`] says where reading stopped.
+    pub fn open(path: &Path) -> Result<Self, RecordError> {
+        let bytes = std::fs::read(path).map_err(|source| RecordError::Read { path: path.to_path_buf(), source })?;
+        Self::from_bytes(path, &bytes)
+    }
+
+    pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
+        let bad = |offset: usize, what: String| RecordError::Damaged { path: path.to_path_buf(), offset: offset as u64, what };
+        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
+            return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes)".into()));
+        }
+        let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
+        let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+        let mut off = MAGIC.len();
+        let stop = loop {
+            if off == bytes.len() {
+                break Some(Stop { offset: off, what: "the file ends without a footer: the run that wrote it did not finish".into() });
+            }
+            let Some((op, body, next)) = frame(bytes, off) else {
+                break Some(Stop {
+                    offset: off,
+                    what: format!("a record is cut off ({} bytes remain): the run that wrote it did not finish, or the file was cut", bytes.len() - off),
+                });
+            };
+            let record = match mcap::parse_record(op, body) {
+                Ok(r) => r,
+                Err(e) => break Some(Stop { offset: off, what: format!("unreadable record (opcode {op:#04x}): {e}") }),
+            };
+            match record {
+                Record::Footer(_) => {
+                    if &bytes[next..] == MAGIC {
+                        break None;
+                    }
+                    break Some(Stop { offset: next, what: "the footer is not followed by the closing magic bytes".into() });
+                }
+                Record::Chunk { header, data } => {
+                    if let Err(what) = rec.read_chunk(header, &data, &mut schemas) {
+                        break Some(Stop { offset: off, what });
+                    }
+                }
+                other => {
+                    if let Err(what) = rec.take(other, &mut schemas) {
+                        break Some(Stop { offset: off, what });
+                    }
+                }
+            }
+            off = next;
+        };
+        match stop {
+            None => rec.complete = true,
+            Some(s) if rec.channels.is_empty() && rec.states.is_empty() => return Err(bad(s.offset, s.what)),
+            Some(s) => {
+                let kept = format!("{} states and {} events before it are kept", rec.states.len(), rec.events.len());
+                rec.warning = Some(format!("{}: incomplete at byte {}: {}; {kept}", path.display(), s.offset, s.what));
+            }
+        }
+        Ok(rec)
+    }
+
+    fn read_chunk(&mut self, header: ChunkHeader, data: &[u8], schemas: &mut BTreeMap<u16, String>) -> Result<(), String> {
+        let inner = unpack(&header, data)?;
+        let mut off = 0;
+        while off < inner.len() {
+            let (op, body, next) = frame(&inner, off).ok_or_else(|| format!("a record inside the chunk is cut off at {off} of {}", inner.len()))?;
+            let record = mcap::parse_record(op, body).map_err(|e| format!("unreadable record inside the chunk: {e}"))?;
+            self.take(record, schemas)?;
+            off = next;
+        }
+        Ok(())
+    }
+
+    fn take(&mut self, record: Record<'_>, schemas: &mut BTreeMap<u16, String>) -> Result<(), String> {
+        match record {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name);
+            }
+            Record::Channel(c) => {
+                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                self.channels.entry(c.id).or_insert(ChannelInfo { topic: c.topic, schema, messages: 0 });
+            }
+            Record::Message { header, data } => {
+                let Some(ch) = self.channels.get_mut(&header.channel_id) else {
+                    return Err(format!("a message on channel {} that was never declared", header.channel_id));
+                };
+                ch.messages += 1;
+                let t = header.log_time;
+                self.time_range_ns = Some(self.time_range_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
+                match ch.topic.as_str() {
+                    "/state" if ch.schema == STATE_SCHEMA => {
+                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?)
+                    }
+                    "/events" => self.events.push(EventMsg::decode(&data[..]).map_err(|e| format!("an /events message does not decode: {e}"))?),
+                    _ => {}
+                }
+            }
+            Record::Attachment { header, data, .. } => {
+                self.attachments.push(AttachmentInfo { name: header.name, media_type: header.media_type, data: data.into_owned() })
+            }
+            Record::Metadata(m) => {
+                self.metadata.insert(m.name, m.metadata);
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    /// The scene the run was made from, as attached.
+    pub fn scene(&self) -> Option<(&str, &str)> {
+        self.attachments
+            .iter()
+            .find(|a| a.media_type == "application/toml")
+            .and_then(|a| std::str::from_utf8(&a.data).ok().map(|t| (a.name.as_str(), t)))
+    }
+
+    pub fn run_metadata(&self, key: &str) -> Option<&str> {
+        self.metadata.get(super::METADATA_RUN).and_then(|m| m.get(key)).map(String::as_str)
+    }
+}
+
+/// A chunk's records, unpacked into at most the size it declares (itself bounded) and checked against its CRC.
+fn unpack(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
+    let size = header.uncompressed_size;
+    if size > MAX_CHUNK_BYTES {
+        return Err(format!("a chunk claims {size} bytes unpacked, more than the {MAX_CHUNK_BYTES} a recording's chunk may hold"));
+    }
+    let inner = match header.compression.as_str() {
+        "" => data.to_vec(),
+        "zstd" => zstd::bulk::decompress(data, size as usize).map_err(|e| format!("a chunk does not unpack: {e}"))?,
+        other => return Err(format!("chunks compressed with `{other}` are not read here (koparka writes zstd)")),
+    };
+    if inner.len() as u64 != size {
+        return Err(format!("a chunk unpacks to {} bytes but declares {size}", inner.len()));
+    }
+    if header.uncompressed_crc != 0 && crc32fast::hash(&inner) != header.uncompressed_crc {
+        return Err("a chunk's contents do not match its CRC".into());
+    }
+    Ok(inner)
+}
+
+/// The record at `off`: its opcode, body, and where the next one starts; `None` if it runs past the end.
+fn frame(bytes: &[u8], off: usize) -> Option<(u8, &[u8], usize)> {
+    let head = bytes.get(off..off.checked_add(9)?)?;
+    let len = u64::from_le_bytes(head[1..9].try_into().ok()?);
+    let start = off + 9;
+    let end = start.checked_add(usize::try_from(len).ok()?)?;
+    Some((head[0], bytes.get(start..end)?, end))
+}
+
+/// The last `/state` at or before `t_s`, found through the summary's chunk index: only the
+/// footer, the summary section and one chunk are read from the file.
+pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
+    let io = |source| RecordError::Read { path: path.to_path_buf(), source };
+    let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
+    let mut f = std::fs::File::open(path).map_err(io)?;
+    let len = f.seek(SeekFrom::End(0)).map_err(io)?;
+    // Footer record (1 + 8 + 20 bytes) and the closing magic.
+    let tail_len = 29 + 8;
+    if len < (8 + tail_len) as u64 {
+        return Err(bad(0, "too short to hold a footer"));
+    }
+    let mut tail = vec![0u8; tail_len];
+    f.seek(SeekFrom::Start(len - tail_len as u64)).map_err(io)?;
+    f.read_exact(&mut tail).map_err(io)?;
+    if &tail[29..] != MAGIC || tail[0] != mcap::records::op::FOOTER {
+        return Err(bad(len - tail_len as u64, "no footer: the file is incomplete, so it has no index to seek with"));
+    }
+    let summary_start = u64::from_le_bytes(tail[9..17].try_into().unwrap_or_default());
+    let summary_end = len - tail_len as u64;
+    if summary_start == 0 || summary_start > summary_end {
+        return Err(bad(summary_end, "the footer points to no summary section"));
+    }
+    let mut summary = vec![0u8; (summary_end - summary_start) as usize];
+    f.seek(SeekFrom::Start(summary_start)).map_err(io)?;
+    f.read_exact(&mut summary).map_err(io)?;
+    let mut chunks = Vec::new();
+    let mut state_channel = None;
+    let mut schema_names = BTreeMap::new();
+    let mut off = 0;
+    while let Some((op, body, next)) = frame(&summary, off) {
+        match mcap::parse_record(op, body) {
+            Ok(Record::ChunkIndex(ci)) => chunks.push(ci),
+            Ok(Record::Schema { header, .. }) => {
+                schema_names.insert(header.id, header.name);
+            }
+            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => {
+                state_channel = Some(c.id)
+            }
+            Ok(_) => {}
+            Err(e) => return Err(bad(summary_start + off as u64, &format!("unreadable summary record: {e}"))),
+        }
+        off = next;
+    }
+    let channel = state_channel.ok_or_else(|| bad(summary_start, "no /state channel in the summary"))?;
+    let t = super::foxglove::time_ns(t_s);
+    // The last chunk that starts at or before t (chunks hold messages in time order).
+    let ci = chunks
+        .iter()
+        .filter(|c| c.message_start_time <= t && c.message_index_offsets.contains_key(&channel))
+        .max_by_key(|c| c.message_start_time)
+        .ok_or_else(|| bad(summary_start, "no /state message at or before that time"))?;
+    if ci.chunk_length > MAX_CHUNK_BYTES || ci.chunk_start_offset.saturating_add(ci.chunk_length) > summary_start {
+        return Err(bad(ci.chunk_start_offset, "the chunk index points outside the data section"));
+    }
+    let mut chunk = vec![0u8; ci.chunk_length as usize];
+    f.seek(SeekFrom::Start(ci.chunk_start_offset)).map_err(io)?;
+    f.read_exact(&mut chunk).map_err(io)?;
+    let (op, body, _) = frame(&chunk, 0).ok_or_else(|| bad(ci.chunk_start_offset, "the indexed chunk is cut off"))?;
+    let Ok(Record::Chunk { header, data }) = mcap::parse_record(op, body) else {
+        return Err(bad(ci.chunk_start_offset, "the index points at something other than a chunk"));
+    };
+    let inner = unpack(&header, &data).map_err(|e| bad(ci.chunk_start_offset, &e))?;
+    let mut best = None;
+    let mut off = 0;
+    while let Some((op, body, next)) = frame(&inner, off) {
+        if let Ok(Record::Message { header, data }) = mcap::parse_record(op, body)
+            && header.channel_id == channel
+            && header.log_time <= t
+        {
+            best = Some(StateMsg::decode(&data[..]).map_err(|e| bad(ci.chunk_start_offset, &format!("a /state message does not decode: {e}")))?);
+        }
+        off = next;
+    }
+    best.ok_or_else(|| bad(ci.chunk_start_offset, "no /state message at or before that time"))
+}

@@ -1,0 +1,265 @@
+//! The recorder: an observer of a run that writes it to MCAP as it goes, in zstd chunks written out as they fill.
+
+use std::borrow::Cow;
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+
+use foxglove::Encode;
+use foxglove::schemas::log::Level;
+use mcap::records::{MessageHeader, Metadata};
+use mcap::{Attachment, WriteOptions, Writer};
+use sha2::{Digest, Sha256};
+
+use super::RecordError;
+use super::foxglove as fx;
+use super::messages::*;
+use crate::model::Model;
+use crate::sim::{ImpactEvent, Observer, ReleaseEvent, Sample};
+
+/// Chunks are written when they reach this size, so a killed run loses at most one chunk.
+const CHUNK_BYTES: u64 = 256 * 1024;
+
+/// At most this many samples are recorded; a finer step is recorded at a coarser interval.
+pub const MAX_SAMPLES: f64 = 200_000.0;
+
+/// What the recording says about how it was made.
+#[derive(Clone, Debug)]
+pub struct RecordInfo {
+    /// The scene file's path as given, and its text exactly as read.
+    pub scene_path: std::path::PathBuf,
+    pub scene_text: String,
+    /// The `--set` arguments, in order.
+    pub overrides: Vec<String>,
+}
+
+/// The interval at which a run of `model` is recorded: its scene's, or every step, made coarser
+/// (a whole number of steps) if that would exceed [`MAX_SAMPLES`].
+pub fn output_interval(model: &Model) -> f64 {
+    let dt = model.sim.dt_s;
+    let wanted = model.recording_interval_s.unwrap_or(dt).max(dt);
+    let floor = model.sim.duration_s / MAX_SAMPLES;
+    let interval = wanted.max(floor);
+    (interval / dt).round().max(1.0) * dt
+}
+
+struct Channels {
+    tf: u16,
+    scene: u16,
+    contacts: u16,
+    state: u16,
+    events: u16,
+    log: u16,
+}
+
+pub struct Recorder<'m, W: Write + Seek> {
+    model: &'m Model,
+    out: Writer<W>,
+    ch: Channels,
+    sequence: u32,
+    interval_s: f64,
+    next_output_s: f64,
+    initial_total_j: Option<f64>,
+    /// The first write error; later writes are skipped and `finish` reports it.
+    error: Option<RecordError>,
+}
+
+fn schema_of<T: Encode>() -> foxglove::Schema {
+    T::get_schema().unwrap_or_else(|| foxglove::Schema::new("", "", Vec::new()))
+}
+
+impl<'m, W: Write + Seek> Recorder<'m, W> {
+    /// Starts a recording: header, schemas, channels, the scene attached, metadata, and the static scene.
+    pub fn new(model: &'m Model, info: &RecordInfo, sink: W) -> Result<Self, RecordError> {
+        let options = WriteOptions::new()
+            .compression(Some(mcap::Compression::Zstd))
+            .chunk_size(Some(CHUNK_BYTES))
+            .profile("")
+            .library(format!("koparka {}", env!("CARGO_PKG_VERSION")));
+        let mut out = options.create(sink)?;
+        let channel = |out: &mut Writer<W>, topic: &str, schema: foxglove::Schema| -> Result<u16, RecordError> {
+            let id = out.add_schema(&schema.name, &schema.encoding, &schema.data)?;
+            Ok(out.add_channel(id, topic, "protobuf", &BTreeMap::new())?)
+        };
+        let own = descriptor_set();
+        let ch = Channels {
+            tf: channel(&mut out, "/tf", schema_of::<foxglove::schemas::FrameTransforms>())?,
+            scene: channel(&mut out, "/scene", schema_of::<foxglove::schemas::SceneUpdate>())?,
+            contacts: channel(&mut out, "/contacts", schema_of::<foxglove::schemas::SceneUpdate>())?,
+            state: channel(&mut out, "/state", foxglove::Schema::new(STATE_SCHEMA, "protobuf", own.clone()))?,
+            events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own))?,
+            log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>())?,
+        };
+        out.attach(&Attachment {
+            log_time: 0,
+            create_time: 0,
+            name: scene_name(info),
+            media_type: "application/toml".into(),
+            data: Cow::Borrowed(info.scene_text.as_bytes()),
+        })?;
+        let interval_s = output_interval(model);
+        out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
+        let mut rec = Self { model, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };
+        rec.write(rec.ch.scene, 0.0, &fx::scene(model));
+        Ok(rec)
+    }
+
+    fn write<T: Encode>(&mut self, channel: u16, t_s: f64, message: &T) {
+        if self.error.is_some() {
+            return;
+        }
+        let mut buf = Vec::with_capacity(message.encoded_len().unwrap_or(256));
+        if message.encode(&mut buf).is_err() {
+            self.error = Some(RecordError::Encode);
+            return;
+        }
+        self.write_bytes(channel, t_s, &buf);
+    }
+
+    fn write_bytes(&mut self, channel: u16, t_s: f64, data: &[u8]) {
+        if self.error.is_some() {
+            return;
+        }
+        let t = fx::time_ns(t_s);
+        self.sequence = self.sequence.wrapping_add(1);
+        let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
+        if let Err(e) = self.out.write_to_known_channel(&header, data) {
+            self.error = Some(e.into());
+        }
+    }
+
+    fn state(&mut self, s: &Sample, phase: u32) {
+        let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
+        let n = s.n;
+        let cyl = |f: fn(&crate::sim::cylinder::CylinderState) -> f64| s.cylinders[..n].iter().map(f).collect::<Vec<f64>>();
+        let holding = s.holds > 0;
+        let msg = StateMsg {
+            t_s: s.t_s,
+            step: (s.t_s / self.model.sim.dt_s).round() as u64,
+            phase,
+            q_rad: s.q[..n].to_vec(),
+            qd_rad_per_s: s.qd[..n].to_vec(),
+            a_rad: s.a[..n].to_vec(),
+            ad_rad_per_s: s.ad[..n].to_vec(),
+            phi_rad: (0..n).map(|i| s.phi(i)).collect(),
+            phidot_rad_per_s: (0..n).map(|i| s.phidot(i)).collect(),
+            cylinder_length_m: cyl(|c| c.length_m),
+            cylinder_extension_m: cyl(|c| c.delta_m),
+            cylinder_extension_rate_m_per_s: cyl(|c| c.delta_rate_m_per_s),
+            cylinder_force_n: cyl(|c| c.force_n),
+            edge_m: s.edge_m.to_vec(),
+            kinetic_j: s.ledger.kinetic_j,
+            gravity_j: s.ledger.gravity_j,
+            spring_j: s.ledger.spring_j,
+            damper_loss_j: s.ledger.damper_loss_j,
+            impact_loss_j: s.ledger.impact_loss_j,
+            drive_work_j: s.ledger.drive_work_j,
+            contact_work_j: s.ledger.contact_work_j,
+            ledger_error_j: s.ledger.total_j() - initial,
+            contact_force_n: s.contact_force_n,
+            holds: s.holds as u32,
+            contact_point_m: if holding { s.contact_point_m.to_vec() } else { Vec::new() },
+            contact_normal: if holding { s.contact_normal.to_vec() } else { Vec::new() },
+        };
+        let data = prost::Message::encode_to_vec(&msg);
+        self.write_bytes(self.ch.state, s.t_s, &data);
+        self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));
+        self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s));
+        if holding {
+            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s));
+        }
+    }
+
+    /// Writes the summary and indexes and the run's outcome; the file is complete after this.
+    pub fn finish(mut self, outcome: &str) -> Result<W, RecordError> {
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let mut done = BTreeMap::new();
+        done.insert("outcome".to_string(), outcome.to_string());
+        self.out.write_metadata(&Metadata { name: super::METADATA_OUTCOME.into(), metadata: done })?;
+        self.out.finish()?;
+        Ok(self.out.into_inner())
+    }
+}
+
+fn scene_name(info: &RecordInfo) -> String {
+    info.scene_path.file_name().map_or_else(|| "scene.toml".into(), |n| n.to_string_lossy().into_owned())
+}
+
+fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<String, String> {
+    let mut m = BTreeMap::new();
+    let hash = Sha256::digest(info.scene_text.as_bytes());
+    let hex: String = hash.iter().map(|b| format!("{b:02x}")).collect();
+    m.insert("program".into(), format!("koparka {}", env!("CARGO_PKG_VERSION")));
+    m.insert("scene_file".into(), scene_name(info));
+    m.insert("scene_path".into(), info.scene_path.display().to_string());
+    m.insert("scene_sha256".into(), hex);
+    m.insert("title".into(), model.title.clone());
+    m.insert("integrator".into(), "rk4".into());
+    m.insert("dt_s".into(), format!("{:e}", model.sim.dt_s));
+    m.insert("duration_s".into(), format!("{}", model.sim.duration_s));
+    m.insert("output_interval_s".into(), format!("{interval_s:e}"));
+    m.insert("links".into(), model.machine.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(","));
+    // One per line, so any `--set` value survives as written.
+    m.insert("overrides".into(), info.overrides.join("\n"));
+    m
+}
+
+impl<W: Write + Seek> Observer for Recorder<'_, W> {
+    fn sample(&mut self, s: &Sample) {
+        let end = s.t_s >= self.model.sim.duration_s - 0.5 * self.model.sim.dt_s;
+        if s.t_s + 0.5 * self.model.sim.dt_s >= self.next_output_s || end {
+            self.state(s, PHASE_STEP);
+            while self.next_output_s <= s.t_s + 0.5 * self.model.sim.dt_s {
+                self.next_output_s += self.interval_s;
+            }
+        }
+    }
+
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.state(before, PHASE_PRE_IMPACT);
+        self.state(after, PHASE_POST_IMPACT);
+        let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
+        let msg = EventMsg {
+            t_s: e.t_s,
+            kind: EVENT_IMPACT,
+            obstacle: name.clone(),
+            obstacle_index: e.obstacle as u32,
+            point_m: e.point_m.to_vec(),
+            normal: e.normal.to_vec(),
+            gap_m: e.gap_m,
+            vn_before_m_per_s: e.vn_before_m_per_s,
+            vn_after_m_per_s: e.vn_after_m_per_s,
+            restitution: e.restitution,
+            effective_mass_kg: e.effective_mass_kg,
+            impulse_n_s: e.impulse_n_s,
+            energy_lost_j: e.energy_lost_j,
+            kinetic_before_j: e.kinetic_before_j,
+            kinetic_after_j: e.kinetic_after_j,
+            qd_before_rad_per_s: e.qd_before.clone(),
+            qd_after_rad_per_s: e.qd_after.clone(),
+            phidot_jump_rad_per_s: e.phidot_jump(),
+            holds: e.holds,
+        };
+        self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
+        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
+        let text = format!(
+            "impact on `{name}` at t = {:.9} s: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J{}",
+            e.t_s,
+            e.vn_before_m_per_s,
+            e.vn_after_m_per_s,
+            e.restitution,
+            e.impulse_n_s,
+            e.energy_lost_j,
+            if e.holds { "; the contact holds" } else { "" }
+        );
+        self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
+    }
+
+    fn release(&mut self, e: &ReleaseEvent) {
+        let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
+        let msg = EventMsg { t_s: e.t_s, kind: EVENT_RELEASE, obstacle: name.clone(), obstacle_index: e.obstacle as u32, ..Default::default() };
+        self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
+        self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
+    }
+}

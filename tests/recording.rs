@@ -1,0 +1,236 @@
+//! Recordings: round trip bit for bit, byte-identical reruns, a killed run recovered, damaged files refused without panic, CSV export, seeking.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+use common::*;
+use koparka::record::{self, RecordInfo, Recording, messages::PHASE_STEP};
+use koparka::sim::{ImpactEvent, Observer, Sample};
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("koparka-rec-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn info_for(scene: &str, sets: &[&str]) -> RecordInfo {
+    let path = scenes_dir().join(scene);
+    RecordInfo { scene_text: std::fs::read_to_string(&path).unwrap(), scene_path: path, overrides: sets.iter().map(|s| s.to_string()).collect() }
+}
+
+/// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.
+#[derive(Default)]
+struct Seen(Vec<Sample>, Vec<ImpactEvent>);
+impl Observer for Seen {
+    fn sample(&mut self, s: &Sample) {
+        self.0.push(*s);
+    }
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.0.push(*before);
+        self.0.push(*after);
+        self.1.push(e.clone());
+    }
+}
+
+fn record(scene: &str, sets: &[&str], path: &Path) -> Seen {
+    let model = load(scene, sets);
+    let mut seen = Seen::default();
+    record::run_recorded(&model, &info_for(scene, sets), path, &mut seen).unwrap();
+    seen
+}
+
+#[test]
+fn a_recording_replays_the_simulated_states_bit_for_bit() {
+    let path = temp_dir("roundtrip").join("case_a.mcap");
+    let seen = record("krajewski2012_case_a.toml", &[], &path);
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.complete && rec.warning.is_none());
+    // Every step is recorded at the default interval, plus the two states around the impact.
+    assert_eq!(rec.states.len(), seen.0.len());
+    assert_eq!(rec.states.len(), 10_001 + 2);
+    for (r, s) in rec.states.iter().zip(&seen.0) {
+        assert_eq!(r.t_s.to_bits(), s.t_s.to_bits());
+        for i in 0..3 {
+            assert_eq!(r.q_rad[i].to_bits(), s.q[i].to_bits());
+            assert_eq!(r.qd_rad_per_s[i].to_bits(), s.qd[i].to_bits());
+            assert_eq!(r.a_rad[i].to_bits(), s.a[i].to_bits());
+            assert_eq!(r.cylinder_force_n[i].to_bits(), s.cylinders[i].force_n.to_bits());
+        }
+    }
+    assert_eq!(rec.impacts(), seen.1, "impacts come back as simulated");
+    let (name, text) = rec.scene().unwrap();
+    assert_eq!(name, "krajewski2012_case_a.toml");
+    assert_eq!(text.as_bytes(), std::fs::read(scenes_dir().join(name)).unwrap().as_slice(), "scene attached verbatim");
+    // The model rebuilt from the recording replays into frames that follow the state.
+    let model = rec.model().unwrap();
+    let frames: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), rec.states.len());
+    let post = rec.states.iter().position(|s| s.phase == 2).unwrap();
+    let contact = frames[post].contact.expect("the impact is drawn at its instant");
+    assert!((contact.impulse_n_s - seen.1[0].impulse_n_s).abs() == 0.0);
+    for (f, s) in frames.iter().zip(&rec.states) {
+        assert_eq!(f.edge_m, [s.edge_m[0], s.edge_m[1]]);
+        assert_eq!(f.links.len(), 3);
+    }
+}
+
+#[test]
+fn the_same_scene_and_options_give_identical_bytes() {
+    let dir = temp_dir("determinism");
+    let sets = ["contact.strikes=all", "recording.interval_s=1e-4"];
+    record("rock_push_all.toml", &sets, &dir.join("one.mcap"));
+    record("rock_push_all.toml", &sets, &dir.join("two.mcap"));
+    let (a, b) = (std::fs::read(dir.join("one.mcap")).unwrap(), std::fs::read(dir.join("two.mcap")).unwrap());
+    assert!(a.len() > 10_000);
+    assert!(a == b, "two runs differ");
+}
+
+#[test]
+fn the_recording_interval_thins_steps_but_keeps_impacts() {
+    let path = temp_dir("interval").join("a.mcap");
+    record("krajewski2012_case_a.toml", &["recording.interval_s=1e-3"], &path);
+    let rec = Recording::open(&path).unwrap();
+    let steps: Vec<_> = rec.states.iter().filter(|s| s.phase == PHASE_STEP).collect();
+    assert_eq!(steps.len(), 101, "0, 1 ms, …, 100 ms");
+    assert_eq!(rec.states.len(), 103, "and the states just before and after the impact");
+    assert_eq!(rec.run_metadata("output_interval_s"), Some("1e-3"));
+    assert_eq!(rec.run_metadata("overrides"), Some("recording.interval_s=1e-3"));
+}
+
+#[test]
+fn seeking_through_the_index_finds_the_state_at_a_time() {
+    let path = temp_dir("seek").join("a.mcap");
+    record("krajewski2012_case_a.toml", &[], &path);
+    let rec = Recording::open(&path).unwrap();
+    for &t in &[0.0, 0.0123456, 0.05, 0.1] {
+        let got = record::seek_state(&path, t).unwrap();
+        let want = rec.states.iter().rev().find(|s| s.t_s <= t + 1e-12).unwrap();
+        assert_eq!(&got, want, "at {t} s");
+    }
+}
+
+#[test]
+fn csv_export_has_named_columns_with_units_and_a_row_per_state() {
+    let path = temp_dir("csv").join("a.mcap");
+    record("krajewski2012_case_a.toml", &["recording.interval_s=1e-3"], &path);
+    let rec = Recording::open(&path).unwrap();
+    let mut out = Vec::new();
+    let rows = record::export::csv(&rec, &mut out).unwrap();
+    let text = String::from_utf8(out).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    for col in ["t_s", "q1_rad", "q3_rad", "phidot1_rad_per_s", "phidot3_rad_per_s", "cyl_extension2_m", "cyl_force3_n", "kinetic_j", "ledger_error_j"] {
+        assert!(header.contains(&col), "no column {col}");
+    }
+    assert_eq!(rows, rec.states.len());
+    assert_eq!(lines.clone().count(), rows);
+    for line in lines {
+        assert_eq!(line.split(',').count(), header.len());
+    }
+}
+
+#[test]
+fn a_killed_run_leaves_its_complete_chunks_readable() {
+    let dir = temp_dir("kill");
+    let out = dir.to_str().unwrap();
+    let mut child = Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["run", "scenes/krajewski2012_case_a.toml", "--out", out, "--set", "simulation.duration_s=60", "--set", "contact.strikes=all"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let path = dir.join("krajewski2012_case_a.mcap");
+    let start = Instant::now();
+    // Several 256 kB chunks written.
+    while std::fs::metadata(&path).map_or(0, |m| m.len()) < 1_500_000 {
+        assert!(start.elapsed() < Duration::from_secs(120), "the run wrote too little");
+        assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let rec = Recording::open(&path).unwrap();
+    assert!(!rec.complete);
+    let warning = rec.warning.clone().unwrap();
+    assert!(warning.contains("incomplete at byte") && warning.contains("did not finish"), "{warning}");
+    assert!(rec.states.len() > 1000, "recovered {} states", rec.states.len());
+    assert!(!rec.impacts().is_empty(), "the impacts before the kill are kept");
+    // States come back in order, without a gap.
+    for w in rec.states.windows(2) {
+        assert!(w[1].t_s >= w[0].t_s);
+    }
+    // `info` and `export` read it and warn.
+    for args in [vec!["info", path.to_str().unwrap()], vec!["export", path.to_str().unwrap(), "--csv", dir.join("k.csv").to_str().unwrap()]] {
+        let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(&args).output().unwrap();
+        assert!(o.status.success(), "{args:?}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains("warning:"), "{args:?} warns");
+    }
+    assert!(String::from_utf8_lossy(&Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap().stdout).contains("INCOMPLETE"));
+}
+
+#[test]
+fn damaged_files_are_answered_with_an_error_or_a_warning_never_a_panic() {
+    let path = temp_dir("damage").join("a.mcap");
+    record("rock_push_all.toml", &["recording.interval_s=2e-3"], &path);
+    let good = std::fs::read(&path).unwrap();
+    let whole = Recording::from_bytes(&path, &good).unwrap();
+    assert!(whole.complete);
+    let mut answered = 0;
+    let mut check = |bytes: &[u8]| {
+        match Recording::from_bytes(&path, bytes) {
+            Ok(r) => assert!(r.complete || r.warning.as_ref().is_some_and(|w| w.contains("byte")), "silent partial read"),
+            Err(e) => assert!(e.to_string().contains("byte"), "{e}"),
+        }
+        answered += 1;
+    };
+    // Truncated at many offsets.
+    for cut in (0..good.len()).step_by((good.len() / 300).max(1)) {
+        check(&good[..cut]);
+    }
+    // Flipped bytes.
+    for at in (0..good.len()).step_by((good.len() / 300).max(1)) {
+        let mut b = good.clone();
+        b[at] ^= 0x5a;
+        check(&b);
+    }
+    // Absurd record lengths right after the magic, and at the first chunk.
+    for off in [8usize, 8 + 9 + u64::from_le_bytes(good[9..17].try_into().unwrap()) as usize] {
+        for len in [u64::MAX, u64::MAX / 2, good.len() as u64, 1 << 40] {
+            let mut b = good.clone();
+            b[off + 1..off + 9].copy_from_slice(&len.to_le_bytes());
+            check(&b);
+        }
+    }
+    check(b"not an mcap file at all");
+    assert!(answered > 600);
+    // Seeking in a cut file says there is no index, and does not panic.
+    let cut = temp_dir("damage").join("cut.mcap");
+    std::fs::write(&cut, &good[..good.len() / 2]).unwrap();
+    assert!(record::seek_state(&cut, 0.01).unwrap_err().to_string().contains("incomplete"));
+}
+
+#[test]
+fn the_committed_example_replays_and_matches_a_fresh_run() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap");
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.complete);
+    assert!(std::fs::metadata(&path).unwrap().len() < 400_000, "the example stays small");
+    let model = rec.model().unwrap();
+    assert_eq!(rec.frames(&model).count(), rec.states.len());
+    // Made by `koparka run scenes/krajewski2012_case_a.toml --set recording.interval_s=2e-4`:
+    // the same run today agrees with it (to round-off, so that harmless changes to the
+    // arithmetic do not fail this; the bit-for-bit check is the round-trip test above).
+    let fresh = temp_dir("example").join("a.mcap");
+    record("krajewski2012_case_a.toml", &["recording.interval_s=2e-4"], &fresh);
+    let now = Recording::open(&fresh).unwrap();
+    assert_eq!(now.states.len(), rec.states.len());
+    for (a, b) in now.states.iter().zip(&rec.states) {
+        for i in 0..3 {
+            assert!((a.qd_rad_per_s[i] - b.qd_rad_per_s[i]).abs() < 1e-9, "t = {}", a.t_s);
+        }
+    }
+}
