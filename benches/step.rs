@@ -36,6 +36,6 @@ fn main() {
     let budget = Duration::from_secs(2);
     println!("koparka step benchmark: RK4, 3 links, dt = 1e-5 s, 0.1 s of simulated time per run");
     measure("case a (strikes = first)", &case_a, &[], budget);
-    measure("case a, strikes = all (contact checked every step)", &case_a, &["contact.strikes=all"], budget);
+    measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
 }

@@ -45,8 +45,12 @@ pub struct Source<'a> {
 
 /// Reads, checks and builds the scene at `path`.
 pub fn load(path: &Path, overrides: &[Override]) -> Result<Model, SceneError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })?;
-    from_source(&Source { text: &text, path }, overrides)
+    from_source(&Source { text: &read(path)?, path }, overrides)
+}
+
+/// A scene file's text, as a recording attaches it.
+pub fn read(path: &Path) -> Result<String, SceneError> {
+    std::fs::read_to_string(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })
 }
 
 /// Checks and builds a scene from its text.

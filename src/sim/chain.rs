@@ -157,7 +157,10 @@ impl<const N: usize> Chain<N> {
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
         let mut m = [[0.0; N]; N];
         for i in 0..N {
-            let r: [[f64; 2]; N] = std::array::from_fn(|j| sub(k.com[i], k.joint[j]));
+            let mut r = [[0.0; 2]; N];
+            for j in 0..=i {
+                r[j] = sub(k.com[i], k.joint[j]);
+            }
             for j in 0..=i {
                 for l in 0..=j {
                     m[j][l] += self.mass[i] * dot(r[j], r[l]) + self.inertia[i];
@@ -199,14 +202,16 @@ impl<const N: usize> Chain<N> {
 
     /// Every cylinder's state at configuration `k` (rates `qd`) with the drive at `drive`; a free hinge gives all zero.
     pub fn cylinders(&self, k: &Kinematics<N>, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
-        std::array::from_fn(|i| match &self.cylinders[i] {
-            Some(c) => {
+        // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
+        let mut out = [CylinderState::default(); N];
+        for i in 0..N {
+            if let Some(c) = &self.cylinders[i] {
                 let (s, co) = k.sc_joint[i];
                 let now = c.length_trig(s, co);
-                c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i])
+                out[i] = c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
             }
-            None => CylinderState::default(),
-        })
+        }
+        out
     }
 
     /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
@@ -223,13 +228,14 @@ impl<const N: usize> Chain<N> {
     }
 
     fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
-        let sc: [(f64, f64); N] = std::array::from_fn(|i| sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i]))));
-        DriveState {
-            a,
-            ad,
-            sc,
-            rest: std::array::from_fn(|i| self.cylinders[i].map_or(Length::default(), |c| c.length_trig(sc[i].0, sc[i].1))),
+        let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N] };
+        for i in 0..N {
+            d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
+            if let Some(c) = &self.cylinders[i] {
+                d.rest[i] = c.length_trig(d.sc[i].0, d.sc[i].1);
+            }
         }
+        d
     }
 }
 

@@ -47,7 +47,7 @@ impl<const N: usize> State<N> {
         Self {
             q: self.q + d.qd * h,
             qd: self.qd + d.qdd * h,
-            work: std::array::from_fn(|i| self.work[i] + h * d.work_rate[i]),
+            work: [self.work[0] + h * d.work_rate[0], self.work[1] + h * d.work_rate[1], self.work[2] + h * d.work_rate[2]],
         }
     }
 }

@@ -72,7 +72,8 @@ impl GapRef {
     /// The gap cannot have shrunk by more than the edge has moved (the edge translates in the plane
     /// and distance is 1-Lipschitz).
     fn lower_bound(&self, edge: [f64; 2]) -> f64 {
-        self.gap_m - (edge[0] - self.edge[0]).hypot(edge[1] - self.edge[1])
+        let (dx, dy) = (edge[0] - self.edge[0], edge[1] - self.edge[1]);
+        self.gap_m - (dx * dx + dy * dy).sqrt()
     }
 }
 
@@ -272,9 +273,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         let next = State {
             q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
             qd: y.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * (h / 6.0),
-            work: std::array::from_fn(|i| {
-                y.work[i] + w(k1.work_rate[i], k2.work_rate[i], k3.work_rate[i], k4.work_rate[i])
-            }),
+            work: [0, 1, 2].map(|i| y.work[i] + w(k1.work_rate[i], k2.work_rate[i], k3.work_rate[i], k4.work_rate[i])),
         };
         self.check_finite(t + h, &next)?;
         Ok((next, end))
