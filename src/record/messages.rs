@@ -22,6 +22,8 @@
 //! `qd_after_rad_per_s` · 18 `phidot_jump_rad_per_s` · 19 `holds` the contact holds from here.
 
 use prost::Message;
+
+use crate::sim::ImpactEvent;
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
 
@@ -129,6 +131,59 @@ pub struct EventMsg {
 
 pub const EVENT_IMPACT: u32 = 1;
 pub const EVENT_RELEASE: u32 = 2;
+
+impl EventMsg {
+    /// An impact as recorded, with its obstacle's name.
+    pub fn from_impact(e: &ImpactEvent, obstacle: &str) -> Self {
+        Self {
+            t_s: e.t_s,
+            kind: EVENT_IMPACT,
+            obstacle: obstacle.to_string(),
+            obstacle_index: e.obstacle as u32,
+            point_m: e.point_m.to_vec(),
+            normal: e.normal.to_vec(),
+            gap_m: e.gap_m,
+            vn_before_m_per_s: e.vn_before_m_per_s,
+            vn_after_m_per_s: e.vn_after_m_per_s,
+            restitution: e.restitution,
+            effective_mass_kg: e.effective_mass_kg,
+            impulse_n_s: e.impulse_n_s,
+            energy_lost_j: e.energy_lost_j,
+            kinetic_before_j: e.kinetic_before_j,
+            kinetic_after_j: e.kinetic_after_j,
+            qd_before_rad_per_s: e.qd_before.clone(),
+            qd_after_rad_per_s: e.qd_after.clone(),
+            phidot_jump_rad_per_s: e.phidot_jump(),
+            holds: e.holds,
+        }
+    }
+
+    /// The impact back as the simulation reported it (a malformed point or normal reads as zero).
+    pub fn to_impact(&self) -> ImpactEvent {
+        let arr3 = |v: &[f64]| match v {
+            [x, y, z] => [*x, *y, *z],
+            _ => [0.0; 3],
+        };
+        ImpactEvent {
+            t_s: self.t_s,
+            obstacle: self.obstacle_index as usize,
+            point_m: arr3(&self.point_m),
+            normal: arr3(&self.normal),
+            gap_m: self.gap_m,
+            vn_before_m_per_s: self.vn_before_m_per_s,
+            vn_after_m_per_s: self.vn_after_m_per_s,
+            restitution: self.restitution,
+            effective_mass_kg: self.effective_mass_kg,
+            impulse_n_s: self.impulse_n_s,
+            energy_lost_j: self.energy_lost_j,
+            kinetic_before_j: self.kinetic_before_j,
+            kinetic_after_j: self.kinetic_after_j,
+            qd_before: self.qd_before_rad_per_s.clone(),
+            qd_after: self.qd_after_rad_per_s.clone(),
+            holds: self.holds,
+        }
+    }
+}
 
 pub const STATE_SCHEMA: &str = "koparka.State";
 pub const EVENT_SCHEMA: &str = "koparka.Event";

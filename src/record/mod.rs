@@ -99,24 +99,7 @@ impl Recording {
         self.events
             .iter()
             .filter(|e| e.kind == messages::EVENT_IMPACT)
-            .map(|e| ImpactEvent {
-                t_s: e.t_s,
-                obstacle: e.obstacle_index as usize,
-                point_m: arr3(&e.point_m),
-                normal: arr3(&e.normal),
-                gap_m: e.gap_m,
-                vn_before_m_per_s: e.vn_before_m_per_s,
-                vn_after_m_per_s: e.vn_after_m_per_s,
-                restitution: e.restitution,
-                effective_mass_kg: e.effective_mass_kg,
-                impulse_n_s: e.impulse_n_s,
-                energy_lost_j: e.energy_lost_j,
-                kinetic_before_j: e.kinetic_before_j,
-                kinetic_after_j: e.kinetic_after_j,
-                qd_before: e.qd_before_rad_per_s.clone(),
-                qd_after: e.qd_after_rad_per_s.clone(),
-                holds: e.holds,
-            })
+            .map(messages::EventMsg::to_impact)
             .collect()
     }
 
@@ -130,12 +113,6 @@ impl Recording {
     }
 }
 
-fn arr3(v: &[f64]) -> [f64; 3] {
-    match v {
-        [x, y, z] => [*x, *y, *z],
-        _ => [0.0; 3],
-    }
-}
 
 /// A recording described for a person: scene, time range, topics, impacts, metadata.
 pub fn describe(rec: &Recording) -> String {

@@ -220,27 +220,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         self.state(before, PHASE_PRE_IMPACT);
         self.state(after, PHASE_POST_IMPACT);
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
-        let msg = EventMsg {
-            t_s: e.t_s,
-            kind: EVENT_IMPACT,
-            obstacle: name.clone(),
-            obstacle_index: e.obstacle as u32,
-            point_m: e.point_m.to_vec(),
-            normal: e.normal.to_vec(),
-            gap_m: e.gap_m,
-            vn_before_m_per_s: e.vn_before_m_per_s,
-            vn_after_m_per_s: e.vn_after_m_per_s,
-            restitution: e.restitution,
-            effective_mass_kg: e.effective_mass_kg,
-            impulse_n_s: e.impulse_n_s,
-            energy_lost_j: e.energy_lost_j,
-            kinetic_before_j: e.kinetic_before_j,
-            kinetic_after_j: e.kinetic_after_j,
-            qd_before_rad_per_s: e.qd_before.clone(),
-            qd_after_rad_per_s: e.qd_after.clone(),
-            phidot_jump_rad_per_s: e.phidot_jump(),
-            holds: e.holds,
-        };
+        let msg = EventMsg::from_impact(e, &name);
         self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
         self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
         let text = format!(
