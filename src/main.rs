@@ -38,7 +38,7 @@ fn run(cli: Cli) -> Result<()> {
 
 fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Option<&Path>) -> Result<()> {
     let scene_text = scene::read(path)?;
-    let model = scene::from_source(&scene::Source { text: &scene_text, path }, overrides)?;
+    let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
     let recording = out.join(format!("{}.mcap", model.name));
     let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect() };
     let run = record::run_recorded(&model, &info, &recording, &mut NoObserver).with_context(|| {

@@ -24,6 +24,15 @@ pub struct Model {
     pub impact_pose: Option<ImpactPose>,
     /// How often a recording samples the state; `None` for every step.
     pub recording_interval_s: Option<f64>,
+    /// The files the scene names (meshes), as read, so that a recording can carry them.
+    pub scene_files: Vec<SceneFileData>,
+}
+
+/// A file a scene refers to, by the name the scene gives it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SceneFileData {
+    pub name: String,
+    pub data: Vec<u8>,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

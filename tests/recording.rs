@@ -78,6 +78,22 @@ fn a_recording_replays_the_simulated_states_bit_for_bit() {
 }
 
 #[test]
+fn a_mesh_scene_carries_its_mesh_and_replays_away_from_it() {
+    let dir = temp_dir("mesh");
+    let path = dir.join("trench.mcap");
+    record("trench_wall_mesh.toml", &["recording.interval_s=1e-3"], &path);
+    // Moved somewhere without the scenes folder, it still rebuilds its model from what it carries.
+    let moved = dir.join("elsewhere.mcap");
+    std::fs::rename(&path, &moved).unwrap();
+    let rec = Recording::open(&moved).unwrap();
+    let mesh = rec.attachments.iter().find(|a| a.name == "trench.obj").expect("the mesh is attached");
+    assert_eq!(mesh.data, std::fs::read(scenes_dir().join("trench.obj")).unwrap());
+    let model = rec.model().unwrap();
+    assert_eq!(model.obstacles.len(), 1);
+    assert!(model.obstacles[0].shape.as_trimesh().is_some());
+}
+
+#[test]
 fn the_same_scene_and_options_give_identical_bytes() {
     let dir = temp_dir("determinism");
     let sets = ["contact.strikes=all", "recording.interval_s=1e-4"];

@@ -47,6 +47,7 @@ def check(path):
         assert stats is not None and stats.message_count == sum(counts.values()), "statistics agree with the messages"
         attachments = list(reader.iter_attachments())
         assert any(a.media_type == "application/toml" for a in attachments), "the scene is attached"
+        assert all(a.media_type in ("application/toml", "model/obj", "model/stl") for a in attachments), "only the scene and its files"
         metadata = {m.name: m.metadata for m in reader.iter_metadata()}
         run = metadata["koparka.run"]
         for key in ("program", "scene_sha256", "integrator", "dt_s", "output_interval_s", "overrides"):

@@ -12,12 +12,15 @@ pub use reader::{AttachmentInfo, ChannelInfo, Recording, seek_state};
 pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, output_interval};
 
 use crate::frame::Frame;
-use crate::model::Model;
-use crate::scene::{self, Override, Source};
+use crate::model::{Model, SceneFileData};
+use crate::scene::{self, Files, Override, Source};
 use crate::sim::{self, ImpactEvent, Observer, RunOutput};
 
 /// The metadata record written at the start: program, scene hash, step, interval, overrides.
 pub const METADATA_RUN: &str = "koparka.run";
+/// The media type of the attached scene file; other attachments are the files it names.
+pub const SCENE_MEDIA_TYPE: &str = "application/toml";
+
 /// The metadata record written at the end: how the run ended.
 pub const METADATA_OUTCOME: &str = "koparka.outcome";
 
@@ -78,11 +81,10 @@ pub fn run_recorded(model: &Model, info: &RecordInfo, path: &Path, extra: &mut d
 }
 
 impl Recording {
-    /// The model the run was made from: the attached scene with the recorded overrides. Meshes
-    /// are looked for next to the scene's original path.
+    /// The model the run was made from: the attached scene with the recorded overrides and the
+    /// attached files it names (meshes), so a recording replays wherever it is moved.
     pub fn model(&self) -> Result<Model, RecordError> {
         let (name, text) = self.scene().ok_or_else(|| RecordError::NoScene { path: self.path.clone() })?;
-        let scene_path = self.run_metadata("scene_path").map(PathBuf::from).unwrap_or_else(|| PathBuf::from(name));
         let overrides: Vec<Override> = self
             .run_metadata("overrides")
             .unwrap_or("")
@@ -90,8 +92,14 @@ impl Recording {
             .filter(|l| !l.is_empty())
             .filter_map(|l| l.parse().ok())
             .collect();
-        scene::from_source(&Source { text, path: &scene_path }, &overrides)
-            .map_err(|e| RecordError::Scene { path: self.path.clone(), source: Box::new(e) })
+        let files: Vec<SceneFileData> = self
+            .attachments
+            .iter()
+            .filter(|a| a.media_type != SCENE_MEDIA_TYPE)
+            .map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() })
+            .collect();
+        let source = Source { text, path: Path::new(name), files: Files::Given(&files) };
+        scene::from_source(&source, &overrides).map_err(|e| RecordError::Scene { path: self.path.clone(), source: Box::new(e) })
     }
 
     /// The recorded impacts, as the simulation reported them.

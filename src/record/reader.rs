@@ -167,7 +167,7 @@ impl Recording {
     pub fn scene(&self) -> Option<(&str, &str)> {
         self.attachments
             .iter()
-            .find(|a| a.media_type == "application/toml")
+            .find(|a| a.media_type == super::SCENE_MEDIA_TYPE)
             .and_then(|a| std::str::from_utf8(&a.data).ok().map(|t| (a.name.as_str(), t)))
     }
 

@@ -93,9 +93,13 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             log_time: 0,
             create_time: 0,
             name: scene_name(info),
-            media_type: "application/toml".into(),
+            media_type: super::SCENE_MEDIA_TYPE.into(),
             data: Cow::Borrowed(info.scene_text.as_bytes()),
         })?;
+        for f in &model.scene_files {
+            let media_type = if f.name.to_ascii_lowercase().ends_with(".stl") { "model/stl" } else { "model/obj" };
+            out.attach(&Attachment { log_time: 0, create_time: 0, name: f.name.clone(), media_type: media_type.into(), data: Cow::Borrowed(&f.data) })?;
+        }
         let interval_s = output_interval(model);
         out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
         let mut rec = Self { model, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };

@@ -10,6 +10,7 @@ use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 use super::file::*;
 use super::geometry::inverse_kinematics;
 use super::keys::KeyPath;
+use super::Files;
 use super::mesh;
 use crate::collision::Edge;
 use crate::model::*;
@@ -66,7 +67,7 @@ fn root(k: &str) -> KeyPath {
     KeyPath::default().key(k)
 }
 
-pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problems> {
+pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, Problems> {
     let mut c = Check::default();
     let sim_settings = simulation(&mut c, &file.simulation);
     let machine = machine(&mut c, &file.machine);
@@ -103,12 +104,15 @@ pub fn build(file: SceneFile, name: String, dir: &Path) -> Result<Model, Problem
         contact,
         impact_pose: None,
         recording_interval_s: file.recording.interval_s,
+        scene_files: Vec::new(),
     };
     model.title = file.title.clone().unwrap_or_else(|| model.name.clone());
     pose(&mut c, &file.pose, &mut model)?;
     check_cylinder_lengths(&mut c, &model);
     c.done()?;
-    model.obstacles = obstacles(&mut c, &file.obstacle, &model, dir);
+    let mut read = Vec::new();
+    model.obstacles = obstacles(&mut c, &file.obstacle, &model, files, &mut read);
+    model.scene_files = read;
     c.done()?;
     check_start(&mut c, &model);
     c.done()?;
@@ -322,7 +326,7 @@ fn check_cylinder_lengths(c: &mut Check, model: &Model) {
     }
 }
 
-fn obstacles(c: &mut Check, list: &[ObstacleSection], model: &Model, dir: &Path) -> Vec<Obstacle> {
+fn obstacles(c: &mut Check, list: &[ObstacleSection], model: &Model, files: &Files<'_>, read: &mut Vec<SceneFileData>) -> Vec<Obstacle> {
     let mut names = HashSet::new();
     let mut out = Vec::new();
     for (i, o) in list.iter().enumerate() {
@@ -332,7 +336,7 @@ fn obstacles(c: &mut Check, list: &[ObstacleSection], model: &Model, dir: &Path)
             c.push(&at.key("name"), format!("obstacle name `{name}` is used twice"));
         }
         let before = c.problems.len();
-        let shape = shape(c, o, &at, dir);
+        let shape = shape(c, o, &at, files, read);
         let pose = placement(c, o, &at, model);
         if let (Some(shape), Some(pose)) = (shape, pose)
             && c.problems.len() == before
@@ -358,7 +362,7 @@ fn shape_keys(s: ShapeName) -> &'static [&'static str] {
     }
 }
 
-fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, dir: &Path) -> Option<SharedShape> {
+fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, files: &Files<'_>, read: &mut Vec<SceneFileData>) -> Option<SharedShape> {
     let given: [(&str, bool); 9] = [
         ("normal", o.normal.is_some()),
         ("half_extents_m", o.half_extents_m.is_some()),
@@ -420,7 +424,7 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, dir: &Path) -> Option
         ShapeName::Convex => {
             let points = match (&o.points_m, &o.file) {
                 (Some(p), None) => p.clone(),
-                (None, Some(f)) => mesh_file(c, at, dir, f)?.vertices,
+                (None, Some(f)) => mesh_file(c, at, files, f, read)?.vertices,
                 _ => {
                     c.push(at, "a convex shape needs `points_m` (a list of [x, y, z]) or `file` (OBJ or STL), one of them");
                     return None;
@@ -441,7 +445,7 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, dir: &Path) -> Option
         ShapeName::Mesh => {
             let m = match (&o.vertices_m, &o.triangles, &o.file) {
                 (Some(v), Some(t), None) => mesh::Mesh { vertices: v.clone(), triangles: t.clone() },
-                (None, None, Some(f)) => mesh_file(c, at, dir, f)?,
+                (None, None, Some(f)) => mesh_file(c, at, files, f, read)?,
                 _ => {
                     c.push(at, "a mesh needs `vertices_m` and `triangles` together, or `file` (OBJ or STL), one of them");
                     return None;
@@ -485,8 +489,13 @@ fn scale(c: &mut Check, o: &ObstacleSection, at: &KeyPath) -> f64 {
     o.scale.map_or(1.0, |s| c.positive(&at.key("scale"), s))
 }
 
-fn mesh_file(c: &mut Check, at: &KeyPath, dir: &Path, f: &str) -> Option<mesh::Mesh> {
-    mesh::read(&dir.join(f)).map_err(|e| c.push(&at.key("file"), e)).ok()
+fn mesh_file(c: &mut Check, at: &KeyPath, files: &Files<'_>, name: &str, read: &mut Vec<SceneFileData>) -> Option<mesh::Mesh> {
+    let bytes = files.read(name).map_err(|e| c.push(&at.key("file"), e)).ok()?;
+    let parsed = mesh::parse(Path::new(name), &bytes).map_err(|e| c.push(&at.key("file"), e)).ok();
+    if !read.iter().any(|f| f.name == name) {
+        read.push(SceneFileData { name: name.to_string(), data: bytes });
+    }
+    parsed
 }
 
 /// Where the shape sits: given outright, or against the edge at the impact pose.

@@ -10,14 +10,14 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
-/// Reads `path` as OBJ or STL by its extension; errors name the file and, where it helps, the line.
-pub fn read(path: &Path) -> Result<Mesh, String> {
-    let shown = path.display();
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read mesh file {shown}: {e}"))?;
-    let ext = path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
+/// Parses a file's bytes as OBJ or STL by the extension of `name`; errors name the file and,
+/// where it helps, the line.
+pub fn parse(name: &Path, bytes: &[u8]) -> Result<Mesh, String> {
+    let shown = name.display();
+    let ext = name.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
     let mesh = match ext.as_deref() {
-        Some("obj") => obj(std::str::from_utf8(&bytes).map_err(|_| format!("{shown}: an OBJ file must be text (UTF-8)"))?),
-        Some("stl") => stl(&bytes),
+        Some("obj") => obj(std::str::from_utf8(bytes).map_err(|_| format!("{shown}: an OBJ file must be text (UTF-8)"))?),
+        Some("stl") => stl(bytes),
         _ => Err("a mesh file must end in .obj or .stl".to_string()),
     }
     .map_err(|e| format!("{shown}: {e}"))?;

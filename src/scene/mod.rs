@@ -15,7 +15,7 @@ pub use file::DEFAULT_DT_S;
 use keys::KeyPath;
 use toml::{Table, Value};
 
-use crate::model::Model;
+use crate::model::{Model, SceneFileData};
 
 /// A `--set KEY=VALUE` override: VALUE is read as TOML, a bare word as a string.
 #[derive(Clone, Debug, PartialEq)]
@@ -39,13 +39,47 @@ impl FromStr for Override {
 /// A scene's text and where it came from, for messages and for files it names.
 pub struct Source<'a> {
     pub text: &'a str,
-    /// The scene's path; meshes it names are found next to it.
+    /// The scene's path, named in messages.
     pub path: &'a Path,
+    /// Where the files it names (meshes) come from.
+    pub files: Files<'a>,
+}
+
+impl<'a> Source<'a> {
+    /// A scene file on disk: the files it names are next to it.
+    pub fn file(text: &'a str, path: &'a Path) -> Self {
+        let dir = path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+        Self { text, path, files: Files::Dir(dir) }
+    }
+}
+
+/// Where a scene's files come from.
+pub enum Files<'a> {
+    /// A folder on disk (the scene's own).
+    Dir(PathBuf),
+    /// Files carried with it, by name (a recording's attachments).
+    Given(&'a [SceneFileData]),
+}
+
+impl Files<'_> {
+    fn read(&self, name: &str) -> Result<Vec<u8>, String> {
+        match self {
+            Files::Dir(dir) => {
+                let path = dir.join(name);
+                std::fs::read(&path).map_err(|e| format!("cannot read mesh file {}: {e}", path.display()))
+            }
+            Files::Given(files) => files
+                .iter()
+                .find(|f| f.name == name)
+                .map(|f| f.data.clone())
+                .ok_or_else(|| format!("the file `{name}` the scene names was not recorded with it")),
+        }
+    }
 }
 
 /// Reads, checks and builds the scene at `path`.
 pub fn load(path: &Path, overrides: &[Override]) -> Result<Model, SceneError> {
-    from_source(&Source { text: &read(path)?, path }, overrides)
+    from_source(&Source::file(&read(path)?, path), overrides)
 }
 
 /// A scene file's text, as a recording attaches it.
@@ -82,8 +116,7 @@ pub fn from_source(src: &Source<'_>, overrides: &[Override]) -> Result<Model, Sc
         invalid(vec![locate(&key, serde_message(e.inner().message()))])
     })?;
     let name = src.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-    let dir = src.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-    build::build(parsed, name, &dir).map_err(|problems| invalid(problems.into_iter().map(|(k, m)| locate(&k, m)).collect()))
+    build::build(parsed, name, &src.files).map_err(|problems| invalid(problems.into_iter().map(|(k, m)| locate(&k, m)).collect()))
 }
 
 fn apply_override(table: &mut Table, o: &Override) -> Result<(), SceneError> {

@@ -34,7 +34,7 @@ pub fn load(name: &str, sets: &[&str]) -> Model {
 
 /// A scene written in the test, as if it were a file in scenes/ (so meshes resolve there).
 pub fn inline(text: &str) -> Result<Model, SceneError> {
-    scene::from_source(&Source { text, path: &scenes_dir().join("inline-test.toml") }, &[])
+    scene::from_source(&Source::file(text, &scenes_dir().join("inline-test.toml")), &[])
 }
 
 pub fn run(model: &Model) -> RunOutput {
