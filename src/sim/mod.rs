@@ -413,7 +413,8 @@ impl<'m, const N: usize> Simulation<'m, N> {
         let mut kept = Vec::with_capacity(self.holds.len());
         let mut changed = false;
         for hold in &self.holds {
-            if let Some(c) = self.edge.contact(edge, &self.model.obstacles[hold.obstacle])? {
+            // The reported point, like an impact's, is the middle of an edge lying flat on a face.
+            if let Some(c) = self.edge.contact_for_report(edge, &self.model.obstacles[hold.obstacle])? {
                 let fresh = Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold };
                 // On a flat face the constraint is the same one: keep the derivative already taken.
                 let same_normal = (0..3).all(|k| (fresh.normal[k] - hold.normal[k]).abs() < 1e-13);
