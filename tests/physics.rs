@@ -244,3 +244,46 @@ fn a_blown_up_state_names_the_time_and_the_quantity() {
     assert!(matches!(err, sim::SimError::NonFinite { .. }), "{msg}");
     assert!(msg.contains("t = ") && msg.contains("link `"), "{msg}");
 }
+
+#[test]
+fn a_convex_polyhedron_and_an_stl_mesh_are_struck_like_any_other_obstacle() {
+    // Case a's machine, with a wedge of rock (convex hull of six points) and, separately, an STL
+    // triangle placed where the head-on face would be.
+    let base = case_a_machine_only().replace("duration_s = 0.1", "duration_s = 0.03");
+    let model = load("krajewski2012_case_a.toml", &[]);
+    let imp = model.impact_pose.clone().unwrap();
+    let (k, n) = (imp.edge_m, imp.head_on_normal);
+    // A point a little behind the face, and two directions along it (one in the plane, one along z).
+    let behind = |d: f64| [k[0] - n[0] * d, k[1] - n[1] * d];
+    let along = [-n[1], n[0]];
+    let mut points = Vec::new();
+    for (d, s) in [(0.0, 1.0), (0.0, -1.0), (0.6, 1.0), (0.6, -1.0)] {
+        for z in [-1.0, 1.0] {
+            let p = behind(d);
+            points.push(format!("[{}, {}, {z}]", p[0] + s * along[0], p[1] + s * along[1]));
+        }
+    }
+    let drives = "[drive.boom]\nt_s = [0.0]\nrate_rad_per_s = [0.2]\n[drive.arm]\nt_s = [0.0]\nrate_rad_per_s = [-0.5]\n[drive.bucket]\nt_s = [0.0]\nrate_rad_per_s = [-1.0]\n";
+    let convex = format!("{base}{drives}[[obstacle]]\nname = \"wedge\"\nshape = \"convex\"\npoint_m = [0, 0, 0]\npoints_m = [{}]\n", points.join(", "));
+    // The same face as one STL triangle pair, written to a temporary folder beside a copy of the scene.
+    let dir = std::env::temp_dir().join(format!("koparka-stl-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let corner = |s: f64, z: f64| format!("vertex {} {} {z}\n", k[0] + s * along[0], k[1] + s * along[1]);
+    let facet = |a: String, b: String, c: String| format!("facet normal 0 0 0\nouter loop\n{a}{b}{c}endloop\nendfacet\n");
+    // Wound so that the face's outside looks along the head-on normal.
+    let stl = format!("solid face\n{}{}endsolid face\n", facet(corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0)), facet(corner(-1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)));
+    std::fs::write(dir.join("face.stl"), stl).unwrap();
+    let mesh_scene = format!("{base}{drives}[[obstacle]]\nname = \"face\"\nshape = \"mesh\"\nfile = \"face.stl\"\npoint_m = [0, 0, 0]\n");
+    std::fs::write(dir.join("face.toml"), &mesh_scene).unwrap();
+    let face = koparka::scene::load(&dir.join("face.toml"), &[]).unwrap();
+    let head_on = run(&load("krajewski2012_case_a.toml", &["simulation.duration_s=0.03"])).impacts[0].clone();
+    for model in [inline(&convex).unwrap(), face] {
+        let out = run(&model);
+        assert_eq!(out.impacts.len(), 1, "{}: one strike", model.obstacles[0].name);
+        let e = &out.impacts[0];
+        // The same face as the head-on half-space: the same strike, to the located gap.
+        assert!((e.t_s - head_on.t_s).abs() < 1e-8, "{}: {} vs {}", model.obstacles[0].name, e.t_s, head_on.t_s);
+        assert!((e.impulse_n_s - head_on.impulse_n_s).abs() < 1e-6 * head_on.impulse_n_s);
+        assert!((e.vn_after_m_per_s + 0.8 * e.vn_before_m_per_s).abs() < 1e-9 * e.vn_before_m_per_s.abs());
+    }
+}
