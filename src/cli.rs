@@ -40,6 +40,23 @@ pub enum Command {
     Info {
         recording: PathBuf,
     },
+    /// Draw one instant of a recording (or of a scene, simulated to that instant) to PNG.
+    Render {
+        /// A recording (.mcap) or a scene (.toml).
+        input: PathBuf,
+        /// `impact` (just after the first impact) or a time in seconds.
+        #[arg(long, default_value = "impact")]
+        at: String,
+        /// Picture size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1280x720", value_parser = parse_size)]
+        size: (u32, u32),
+        /// The PNG to write.
+        #[arg(short = 'o', long = "output", value_name = "PNG")]
+        output: PathBuf,
+        /// Print the graphics adapter used.
+        #[arg(long)]
+        verbose: bool,
+    },
     /// Export a recording's /state time series.
     Export {
         recording: PathBuf,
@@ -51,4 +68,10 @@ pub enum Command {
 
 fn parse_override(s: &str) -> Result<Override, String> {
     s.parse()
+}
+
+fn parse_size(s: &str) -> Result<(u32, u32), String> {
+    let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT (for example 1280x720)"))?;
+    let n = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{v}` in `{s}` is not a whole number of pixels"));
+    Ok((n(w)?, n(h)?))
 }

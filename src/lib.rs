@@ -12,6 +12,7 @@ pub mod frame;
 pub mod geometry;
 pub mod model;
 pub mod record;
+pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod summary;

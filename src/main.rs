@@ -9,7 +9,11 @@ use clap::Parser;
 use std::io::Write;
 
 use koparka::cli::{Cli, Command};
+use koparka::frame::Frame;
+use koparka::record::messages::{PHASE_POST_IMPACT, PHASE_STEP, StateMsg};
 use koparka::record::{self, RecordInfo, Recording};
+use koparka::render::{self, Renderer};
+use koparka::sim::ImpactEvent;
 use koparka::scene::{self, Override};
 use koparka::sim::NoObserver;
 use koparka::summary::Summary;
@@ -33,6 +37,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Check { scenes } => check(&scenes),
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
+        Command::Render { input, at, size, output, verbose } => render(&input, &at, size, &output, verbose),
     }
 }
 
@@ -60,6 +65,91 @@ fn info(path: &Path) -> Result<()> {
         eprintln!("warning: {w}");
     }
     Ok(())
+}
+
+/// `impact` or a time in seconds.
+enum Instant {
+    Impact,
+    Time(f64),
+}
+
+fn parse_instant(at: &str) -> Result<Instant> {
+    if at == "impact" {
+        return Ok(Instant::Impact);
+    }
+    match at.parse::<f64>() {
+        Ok(t) if t.is_finite() && t >= 0.0 => Ok(Instant::Time(t)),
+        _ => anyhow::bail!("--at {at}: give `impact` or a time in seconds (≥ 0)"),
+    }
+}
+
+fn render(input: &Path, at: &str, (width, height): (u32, u32), output: &Path, verbose: bool) -> Result<()> {
+    let instant = parse_instant(at)?;
+    let is_scene = input.extension().is_some_and(|e| e == "toml");
+    let (model, state, impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
+    let frame = Frame::from_state(&model, &state, impact.as_ref())?;
+    let renderer = Renderer::new()?;
+    if verbose {
+        eprintln!("adapter: {}", renderer.adapter);
+    }
+    let picture = renderer.side_view(&model, &frame, width, height)?;
+    render::save_png(&picture, output)?;
+    println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, state.t_s, input.display());
+    Ok(())
+}
+
+type Moment = (koparka::model::Model, StateMsg, Option<ImpactEvent>);
+
+fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
+    let rec = Recording::open(path)?;
+    if let Some(w) = &rec.warning {
+        eprintln!("warning: {w}");
+    }
+    let model = rec.model()?;
+    let impacts = rec.impacts();
+    let pick = |t: f64| rec.states.iter().rev().find(|s| s.t_s <= t + 1e-12).or(rec.states.first()).cloned();
+    let (state, impact) = match instant {
+        Instant::Impact => {
+            let e = impacts.first().with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
+            let s = rec.states.iter().find(|s| s.t_s == e.t_s && s.phase == PHASE_POST_IMPACT).cloned();
+            (s.with_context(|| format!("{} has no state recorded just after its impact", path.display()))?, Some(e.clone()))
+        }
+        Instant::Time(t) => (pick(*t).with_context(|| format!("{} holds no state", path.display()))?, None),
+    };
+    Ok((model, state, impact))
+}
+
+fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
+    /// Keeps the first sample at or after the instant (or the state just after the first impact).
+    struct Catch {
+        at: Option<f64>,
+        dt: f64,
+        initial: Option<f64>,
+        got: Option<(StateMsg, Option<ImpactEvent>)>,
+    }
+    impl koparka::sim::Observer for Catch {
+        fn sample(&mut self, s: &koparka::sim::Sample) {
+            let initial = *self.initial.get_or_insert(s.ledger.total_j());
+            if self.got.is_none() && self.at.is_some_and(|t| s.t_s + 0.5 * self.dt >= t) {
+                self.got = Some((StateMsg::from_sample(s, PHASE_STEP, self.dt, initial), None));
+            }
+        }
+        fn impact(&mut self, e: &ImpactEvent, _: &koparka::sim::Sample, after: &koparka::sim::Sample) {
+            if self.got.is_none() && self.at.is_none() {
+                let initial = self.initial.unwrap_or(after.ledger.total_j());
+                self.got = Some((StateMsg::from_sample(after, PHASE_POST_IMPACT, self.dt, initial), Some(e.clone())));
+            }
+        }
+    }
+    let model = scene::load(path, &[])?;
+    let at = match instant {
+        Instant::Impact => None,
+        Instant::Time(t) => Some(t.min(model.sim.duration_s)),
+    };
+    let mut catch = Catch { at, dt: model.sim.dt_s, initial: None, got: None };
+    koparka::sim::run(&model, &mut catch)?;
+    let (state, impact) = catch.got.with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
+    Ok((model, state, impact))
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {

@@ -23,7 +23,8 @@
 
 use prost::Message;
 
-use crate::sim::ImpactEvent;
+use crate::sim::cylinder::CylinderState;
+use crate::sim::{ImpactEvent, Sample};
 use prost_types::field_descriptor_proto::{Label, Type};
 use prost_types::{DescriptorProto, FieldDescriptorProto, FileDescriptorProto, FileDescriptorSet};
 
@@ -81,6 +82,43 @@ pub struct StateMsg {
     pub contact_point_m: Vec<f64>,
     #[prost(double, repeated, tag = "26")]
     pub contact_normal: Vec<f64>,
+}
+
+impl StateMsg {
+    /// A sample as recorded; `dt_s` numbers the step, `initial_total_j` is the ledger's start.
+    pub fn from_sample(s: &Sample, phase: u32, dt_s: f64, initial_total_j: f64) -> Self {
+        let n = s.n;
+        let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f).collect::<Vec<f64>>();
+        let holding = s.holds > 0;
+        Self {
+            t_s: s.t_s,
+            step: (s.t_s / dt_s).round() as u64,
+            phase,
+            q_rad: s.q[..n].to_vec(),
+            qd_rad_per_s: s.qd[..n].to_vec(),
+            a_rad: s.a[..n].to_vec(),
+            ad_rad_per_s: s.ad[..n].to_vec(),
+            phi_rad: (0..n).map(|i| s.phi(i)).collect(),
+            phidot_rad_per_s: (0..n).map(|i| s.phidot(i)).collect(),
+            cylinder_length_m: cyl(|c| c.length_m),
+            cylinder_extension_m: cyl(|c| c.delta_m),
+            cylinder_extension_rate_m_per_s: cyl(|c| c.delta_rate_m_per_s),
+            cylinder_force_n: cyl(|c| c.force_n),
+            edge_m: s.edge_m.to_vec(),
+            kinetic_j: s.ledger.kinetic_j,
+            gravity_j: s.ledger.gravity_j,
+            spring_j: s.ledger.spring_j,
+            damper_loss_j: s.ledger.damper_loss_j,
+            impact_loss_j: s.ledger.impact_loss_j,
+            drive_work_j: s.ledger.drive_work_j,
+            contact_work_j: s.ledger.contact_work_j,
+            ledger_error_j: s.ledger.total_j() - initial_total_j,
+            contact_force_n: s.contact_force_n,
+            holds: s.holds as u32,
+            contact_point_m: if holding { s.contact_point_m.to_vec() } else { Vec::new() },
+            contact_normal: if holding { s.contact_normal.to_vec() } else { Vec::new() },
+        }
+    }
 }
 
 pub const PHASE_STEP: u32 = 0;

@@ -133,37 +133,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
 
     fn state(&mut self, s: &Sample, phase: u32) {
         let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        let n = s.n;
-        let cyl = |f: fn(&crate::sim::cylinder::CylinderState) -> f64| s.cylinders[..n].iter().map(f).collect::<Vec<f64>>();
+        let msg = StateMsg::from_sample(s, phase, self.model.sim.dt_s, initial);
         let holding = s.holds > 0;
-        let msg = StateMsg {
-            t_s: s.t_s,
-            step: (s.t_s / self.model.sim.dt_s).round() as u64,
-            phase,
-            q_rad: s.q[..n].to_vec(),
-            qd_rad_per_s: s.qd[..n].to_vec(),
-            a_rad: s.a[..n].to_vec(),
-            ad_rad_per_s: s.ad[..n].to_vec(),
-            phi_rad: (0..n).map(|i| s.phi(i)).collect(),
-            phidot_rad_per_s: (0..n).map(|i| s.phidot(i)).collect(),
-            cylinder_length_m: cyl(|c| c.length_m),
-            cylinder_extension_m: cyl(|c| c.delta_m),
-            cylinder_extension_rate_m_per_s: cyl(|c| c.delta_rate_m_per_s),
-            cylinder_force_n: cyl(|c| c.force_n),
-            edge_m: s.edge_m.to_vec(),
-            kinetic_j: s.ledger.kinetic_j,
-            gravity_j: s.ledger.gravity_j,
-            spring_j: s.ledger.spring_j,
-            damper_loss_j: s.ledger.damper_loss_j,
-            impact_loss_j: s.ledger.impact_loss_j,
-            drive_work_j: s.ledger.drive_work_j,
-            contact_work_j: s.ledger.contact_work_j,
-            ledger_error_j: s.ledger.total_j() - initial,
-            contact_force_n: s.contact_force_n,
-            holds: s.holds as u32,
-            contact_point_m: if holding { s.contact_point_m.to_vec() } else { Vec::new() },
-            contact_normal: if holding { s.contact_normal.to_vec() } else { Vec::new() },
-        };
         let data = prost::Message::encode_to_vec(&msg);
         self.write_bytes(self.ch.state, s.t_s, &data);
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));

@@ -1,0 +1,142 @@
+//! The renderer: shaders validate through naga, the geometry lands where the camera maths says, and pictures of any size come back whole.
+
+mod common;
+
+use common::*;
+use koparka::frame::Frame;
+use koparka::record::messages::{PHASE_POST_IMPACT, StateMsg};
+use koparka::render::camera::Camera;
+use koparka::render::meshes::{self, Mesh};
+use koparka::render::{self, Renderer};
+use koparka::sim::{ImpactEvent, Observer, Sample};
+use parry3d_f64::glamx::glam::Vec3;
+
+#[test]
+fn every_shader_parses_and_validates() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_none_or(|e| e != "wgsl") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&path).unwrap();
+        let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| panic!("{}: {}", path.display(), e.emit_to_string(&text)));
+        naga::valid::Validator::new(naga::valid::ValidationFlags::all(), naga::valid::Capabilities::default())
+            .validate(&module)
+            .unwrap_or_else(|e| panic!("{}: {e:?}", path.display()));
+        checked += 1;
+    }
+    assert!(checked >= 1, "no .wgsl files in {}", dir.display());
+    assert_eq!(render::MESH_WGSL, std::fs::read_to_string(dir.join("mesh.wgsl")).unwrap());
+}
+
+/// Case a just after its impact, as a frame.
+fn impact_frame() -> (koparka::model::Model, Frame) {
+    struct After(Option<(StateMsg, ImpactEvent)>, Option<f64>);
+    impl Observer for After {
+        fn sample(&mut self, s: &Sample) {
+            self.1.get_or_insert(s.ledger.total_j());
+        }
+        fn impact(&mut self, e: &ImpactEvent, _: &Sample, after: &Sample) {
+            self.0.get_or_insert((StateMsg::from_sample(after, PHASE_POST_IMPACT, 1e-5, self.1.unwrap_or(0.0)), e.clone()));
+        }
+    }
+    let model = load("krajewski2012_case_a.toml", &["simulation.duration_s=0.01"]);
+    let mut after = After(None, None);
+    koparka::sim::run(&model, &mut after).unwrap();
+    let (state, event) = after.0.unwrap();
+    let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
+    (model, frame)
+}
+
+#[test]
+fn the_side_camera_puts_the_contact_where_its_maths_says_and_frames_the_machine() {
+    let (_, frame) = impact_frame();
+    let (w, h) = (1280, 720);
+    let cam = Camera::side(&frame, w, h);
+    let c = frame.contact.expect("contact drawn at the impact");
+    let px = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
+    // Orthographic along z: x and y map linearly from the framed rectangle onto the picture.
+    let expect_x = ((c.point_m[0] - cam.min[0]) / (cam.max[0] - cam.min[0])) as f32 * w as f32;
+    let expect_y = ((cam.max[1] - c.point_m[1]) / (cam.max[1] - cam.min[1])) as f32 * h as f32;
+    assert!((px[0] - expect_x).abs() < 0.5 && (px[1] - expect_y).abs() < 0.5, "{px:?} vs ({expect_x}, {expect_y})");
+    // z does not move a point in the side view.
+    let pz = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.7), w, h);
+    assert!((pz[0] - px[0]).abs() < 1e-3 && (pz[1] - px[1]).abs() < 1e-3);
+    // Every pin and the edge are inside the picture, and the aspect ratio is the picture's.
+    for l in &frame.links {
+        let p = cam.project(Vec3::new(l.origin_m[0] as f32, l.origin_m[1] as f32, 0.0), w, h);
+        assert!(p[0] > 0.0 && p[0] < w as f32 && p[1] > 0.0 && p[1] < h as f32, "{} at {p:?}", l.name);
+    }
+    let ratio = (cam.max[0] - cam.min[0]) / (cam.max[1] - cam.min[1]);
+    assert!((ratio - w as f64 / h as f64).abs() < 1e-9);
+}
+
+#[test]
+fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
+    let mut m = Mesh::default();
+    let n = Vec3::new(0.2, -0.98, 0.0).normalize();
+    m.arrow(Vec3::ZERO, n, 1.5, 0.03, meshes::CONTACT);
+    let tip = m.vertices.iter().map(|v| Vec3::from_array(v.position)).max_by(|a, b| a.dot(n).total_cmp(&b.dot(n))).unwrap();
+    assert!((tip - n * 1.5).length() < 1e-5, "tip at {tip}");
+    // In the scene, the arrow's length is the impulse over IMPULSE_PER_M.
+    let (model, frame) = impact_frame();
+    let c = frame.contact.unwrap();
+    let scene = meshes::scene(&model, &frame);
+    let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
+    let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
+    let green: Vec<Vec3> = scene.vertices.iter().filter(|v| v.color == meshes::CONTACT).map(|v| Vec3::from_array(v.position)).collect();
+    let reach = green.iter().map(|q| (*q - p).dot(dir)).fold(f32::MIN, f32::max);
+    let want = (c.impulse_n_s / meshes::IMPULSE_PER_M).clamp(0.3, 4.0) as f32;
+    assert!((reach - want).abs() < 1e-3, "arrow reaches {reach} m, impulse says {want} m");
+}
+
+#[test]
+fn a_cylinder_colour_follows_its_extension() {
+    assert_eq!(meshes::diverging(0.0), [1.0, 1.0, 1.0, 1.0]);
+    let (red, blue) = (meshes::diverging(1.0), meshes::diverging(-1.0));
+    assert!(red[0] > 0.9 && red[2] < 0.2, "stretched is red: {red:?}");
+    assert!(blue[2] > 0.9 && blue[0] < 0.2, "compressed is blue: {blue:?}");
+    assert_eq!(meshes::diverging(5.0), red, "saturates");
+    // More stretch, redder: the green and blue channels fall monotonically.
+    let mut last = 1.0;
+    for k in 1..=10 {
+        let c = meshes::diverging(k as f64 / 10.0);
+        assert!(c[1] < last);
+        last = c[1];
+    }
+}
+
+#[test]
+fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
+    let (model, frame) = impact_frame();
+    let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
+    for (w, h) in [(333, 187), (1, 1), (257, 64), (640, 360)] {
+        let img = renderer.side_view(&model, &frame, w, h).unwrap();
+        assert_eq!((img.width(), img.height()), (w, h));
+        if w < 100 {
+            continue;
+        }
+        // A corner is background; the contact point's pixel is the contact's green.
+        let corner = img.get_pixel(0, h - 1).0;
+        assert!(corner[0] > 200 && corner[1] > 200 && corner[2] > 200, "corner {corner:?}");
+        let cam = Camera::side(&frame, w, h);
+        let c = frame.contact.unwrap();
+        let p = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
+        // A little way along the arrow from the point: the arrow's shaft.
+        let along = cam.project(Vec3::new((c.point_m[0] + 0.15 * c.normal[0]) as f32, (c.point_m[1] + 0.15 * c.normal[1]) as f32, 0.0), w, h);
+        // The greenest pixel round there (a thin shaft is blended into its neighbours by MSAA).
+        let mut green = i32::MIN;
+        for dx in -1i32..=1 {
+            for dy in -1i32..=1 {
+                let (x, y) = ((along[0] as i32 + dx).clamp(0, w as i32 - 1), (along[1] as i32 + dy).clamp(0, h as i32 - 1));
+                let q = img.get_pixel(x as u32, y as u32).0;
+                green = green.max(q[1] as i32 - q[0].max(q[2]) as i32);
+            }
+        }
+        assert!(green > 30, "{w}×{h}: no green arrow near {p:?} (greenness {green})");
+    }
+    let too_big = renderer.side_view(&model, &frame, 0, 10).unwrap_err().to_string();
+    assert!(too_big.contains("pixels a side"), "{too_big}");
+}
