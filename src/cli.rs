@@ -50,6 +50,9 @@ pub enum Command {
         /// Picture size, WIDTHxHEIGHT.
         #[arg(long, default_value = "1280x720", value_parser = parse_size)]
         size: (u32, u32),
+        /// `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]`.
+        #[arg(long, default_value = "side")]
+        camera: String,
         /// The PNG to write.
         #[arg(short = 'o', long = "output", value_name = "PNG")]
         output: PathBuf,

@@ -12,7 +12,7 @@ use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
 use koparka::record::messages::{PHASE_POST_IMPACT, PHASE_STEP, StateMsg};
 use koparka::record::{self, RecordInfo, Recording};
-use koparka::render::{self, Renderer};
+use koparka::render::{self, Renderer, View};
 use koparka::sim::ImpactEvent;
 use koparka::scene::{self, Override};
 use koparka::sim::NoObserver;
@@ -37,7 +37,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Check { scenes } => check(&scenes),
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
-        Command::Render { input, at, size, output, verbose } => render(&input, &at, size, &output, verbose),
+        Command::Render { input, at, size, camera, output, verbose } => render(&input, &at, size, &camera, &output, verbose),
     }
 }
 
@@ -83,22 +83,42 @@ fn parse_instant(at: &str) -> Result<Instant> {
     }
 }
 
-fn render(input: &Path, at: &str, (width, height): (u32, u32), output: &Path, verbose: bool) -> Result<()> {
+fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
     let instant = parse_instant(at)?;
+    let view = parse_view(camera)?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
-    let (model, state, impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
+    let (model, state, impact, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
     let frame = Frame::from_state(&model, &state, impact.as_ref())?;
     let renderer = Renderer::new()?;
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
     }
-    let picture = renderer.side_view(&model, &frame, width, height)?;
+    let picture = renderer.picture(&model, &frame, view, first_impact, width, height)?;
     render::save_png(&picture, output)?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, state.t_s, input.display());
     Ok(())
 }
 
-type Moment = (koparka::model::Model, StateMsg, Option<ImpactEvent>);
+/// The model, the state to draw, the impact it directly follows, and when the first impact was.
+/// `side`, `contact`, or `orbit[:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]]`.
+fn parse_view(s: &str) -> Result<View> {
+    match s {
+        "side" => return Ok(View::Side),
+        "contact" => return Ok(View::Contact),
+        "orbit" => return Ok(View::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0, distance_m: None }),
+        _ => {}
+    }
+    let bad = || anyhow::anyhow!("--camera {s}: give side, contact, orbit, or orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]");
+    let args = s.strip_prefix("orbit:").ok_or_else(bad)?;
+    let v: Vec<f64> = args.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+    match v[..] {
+        [a, e] if a.is_finite() && e.is_finite() => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: None }),
+        [a, e, d] if a.is_finite() && e.is_finite() && d.is_finite() && d > 0.0 => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: Some(d) }),
+        _ => Err(bad()),
+    }
+}
+
+type Moment = (koparka::model::Model, StateMsg, Option<ImpactEvent>, Option<f64>);
 
 fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
     let rec = Recording::open(path)?;
@@ -116,7 +136,7 @@ fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
         }
         Instant::Time(t) => (pick(*t).with_context(|| format!("{} holds no state", path.display()))?, None),
     };
-    Ok((model, state, impact))
+    Ok((model, state, impact, impacts.first().map(|e| e.t_s)))
 }
 
 fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
@@ -126,6 +146,7 @@ fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
         dt: f64,
         initial: Option<f64>,
         got: Option<(StateMsg, Option<ImpactEvent>)>,
+        first_impact: Option<f64>,
     }
     impl koparka::sim::Observer for Catch {
         fn sample(&mut self, s: &koparka::sim::Sample) {
@@ -135,6 +156,7 @@ fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
             }
         }
         fn impact(&mut self, e: &ImpactEvent, _: &koparka::sim::Sample, after: &koparka::sim::Sample) {
+            self.first_impact.get_or_insert(e.t_s);
             if self.got.is_none() && self.at.is_none() {
                 let initial = self.initial.unwrap_or(after.ledger.total_j());
                 self.got = Some((StateMsg::from_sample(after, PHASE_POST_IMPACT, self.dt, initial), Some(e.clone())));
@@ -146,10 +168,10 @@ fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
         Instant::Impact => None,
         Instant::Time(t) => Some(t.min(model.sim.duration_s)),
     };
-    let mut catch = Catch { at, dt: model.sim.dt_s, initial: None, got: None };
+    let mut catch = Catch { at, dt: model.sim.dt_s, initial: None, got: None, first_impact: None };
     koparka::sim::run(&model, &mut catch)?;
     let (state, impact) = catch.got.with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
-    Ok((model, state, impact))
+    Ok((model, state, impact, catch.first_impact))
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {

@@ -113,7 +113,7 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
     let (model, frame) = impact_frame();
     let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
     for (w, h) in [(333, 187), (1, 1), (257, 64), (640, 360)] {
-        let img = renderer.side_view(&model, &frame, w, h).unwrap();
+        let img = renderer.picture(&model, &frame, koparka::render::View::Side, None, w, h).unwrap();
         assert_eq!((img.width(), img.height()), (w, h));
         if w < 100 {
             continue;
@@ -137,6 +137,6 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
         }
         assert!(green > 30, "{w}×{h}: no green arrow near {p:?} (greenness {green})");
     }
-    let too_big = renderer.side_view(&model, &frame, 0, 10).unwrap_err().to_string();
+    let too_big = renderer.picture(&model, &frame, koparka::render::View::Side, None, 0, 10).unwrap_err().to_string();
     assert!(too_big.contains("pixels a side"), "{too_big}");
 }

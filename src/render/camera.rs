@@ -1,6 +1,6 @@
-//! Cameras: the side view, orthographic on the plane of motion and framed on the whole machine and what it strikes.
+//! Cameras: the side view and the contact close-up (orthographic on the plane of motion), and the orbit (perspective), each framed on its subject.
 
-use parry3d_f64::glamx::glam::camera::rh::{proj::directx::orthographic, view::look_at_mat4};
+use parry3d_f64::glamx::glam::camera::rh::{proj::directx::{orthographic, perspective}, view::look_at_mat4};
 use parry3d_f64::glamx::glam::{Mat4, Vec3, Vec4};
 
 use crate::frame::Frame;
@@ -15,41 +15,78 @@ pub struct Camera {
     pub max: [f64; 2],
 }
 
+/// Which camera a picture uses.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum View {
+    /// Orthographic on the plane of motion, framed on the whole machine.
+    Side,
+    /// Orthographic on the plane of motion, close round the contact (or the edge).
+    Contact,
+    /// Perspective from an azimuth (from +z towards +x) and elevation, at a distance (framed
+    /// on the machine when `None`).
+    Orbit { azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64> },
+}
+
+/// The world rectangle (x, y) round the frame's bodies, cylinders and contact.
+fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
+    let mut lo = [0.0f64, 0.0];
+    let mut hi = [0.0f64, 0.0];
+    let mut take = |p: [f64; 2]| {
+        for k in 0..2 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    };
+    // The chassis block round the boom foot pin.
+    take([-1.4, -0.7]);
+    take([0.2, 0.3]);
+    for l in &frame.links {
+        take(l.origin_m);
+        take([l.origin_m[0] + l.length_m * l.angle_rad.cos(), l.origin_m[1] + l.length_m * l.angle_rad.sin()]);
+    }
+    for c in frame.cylinders.iter().flatten() {
+        take(c.parent_end_m);
+        take(c.child_end_m);
+    }
+    take(frame.edge_m);
+    if let Some(c) = frame.contact {
+        take([c.point_m[0], c.point_m[1]]);
+    }
+    (lo, hi)
+}
+
 impl Camera {
+    pub fn new(view: View, frame: &Frame, width: u32, height: u32) -> Self {
+        match view {
+            View::Side => Self::side(frame, width, height),
+            View::Contact => Self::contact(frame, width, height),
+            View::Orbit { azimuth_deg, elevation_deg, distance_m } => Self::orbit(frame, width, height, azimuth_deg, elevation_deg, distance_m),
+        }
+    }
+
     /// Looking along −z at the x–y plane, x to the right and y up, fitted to the frame's bodies,
     /// cylinders and contact with a margin, at the picture's aspect ratio.
     pub fn side(frame: &Frame, width: u32, height: u32) -> Self {
-        let mut lo = [0.0f64, 0.0];
-        let mut hi = [0.0f64, 0.0];
-        let mut take = |p: [f64; 2]| {
-            for k in 0..2 {
-                lo[k] = lo[k].min(p[k]);
-                hi[k] = hi[k].max(p[k]);
-            }
-        };
-        take([-1.4, -0.7]);
-        take([0.2, 0.3]);
-        for l in &frame.links {
-            take(l.origin_m);
-            take([l.origin_m[0] + l.length_m * l.angle_rad.cos(), l.origin_m[1] + l.length_m * l.angle_rad.sin()]);
-        }
-        for c in frame.cylinders.iter().flatten() {
-            take(c.parent_end_m);
-            take(c.child_end_m);
-        }
-        take(frame.edge_m);
-        if let Some(c) = frame.contact {
-            take([c.point_m[0], c.point_m[1]]);
-        }
+        let (lo, hi) = bounds(frame);
         let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 0.3;
-        let (mut w, mut h) = (hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin);
+        Self::plane([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin, width, height)
+    }
+
+    /// The side view 2.4 m high round the contact point, or the edge when there is none.
+    pub fn contact(frame: &Frame, width: u32, height: u32) -> Self {
+        let centre = frame.contact.map_or(frame.edge_m, |c| [c.point_m[0], c.point_m[1]]);
+        Self::plane(centre, 2.4, 2.4, width, height)
+    }
+
+    /// An orthographic view of the x–y plane centred at `c`, at least `w` × `h` metres.
+    fn plane(c: [f64; 2], w: f64, h: f64, width: u32, height: u32) -> Self {
+        let (mut w, mut h) = (w, h);
         let aspect = width.max(1) as f64 / height.max(1) as f64;
         if w / h > aspect {
             h = w / aspect;
         } else {
             w = h * aspect;
         }
-        let c = [0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])];
         let min = [c[0] - 0.5 * w, c[1] - 0.5 * h];
         let max = [c[0] + 0.5 * w, c[1] + 0.5 * h];
         let eye = Vec3::new(c[0] as f32, c[1] as f32, 50.0);
@@ -57,6 +94,27 @@ impl Camera {
         // Depth 0..1, as wgpu wants (the Direct3D convention).
         let proj = orthographic((-0.5 * w) as f32, (0.5 * w) as f32, (-0.5 * h) as f32, (0.5 * h) as f32, 1.0, 100.0);
         Self { view_proj: proj * view, light: Vec3::new(0.35, 0.8, 0.5).normalize(), min, max }
+    }
+
+    /// Perspective, 35° vertical field of view, looking at the middle of the machine.
+    pub fn orbit(frame: &Frame, width: u32, height: u32, azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64>) -> Self {
+        let (lo, hi) = bounds(frame);
+        let target = Vec3::new((0.5 * (lo[0] + hi[0])) as f32, (0.5 * (lo[1] + hi[1])) as f32, 0.0);
+        let radius = (0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()) as f32 + 0.5;
+        let fov = 35f32.to_radians();
+        let aspect = width.max(1) as f32 / height.max(1) as f32;
+        let fit = radius / (0.5 * fov * aspect.min(1.0)).sin();
+        let dist = distance_m.map_or(fit, |d| d as f32).max(0.5);
+        let (az, el) = (azimuth_deg.to_radians() as f32, elevation_deg.to_radians().clamp(-1.5, 1.5) as f32);
+        let dir = Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
+        let view = look_at_mat4(target + dir * dist, target, Vec3::Y);
+        let proj = perspective(fov, aspect, 0.1, dist + 4.0 * radius + 20.0);
+        Self {
+            view_proj: proj * view,
+            light: (dir + Vec3::new(0.3, 0.8, 0.0)).normalize(),
+            min: [lo[0], lo[1]],
+            max: [hi[0], hi[1]],
+        }
     }
 
     /// Where world point `p` lands in a `width × height` picture, in pixels from the top left.

@@ -26,6 +26,7 @@ pub const STEEL: Rgba = [0.93, 0.66, 0.12, 1.0];
 pub const PIN: Rgba = [0.18, 0.18, 0.2, 1.0];
 pub const EDGE: Rgba = [0.85, 0.08, 0.08, 1.0];
 pub const ROCK: Rgba = [0.56, 0.52, 0.47, 1.0];
+pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
 pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
 pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
 
@@ -175,15 +176,16 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
         m.sphere(a, 0.08, PIN);
         m.sphere(b, 0.07, PIN);
     }
-    for o in &model.obstacles {
-        obstacle(&mut m, o);
-    }
     if let Some(c) = frame.contact {
         let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
         m.sphere(p, 0.07, CONTACT);
         let len = if c.impulse_n_s > 0.0 { c.impulse_n_s / IMPULSE_PER_M } else { c.force_n / FORCE_PER_M };
         m.arrow(p, dir, len.clamp(0.3, 4.0) as f32, 0.035, CONTACT);
+    }
+    // Last, so that translucent faces blend over everything they stand in front of.
+    for o in &model.obstacles {
+        obstacle(&mut m, o);
     }
     m
 }
@@ -195,11 +197,12 @@ fn obstacle(m: &mut Mesh, o: &crate::model::Obstacle) {
     let r = Quat::from_xyzw(q.x as f32, q.y as f32, q.z as f32, q.w as f32);
     let shape = o.shape.as_ref();
     if let Some(h) = shape.as_halfspace() {
-        // A half-space has no end; a patch of it round its reference point, 3 m along the face
-        // and 0.3 m deep behind it, shows where the face is without hiding the machine.
+        // A half-space has no end, and the paper's head-on face cuts through the bucket behind the
+        // edge: a translucent patch, 3 m along the face and 0.2 m deep behind it, shows where the
+        // face is without hiding the machine. Obstacles are drawn last, so it blends over it.
         let n = r * Vec3::new(h.normal.x as f32, h.normal.y as f32, h.normal.z as f32);
         let patch = Quat::from_rotation_arc(Vec3::X, n);
-        m.cuboid(p - n * 0.15, patch, Vec3::new(0.15, 1.5, 1.5), ROCK);
+        m.cuboid(p - n * 0.1, patch, Vec3::new(0.1, 1.5, 1.5), FACE);
     } else if let Some(b) = shape.as_cuboid() {
         let h = b.half_extents;
         m.cuboid(p, r, Vec3::new(h.x as f32, h.y as f32, h.z as f32), ROCK);

@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod meshes;
+pub mod text;
 
 use std::path::Path;
 
@@ -10,6 +11,7 @@ use wgpu::util::DeviceExt;
 
 use crate::frame::Frame;
 use crate::model::Model;
+pub use camera::View;
 use camera::Camera;
 use meshes::{Mesh, Vertex};
 
@@ -212,13 +214,60 @@ impl Renderer {
         RgbaImage::from_raw(width, height, pixels).ok_or_else(|| RenderError::Readback("short picture".into()))
     }
 
-    /// The side view of one frame: the plane of motion, a 1 m grid behind it.
-    pub fn side_view(&self, model: &Model, frame: &Frame, width: u32, height: u32) -> Result<RgbaImage, RenderError> {
-        let camera = Camera::side(frame, width, height);
-        let mut mesh = meshes::grid(camera.min, camera.max, -3.0);
+    /// One frame seen by `view`, a 1 m grid behind the plane of motion, with its caption and
+    /// the cylinders' colour legend drawn in.
+    pub fn picture(&self, model: &Model, frame: &Frame, view: View, first_impact_s: Option<f64>, width: u32, height: u32) -> Result<RgbaImage, RenderError> {
+        let camera = Camera::new(view, frame, width, height);
+        let (lo, hi) = (camera.min, camera.max);
+        let mut mesh = meshes::grid([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0], -3.0);
         mesh.append(&meshes::scene(model, frame));
-        self.draw(&mesh, &camera, width, height)
+        let mut img = self.draw(&mesh, &camera, width, height)?;
+        if width >= 160 && height >= 90 {
+            text::caption(&mut img, &caption(model, frame, first_impact_s));
+            let mm = meshes::EXTENSION_SCALE_M * 1e3;
+            text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), meshes::diverging);
+        }
+        Ok(img)
     }
+}
+
+/// What the picture says: scene, time, restitution, the contact's impulse or force, the cylinders' forces, the arrow's scale.
+pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec<String> {
+    let mut title = model.title.clone();
+    if title.chars().count() > 72 {
+        title = title.chars().take(71).collect::<String>() + "…";
+    }
+    let mut t = format!("t = {:.6} s", frame.t_s);
+    if let Some(ti) = first_impact_s {
+        t += &format!("   ({:+.3} ms from the first impact)", (frame.t_s - ti) * 1e3);
+    }
+    let strikes = match model.contact.strikes {
+        crate::model::Strikes::First => "first",
+        crate::model::Strikes::All => "all",
+    };
+    let mut lines = vec![title, t, format!("restitution k = {}, strikes = {strikes}", model.contact.restitution)];
+    if let Some(c) = frame.contact {
+        let what = if c.impulse_n_s > 0.0 { format!("impulse {:.1} N·s", c.impulse_n_s) } else { format!("holding force {:.1} kN", c.force_n / 1e3) };
+        lines.push(format!(
+            "contact: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
+            c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
+        ));
+    }
+    let forces: Vec<String> = frame
+        .links
+        .iter()
+        .zip(&frame.cylinders)
+        .filter_map(|(l, c)| c.map(|c| format!("{} {:+.1} kN", l.name, c.force_n / 1e3)))
+        .collect();
+    if !forces.is_empty() {
+        lines.push(format!("cylinder forces (+ pulls): {}", forces.join(", ")));
+    }
+    lines.push(format!(
+        "green arrow: 1 m per {:.0} kN·s of impulse, or per {:.0} kN of holding force",
+        meshes::IMPULSE_PER_M / 1e3,
+        meshes::FORCE_PER_M / 1e3
+    ));
+    lines
 }
 
 /// Writes a picture as PNG, whole or not at all (to a temporary name, then renamed).

@@ -1,0 +1,91 @@
+//! Text and the colour legend drawn into a finished picture on the CPU, with the Hack monospace font egui ships.
+
+use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
+use image::RgbaImage;
+
+use super::meshes::Rgba as Colour;
+
+fn font() -> Option<FontRef<'static>> {
+    FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).ok()
+}
+
+fn blend(img: &mut RgbaImage, x: i64, y: i64, c: [u8; 3], alpha: f32) {
+    if x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 || alpha <= 0.0 {
+        return;
+    }
+    let p = img.get_pixel_mut(x as u32, y as u32);
+    let a = alpha.min(1.0);
+    for k in 0..3 {
+        p.0[k] = (p.0[k] as f32 * (1.0 - a) + c[k] as f32 * a).round() as u8;
+    }
+}
+
+/// Width in pixels of `text` at `size`.
+pub fn width(text: &str, size: f32) -> f32 {
+    let Some(f) = font() else { return 0.0 };
+    let f = f.as_scaled(PxScale::from(size));
+    text.chars().map(|ch| f.h_advance(f.glyph_id(ch))).sum()
+}
+
+/// Draws `text` with its top left at (`x`, `y`).
+pub fn draw(img: &mut RgbaImage, x: f32, y: f32, size: f32, text: &str, colour: [u8; 3]) {
+    let Some(f) = font() else { return };
+    let scaled = f.as_scaled(PxScale::from(size));
+    let mut pen = x;
+    let baseline = y + scaled.ascent();
+    for ch in text.chars() {
+        let id = scaled.glyph_id(ch);
+        let glyph = id.with_scale_and_position(PxScale::from(size), ab_glyph::point(pen, baseline));
+        pen += scaled.h_advance(id);
+        if let Some(outline) = f.outline_glyph(glyph) {
+            let b = outline.px_bounds();
+            outline.draw(|gx, gy, cov| blend(img, b.min.x as i64 + gx as i64, b.min.y as i64 + gy as i64, colour, cov));
+        }
+    }
+}
+
+/// A filled rectangle, `alpha` opaque.
+pub fn panel(img: &mut RgbaImage, x: f32, y: f32, w: f32, h: f32, colour: [u8; 3], alpha: f32) {
+    for py in y.max(0.0) as i64..(y + h).max(0.0) as i64 {
+        for px in x.max(0.0) as i64..(x + w).max(0.0) as i64 {
+            blend(img, px, py, colour, alpha);
+        }
+    }
+}
+
+/// Lines of text on a light panel at the top left, sized to the picture.
+pub fn caption(img: &mut RgbaImage, lines: &[String]) {
+    let size = (img.height() as f32 / 34.0).clamp(9.0, 22.0);
+    let pad = 0.5 * size;
+    let w = lines.iter().map(|l| width(l, size)).fold(0.0, f32::max) + 2.0 * pad;
+    let h = lines.len() as f32 * 1.25 * size + 2.0 * pad;
+    panel(img, 0.0, 0.0, w, h, [255, 255, 255], 0.82);
+    for (i, l) in lines.iter().enumerate() {
+        draw(img, pad, pad + i as f32 * 1.25 * size, size, l, [20, 20, 24]);
+    }
+}
+
+/// A horizontal colour bar at the bottom left, `colour(x)` for x from −1 to 1, labelled.
+pub fn legend(img: &mut RgbaImage, title: &str, low: &str, high: &str, colour: impl Fn(f64) -> Colour) {
+    let size = (img.height() as f32 / 40.0).clamp(8.0, 18.0);
+    let (bar_w, bar_h) = ((img.width() as f32 * 0.22).max(60.0), 0.8 * size);
+    let pad = 0.5 * size;
+    let (x0, h) = (pad, 2.0 * pad + 2.4 * size + bar_h);
+    let y0 = img.height() as f32 - h;
+    let text_w = width(title, size).max(bar_w + width(high, size) * 0.5);
+    panel(img, 0.0, y0, text_w + 3.0 * pad, h, [255, 255, 255], 0.82);
+    draw(img, x0, y0 + pad, size, title, [20, 20, 24]);
+    let by = y0 + pad + 1.2 * size;
+    for i in 0..bar_w as i64 {
+        let c = colour(2.0 * i as f64 / bar_w as f64 - 1.0);
+        let rgb = [(c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8];
+        for j in 0..bar_h as i64 {
+            blend(img, (x0 + i as f32) as i64, (by + j as f32) as i64, rgb, 1.0);
+        }
+    }
+    let ly = by + bar_h + 0.1 * size;
+    draw(img, x0, ly, size, low, [20, 20, 24]);
+    draw(img, x0 + bar_w - width(high, size), ly, size, high, [20, 20, 24]);
+    let zero = "0";
+    draw(img, x0 + 0.5 * (bar_w - width(zero, size)), ly, size, zero, [20, 20, 24]);
+}
