@@ -10,12 +10,13 @@ use std::io::Write;
 
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
-use koparka::record::messages::{PHASE_POST_IMPACT, PHASE_STEP, StateMsg};
+use koparka::record::messages::{PHASE_POST_IMPACT, StateMsg};
 use koparka::record::{self, RecordInfo, Recording};
+use koparka::model::{Picture, PictureCamera, PictureTime};
+use koparka::render::pictures::Snapshots;
 use koparka::render::{self, Renderer, View};
 use koparka::sim::ImpactEvent;
 use koparka::scene::{self, Override};
-use koparka::sim::NoObserver;
 use koparka::summary::Summary;
 
 fn main() -> ExitCode {
@@ -46,11 +47,15 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
     let recording = out.join(format!("{}.mcap", model.name));
     let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect() };
-    let run = record::run_recorded(&model, &info, &recording, &mut NoObserver).with_context(|| {
+    let mut shots = Snapshots::new(&model, model.pictures.clone());
+    let run = record::run_recorded(&model, &info, &recording, &mut shots).with_context(|| {
         format!("simulating {} (what was simulated is in {})", path.display(), recording.display())
     })?;
+    let pictures = render::pictures::render_all(&model, shots, out)
+        .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
     let mut summary = Summary::new(&path.display().to_string(), &model, &run);
     summary.recording = Some(recording.display().to_string());
+    summary.pictures = pictures.iter().map(|p| p.display().to_string()).collect();
     print!("{}", summary.to_text(&model));
     if let Some(file) = summary_path {
         std::fs::write(file, summary.to_json() + "\n").with_context(|| format!("writing the summary to {}", file.display()))?;
@@ -140,38 +145,20 @@ fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
 }
 
 fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
-    /// Keeps the first sample at or after the instant (or the state just after the first impact).
-    struct Catch {
-        at: Option<f64>,
-        dt: f64,
-        initial: Option<f64>,
-        got: Option<(StateMsg, Option<ImpactEvent>)>,
-        first_impact: Option<f64>,
-    }
-    impl koparka::sim::Observer for Catch {
-        fn sample(&mut self, s: &koparka::sim::Sample) {
-            let initial = *self.initial.get_or_insert(s.ledger.total_j());
-            if self.got.is_none() && self.at.is_some_and(|t| s.t_s + 0.5 * self.dt >= t) {
-                self.got = Some((StateMsg::from_sample(s, PHASE_STEP, self.dt, initial), None));
-            }
-        }
-        fn impact(&mut self, e: &ImpactEvent, _: &koparka::sim::Sample, after: &koparka::sim::Sample) {
-            self.first_impact.get_or_insert(e.t_s);
-            if self.got.is_none() && self.at.is_none() {
-                let initial = self.initial.unwrap_or(after.ledger.total_j());
-                self.got = Some((StateMsg::from_sample(after, PHASE_POST_IMPACT, self.dt, initial), Some(e.clone())));
-            }
-        }
-    }
     let model = scene::load(path, &[])?;
     let at = match instant {
-        Instant::Impact => None,
-        Instant::Time(t) => Some(t.min(model.sim.duration_s)),
+        Instant::Impact => PictureTime::Impact,
+        Instant::Time(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
     };
-    let mut catch = Catch { at, dt: model.sim.dt_s, initial: None, got: None, first_impact: None };
-    koparka::sim::run(&model, &mut catch)?;
-    let (state, impact) = catch.got.with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
-    Ok((model, state, impact, catch.first_impact))
+    let one = Picture { name: String::new(), at, camera: PictureCamera::Side, width: 1, height: 1 };
+    let mut shots = Snapshots::new(&model, vec![one]);
+    koparka::sim::run(&model, &mut shots)?;
+    let first = shots.first_impact_s;
+    let (_, state, impact) = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
+    if matches!(instant, Instant::Impact) && impact.is_none() {
+        anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
+    }
+    Ok((model, state, impact, first))
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {

@@ -26,6 +26,33 @@ pub struct Model {
     pub recording_interval_s: Option<f64>,
     /// The files the scene names (meshes), as read, so that a recording can carry them.
     pub scene_files: Vec<SceneFileData>,
+    /// The pictures `run` takes (the scene's list, or the default pair).
+    pub pictures: Vec<Picture>,
+}
+
+/// One picture a run takes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Picture {
+    /// Written as `<scene-stem>-<name>.png`.
+    pub name: String,
+    pub at: PictureTime,
+    pub camera: PictureCamera,
+    pub width: u32,
+    pub height: u32,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PictureTime {
+    /// Just after the first impact; the end of the run when there is none.
+    Impact,
+    Seconds(f64),
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum PictureCamera {
+    Side,
+    Contact,
+    Orbit { azimuth_rad: f64, elevation_rad: f64, distance_m: Option<f64> },
 }
 
 /// A file a scene refers to, by the name the scene gives it.

@@ -24,6 +24,8 @@ pub struct Summary {
     /// Where the run was recorded, if it was.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recording: Option<String>,
+    /// The pictures drawn of it.
+    pub pictures: Vec<String>,
 }
 
 /// An impact as the summary gives it: the event, with its obstacle's name and the jump of `φ̇`.
@@ -91,6 +93,7 @@ impl Summary {
                 contact_work_j: last.contact_work_j,
             },
             recording: None,
+            pictures: Vec::new(),
         }
     }
 
@@ -169,6 +172,9 @@ impl Summary {
         );
         if let Some(r) = &self.recording {
             let _ = writeln!(s, "  recorded to {r}");
+        }
+        for p in &self.pictures {
+            let _ = writeln!(s, "  picture {p}");
         }
         s
     }

@@ -67,8 +67,10 @@ impl Camera {
     /// Looking along −z at the x–y plane, x to the right and y up, fitted to the frame's bodies,
     /// cylinders and contact with a margin, at the picture's aspect ratio.
     pub fn side(frame: &Frame, width: u32, height: u32) -> Self {
-        let (lo, hi) = bounds(frame);
+        let (lo, mut hi) = bounds(frame);
         let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 0.3;
+        // Room at the top for the caption, which covers about a quarter of the picture.
+        hi[1] += 0.35 * (hi[1] - lo[1] + 2.0 * margin);
         Self::plane([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin, width, height)
     }
 

@@ -2,6 +2,7 @@
 
 pub mod camera;
 pub mod meshes;
+pub mod pictures;
 pub mod text;
 
 use std::path::Path;
@@ -39,6 +40,8 @@ pub enum RenderError {
     Readback(String),
     #[error("cannot write {}: {message}", path.display())]
     Write { path: std::path::PathBuf, message: String },
+    #[error(transparent)]
+    Frame(#[from] crate::sim::SimError),
 }
 
 /// A device and the pipeline that draws meshes.

@@ -76,6 +76,7 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     if let Some(i) = file.recording.interval_s {
         c.positive(&root("recording").key("interval_s"), i);
     }
+    let pictures = pictures(&mut c, &file.picture, sim_settings.duration_s);
     c.done()?;
     let n = machine.links.len();
     let phidot = match &file.pose.phidot_rad_per_s {
@@ -105,8 +106,10 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
         impact_pose: None,
         recording_interval_s: file.recording.interval_s,
         scene_files: Vec::new(),
+        pictures: Vec::new(),
     };
     model.title = file.title.clone().unwrap_or_else(|| model.name.clone());
+    model.pictures = pictures;
     pose(&mut c, &file.pose, &mut model)?;
     check_cylinder_lengths(&mut c, &model);
     c.done()?;
@@ -117,6 +120,61 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     check_start(&mut c, &model);
     c.done()?;
     Ok(model)
+}
+
+/// The scene's pictures, or a side view and a contact close-up at the first impact.
+fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Picture> {
+    if list.is_empty() {
+        return ["side", "contact"]
+            .iter()
+            .zip([PictureCamera::Side, PictureCamera::Contact])
+            .map(|(name, camera)| Picture { name: name.to_string(), at: PictureTime::Impact, camera, width: 1280, height: 720 })
+            .collect();
+    }
+    let mut names = HashSet::new();
+    list.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let at = root("picture").index(i);
+            if p.name.is_empty() || !p.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_') {
+                c.push(&at.key("name"), format!("`{}`: a picture's name becomes part of a file name: letters, digits, - and _ only", p.name));
+            } else if !names.insert(p.name.clone()) {
+                c.push(&at.key("name"), format!("picture name `{}` is used twice", p.name));
+            }
+            let time = match &p.at {
+                AtValue::Word(w) if w == "impact" => PictureTime::Impact,
+                AtValue::Word(w) => {
+                    c.push(&at.key("at"), format!("`{w}`: give \"impact\" or a time in seconds"));
+                    PictureTime::Impact
+                }
+                AtValue::Seconds(t) => {
+                    if !(t.is_finite() && *t >= 0.0 && *t <= duration) {
+                        c.push(&at.key("at"), format!("{t} s is not within the run (0 to {duration} s)"));
+                    }
+                    PictureTime::Seconds(*t)
+                }
+            };
+            let orbit_keys = p.azimuth_rad.is_some() || p.elevation_rad.is_some() || p.distance_m.is_some();
+            let camera = match p.camera {
+                CameraName::Side | CameraName::Contact if orbit_keys => {
+                    c.push(&at.key("camera"), "azimuth, elevation and distance are for camera = \"orbit\"");
+                    PictureCamera::Side
+                }
+                CameraName::Side => PictureCamera::Side,
+                CameraName::Contact => PictureCamera::Contact,
+                CameraName::Orbit => PictureCamera::Orbit {
+                    azimuth_rad: c.finite(&at.key("azimuth_rad"), p.azimuth_rad.unwrap_or(35f64.to_radians())),
+                    elevation_rad: c.finite(&at.key("elevation_rad"), p.elevation_rad.unwrap_or(20f64.to_radians())),
+                    distance_m: p.distance_m.map(|d| c.positive(&at.key("distance_m"), d)),
+                },
+            };
+            let [width, height] = p.size.unwrap_or([1280, 720]);
+            if !(1..=8192).contains(&width) || !(1..=8192).contains(&height) {
+                c.push(&at.key("size"), format!("a picture is 1 to 8192 pixels a side, not {width}×{height}"));
+            }
+            Picture { name: p.name.clone(), at: time, camera, width, height }
+        })
+        .collect()
 }
 
 fn simulation(c: &mut Check, s: &SimulationSection) -> SimSettings {

@@ -20,6 +20,45 @@ pub struct SceneFile {
     pub contact: ContactSection,
     #[serde(default)]
     pub recording: RecordingSection,
+    #[serde(default)]
+    pub picture: Vec<PictureSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PictureSection {
+    pub name: String,
+    #[serde(default)]
+    pub at: AtValue,
+    #[serde(default)]
+    pub camera: CameraName,
+    pub size: Option<[u32; 2]>,
+    pub azimuth_rad: Option<f64>,
+    pub elevation_rad: Option<f64>,
+    pub distance_m: Option<f64>,
+}
+
+/// `"impact"` or a time in seconds.
+#[derive(Debug, Deserialize, Clone, PartialEq)]
+#[serde(untagged)]
+pub enum AtValue {
+    Word(String),
+    Seconds(f64),
+}
+
+impl Default for AtValue {
+    fn default() -> Self {
+        AtValue::Word("impact".into())
+    }
+}
+
+#[derive(Debug, Default, Deserialize, Clone, Copy, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CameraName {
+    #[default]
+    Side,
+    Contact,
+    Orbit,
 }
 
 #[derive(Debug, Default, Deserialize)]

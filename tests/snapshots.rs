@@ -1,0 +1,85 @@
+//! Golden pictures, drawn on the software driver CI uses: a per-pixel threshold and a small budget of differing pixels; `UPDATE_SNAPSHOTS=1` blesses.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::*;
+use image::RgbaImage;
+use koparka::frame::Frame;
+use koparka::model::{Picture, PictureCamera, PictureTime};
+use koparka::render::pictures::{Snapshots, view_of};
+use koparka::render::Renderer;
+
+/// A channel may differ by this much before the pixel counts as different (software rasterisers
+/// on other processors round differently at edges).
+const THRESHOLD: u8 = 24;
+/// At most this share of the pixels may differ.
+const BUDGET: f64 = 0.005;
+
+fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots")
+}
+
+fn draw(scene: &str, at: PictureTime, camera: PictureCamera) -> RgbaImage {
+    let model = load(scene, &[]);
+    let mut shots = Snapshots::new(&model, vec![Picture { name: "x".into(), at, camera, width: 640, height: 360 }]);
+    koparka::sim::run(&model, &mut shots).unwrap();
+    let first = shots.first_impact_s;
+    let (p, state, impact) = shots.into_moments().pop().unwrap();
+    let frame = Frame::from_state(&model, &state, impact.as_ref()).unwrap();
+    let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
+    renderer.picture(&model, &frame, view_of(p.camera), first, p.width, p.height).unwrap()
+}
+
+fn check(name: &str, actual: &RgbaImage) {
+    let golden = golden_dir().join(format!("{name}.png"));
+    let actual_path = golden_dir().join(format!("{name}-actual.png"));
+    let diff_path = golden_dir().join(format!("{name}-diff.png"));
+    if std::env::var_os("UPDATE_SNAPSHOTS").is_some() {
+        actual.save(&golden).unwrap();
+        return;
+    }
+    let Ok(expected) = image::open(&golden).map(|i| i.to_rgba8()) else {
+        actual.save(&actual_path).unwrap();
+        panic!("no golden picture {}: look at {} and bless it with UPDATE_SNAPSHOTS=1", golden.display(), actual_path.display());
+    };
+    assert_eq!(expected.dimensions(), actual.dimensions(), "{name}: size");
+    let mut diff = RgbaImage::new(actual.width(), actual.height());
+    let mut differing = 0usize;
+    for (x, y, a) in actual.enumerate_pixels() {
+        let e = expected.get_pixel(x, y);
+        let d = (0..3).map(|k| a.0[k].abs_diff(e.0[k])).max().unwrap_or(0);
+        if d > THRESHOLD {
+            differing += 1;
+            diff.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
+        } else {
+            let g = (a.0[0] as u16 + a.0[1] as u16 + a.0[2] as u16) / 12 + 170;
+            diff.put_pixel(x, y, image::Rgba([g as u8, g as u8, g as u8, 255]));
+        }
+    }
+    let share = differing as f64 / (actual.width() * actual.height()) as f64;
+    if share > BUDGET {
+        actual.save(&actual_path).unwrap();
+        diff.save(&diff_path).unwrap();
+        panic!("{name}: {:.2} % of pixels differ (budget {:.2} %); see {} and {}", 100.0 * share, 100.0 * BUDGET, actual_path.display(), diff_path.display());
+    }
+    let _ = std::fs::remove_file(&actual_path);
+    let _ = std::fs::remove_file(&diff_path);
+}
+
+#[test]
+fn case_a_at_impact_side_view() {
+    check("case_a_impact_side", &draw("krajewski2012_case_a.toml", PictureTime::Impact, PictureCamera::Side));
+}
+
+#[test]
+fn case_a_at_impact_contact_close_up() {
+    check("case_a_impact_contact", &draw("krajewski2012_case_a.toml", PictureTime::Impact, PictureCamera::Contact));
+}
+
+#[test]
+fn rock_push_holding_orbit_view() {
+    let orbit = PictureCamera::Orbit { azimuth_rad: 35f64.to_radians(), elevation_rad: 20f64.to_radians(), distance_m: None };
+    check("rock_push_holding_orbit", &draw("rock_push_all.toml", PictureTime::Seconds(0.08), orbit));
+}
