@@ -46,12 +46,20 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let scene_text = scene::read(path)?;
     let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
     let recording = out.join(format!("{}.mcap", model.name));
-    let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect() };
+    let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect(), renderer: None };
+    // The device first: a machine that cannot draw says so before the run, and the recording
+    // names the adapter its pictures were drawn with.
+    let renderer = if model.pictures.is_empty() { None } else { Some(Renderer::new().context("opening the renderer for the scene's pictures")?) };
+    let mut info = info;
+    if let Some(r) = &renderer {
+        info.renderer = Some(r.adapter.clone());
+    }
     let mut shots = Snapshots::new(&model, model.pictures.clone());
     let run = record::run_recorded(&model, &info, &recording, &mut shots).with_context(|| {
         format!("simulating {} (what was simulated is in {})", path.display(), recording.display())
     })?;
-    let pictures = render::pictures::render_all(&model, shots, out)
+    let pictures = renderer
+        .map_or(Ok(Vec::new()), |r| render::pictures::render_all(&r, &model, shots, out))
         .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
     let mut summary = Summary::new(&path.display().to_string(), &model, &run);
     summary.recording = Some(recording.display().to_string());

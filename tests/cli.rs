@@ -57,6 +57,14 @@ fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     }
     let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
     assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.8 * vn).abs() < 1e-9 * vn.abs());
+    // Two pictures by default, side and contact at the first impact, next to the recording.
+    let pictures: Vec<&str> = v["pictures"].as_array().unwrap().iter().map(|p| p.as_str().unwrap()).collect();
+    assert_eq!(pictures.len(), 2, "{pictures:?}");
+    for (p, name) in pictures.iter().zip(["side", "contact"]) {
+        assert!(p.ends_with(&format!("krajewski2012_case_a-{name}.png")), "{p}");
+        let img = image::open(p).unwrap();
+        assert_eq!((img.width(), img.height()), (1280, 720));
+    }
     // The run was recorded where --out says, and the summary says where.
     let recording = out.join("krajewski2012_case_a.mcap");
     assert_eq!(v["recording"].as_str(), Some(recording.to_str().unwrap()));
@@ -64,7 +72,7 @@ fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     let info = koparka(&["info", recording.to_str().unwrap()]);
     assert!(info.status.success());
     let t = text(&info);
-    for needle in ["complete", "/state", "koparka.State", "10003 messages", "impacts: 1", "scene_sha256"] {
+    for needle in ["complete", "/state", "koparka.State", "10003 messages", "impacts: 1", "scene_sha256", "renderer_adapter: llvmpipe"] {
         assert!(t.contains(needle), "`{needle}` missing from info:\n{t}");
     }
     let csv = temp("a.csv");

@@ -18,7 +18,7 @@ fn temp_dir(name: &str) -> PathBuf {
 
 fn info_for(scene: &str, sets: &[&str]) -> RecordInfo {
     let path = scenes_dir().join(scene);
-    RecordInfo { scene_text: std::fs::read_to_string(&path).unwrap(), scene_path: path, overrides: sets.iter().map(|s| s.to_string()).collect() }
+    RecordInfo { scene_text: std::fs::read_to_string(&path).unwrap(), scene_path: path, overrides: sets.iter().map(|s| s.to_string()).collect(), renderer: None }
 }
 
 /// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.

@@ -30,6 +30,8 @@ pub struct RecordInfo {
     pub scene_text: String,
     /// The `--set` arguments, in order.
     pub overrides: Vec<String>,
+    /// The graphics adapter the run's pictures are drawn with, if any.
+    pub renderer: Option<String>,
 }
 
 /// The interval at which a run of `model` is recorded: its scene's, or every step, made coarser
@@ -175,6 +177,9 @@ fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<S
     m.insert("duration_s".into(), format!("{}", model.sim.duration_s));
     m.insert("output_interval_s".into(), format!("{interval_s:e}"));
     m.insert("links".into(), model.machine.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(","));
+    if let Some(r) = &info.renderer {
+        m.insert("renderer_adapter".into(), r.clone());
+    }
     // One per line, so any `--set` value survives as written.
     m.insert("overrides".into(), info.overrides.join("\n"));
     m

@@ -76,13 +76,9 @@ impl Observer for Snapshots {
 }
 
 /// Draws every caught picture next to the recording, as `<dir>/<stem>-<name>.png`.
-pub fn render_all(model: &Model, shots: Snapshots, dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
+pub fn render_all(renderer: &Renderer, model: &Model, shots: Snapshots, dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
     let first = shots.first_impact_s;
     let moments = shots.into_moments();
-    if moments.is_empty() {
-        return Ok(Vec::new());
-    }
-    let renderer = Renderer::new()?;
     let mut written = Vec::new();
     for (p, state, impact) in moments {
         let frame = Frame::from_state(model, &state, impact.as_ref())?;
