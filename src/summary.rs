@@ -127,19 +127,7 @@ impl Summary {
             let _ = writeln!(s, "  no impact");
         }
         for (i, e) in self.impacts.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "  impact {} at t = {:.9} s on `{}`{}: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J",
-                i + 1,
-                e.event.t_s,
-                e.obstacle,
-                if e.event.holds { " (holds)" } else { "" },
-                e.event.vn_before_m_per_s,
-                e.event.vn_after_m_per_s,
-                e.event.restitution,
-                e.event.impulse_n_s,
-                e.event.energy_lost_j
-            );
+            let _ = writeln!(s, "  impact {} {}", i + 1, e.event.describe(&e.obstacle));
             let _ = writeln!(
                 s,
                 "    at ({:.4}, {:.4}, {:.4}) m, normal ({:.4}, {:.4}, {:.4}); effective mass {:.2} kg",

@@ -33,7 +33,7 @@ fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
     let printed = text(&o);
-    for needle in ["impact 1 at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket", "recorded to"] {
+    for needle in ["impact 1 on `face` at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket", "recorded to"] {
         assert!(printed.contains(needle), "`{needle}` missing from:\n{printed}");
     }
     let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();

@@ -145,18 +145,8 @@ pub fn describe(rec: &Recording) -> String {
     let impacts = rec.impacts();
     let _ = writeln!(s, "  impacts: {}", impacts.len());
     for (i, e) in impacts.iter().enumerate() {
-        let _ = writeln!(
-            s,
-            "    {} at t = {:.9} s: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J{}",
-            i + 1,
-            e.t_s,
-            e.vn_before_m_per_s,
-            e.vn_after_m_per_s,
-            e.restitution,
-            e.impulse_n_s,
-            e.energy_lost_j,
-            if e.holds { ", holds" } else { "" }
-        );
+        let name = rec.events.iter().find(|m| m.kind == messages::EVENT_IMPACT && m.t_s == e.t_s).map_or("", |m| m.obstacle.as_str());
+        let _ = writeln!(s, "    {} {}", i + 1, e.describe(name));
     }
     if let Some(m) = rec.metadata.get(METADATA_RUN) {
         let _ = writeln!(s, "  metadata:");

@@ -203,16 +203,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         let msg = EventMsg::from_impact(e, &name);
         self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
         self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
-        let text = format!(
-            "impact on `{name}` at t = {:.9} s: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J{}",
-            e.t_s,
-            e.vn_before_m_per_s,
-            e.vn_after_m_per_s,
-            e.restitution,
-            e.impulse_n_s,
-            e.energy_lost_j,
-            if e.holds { "; the contact holds" } else { "" }
-        );
+        let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
     }
 

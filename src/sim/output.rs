@@ -95,6 +95,20 @@ pub struct ImpactEvent {
 }
 
 impl ImpactEvent {
+    /// The impact in one line, as the summary, `info` and the recording's log say it.
+    pub fn describe(&self, obstacle: &str) -> String {
+        format!(
+            "on `{obstacle}` at t = {:.9} s: v_n {:+.6} → {:+.6} m/s (k = {}), impulse {:.4} N·s, energy lost {:.4} J{}",
+            self.t_s,
+            self.vn_before_m_per_s,
+            self.vn_after_m_per_s,
+            self.restitution,
+            self.impulse_n_s,
+            self.energy_lost_j,
+            if self.holds { "; the contact holds" } else { "" }
+        )
+    }
+
     /// Jump of the deflection rates: the drive does not jump, so it is the jump of `q̇`.
     pub fn phidot_jump(&self) -> Vec<f64> {
         self.qd_after.iter().zip(&self.qd_before).map(|(a, b)| a - b).collect()
