@@ -13,6 +13,8 @@ pub struct Frame {
     /// Middle of the cutting edge, K (world x, y).
     pub edge_m: [f64; 2],
     pub contact: Option<ContactFrame>,
+    /// Where the edge has been, oldest first, up to this instant (empty when not known).
+    pub trail_m: Vec<[f64; 2]>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -45,6 +47,22 @@ pub struct ContactFrame {
     pub impulse_n_s: f64,
     /// The holding force (0 at an impact).
     pub force_n: f64,
+}
+
+/// Keeps a trail to at most this many points, evenly thinned.
+pub const TRAIL_POINTS: usize = 400;
+
+/// `points` thinned to at most [`TRAIL_POINTS`], keeping the last.
+pub fn thin_trail(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    if points.len() <= TRAIL_POINTS {
+        return points.to_vec();
+    }
+    let step = points.len().div_ceil(TRAIL_POINTS);
+    let mut out: Vec<[f64; 2]> = points.iter().step_by(step).copied().collect();
+    if out.last() != points.last() {
+        out.extend(points.last());
+    }
+    out
 }
 
 fn to_world(origin: [f64; 2], angle: f64, p: [f64; 2]) -> [f64; 2] {
@@ -93,6 +111,6 @@ impl Frame {
             [x, y] => [x, y],
             _ => sim::edge_at(model, &s.q_rad)?.0,
         };
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact })
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact, trail_m: Vec::new() })
     }
 }

@@ -10,12 +10,11 @@ use std::io::Write;
 
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
-use koparka::record::messages::{PHASE_POST_IMPACT, StateMsg};
+use koparka::record::messages::PHASE_POST_IMPACT;
 use koparka::record::{self, RecordInfo, Recording};
 use koparka::model::{Picture, PictureCamera, PictureTime};
 use koparka::render::pictures::Snapshots;
 use koparka::render::{self, Renderer, View};
-use koparka::sim::ImpactEvent;
 use koparka::scene::{self, Override};
 use koparka::summary::Summary;
 
@@ -116,15 +115,14 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
     let instant = parse_instant(at)?;
     let view = parse_view(camera)?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
-    let (model, state, impact, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
-    let frame = Frame::from_state(&model, &state, impact.as_ref())?;
+    let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
     let renderer = Renderer::new()?;
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
     }
     let picture = renderer.picture(&model, &frame, view, first_impact, width, height)?;
     render::save_png(&picture, output)?;
-    println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, state.t_s, input.display());
+    println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
 }
 
@@ -147,7 +145,8 @@ fn parse_view(s: &str) -> Result<View> {
     }
 }
 
-type Moment = (koparka::model::Model, StateMsg, Option<ImpactEvent>, Option<f64>);
+/// The model, the frame to draw, and when the first impact was.
+type Moment = (koparka::model::Model, Frame, Option<f64>);
 
 fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
     let rec = Recording::open(path)?;
@@ -156,16 +155,17 @@ fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
     }
     let model = rec.model()?;
     let impacts = rec.impacts();
-    let pick = |t: f64| rec.states.iter().rev().find(|s| s.t_s <= t + 1e-12).or(rec.states.first()).cloned();
-    let (state, impact) = match instant {
+    // The index of the state to draw: the one just after the first impact, or the last at or before a time.
+    let index = match instant {
         Instant::Impact => {
             let e = impacts.first().with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
-            let s = rec.states.iter().find(|s| s.t_s == e.t_s && s.phase == PHASE_POST_IMPACT).cloned();
-            (s.with_context(|| format!("{} has no state recorded just after its impact", path.display()))?, Some(e.clone()))
+            rec.states.iter().position(|s| s.t_s == e.t_s && s.phase == PHASE_POST_IMPACT)
         }
-        Instant::Time(t) => (pick(*t).with_context(|| format!("{} holds no state", path.display()))?, None),
-    };
-    Ok((model, state, impact, impacts.first().map(|e| e.t_s)))
+        Instant::Time(t) => rec.states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!rec.states.is_empty()).then_some(0)),
+    }
+    .with_context(|| format!("{} holds no state for that instant", path.display()))?;
+    let frame = rec.frames(&model).nth(index).with_context(|| format!("{} holds no state", path.display()))??;
+    Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 
 fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
@@ -178,11 +178,12 @@ fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
     let mut shots = Snapshots::new(&model, vec![one]);
     koparka::sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;
-    let (_, state, impact) = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
-    if matches!(instant, Instant::Impact) && impact.is_none() {
+    let m = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
+    if matches!(instant, Instant::Impact) && m.impact.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    Ok((model, state, impact, first))
+    let frame = m.frame(&model)?;
+    Ok((model, frame, first))
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {

@@ -6,7 +6,6 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 use image::RgbaImage;
-use koparka::frame::Frame;
 use koparka::model::{Picture, PictureCamera, PictureTime};
 use koparka::render::pictures::{Snapshots, view_of};
 use koparka::render::Renderer;
@@ -26,10 +25,11 @@ fn draw(scene: &str, at: PictureTime, camera: PictureCamera) -> RgbaImage {
     let mut shots = Snapshots::new(&model, vec![Picture { name: "x".into(), at, camera, width: 640, height: 360 }]);
     koparka::sim::run(&model, &mut shots).unwrap();
     let first = shots.first_impact_s;
-    let (p, state, impact) = shots.into_moments().pop().unwrap();
-    let frame = Frame::from_state(&model, &state, impact.as_ref()).unwrap();
+    let m = shots.into_moments().pop().unwrap();
+    let frame = m.frame(&model).unwrap();
+    assert!(frame.trail_m.len() > 10, "the edge's trail is drawn");
     let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
-    renderer.picture(&model, &frame, view_of(p.camera), first, p.width, p.height).unwrap()
+    renderer.picture(&model, &frame, view_of(m.picture.camera), first, m.picture.width, m.picture.height).unwrap()
 }
 
 fn check(name: &str, actual: &RgbaImage) {

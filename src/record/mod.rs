@@ -112,11 +112,16 @@ impl Recording {
     }
 
     /// Every recorded state as a frame, in order.
+    /// Every recorded state as a frame, in order, each with the edge's trail so far.
     pub fn frames<'a>(&'a self, model: &'a Model) -> impl Iterator<Item = Result<Frame, RecordError>> + 'a {
         let impacts = self.impacts();
+        let mut trail = Vec::new();
         self.states.iter().map(move |s| {
             let at = impacts.iter().find(|e| e.t_s == s.t_s);
-            Frame::from_state(model, s, at).map_err(RecordError::from)
+            let mut f = Frame::from_state(model, s, at)?;
+            trail.push(f.edge_m);
+            f.trail_m = crate::frame::thin_trail(&trail);
+            Ok(f)
         })
     }
 }

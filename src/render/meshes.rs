@@ -29,6 +29,7 @@ pub const ROCK: Rgba = [0.56, 0.52, 0.47, 1.0];
 pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
 pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
 pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
+pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
 
 /// Blue (compressed) through white to red (stretched), for `x` in [−1, 1].
 pub fn diverging(x: f64) -> Rgba {
@@ -78,7 +79,7 @@ impl Mesh {
             return;
         }
         let rot = Quat::from_rotation_arc(Vec3::Z, axis.normalize());
-        let n = 24;
+        let n = 16;
         let base = self.vertices.len() as u32;
         for i in 0..=n {
             let t = i as f32 / n as f32 * std::f32::consts::TAU;
@@ -108,7 +109,7 @@ impl Mesh {
     }
 
     pub fn sphere(&mut self, c: Vec3, r: f32, color: Rgba) {
-        let (rings, segs) = (12, 24);
+        let (rings, segs) = (8, 16);
         let base = self.vertices.len() as u32;
         for i in 0..=rings {
             let phi = i as f32 / rings as f32 * std::f32::consts::PI;
@@ -161,6 +162,10 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
         let z_half = if i + 1 == n { 0.5 * width as f32 } else { 0.5 * depth as f32 };
         m.cuboid(v3(mid, 0.0), r, Vec3::new(0.5 * l.length_m as f32, 0.5 * thick, z_half), STEEL);
         m.cylinder(v3(l.origin_m, -z_half as f64 - 0.06), v3(l.origin_m, z_half as f64 + 0.06), 0.07, 0.07, PIN);
+    }
+    // Where the edge has been: a thin dark line in the plane of motion.
+    for w in frame.trail_m.windows(2) {
+        m.cylinder(v3(w[0], 0.0), v3(w[1], 0.0), 0.012, 0.012, TRAIL);
     }
     // The cutting edge along z through K.
     let half = 0.5 * width;

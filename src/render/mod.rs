@@ -52,6 +52,19 @@ pub struct Renderer {
     layout: wgpu::BindGroupLayout,
     /// Which adapter draws: name and backend.
     pub adapter: String,
+    /// The targets of the last picture size, reused while the size stays.
+    targets: std::cell::RefCell<Option<Targets>>,
+}
+
+/// Render targets and the read-back buffer for one picture size.
+struct Targets {
+    size: (u32, u32),
+    msaa: wgpu::TextureView,
+    resolved: wgpu::Texture,
+    resolved_view: wgpu::TextureView,
+    depth: wgpu::TextureView,
+    readback: wgpu::Buffer,
+    padded_row: u32,
 }
 
 #[repr(C)]
@@ -123,7 +136,7 @@ impl Renderer {
             multiview_mask: None,
             cache: None,
         });
-        Ok(Self { device, queue, pipeline, layout, adapter: name })
+        Ok(Self { device, queue, pipeline, layout, adapter: name, targets: Default::default() })
     }
 
     /// Draws `mesh` seen by `camera` into a `width × height` picture.
@@ -133,21 +146,11 @@ impl Renderer {
         }
         let d = &self.device;
         let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
-        let target = |samples: u32, format: wgpu::TextureFormat, usage: wgpu::TextureUsages| {
-            d.create_texture(&wgpu::TextureDescriptor {
-                label: None,
-                size: extent,
-                mip_level_count: 1,
-                sample_count: samples,
-                dimension: wgpu::TextureDimension::D2,
-                format,
-                usage,
-                view_formats: &[],
-            })
-        };
-        let msaa = target(SAMPLES, COLOR, wgpu::TextureUsages::RENDER_ATTACHMENT);
-        let resolved = target(1, COLOR, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        let depth = target(SAMPLES, DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT);
+        let mut cache = self.targets.borrow_mut();
+        if cache.as_ref().is_none_or(|t| t.size != (width, height)) {
+            *cache = Some(self.targets(width, height));
+        }
+        let Some(t) = cache.as_ref() else { return Err(RenderError::Readback("no render targets".into())) };
         let globals = Globals { view_proj: camera.view_proj.to_cols_array_2d(), light_dir: camera.light.extend(0.0).to_array() };
         let uniform = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::bytes_of(&globals), usage: wgpu::BufferUsages::UNIFORM });
         let bind = d.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -157,30 +160,19 @@ impl Renderer {
         });
         let vertices = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&mesh.vertices), usage: wgpu::BufferUsages::VERTEX });
         let indices = d.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: None, contents: bytemuck::cast_slice(&mesh.indices), usage: wgpu::BufferUsages::INDEX });
-        // Rows of a texture copy are padded to 256 bytes.
-        let row = 4 * width;
-        let padded = row.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let readback = d.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: padded as u64 * height as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
-        });
+        let (row, padded) = (4 * width, t.padded_row);
         let mut enc = d.create_command_encoder(&Default::default());
         {
-            let msaa_view = msaa.create_view(&Default::default());
-            let resolved_view = resolved.create_view(&Default::default());
-            let depth_view = depth.create_view(&Default::default());
             let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
                 label: Some("frame"),
                 color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &msaa_view,
+                    view: &t.msaa,
                     depth_slice: None,
-                    resolve_target: Some(&resolved_view),
+                    resolve_target: Some(&t.resolved_view),
                     ops: wgpu::Operations { load: wgpu::LoadOp::Clear(BACKGROUND), store: wgpu::StoreOp::Discard },
                 })],
                 depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &depth_view,
+                    view: &t.depth,
                     depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
                     stencil_ops: None,
                 }),
@@ -197,24 +189,61 @@ impl Renderer {
             }
         }
         enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo { texture: &resolved, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-            wgpu::TexelCopyBufferInfo { buffer: &readback, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded), rows_per_image: Some(height) } },
+            wgpu::TexelCopyTextureInfo { texture: &t.resolved, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
+            wgpu::TexelCopyBufferInfo { buffer: &t.readback, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(padded), rows_per_image: Some(height) } },
             extent,
         );
         self.queue.submit([enc.finish()]);
-        let slice = readback.slice(..);
+        let slice = t.readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
             let _ = tx.send(r);
         });
         d.poll(wgpu::PollType::wait_indefinitely()).map_err(|e| RenderError::Readback(e.to_string()))?;
         rx.recv().map_err(|e| RenderError::Readback(e.to_string()))?.map_err(|e| RenderError::Readback(e.to_string()))?;
-        let data = slice.get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
         let mut pixels = Vec::with_capacity((row * height) as usize);
-        for r in data.chunks(padded as usize).take(height as usize) {
-            pixels.extend_from_slice(&r[..row as usize]);
+        {
+            let data = slice.get_mapped_range().map_err(|e| RenderError::Readback(e.to_string()))?;
+            for r in data.chunks(padded as usize).take(height as usize) {
+                pixels.extend_from_slice(&r[..row as usize]);
+            }
         }
+        t.readback.unmap();
         RgbaImage::from_raw(width, height, pixels).ok_or_else(|| RenderError::Readback("short picture".into()))
+    }
+
+    fn targets(&self, width: u32, height: u32) -> Targets {
+        let d = &self.device;
+        let extent = wgpu::Extent3d { width, height, depth_or_array_layers: 1 };
+        let target = |samples: u32, format: wgpu::TextureFormat, usage: wgpu::TextureUsages| {
+            d.create_texture(&wgpu::TextureDescriptor {
+                label: None,
+                size: extent,
+                mip_level_count: 1,
+                sample_count: samples,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage,
+                view_formats: &[],
+            })
+        };
+        let resolved = target(1, COLOR, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        // Rows of a texture copy are padded to 256 bytes.
+        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        Targets {
+            size: (width, height),
+            msaa: target(SAMPLES, COLOR, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default()),
+            resolved_view: resolved.create_view(&Default::default()),
+            resolved,
+            depth: target(SAMPLES, DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default()),
+            readback: d.create_buffer(&wgpu::BufferDescriptor {
+                label: None,
+                size: padded_row as u64 * height as u64,
+                usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+                mapped_at_creation: false,
+            }),
+            padded_row,
+        }
     }
 
     /// One frame seen by `view`, a 1 m grid behind the plane of motion, with its caption and
