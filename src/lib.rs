@@ -4,7 +4,8 @@
 //! [`sim`] steps it (dynamics on nalgebra, contact geometry from [`collision`] on parry, the impact
 //! map and the energy ledger) and reports samples and events to an observer; [`summary`] turns a
 //! finished run into the printed and JSON summary; [`record`] writes every run to MCAP and reads
-//! it back as [`frame::Frame`]s, the renderer's view of one instant.
+//! it back as [`frame::Frame`]s, the renderer's view of one instant, which [`render`] draws
+//! off-screen with wgpu to PNG.
 
 pub mod cli;
 pub mod collision;
