@@ -15,6 +15,14 @@ pub struct Frame {
     pub contact: Option<ContactFrame>,
     /// Where the edge has been, oldest first, up to this instant (empty when not known).
     pub trail_m: Vec<[f64; 2]>,
+    /// The deepest the edge's axis is inside an obstacle, if it is inside one by more than 1 µm.
+    pub penetration: Option<Penetration>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Penetration {
+    pub obstacle: String,
+    pub depth_m: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -111,6 +119,14 @@ impl Frame {
             [x, y] => [x, y],
             _ => sim::edge_at(model, &s.q_rad)?.0,
         };
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact, trail_m: Vec::new() })
+        let edge = crate::collision::Edge::new(&model.machine);
+        let penetration = model
+            .obstacles
+            .iter()
+            .filter_map(|o| edge.gap(edge_m, o).ok().map(|g| (o, g)))
+            .filter(|(_, g)| *g < -1e-6)
+            .min_by(|a, b| a.1.total_cmp(&b.1))
+            .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact, trail_m: Vec::new(), penetration })
     }
 }

@@ -33,6 +33,13 @@ fn every_shader_parses_and_validates() {
 
 /// Case a just after its impact, as a frame.
 fn impact_frame() -> (koparka::model::Model, Frame) {
+    let (model, state, event) = impact_state();
+    let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
+    (model, frame)
+}
+
+/// Case a's recorded state just after its impact, and the impact.
+fn impact_state() -> (koparka::model::Model, StateMsg, ImpactEvent) {
     struct After(Option<(StateMsg, ImpactEvent)>, Option<f64>);
     impl Observer for After {
         fn sample(&mut self, s: &Sample) {
@@ -46,8 +53,7 @@ fn impact_frame() -> (koparka::model::Model, Frame) {
     let mut after = After(None, None);
     koparka::sim::run(&model, &mut after).unwrap();
     let (state, event) = after.0.unwrap();
-    let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
-    (model, frame)
+    (model, state, event)
 }
 
 #[test]
@@ -90,6 +96,24 @@ fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
     let reach = green.iter().map(|q| (*q - p).dot(dir)).fold(f32::MIN, f32::max);
     let want = (c.impulse_n_s / meshes::IMPULSE_PER_M).clamp(0.3, 4.0) as f32;
     assert!((reach - want).abs() < 1e-3, "arrow reaches {reach} m, impulse says {want} m");
+}
+
+#[test]
+fn an_edge_inside_an_obstacle_is_marked_and_said() {
+    let (model, mut state, event) = impact_state();
+    let at_impact = Frame::from_state(&model, &state, Some(&event)).unwrap();
+    assert!(at_impact.penetration.is_none(), "at the located impact the edge is on the face");
+    // The same state with the edge 3 mm into the face, against its normal.
+    let n = event.normal;
+    state.edge_m = vec![state.edge_m[0] - 0.003 * n[0], state.edge_m[1] - 0.003 * n[1]];
+    let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
+    let p = frame.penetration.clone().expect("the edge is inside");
+    assert_eq!(p.obstacle, "face");
+    assert!((p.depth_m - 0.003).abs() < 1e-6, "{}", p.depth_m);
+    let lines = koparka::render::caption(&model, &frame, None);
+    assert!(lines.iter().any(|l| l.contains("PENETRATION") && l.contains("3.000 mm")), "{lines:?}");
+    let red = meshes::scene(&model, &frame).vertices.iter().filter(|v| v.color == [0.9, 0.05, 0.05, 1.0]).count();
+    assert!(red > 0, "the marker is drawn");
 }
 
 #[test]

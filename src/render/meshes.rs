@@ -167,6 +167,10 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
     for w in frame.trail_m.windows(2) {
         m.cylinder(v3(w[0], 0.0), v3(w[1], 0.0), 0.012, 0.012, TRAIL);
     }
+    // An edge inside an obstacle is ringed in red, bigger the deeper it is.
+    if let Some(p) = &frame.penetration {
+        m.sphere(v3(frame.edge_m, 0.0), (0.08 + 2.0 * p.depth_m).min(0.5) as f32, [0.9, 0.05, 0.05, 1.0]);
+    }
     // The cutting edge along z through K.
     let half = 0.5 * width;
     m.cylinder(v3(frame.edge_m, -half), v3(frame.edge_m, half), 0.045, 0.045, EDGE);

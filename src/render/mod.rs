@@ -285,6 +285,9 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
             c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
         ));
     }
+    if let Some(p) = &frame.penetration {
+        lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
+    }
     let forces: Vec<String> = frame
         .links
         .iter()
