@@ -73,6 +73,22 @@ pub fn thin_trail(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
     out
 }
 
+/// Each cylinder's attachments in the world (parent end, child end), from the links' poses
+/// (proximal pin and absolute angle, as [`sim::link_frames`] gives them); `None` for a free hinge.
+pub fn cylinder_ends(model: &Model, poses: &[([f64; 2], f64)]) -> Vec<Option<([f64; 2], [f64; 2])>> {
+    model
+        .machine
+        .links
+        .iter()
+        .enumerate()
+        .map(|(i, l)| {
+            let (&(o, a), c) = (poses.get(i)?, l.cylinder?);
+            let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { *poses.get(i - 1)? };
+            Some((to_world(po, pa, c.parent_point_m), to_world(o, a, c.child_point_m)))
+        })
+        .collect()
+}
+
 fn to_world(origin: [f64; 2], angle: f64, p: [f64; 2]) -> [f64; 2] {
     let (s, c) = angle.sin_cos();
     [origin[0] + c * p[0] - s * p[1], origin[1] + s * p[0] + c * p[1]]
@@ -88,18 +104,15 @@ impl Frame {
             .zip(&poses)
             .map(|(l, &(origin, angle))| LinkFrame { name: l.name.clone(), origin_m: origin, angle_rad: angle, length_m: l.length_m })
             .collect();
-        let cylinders = links
-            .iter()
+        let cylinders = cylinder_ends(model, &poses)
+            .into_iter()
             .enumerate()
-            .map(|(i, l)| {
-                l.cylinder.map(|c| {
-                    let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { poses[i - 1] };
-                    CylinderFrame {
-                        parent_end_m: to_world(po, pa, c.parent_point_m),
-                        child_end_m: to_world(poses[i].0, poses[i].1, c.child_point_m),
-                        extension_m: s.cylinder_extension_m.get(i).copied().unwrap_or(0.0),
-                        force_n: s.cylinder_force_n.get(i).copied().unwrap_or(0.0),
-                    }
+            .map(|(i, ends)| {
+                ends.map(|(parent_end_m, child_end_m)| CylinderFrame {
+                    parent_end_m,
+                    child_end_m,
+                    extension_m: s.cylinder_extension_m.get(i).copied().unwrap_or(0.0),
+                    force_n: s.cylinder_force_n.get(i).copied().unwrap_or(0.0),
                 })
             })
             .collect();

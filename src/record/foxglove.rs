@@ -7,6 +7,7 @@ use foxglove::schemas::{
 use parry3d_f64::glamx::DQuat;
 
 use crate::model::Model;
+use crate::render::meshes;
 use crate::sim::{ImpactEvent, Sample};
 
 pub const WORLD: &str = "world";
@@ -127,26 +128,22 @@ pub fn scene(model: &Model) -> SceneUpdate {
     SceneUpdate { entities, ..Default::default() }
 }
 
-/// The cylinders as lines between their attachments, in the world, at one instant.
+/// The cylinders as lines between their attachments, in the world, at one instant, coloured by
+/// extension as the pictures colour them.
 pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
     let mut e = entity(s.t_s, WORLD, "cylinders");
     e.frame_locked = false;
-    let frames = crate::sim::link_frames(model, &s.q[..s.n]).unwrap_or_default();
-    for (i, l) in model.machine.links.iter().enumerate() {
-        let (Some(c), Some(&(o, a))) = (l.cylinder, frames.get(i)) else { continue };
-        let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { frames[i - 1] };
-        let w = |origin: [f64; 2], angle: f64, p: [f64; 2]| {
-            let (sn, cs) = angle.sin_cos();
-            Point3 { x: origin[0] + cs * p[0] - sn * p[1], y: origin[1] + sn * p[0] + cs * p[1], z: 0.0 }
-        };
-        // Red when stretched, blue when compressed, by the force as a share of 1 MN.
-        let f = (s.cylinders[i].force_n / 1e6).clamp(-1.0, 1.0);
+    let poses = crate::sim::link_frames(model, &s.q[..s.n]).unwrap_or_default();
+    let point = |p: [f64; 2]| Point3 { x: p[0], y: p[1], z: 0.0 };
+    for (i, ends) in crate::frame::cylinder_ends(model, &poses).into_iter().enumerate() {
+        let Some((a, b)) = ends else { continue };
+        let c = meshes::diverging(s.cylinders[i].delta_m / meshes::EXTENSION_SCALE_M);
         e.lines.push(LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
             pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)),
             thickness: 0.08,
-            points: vec![w(po, pa, c.parent_point_m), w(o, a, c.child_point_m)],
-            color: color(0.5 + 0.5 * f.max(0.0), 0.5 - 0.5 * f.abs(), 0.5 - 0.5 * f.min(0.0), 1.0),
+            points: vec![point(a), point(b)],
+            color: color(c[0] as f64, c[1] as f64, c[2] as f64, 1.0),
             ..Default::default()
         });
     }
@@ -154,7 +151,7 @@ pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
 }
 
 /// The contact at an impact, or while holding: a sphere at the point, an arrow along the normal
-/// whose length grows with the impulse (1 m per 5 kN·s) or the force (1 m per 500 kN).
+/// whose length grows with the impulse or the force, on the pictures' scales.
 pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> SceneUpdate {
     let mut e = entity(t_s, WORLD, "contact");
     e.frame_locked = false;
@@ -175,11 +172,11 @@ pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> Scen
 }
 
 pub fn impact_marker(e: &ImpactEvent) -> SceneUpdate {
-    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / 5e3)
+    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / meshes::IMPULSE_PER_M)
 }
 
 pub fn hold_marker(s: &Sample) -> SceneUpdate {
-    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / 5e5)
+    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / meshes::FORCE_PER_M)
 }
 
 pub fn log_line(t_s: f64, level: log::Level, message: String) -> Log {
