@@ -95,6 +95,7 @@ fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
     let green: Vec<Vec3> = scene.vertices.iter().filter(|v| v.color == meshes::CONTACT).map(|v| Vec3::from_array(v.position)).collect();
     let reach = green.iter().map(|q| (*q - p).dot(dir)).fold(f32::MIN, f32::max);
     let want = (c.impulse_n_s / meshes::IMPULSE_PER_M).clamp(0.3, 4.0) as f32;
+    assert_eq!(meshes::arrow_length(&c) as f32, want);
     assert!((reach - want).abs() < 1e-3, "arrow reaches {reach} m, impulse says {want} m");
 }
 

@@ -51,6 +51,9 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
     take(frame.edge_m);
     if let Some(c) = frame.contact {
         take([c.point_m[0], c.point_m[1]]);
+        // And the tip of the contact's arrow.
+        let len = crate::render::meshes::arrow_length(&c);
+        take([c.point_m[0] + len * c.normal[0], c.point_m[1] + len * c.normal[1]]);
     }
     (lo, hi)
 }

@@ -147,6 +147,13 @@ pub const FORCE_PER_M: f64 = 2.0e5;
 /// A cylinder's colour is fully saturated at this extension, either way.
 pub const EXTENSION_SCALE_M: f64 = 2.0e-3;
 
+/// The contact arrow's length: the impulse, or else the holding force, on its scale, kept
+/// between 0.3 and 4 m so it stays visible and in the picture.
+pub fn arrow_length(c: &crate::frame::ContactFrame) -> f64 {
+    let len = if c.impulse_n_s > 0.0 { c.impulse_n_s / IMPULSE_PER_M } else { c.force_n / FORCE_PER_M };
+    len.clamp(0.3, 4.0)
+}
+
 /// Everything but the background grid for one frame: machine, cylinders, obstacles, contact.
 pub fn scene(model: &Model, frame: &Frame) -> Mesh {
     let mut m = Mesh::default();
@@ -189,8 +196,7 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
         let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
         m.sphere(p, 0.07, CONTACT);
-        let len = if c.impulse_n_s > 0.0 { c.impulse_n_s / IMPULSE_PER_M } else { c.force_n / FORCE_PER_M };
-        m.arrow(p, dir, len.clamp(0.3, 4.0) as f32, 0.035, CONTACT);
+        m.arrow(p, dir, arrow_length(&c) as f32, 0.035, CONTACT);
     }
     // Last, so that translucent faces blend over everything they stand in front of.
     for o in &model.obstacles {
