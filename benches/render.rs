@@ -1,28 +1,46 @@
-//! Off-screen picture speed on whatever adapter wgpu picks (the software driver here): frames per second at 1280×720, drawing and PNG encoding apart (`cargo bench --bench render`).
+//! Off-screen picture speed on whatever adapter wgpu picks (the software driver here): frames per second at 1280×720, split into building the meshes, drawing + reading back, the caption, and PNG encoding (`cargo bench --bench render`).
 
 use std::path::Path;
 use std::time::Instant;
 
 use koparka::record::Recording;
-use koparka::render::{Renderer, View};
+use koparka::render::camera::Camera;
+use koparka::render::meshes::Layers;
+use koparka::render::{self, Renderer, View, text};
 
 fn main() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap");
     let rec = Recording::open(&path).unwrap_or_else(|e| panic!("{e}"));
     let model = rec.model().unwrap_or_else(|e| panic!("{e}"));
-    let frames: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap_or_else(|e| panic!("{e}"));
+    let all: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap_or_else(|e| panic!("{e}"));
     let renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
     let (w, h) = (1280, 720);
-    // Warm up the pipeline and the rasteriser's caches.
-    let _ = renderer.picture(&model, &frames[0], View::Side, None, w, h);
-    let n = 60.min(frames.len());
-    let step = frames.len() / n;
-    let mut pictures = Vec::with_capacity(n);
+    // Warm up the pipelines and the rasteriser's caches.
+    let _ = renderer.picture(&model, &all[0], View::Side, None, w, h);
+    let n = 60.min(all.len());
+    let frames: Vec<_> = all.iter().step_by(all.len() / n).take(n).collect();
+
     let t = Instant::now();
-    for f in frames.iter().step_by(step).take(n) {
-        pictures.push(renderer.picture(&model, f, View::Side, None, w, h).unwrap_or_else(|e| panic!("{e}")));
-    }
+    let scenes: Vec<_> = frames
+        .iter()
+        .map(|f| {
+            let camera = Camera::new(View::Side, f, w, h);
+            (render::frame_mesh(&model, f, &camera, &Layers::default()), camera)
+        })
+        .collect();
+    let build = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    let mut pictures: Vec<_> = scenes.iter().map(|(m, c)| renderer.draw(m, c, w, h).unwrap_or_else(|e| panic!("{e}"))).collect();
     let draw = t.elapsed().as_secs_f64();
+
+    let t = Instant::now();
+    for (p, f) in pictures.iter_mut().zip(&frames) {
+        text::caption(p, &render::caption(&model, f, None));
+        text::legend(p, "cylinder extension [mm]", "-2", "+2", render::meshes::diverging);
+    }
+    let overlay = t.elapsed().as_secs_f64();
+
     let t = Instant::now();
     let mut bytes = 0;
     for p in &pictures {
@@ -31,8 +49,15 @@ fn main() {
         bytes += out.get_ref().len();
     }
     let encode = t.elapsed().as_secs_f64();
-    println!("koparka render benchmark: {n} side views of case a at {w}×{h} on {}", renderer.adapter);
-    println!("  draw + read back: {:>6.1} frames/s ({:.1} ms each)", n as f64 / draw, 1e3 * draw / n as f64);
-    println!("  PNG encoding:     {:>6.1} frames/s ({:.1} ms each, {} kB each)", n as f64 / encode, 1e3 * encode / n as f64, bytes / n / 1024);
-    println!("  together:         {:>6.1} frames/s", n as f64 / (draw + encode));
+
+    let tris = scenes.iter().map(|(m, _)| m.triangles()).sum::<usize>() / n;
+    println!("koparka render benchmark: {n} side views of case a at {w}×{h} on {} (~{tris} triangles each)", renderer.adapter);
+    let line = |what: &str, s: f64| println!("  {what:<22} {:>7.1} frames/s ({:.1} ms each)", n as f64 / s, 1e3 * s / n as f64);
+    line("meshes:", build);
+    line("draw + read back:", draw);
+    line("caption + legend:", overlay);
+    line("render (all above):", build + draw + overlay);
+    line("PNG encoding:", encode);
+    println!("  PNG size: {} kB each", bytes / n / 1024);
+    line("together:", build + draw + overlay + encode);
 }

@@ -1,4 +1,5 @@
-// Lit, vertex-coloured triangles: one directional light over a hemisphere ambient.
+// Lit, vertex-coloured triangles: one directional light over a hemisphere ambient. Colours are
+// linear light; the target is plain 8-bit RGBA, so the output is encoded to sRGB here.
 
 struct Globals {
     view_proj: mat4x4<f32>,
@@ -29,6 +30,12 @@ fn vs_main(v: VertexIn) -> VertexOut {
     return out;
 }
 
+fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
+    let low = c * 12.92;
+    let high = 1.055 * pow(c, vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(high, low, c <= vec3<f32>(0.0031308));
+}
+
 @fragment
 fn fs_main(v: VertexOut) -> @location(0) vec4<f32> {
     let n = normalize(v.normal);
@@ -37,5 +44,5 @@ fn fs_main(v: VertexOut) -> @location(0) vec4<f32> {
     let diffuse = abs(dot(n, l));
     let ambient = 0.45 + 0.15 * n.y;
     let shade = clamp(ambient + 0.55 * diffuse, 0.0, 1.2);
-    return vec4<f32>(v.color.rgb * shade, v.color.a);
+    return vec4<f32>(encode_srgb(clamp(v.color.rgb * shade, vec3<f32>(0.0), vec3<f32>(1.0))), v.color.a);
 }

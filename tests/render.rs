@@ -89,7 +89,7 @@ fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
     // In the scene, the arrow's length is the impulse over IMPULSE_PER_M.
     let (model, frame) = impact_frame();
     let c = frame.contact.unwrap();
-    let scene = meshes::scene(&model, &frame);
+    let scene = meshes::scene(&model, &frame, &meshes::Layers::default());
     let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
     let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
     let green: Vec<Vec3> = scene.vertices.iter().filter(|v| v.color == meshes::CONTACT).map(|v| Vec3::from_array(v.position)).collect();
@@ -113,7 +113,7 @@ fn an_edge_inside_an_obstacle_is_marked_and_said() {
     assert!((p.depth_m - 0.003).abs() < 1e-6, "{}", p.depth_m);
     let lines = koparka::render::caption(&model, &frame, None);
     assert!(lines.iter().any(|l| l.contains("PENETRATION") && l.contains("3.000 mm")), "{lines:?}");
-    let red = meshes::scene(&model, &frame).vertices.iter().filter(|v| v.color == [0.9, 0.05, 0.05, 1.0]).count();
+    let red = meshes::scene(&model, &frame, &meshes::Layers::default()).vertices.iter().filter(|v| v.color == [0.9, 0.05, 0.05, 1.0]).count();
     assert!(red > 0, "the marker is drawn");
 }
 

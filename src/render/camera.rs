@@ -13,6 +13,8 @@ pub struct Camera {
     /// The world rectangle (x, y) the picture shows.
     pub min: [f64; 2],
     pub max: [f64; 2],
+    /// Perspective (the orbit) rather than orthographic on the plane of motion.
+    pub perspective: bool,
 }
 
 /// Which camera a picture uses.
@@ -37,9 +39,8 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
             hi[k] = hi[k].max(p[k]);
         }
     };
-    // The chassis block round the boom foot pin.
-    take([-1.4, -0.7]);
-    take([0.2, 0.3]);
+    take(crate::render::meshes::CHASSIS_MIN);
+    take(crate::render::meshes::CHASSIS_MAX);
     for l in &frame.links {
         take(l.origin_m);
         take([l.origin_m[0] + l.length_m * l.angle_rad.cos(), l.origin_m[1] + l.length_m * l.angle_rad.sin()]);
@@ -98,7 +99,7 @@ impl Camera {
         let view = look_at_mat4(eye, Vec3::new(c[0] as f32, c[1] as f32, 0.0), Vec3::Y);
         // Depth 0..1, as wgpu wants (the Direct3D convention).
         let proj = orthographic((-0.5 * w) as f32, (0.5 * w) as f32, (-0.5 * h) as f32, (0.5 * h) as f32, 1.0, 100.0);
-        Self { view_proj: proj * view, light: Vec3::new(0.35, 0.8, 0.5).normalize(), min, max }
+        Self { view_proj: proj * view, light: Vec3::new(0.35, 0.8, 0.5).normalize(), min, max, perspective: false }
     }
 
     /// Perspective, 35° vertical field of view, looking at the middle of the machine.
@@ -108,17 +109,20 @@ impl Camera {
         let radius = (0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()) as f32 + 0.5;
         let fov = 35f32.to_radians();
         let aspect = width.max(1) as f32 / height.max(1) as f32;
-        let fit = radius / (0.5 * fov * aspect.min(1.0)).sin();
+        // Framed in the lower 78 % of the picture: the caption takes the top.
+        let fit = radius / (0.5 * fov * aspect.min(1.0)).sin() / 0.78;
         let dist = distance_m.map_or(fit, |d| d as f32).max(0.5);
         let (az, el) = (azimuth_deg.to_radians() as f32, elevation_deg.to_radians().clamp(-1.5, 1.5) as f32);
         let dir = Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
         let view = look_at_mat4(target + dir * dist, target, Vec3::Y);
         let proj = perspective(fov, aspect, 0.1, dist + 4.0 * radius + 20.0);
+        let below_caption = Mat4::from_translation(Vec3::new(0.0, -0.22, 0.0));
         Self {
-            view_proj: proj * view,
+            view_proj: below_caption * proj * view,
             light: (dir + Vec3::new(0.3, 0.8, 0.0)).normalize(),
             min: [lo[0], lo[1]],
             max: [hi[0], hi[1]],
+            perspective: true,
         }
     }
 

@@ -13,11 +13,13 @@ pub struct Vertex {
     pub color: [f32; 4],
 }
 
-/// Triangles with per-vertex normals and colours.
+/// Triangles with per-vertex normals and colours: opaque ones, and translucent ones drawn after
+/// them, blended (opaque triangles skip blending, which the software driver pays for per sample).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
     pub vertices: Vec<Vertex>,
     pub indices: Vec<u32>,
+    pub translucent: Vec<u32>,
 }
 
 pub type Rgba = [f32; 4];
@@ -31,6 +33,16 @@ pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
 pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
 pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
 
+/// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
+pub fn encode_srgb(c: f64) -> f64 {
+    if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
+}
+
+/// A linear colour as the 8-bit sRGB bytes the picture holds.
+pub fn srgb8(c: Rgba) -> [u8; 3] {
+    [0, 1, 2].map(|k| (encode_srgb(c[k].clamp(0.0, 1.0) as f64) * 255.0).round() as u8)
+}
+
 /// Blue (compressed) through white to red (stretched), for `x` in [−1, 1].
 pub fn diverging(x: f64) -> Rgba {
     let x = x.clamp(-1.0, 1.0) as f32;
@@ -38,6 +50,18 @@ pub fn diverging(x: f64) -> Rgba {
 }
 
 impl Mesh {
+    fn list(&mut self, color: Rgba) -> &mut Vec<u32> {
+        if color[3] < 1.0 { &mut self.translucent } else { &mut self.indices }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.indices.is_empty() && self.translucent.is_empty()
+    }
+
+    pub fn triangles(&self) -> usize {
+        (self.indices.len() + self.translucent.len()) / 3
+    }
+
     fn push(&mut self, p: Vec3, n: Vec3, c: Rgba) -> u32 {
         self.vertices.push(Vertex { position: p.to_array(), normal: n.to_array(), color: c });
         (self.vertices.len() - 1) as u32
@@ -49,7 +73,7 @@ impl Mesh {
         let i = self.push(a, n, color);
         self.push(b, n, color);
         self.push(c, n, color);
-        self.indices.extend([i, i + 1, i + 2]);
+        self.list(color).extend([i, i + 1, i + 2]);
     }
 
     /// A box with its centre at `c`, turned by `r`, of half extents `h`.
@@ -67,7 +91,7 @@ impl Mesh {
                     self.push(p, normal, color);
                 }
                 let quad = if s > 0.0 { [0, 1, 2, 0, 2, 3] } else { [0, 2, 1, 0, 3, 2] };
-                self.indices.extend(quad.map(|q| base + q));
+                self.list(color).extend(quad.map(|q| base + q));
             }
         }
     }
@@ -89,7 +113,7 @@ impl Mesh {
         }
         for i in 0..n as u32 {
             let (p, q) = (base + 2 * i, base + 2 * i + 2);
-            self.indices.extend([p, q, p + 1, q, q + 1, p + 1]);
+            self.list(color).extend([p, q, p + 1, q, q + 1, p + 1]);
         }
         // Caps.
         for (centre, r, normal) in [(a, r0, -axis.normalize()), (b, r1, axis.normalize())] {
@@ -103,9 +127,44 @@ impl Mesh {
                 self.push(centre + rot * Vec3::new(t.cos(), t.sin(), 0.0) * r, normal, color);
             }
             for i in 0..n as u32 {
-                self.indices.extend([c, ring + i, ring + i + 1]);
+                self.list(color).extend([c, ring + i, ring + i + 1]);
             }
         }
+    }
+
+    /// A tube of `sides` faces along a polyline in the plane z = const, without caps: one ring
+    /// per point, so a long trail costs 2·sides triangles a point.
+    pub fn tube(&mut self, points: &[Vec3], radius: f32, sides: u32, color: Rgba) {
+        if points.len() < 2 {
+            return;
+        }
+        let base = self.vertices.len() as u32;
+        for (i, &p) in points.iter().enumerate() {
+            let (a, b) = (points[i.saturating_sub(1)], points[(i + 1).min(points.len() - 1)]);
+            let t = (b - a).normalize_or_zero();
+            let side = Vec3::new(-t.y, t.x, 0.0);
+            for k in 0..sides {
+                let th = k as f32 / sides as f32 * std::f32::consts::TAU;
+                let n = side * th.cos() + Vec3::Z * th.sin();
+                self.push(p + n * radius, n, color);
+            }
+        }
+        for i in 0..points.len() as u32 - 1 {
+            for k in 0..sides {
+                let (p, q) = (base + i * sides + k, base + i * sides + (k + 1) % sides);
+                self.list(color).extend([p, q, p + sides, q, q + sides, p + sides]);
+            }
+        }
+    }
+
+    /// A flat rectangle round `c` spanned by half sides `u` and `v`.
+    pub fn quad(&mut self, c: Vec3, u: Vec3, v: Vec3, color: Rgba) {
+        let n = u.cross(v).normalize_or_zero();
+        let base = self.vertices.len() as u32;
+        for p in [c - u - v, c + u - v, c + u + v, c - u + v] {
+            self.push(p, n, color);
+        }
+        self.list(color).extend([0, 1, 2, 0, 2, 3].map(|q| base + q));
     }
 
     pub fn sphere(&mut self, c: Vec3, r: f32, color: Rgba) {
@@ -123,7 +182,7 @@ impl Mesh {
         for i in 0..rings as u32 {
             for j in 0..segs as u32 {
                 let (p, q) = (base + i * w + j, base + (i + 1) * w + j);
-                self.indices.extend([p, q, p + 1, q, q + 1, p + 1]);
+                self.list(color).extend([p, q, p + 1, q, q + 1, p + 1]);
             }
         }
     }
@@ -154,13 +213,37 @@ pub fn arrow_length(c: &crate::frame::ContactFrame) -> f64 {
     len.clamp(0.3, 4.0)
 }
 
-/// Everything but the background grid for one frame: machine, cylinders, obstacles, contact.
-pub fn scene(model: &Model, frame: &Frame) -> Mesh {
+/// What a picture may leave out (the viewer's toggles); pictures from the command line show all.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Layers {
+    pub grid: bool,
+    pub trail: bool,
+    pub contact: bool,
+    pub cylinder_colours: bool,
+    pub obstacles: bool,
+}
+
+impl Default for Layers {
+    fn default() -> Self {
+        Self { grid: true, trail: true, contact: true, cylinder_colours: true, obstacles: true }
+    }
+}
+
+/// The chassis block round the boom foot pin (world x, y corners).
+pub const CHASSIS_MIN: [f64; 2] = [-1.4, -0.7];
+pub const CHASSIS_MAX: [f64; 2] = [0.2, 0.3];
+const BARREL_PLAIN: Rgba = [0.62, 0.64, 0.7, 1.0];
+
+/// Everything but the grid for one frame: machine, cylinders, obstacles, contact.
+pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     let mut m = Mesh::default();
     let width = model.machine.edge_width_m;
     let depth = (0.35 * width).clamp(0.15, 0.6);
     // The chassis: a block round the boom foot pin, which the planar model holds fixed.
-    m.cuboid(Vec3::new(-0.6, -0.2, 0.0), Quat::IDENTITY, Vec3::new(0.8, 0.5, (0.5 * depth + 0.1) as f32), [0.35, 0.36, 0.4, 1.0]);
+    let (lo, hi) = (CHASSIS_MIN, CHASSIS_MAX);
+    let centre = v3([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], 0.0);
+    let half = Vec3::new((0.5 * (hi[0] - lo[0])) as f32, (0.5 * (hi[1] - lo[1])) as f32, (0.5 * depth + 0.1) as f32);
+    m.cuboid(centre, Quat::IDENTITY, half, [0.35, 0.36, 0.4, 1.0]);
     let n = frame.links.len();
     for (i, l) in frame.links.iter().enumerate() {
         let thick = 0.14 + 0.06 * (n - i) as f32;
@@ -171,8 +254,9 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
         m.cylinder(v3(l.origin_m, -z_half as f64 - 0.06), v3(l.origin_m, z_half as f64 + 0.06), 0.07, 0.07, PIN);
     }
     // Where the edge has been: a thin dark line in the plane of motion.
-    for w in frame.trail_m.windows(2) {
-        m.cylinder(v3(w[0], 0.0), v3(w[1], 0.0), 0.012, 0.012, TRAIL);
+    if layers.trail {
+        let trail: Vec<Vec3> = frame.trail_m.iter().map(|&p| v3(p, 0.0)).collect();
+        m.tube(&trail, 0.012, 6, TRAIL);
     }
     // An edge inside an obstacle is ringed in red, bigger the deeper it is.
     if let Some(p) = &frame.penetration {
@@ -185,22 +269,23 @@ pub fn scene(model: &Model, frame: &Frame) -> Mesh {
     let zc = 0.5 * depth + 0.12;
     for c in frame.cylinders.iter().flatten() {
         let (a, b) = (v3(c.parent_end_m, zc), v3(c.child_end_m, zc));
-        let color = diverging(c.extension_m / EXTENSION_SCALE_M);
+        let color = if layers.cylinder_colours { diverging(c.extension_m / EXTENSION_SCALE_M) } else { BARREL_PLAIN };
         let split = a + (b - a) * 0.6;
         m.cylinder(a, split, 0.11, 0.11, color);
         m.cylinder(split - (b - a) * 0.05, b, 0.055, 0.055, [0.8, 0.82, 0.86, 1.0]);
         m.sphere(a, 0.08, PIN);
         m.sphere(b, 0.07, PIN);
     }
-    if let Some(c) = frame.contact {
+    if let Some(c) = frame.contact.filter(|_| layers.contact) {
         let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
         m.sphere(p, 0.07, CONTACT);
         m.arrow(p, dir, arrow_length(&c) as f32, 0.035, CONTACT);
     }
-    // Last, so that translucent faces blend over everything they stand in front of.
-    for o in &model.obstacles {
-        obstacle(&mut m, o);
+    if layers.obstacles {
+        for o in &model.obstacles {
+            obstacle(&mut m, o);
+        }
     }
     m
 }
@@ -234,30 +319,45 @@ fn obstacle(m: &mut Mesh, o: &crate::model::Obstacle) {
     }
 }
 
-/// A 1 m grid in the plane of motion, behind everything, from `min` to `max` (world x, y).
-pub fn grid(min: [f64; 2], max: [f64; 2], z: f32) -> Mesh {
+/// Grid lines 1 m apart, drawn as thin flat strips: for the side views a backdrop in the plane
+/// z = `z` behind the machine, from `min` to `max` (world x, y).
+pub fn backdrop_grid(min: [f64; 2], max: [f64; 2], z: f32) -> Mesh {
     let mut m = Mesh::default();
-    let w = 0.012;
     let (x0, x1, y0, y1) = (min[0].floor(), max[0].ceil(), min[1].floor(), max[1].ceil());
-    let mut x = x0;
-    while x <= x1 {
-        let mid = Vec3::new(x as f32, (0.5 * (y0 + y1)) as f32, z);
-        m.cuboid(mid, Quat::IDENTITY, Vec3::new(w, (0.5 * (y1 - y0)) as f32, 0.001), GRID);
-        x += 1.0;
+    let (cx, cy) = ((0.5 * (x0 + x1)) as f32, (0.5 * (y0 + y1)) as f32);
+    let (hx, hy) = ((0.5 * (x1 - x0)) as f32, (0.5 * (y1 - y0)) as f32);
+    for x in (x0 as i64)..=(x1 as i64) {
+        m.quad(Vec3::new(x as f32, cy, z), Vec3::X * GRID_HALF_WIDTH, Vec3::Y * hy, GRID);
     }
-    let mut y = y0;
-    while y <= y1 {
-        let mid = Vec3::new((0.5 * (x0 + x1)) as f32, y as f32, z);
-        m.cuboid(mid, Quat::IDENTITY, Vec3::new((0.5 * (x1 - x0)) as f32, w, 0.001), GRID);
-        y += 1.0;
+    for y in (y0 as i64)..=(y1 as i64) {
+        m.quad(Vec3::new(cx, y as f32, z), Vec3::X * hx, Vec3::Y * GRID_HALF_WIDTH, GRID);
     }
     m
 }
+
+/// For perspective views: a floor, the plane y = `y`, as grid lines 1 m apart from x = `x_min`
+/// to `x_max` and `half_z` either side of the plane of motion.
+pub fn floor_grid(x_min: f64, x_max: f64, half_z: f64, y: f32) -> Mesh {
+    let mut m = Mesh::default();
+    let (x0, x1, z1) = (x_min.floor(), x_max.ceil(), half_z.ceil());
+    let cx = (0.5 * (x0 + x1)) as f32;
+    let hx = (0.5 * (x1 - x0)) as f32;
+    for x in (x0 as i64)..=(x1 as i64) {
+        m.quad(Vec3::new(x as f32, y, 0.0), Vec3::Z * z1 as f32, Vec3::X * GRID_HALF_WIDTH, GRID);
+    }
+    for z in (-z1 as i64)..=(z1 as i64) {
+        m.quad(Vec3::new(cx, y, z as f32), Vec3::X * hx, Vec3::Z * GRID_HALF_WIDTH, GRID);
+    }
+    m
+}
+
+const GRID_HALF_WIDTH: f32 = 0.012;
 
 impl Mesh {
     pub fn append(&mut self, other: &Mesh) {
         let base = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
         self.indices.extend(other.indices.iter().map(|i| i + base));
+        self.translucent.extend(other.translucent.iter().map(|i| i + base));
     }
 }

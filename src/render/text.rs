@@ -3,21 +3,24 @@
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use image::RgbaImage;
 
-use super::meshes::Rgba as Colour;
+use super::meshes::{Rgba as Colour, srgb8};
 
 fn font() -> Option<FontRef<'static>> {
     FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).ok()
+}
+
+/// `c` over one pixel's sRGB bytes, `alpha` opaque (in 1/255ths, integer: a caption panel is ~10⁵ pixels).
+fn blend_pixel(p: &mut [u8], c: [u8; 3], alpha: u16) {
+    for k in 0..3 {
+        p[k] = ((p[k] as u16 * (255 - alpha) + c[k] as u16 * alpha + 127) / 255) as u8;
+    }
 }
 
 fn blend(img: &mut RgbaImage, x: i64, y: i64, c: [u8; 3], alpha: f32) {
     if x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 || alpha <= 0.0 {
         return;
     }
-    let p = img.get_pixel_mut(x as u32, y as u32);
-    let a = alpha.min(1.0);
-    for k in 0..3 {
-        p.0[k] = (p.0[k] as f32 * (1.0 - a) + c[k] as f32 * a).round() as u8;
-    }
+    blend_pixel(&mut img.get_pixel_mut(x as u32, y as u32).0, c, (alpha.min(1.0) * 255.0).round() as u16);
 }
 
 /// Width in pixels of `text` at `size`.
@@ -46,9 +49,13 @@ pub fn draw(img: &mut RgbaImage, x: f32, y: f32, size: f32, text: &str, colour: 
 
 /// A filled rectangle, `alpha` opaque.
 pub fn panel(img: &mut RgbaImage, x: f32, y: f32, w: f32, h: f32, colour: [u8; 3], alpha: f32) {
-    for py in y.max(0.0) as i64..(y + h).max(0.0) as i64 {
-        for px in x.max(0.0) as i64..(x + w).max(0.0) as i64 {
-            blend(img, px, py, colour, alpha);
+    let (width, height) = (img.width() as usize, img.height() as usize);
+    let (x0, x1) = ((x.max(0.0) as usize).min(width), ((x + w).max(0.0) as usize).min(width));
+    let (y0, y1) = ((y.max(0.0) as usize).min(height), ((y + h).max(0.0) as usize).min(height));
+    let a = (alpha.clamp(0.0, 1.0) * 255.0).round() as u16;
+    for row in img.chunks_exact_mut(4 * width).take(y1).skip(y0) {
+        for p in row[4 * x0..4 * x1].chunks_exact_mut(4) {
+            blend_pixel(p, colour, a);
         }
     }
 }
@@ -77,8 +84,8 @@ pub fn legend(img: &mut RgbaImage, title: &str, low: &str, high: &str, colour: i
     draw(img, x0, y0 + pad, size, title, [20, 20, 24]);
     let by = y0 + pad + 1.2 * size;
     for i in 0..bar_w as i64 {
-        let c = colour(2.0 * i as f64 / bar_w as f64 - 1.0);
-        let rgb = [(c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8];
+        // The bar shows the colours as the lit shader writes them: encoded to sRGB.
+        let rgb = srgb8(colour(2.0 * i as f64 / bar_w as f64 - 1.0));
         for j in 0..bar_h as i64 {
             blend(img, (x0 + i as f32) as i64, (by + j as f32) as i64, rgb, 1.0);
         }
