@@ -94,6 +94,21 @@ fn to_world(origin: [f64; 2], angle: f64, p: [f64; 2]) -> [f64; 2] {
     [origin[0] + c * p[0] - s * p[1], origin[1] + s * p[0] + c * p[1]]
 }
 
+/// The impact that `s` directly follows, if it is a post-impact state.
+pub fn impact_of<'a>(s: &StateMsg, impacts: &'a [ImpactEvent]) -> Option<&'a ImpactEvent> {
+    impacts.iter().find(|e| e.t_s == s.t_s)
+}
+
+/// The frame of `states[i]` with the edge's trail up to it: random access into a run, for the
+/// viewer's timeline ([`crate::record::Recording::frames`] walks them in order).
+pub fn frame_at(model: &Model, states: &[StateMsg], impacts: &[ImpactEvent], i: usize) -> Result<Option<Frame>, SimError> {
+    let Some(s) = states.get(i) else { return Ok(None) };
+    let mut f = Frame::from_state(model, s, impact_of(s, impacts))?;
+    let trail: Vec<[f64; 2]> = states[..=i].iter().filter_map(|s| if let [x, y] = s.edge_m[..] { Some([x, y]) } else { None }).collect();
+    f.trail_m = thin_trail(&trail);
+    Ok(Some(f))
+}
+
 impl Frame {
     /// The frame for recorded state `s`; `impact` is the impact this state directly follows, if any.
     pub fn from_state(model: &Model, s: &StateMsg, impact: Option<&ImpactEvent>) -> Result<Self, SimError> {

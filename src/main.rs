@@ -70,7 +70,7 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
         info.renderer = Some(r.adapter.clone());
     }
     let mut shots = Snapshots::new(&model, model.pictures.clone());
-    let run = record::run_recorded(&model, &info, &recording, &mut shots).with_context(|| {
+    let run = record::run_recorded(&model, &info, &recording, &mut shots, None).with_context(|| {
         format!("simulating {} (what was simulated is in {})", path.display(), recording.display())
     })?;
     let pictures = renderer

@@ -38,7 +38,7 @@ impl Observer for Seen {
 fn record(scene: &str, sets: &[&str], path: &Path) -> Seen {
     let model = load(scene, sets);
     let mut seen = Seen::default();
-    record::run_recorded(&model, &info_for(scene, sets), path, &mut seen).unwrap();
+    record::run_recorded(&model, &info_for(scene, sets), path, &mut seen, None).unwrap();
     seen
 }
 

@@ -60,7 +60,7 @@ fn impact_state() -> (koparka::model::Model, StateMsg, ImpactEvent) {
 fn the_side_camera_puts_the_contact_where_its_maths_says_and_frames_the_machine() {
     let (_, frame) = impact_frame();
     let (w, h) = (1280, 720);
-    let cam = Camera::side(&frame, w, h);
+    let cam = Camera::new(render::View::Side, &frame, w, h);
     let c = frame.contact.expect("contact drawn at the impact");
     let px = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
     // Orthographic along z: x and y map linearly from the framed rectangle onto the picture.
@@ -147,7 +147,7 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
         // A corner is background; the contact point's pixel is the contact's green.
         let corner = img.get_pixel(0, h - 1).0;
         assert!(corner[0] > 200 && corner[1] > 200 && corner[2] > 200, "corner {corner:?}");
-        let cam = Camera::side(&frame, w, h);
+        let cam = Camera::new(render::View::Side, &frame, w, h);
         let c = frame.contact.unwrap();
         let p = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
         // A little way along the arrow from the point: the arrow's shaft.

@@ -9,7 +9,7 @@ mod writer;
 use std::path::{Path, PathBuf};
 
 pub use reader::{AttachmentInfo, ChannelInfo, Recording, seek_state};
-pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, output_interval};
+pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, Tap, output_interval};
 
 use crate::frame::Frame;
 use crate::model::{Model, SceneFileData};
@@ -44,15 +44,19 @@ pub enum RecordError {
     Sim(#[from] sim::SimError),
 }
 
-/// Runs `model` and records it to `path`; the file is finished (footer and indexes) even when
-/// the run fails, with the failure in its outcome metadata.
-pub fn run_recorded(model: &Model, info: &RecordInfo, path: &Path, extra: &mut dyn Observer) -> Result<RunOutput, RecordError> {
+/// Runs `model` and records it to `path`, `extra` seeing every step and `tap` (if any) every
+/// state and event written; the file is finished (footer and indexes) even when the run fails,
+/// with the failure in its outcome metadata.
+pub fn run_recorded(model: &Model, info: &RecordInfo, path: &Path, extra: &mut dyn Observer, tap: Option<&mut dyn Tap>) -> Result<RunOutput, RecordError> {
     let write_err = |source| RecordError::Write { path: path.to_path_buf(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(write_err)?;
     }
     let file = std::fs::File::create(path).map_err(write_err)?;
     let mut rec = Recorder::new(model, info, file)?;
+    if let Some(t) = tap {
+        rec = rec.tap(t);
+    }
     struct Both<'a, 'b> {
         a: &'a mut dyn Observer,
         b: &'b mut dyn Observer,
@@ -111,14 +115,12 @@ impl Recording {
             .collect()
     }
 
-    /// Every recorded state as a frame, in order.
     /// Every recorded state as a frame, in order, each with the edge's trail so far.
     pub fn frames<'a>(&'a self, model: &'a Model) -> impl Iterator<Item = Result<Frame, RecordError>> + 'a {
         let impacts = self.impacts();
         let mut trail = Vec::new();
         self.states.iter().map(move |s| {
-            let at = impacts.iter().find(|e| e.t_s == s.t_s);
-            let mut f = Frame::from_state(model, s, at)?;
+            let mut f = Frame::from_state(model, s, crate::frame::impact_of(s, &impacts))?;
             trail.push(f.edge_m);
             f.trail_m = crate::frame::thin_trail(&trail);
             Ok(f)

@@ -53,8 +53,16 @@ struct Channels {
     log: u16,
 }
 
+/// What a recorder writes, handed on as it is written: the viewer follows a live run this way,
+/// so what it shows is exactly what the file holds.
+pub trait Tap {
+    fn state(&mut self, s: &StateMsg);
+    fn event(&mut self, e: &EventMsg);
+}
+
 pub struct Recorder<'m, W: Write + Seek> {
     model: &'m Model,
+    tap: Option<&'m mut dyn Tap>,
     out: Writer<W>,
     ch: Channels,
     sequence: u32,
@@ -104,9 +112,15 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         }
         let interval_s = output_interval(model);
         out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
-        let mut rec = Self { model, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };
+        let mut rec = Self { model, tap: None, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
         Ok(rec)
+    }
+
+    /// Hands every state and event written from now on to `tap` too.
+    pub fn tap(mut self, tap: &'m mut dyn Tap) -> Self {
+        self.tap = Some(tap);
+        self
     }
 
     fn write<T: Encode>(&mut self, channel: u16, t_s: f64, message: &T) {
@@ -139,6 +153,9 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         let holding = s.holds > 0;
         let data = prost::Message::encode_to_vec(&msg);
         self.write_bytes(self.ch.state, s.t_s, &data);
+        if let Some(t) = self.tap.as_deref_mut() {
+            t.state(&msg);
+        }
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));
         self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s));
         if holding {
@@ -202,6 +219,9 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         let msg = EventMsg::from_impact(e, &name);
         self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
+        if let Some(t) = self.tap.as_deref_mut() {
+            t.event(&msg);
+        }
         self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
         let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
@@ -211,6 +231,9 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         let msg = EventMsg { t_s: e.t_s, kind: EVENT_RELEASE, obstacle: name.clone(), obstacle_index: e.obstacle as u32, ..Default::default() };
         self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
+        if let Some(t) = self.tap.as_deref_mut() {
+            t.event(&msg);
+        }
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 }

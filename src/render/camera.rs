@@ -29,6 +29,24 @@ pub enum View {
     Orbit { azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64> },
 }
 
+/// The orbit camera's vertical field of view.
+const FOV_DEG: f32 = 35.0;
+
+/// The side view: looking along −z at the x–y plane, x to the right and y up, fitted to the
+/// frame's bodies, cylinders and contact with a margin (centre, width, height in metres).
+fn side_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
+    let (lo, mut hi) = bounds(frame);
+    let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 0.3;
+    // Room at the top for the caption, which covers about a quarter of the picture.
+    hi[1] += 0.35 * (hi[1] - lo[1] + 2.0 * margin);
+    ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin)
+}
+
+/// The contact close-up: 2.4 m round the contact point, or the edge when there is none.
+fn contact_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
+    (frame.contact.map_or(frame.edge_m, |c| [c.point_m[0], c.point_m[1]]), 2.4, 2.4)
+}
+
 /// The world rectangle (x, y) round the frame's bodies, cylinders and contact.
 fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
     let mut lo = [0.0f64, 0.0];
@@ -59,29 +77,57 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
     (lo, hi)
 }
 
+/// A person's adjustment of a framed camera (the viewer's mouse): zoom (1 = as framed) and a pan
+/// of the point looked at, in metres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Adjust {
+    pub zoom: f64,
+    pub pan_m: [f64; 3],
+}
+
+impl Default for Adjust {
+    fn default() -> Self {
+        Self { zoom: 1.0, pan_m: [0.0; 3] }
+    }
+}
+
 impl Camera {
     pub fn new(view: View, frame: &Frame, width: u32, height: u32) -> Self {
+        Self::adjusted(view, frame, width, height, Adjust::default())
+    }
+
+    /// The camera `view` frames on `frame`, then zoomed and panned by `adjust`.
+    pub fn adjusted(view: View, frame: &Frame, width: u32, height: u32, adjust: Adjust) -> Self {
+        let zoom = adjust.zoom.clamp(1e-3, 1e4);
+        let [px, py, pz] = adjust.pan_m;
         match view {
-            View::Side => Self::side(frame, width, height),
-            View::Contact => Self::contact(frame, width, height),
-            View::Orbit { azimuth_deg, elevation_deg, distance_m } => Self::orbit(frame, width, height, azimuth_deg, elevation_deg, distance_m),
+            View::Side | View::Contact => {
+                let (c, w, h) = if view == View::Side { side_framing(frame) } else { contact_framing(frame) };
+                Self::plane([c[0] + px, c[1] + py], w / zoom, h / zoom, width, height)
+            }
+            View::Orbit { azimuth_deg, elevation_deg, distance_m } => {
+                let (lo, hi) = bounds(frame);
+                let target = Vec3::new((0.5 * (lo[0] + hi[0]) + px) as f32, (0.5 * (lo[1] + hi[1]) + py) as f32, pz as f32);
+                let radius = (0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()) as f32 + 0.5;
+                let fov = FOV_DEG.to_radians();
+                let aspect = width.max(1) as f32 / height.max(1) as f32;
+                // Framed in the lower 78 % of the picture: the caption takes the top.
+                let fit = radius / (0.5 * fov * aspect.min(1.0)).sin() / 0.78;
+                let dist = (distance_m.map_or(fit, |d| d as f32) / zoom as f32).max(0.5);
+                let (az, el) = (azimuth_deg.to_radians() as f32, elevation_deg.to_radians().clamp(-1.5, 1.5) as f32);
+                let dir = Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
+                let view = look_at_mat4(target + dir * dist, target, Vec3::Y);
+                let proj = perspective(fov, aspect, 0.1, dist + 4.0 * radius + 20.0);
+                let below_caption = Mat4::from_translation(Vec3::new(0.0, -0.22, 0.0));
+                Self {
+                    view_proj: below_caption * proj * view,
+                    light: (dir + Vec3::new(0.3, 0.8, 0.0)).normalize(),
+                    min: [lo[0], lo[1]],
+                    max: [hi[0], hi[1]],
+                    perspective: true,
+                }
+            }
         }
-    }
-
-    /// Looking along −z at the x–y plane, x to the right and y up, fitted to the frame's bodies,
-    /// cylinders and contact with a margin, at the picture's aspect ratio.
-    pub fn side(frame: &Frame, width: u32, height: u32) -> Self {
-        let (lo, mut hi) = bounds(frame);
-        let margin = 0.12 * (hi[0] - lo[0]).max(hi[1] - lo[1]) + 0.3;
-        // Room at the top for the caption, which covers about a quarter of the picture.
-        hi[1] += 0.35 * (hi[1] - lo[1] + 2.0 * margin);
-        Self::plane([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin, width, height)
-    }
-
-    /// The side view 2.4 m high round the contact point, or the edge when there is none.
-    pub fn contact(frame: &Frame, width: u32, height: u32) -> Self {
-        let centre = frame.contact.map_or(frame.edge_m, |c| [c.point_m[0], c.point_m[1]]);
-        Self::plane(centre, 2.4, 2.4, width, height)
     }
 
     /// An orthographic view of the x–y plane centred at `c`, at least `w` × `h` metres.
@@ -100,30 +146,6 @@ impl Camera {
         // Depth 0..1, as wgpu wants (the Direct3D convention).
         let proj = orthographic((-0.5 * w) as f32, (0.5 * w) as f32, (-0.5 * h) as f32, (0.5 * h) as f32, 1.0, 100.0);
         Self { view_proj: proj * view, light: Vec3::new(0.35, 0.8, 0.5).normalize(), min, max, perspective: false }
-    }
-
-    /// Perspective, 35° vertical field of view, looking at the middle of the machine.
-    pub fn orbit(frame: &Frame, width: u32, height: u32, azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64>) -> Self {
-        let (lo, hi) = bounds(frame);
-        let target = Vec3::new((0.5 * (lo[0] + hi[0])) as f32, (0.5 * (lo[1] + hi[1])) as f32, 0.0);
-        let radius = (0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()) as f32 + 0.5;
-        let fov = 35f32.to_radians();
-        let aspect = width.max(1) as f32 / height.max(1) as f32;
-        // Framed in the lower 78 % of the picture: the caption takes the top.
-        let fit = radius / (0.5 * fov * aspect.min(1.0)).sin() / 0.78;
-        let dist = distance_m.map_or(fit, |d| d as f32).max(0.5);
-        let (az, el) = (azimuth_deg.to_radians() as f32, elevation_deg.to_radians().clamp(-1.5, 1.5) as f32);
-        let dir = Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
-        let view = look_at_mat4(target + dir * dist, target, Vec3::Y);
-        let proj = perspective(fov, aspect, 0.1, dist + 4.0 * radius + 20.0);
-        let below_caption = Mat4::from_translation(Vec3::new(0.0, -0.22, 0.0));
-        Self {
-            view_proj: below_caption * proj * view,
-            light: (dir + Vec3::new(0.3, 0.8, 0.0)).normalize(),
-            min: [lo[0], lo[1]],
-            max: [hi[0], hi[1]],
-            perspective: true,
-        }
     }
 
     /// Where world point `p` lands in a `width × height` picture, in pixels from the top left.
