@@ -60,6 +60,34 @@ pub enum Command {
         #[arg(long)]
         verbose: bool,
     },
+    /// Open a window on a scene (simulated live, recorded like `run`) or a recording: timeline,
+    /// 3D view, plots, edit and run again. With --screenshot it draws one instant, saves the
+    /// window as PNG and exits.
+    View {
+        /// A scene (.toml) or a recording (.mcap); or open one from the window.
+        input: Option<PathBuf>,
+        /// Override a scene key for the first run, as `run --set` does. May be repeated.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+        overrides: Vec<Override>,
+        /// Where runs made in the viewer are recorded (and screenshots saved).
+        #[arg(long, value_name = "DIR", default_value = "recordings")]
+        out: PathBuf,
+        /// Save the window with the instant given by --at drawn, to this PNG, and exit.
+        #[arg(long, value_name = "PNG")]
+        screenshot: Option<PathBuf>,
+        /// With --screenshot: `impact` (just after the first impact) or a time in seconds.
+        #[arg(long, default_value = "impact")]
+        at: String,
+        /// The window's size in pixels, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1600x900", value_parser = parse_size)]
+        size: (u32, u32),
+        /// The 3D view's camera to start with: `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG`.
+        #[arg(long, default_value = "side")]
+        camera: String,
+        /// Print the graphics adapter used.
+        #[arg(long)]
+        verbose: bool,
+    },
     /// Export a recording's /state time series.
     Export {
         recording: PathBuf,

@@ -15,5 +15,7 @@ pub mod model;
 pub mod record;
 pub mod render;
 pub mod scene;
+pub mod series;
 pub mod sim;
 pub mod summary;
+pub mod viewer;

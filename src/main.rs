@@ -54,6 +54,14 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
         Command::Render { input, at, size, camera, output, verbose } => render(&input, &at, size, &camera, &output, verbose),
+        Command::View { input, overrides, out, screenshot, at, size, camera, verbose } => {
+            let at: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
+            if size.0 == 0 || size.1 == 0 || size.0 > render::MAX_SIDE || size.1 > render::MAX_SIDE {
+                anyhow::bail!("--size {}x{}: a window is 1 to {} pixels a side", size.0, size.1, render::MAX_SIDE);
+            }
+            let overrides = overrides.into_iter().map(|o| o.arg).collect();
+            koparka::viewer::run(koparka::viewer::ViewArgs { input, overrides, out, view: parse_view(&camera)?, size, screenshot: screenshot.map(|p| (p, at)), verbose })
+        }
     }
 }
 
@@ -95,24 +103,8 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `impact` or a time in seconds.
-enum Instant {
-    Impact,
-    Time(f64),
-}
-
-fn parse_instant(at: &str) -> Result<Instant> {
-    if at == "impact" {
-        return Ok(Instant::Impact);
-    }
-    match at.parse::<f64>() {
-        Ok(t) if t.is_finite() && t >= 0.0 => Ok(Instant::Time(t)),
-        _ => anyhow::bail!("--at {at}: give `impact` or a time in seconds (≥ 0)"),
-    }
-}
-
 fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
-    let instant = parse_instant(at)?;
+    let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
     let view = parse_view(camera)?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
     let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
@@ -148,7 +140,7 @@ fn parse_view(s: &str) -> Result<View> {
 /// The model, the frame to draw, and when the first impact was.
 type Moment = (koparka::model::Model, Frame, Option<f64>);
 
-fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
+fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let rec = Recording::open(path)?;
     if let Some(w) = &rec.warning {
         eprintln!("warning: {w}");
@@ -157,29 +149,29 @@ fn recorded_at(path: &Path, instant: &Instant) -> Result<Moment> {
     let impacts = rec.impacts();
     // The index of the state to draw: the one just after the first impact, or the last at or before a time.
     let index = match instant {
-        Instant::Impact => {
+        PictureTime::Impact => {
             let e = impacts.first().with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
             rec.states.iter().position(|s| s.t_s == e.t_s && s.phase == PHASE_POST_IMPACT)
         }
-        Instant::Time(t) => rec.states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!rec.states.is_empty()).then_some(0)),
+        PictureTime::Seconds(t) => rec.states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!rec.states.is_empty()).then_some(0)),
     }
     .with_context(|| format!("{} holds no state for that instant", path.display()))?;
     let frame = rec.frames(&model).nth(index).with_context(|| format!("{} holds no state", path.display()))??;
     Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 
-fn simulate_to(path: &Path, instant: &Instant) -> Result<Moment> {
+fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let model = scene::load(path, &[])?;
     let at = match instant {
-        Instant::Impact => PictureTime::Impact,
-        Instant::Time(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
+        PictureTime::Impact => PictureTime::Impact,
+        PictureTime::Seconds(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
     };
     let one = Picture { name: String::new(), at, camera: PictureCamera::Side, width: 1, height: 1 };
     let mut shots = Snapshots::new(&model, vec![one]);
     koparka::sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;
     let m = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
-    if matches!(instant, Instant::Impact) && m.impact.is_none() {
+    if matches!(instant, PictureTime::Impact) && m.impact.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
     let frame = m.frame(&model)?;

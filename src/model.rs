@@ -48,6 +48,20 @@ pub enum PictureTime {
     Seconds(f64),
 }
 
+impl std::str::FromStr for PictureTime {
+    type Err = String;
+    /// `impact` or a time in seconds, as `--at` takes it.
+    fn from_str(s: &str) -> Result<Self, String> {
+        if s == "impact" {
+            return Ok(Self::Impact);
+        }
+        match s.parse::<f64>() {
+            Ok(t) if t.is_finite() && t >= 0.0 => Ok(Self::Seconds(t)),
+            _ => Err(format!("--at {s}: give `impact` or a time in seconds (≥ 0)")),
+        }
+    }
+}
+
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PictureCamera {
     Side,

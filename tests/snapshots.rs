@@ -45,19 +45,7 @@ fn check(name: &str, actual: &RgbaImage) {
         panic!("no golden picture {}: look at {} and bless it with UPDATE_SNAPSHOTS=1", golden.display(), actual_path.display());
     };
     assert_eq!(expected.dimensions(), actual.dimensions(), "{name}: size");
-    let mut diff = RgbaImage::new(actual.width(), actual.height());
-    let mut differing = 0usize;
-    for (x, y, a) in actual.enumerate_pixels() {
-        let e = expected.get_pixel(x, y);
-        let d = (0..3).map(|k| a.0[k].abs_diff(e.0[k])).max().unwrap_or(0);
-        if d > THRESHOLD {
-            differing += 1;
-            diff.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
-        } else {
-            let g = (a.0[0] as u16 + a.0[1] as u16 + a.0[2] as u16) / 12 + 170;
-            diff.put_pixel(x, y, image::Rgba([g as u8, g as u8, g as u8, 255]));
-        }
-    }
+    let (differing, diff) = common::differing(actual, &expected, THRESHOLD);
     let share = differing as f64 / (actual.width() * actual.height()) as f64;
     if share > BUDGET {
         actual.save(&actual_path).unwrap();

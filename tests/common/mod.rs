@@ -71,3 +71,22 @@ pub fn case_a_machine_only() -> String {
     }
     out
 }
+
+/// How many pixels of two pictures of one size differ by more than `threshold` in some channel,
+/// and a picture of where (red), over a faded copy of `actual`.
+pub fn differing(actual: &image::RgbaImage, expected: &image::RgbaImage, threshold: u8) -> (usize, image::RgbaImage) {
+    let mut diff = image::RgbaImage::new(actual.width(), actual.height());
+    let mut n = 0usize;
+    for (x, y, a) in actual.enumerate_pixels() {
+        let e = expected.get_pixel(x, y);
+        let d = (0..3).map(|k| a.0[k].abs_diff(e.0[k])).max().unwrap_or(0);
+        if d > threshold {
+            n += 1;
+            diff.put_pixel(x, y, image::Rgba([255, 0, 0, 255]));
+        } else {
+            let g = (a.0[0] as u16 + a.0[1] as u16 + a.0[2] as u16) / 12 + 170;
+            diff.put_pixel(x, y, image::Rgba([g as u8, g as u8, g as u8, 255]));
+        }
+    }
+    (n, diff)
+}

@@ -1,0 +1,224 @@
+//! A run the viewer shows: opened from a recording, or simulated live in the background (recorded to MCAP as `koparka run` records it) with its states arriving as they are written.
+
+use std::path::{Path, PathBuf};
+use std::sync::mpsc::{Receiver, Sender, channel};
+
+use crate::frame::Frame;
+use crate::model::{Model, PictureTime, SceneFileData};
+use crate::record::messages::{EVENT_IMPACT, EventMsg, StateMsg};
+use crate::record::{RecordInfo, Recording, Tap};
+use crate::scene::{self, Files, Override, Source};
+use crate::sim::{ImpactEvent, NoObserver};
+
+/// Where a run's scene comes from: what a re-run starts from.
+#[derive(Clone, Debug)]
+pub struct Base {
+    /// The scene's path as given (recorded in the metadata, named in the command line).
+    pub scene_path: PathBuf,
+    pub scene_text: String,
+    /// The files the scene names, when they come from a recording rather than the scene's folder.
+    pub files: Option<Vec<SceneFileData>>,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub enum Status {
+    Running,
+    Done,
+    Failed(String),
+}
+
+pub struct Run {
+    pub label: String,
+    pub base: Base,
+    pub model: Model,
+    /// The `--set` overrides the run was made with.
+    pub overrides: Vec<String>,
+    /// The MCAP file it was read from or is being written to.
+    pub recording: PathBuf,
+    pub states: Vec<StateMsg>,
+    /// The states' times, for the timeline.
+    pub times: Vec<f64>,
+    pub impacts: Vec<ImpactEvent>,
+    pub impacts_s: Vec<f64>,
+    pub status: Status,
+    /// Drawn in the plots beside the run being viewed.
+    pub overlay: bool,
+    live: Option<Receiver<Live>>,
+}
+
+enum Live {
+    State(StateMsg),
+    Event(EventMsg),
+    Finished(Result<(), String>),
+}
+
+/// Hands what the recorder writes to the viewer's thread, waking it.
+struct Forward {
+    tx: Sender<Live>,
+    wake: Box<dyn Fn() + Send>,
+}
+
+impl Tap for Forward {
+    fn state(&mut self, s: &StateMsg) {
+        let _ = self.tx.send(Live::State(s.clone()));
+        (self.wake)();
+    }
+    fn event(&mut self, e: &EventMsg) {
+        let _ = self.tx.send(Live::Event(e.clone()));
+        (self.wake)();
+    }
+}
+
+/// `scene (k = 0.6, strikes = all)`: the scene's name and what was changed.
+pub fn label(model: &Model, overrides: &[String]) -> String {
+    if overrides.is_empty() {
+        return model.name.clone();
+    }
+    let short: Vec<String> = overrides
+        .iter()
+        .map(|o| {
+            let (k, v) = o.split_once('=').unwrap_or((o, ""));
+            let k = match k.trim() {
+                "contact.restitution" => "k",
+                other => other.rsplit('.').next().unwrap_or(other),
+            };
+            format!("{k} = {}", v.trim())
+        })
+        .collect();
+    format!("{} ({})", model.name, short.join(", "))
+}
+
+impl Base {
+    pub fn from_file(path: &Path) -> Result<Self, String> {
+        let scene_text = scene::read(path).map_err(|e| e.to_string())?;
+        Ok(Self { scene_path: path.to_path_buf(), scene_text, files: None })
+    }
+
+    pub fn model(&self, overrides: &[String]) -> Result<Model, String> {
+        let parsed: Vec<Override> = overrides.iter().map(|o| o.parse::<Override>()).collect::<Result<_, _>>()?;
+        let files = match &self.files {
+            Some(f) => Files::Given(f),
+            None => Files::Dir(self.scene_path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."))),
+        };
+        let source = Source { text: &self.scene_text, path: &self.scene_path, files };
+        scene::from_source(&source, &parsed).map_err(|e| e.to_string())
+    }
+}
+
+impl Run {
+    /// Reads a recording whole; a damaged one opens as far as it goes, with its warning.
+    pub fn open(path: &Path) -> Result<(Self, Option<String>), String> {
+        let rec = Recording::open(path).map_err(|e| e.to_string())?;
+        let model = rec.model().map_err(|e| e.to_string())?;
+        let (name, text) = rec.scene().ok_or_else(|| format!("{} carries no scene", path.display()))?;
+        let scene_path = rec.run_metadata("scene_path").map_or_else(|| PathBuf::from(name), PathBuf::from);
+        let files = rec.attachments.iter().filter(|a| a.media_type != crate::record::SCENE_MEDIA_TYPE).map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() }).collect();
+        let base = Base { scene_path, scene_text: text.to_string(), files: Some(files) };
+        let overrides: Vec<String> = rec.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect();
+        let impacts = rec.impacts();
+        let status = match rec.metadata.get(crate::record::METADATA_OUTCOME).and_then(|m| m.get("outcome")) {
+            Some(o) if o != "complete" => Status::Failed(o.clone()),
+            _ => Status::Done,
+        };
+        let run = Self {
+            label: label(&model, &overrides),
+            base,
+            times: rec.states.iter().map(|s| s.t_s).collect(),
+            impacts_s: impacts.iter().map(|e| e.t_s).collect(),
+            impacts,
+            states: rec.states,
+            model,
+            overrides,
+            recording: path.to_path_buf(),
+            status,
+            overlay: false,
+            live: None,
+        };
+        Ok((run, rec.warning))
+    }
+
+    /// Starts simulating `base` with `overrides` in the background, recording to
+    /// `<out>/<name>.mcap` (or `<name>-2.mcap`, … when `unique` and that exists), with `adapter`
+    /// in the metadata as `koparka run` records the one its pictures are drawn with.
+    pub fn simulate(base: Base, overrides: Vec<String>, out: &Path, unique: bool, adapter: Option<String>, wake: impl Fn() + Send + 'static) -> Result<Self, String> {
+        let model = base.model(&overrides)?;
+        let mut recording = out.join(format!("{}.mcap", model.name));
+        let mut n = 2;
+        while unique && recording.exists() {
+            recording = out.join(format!("{}-{n}.mcap", model.name));
+            n += 1;
+        }
+        let info = RecordInfo { scene_path: base.scene_path.clone(), scene_text: base.scene_text.clone(), overrides: overrides.clone(), renderer: adapter };
+        let (tx, rx) = channel();
+        let (m, path) = (model.clone(), recording.clone());
+        std::thread::Builder::new()
+            .name("koparka-sim".into())
+            .spawn(move || {
+                let wake: Box<dyn Fn() + Send> = Box::new(wake);
+                let mut tap = Forward { tx: tx.clone(), wake };
+                let result = crate::record::run_recorded(&m, &info, &path, &mut NoObserver, Some(&mut tap)).map(|_| ()).map_err(|e| e.to_string());
+                let _ = tx.send(Live::Finished(result));
+                (tap.wake)();
+            })
+            .map_err(|e| format!("cannot start the simulation: {e}"))?;
+        Ok(Self {
+            label: label(&model, &overrides),
+            base,
+            model,
+            overrides,
+            recording,
+            states: Vec::new(),
+            times: Vec::new(),
+            impacts: Vec::new(),
+            impacts_s: Vec::new(),
+            status: Status::Running,
+            overlay: false,
+            live: Some(rx),
+        })
+    }
+
+    /// Takes in what a live run has written since the last call; whether anything arrived.
+    pub fn poll(&mut self) -> bool {
+        let Some(rx) = &self.live else { return false };
+        let mut any = false;
+        while let Ok(m) = rx.try_recv() {
+            any = true;
+            match m {
+                Live::State(s) => {
+                    self.times.push(s.t_s);
+                    self.states.push(s);
+                }
+                Live::Event(e) if e.kind == EVENT_IMPACT => {
+                    self.impacts_s.push(e.t_s);
+                    self.impacts.push(e.to_impact());
+                }
+                Live::Event(_) => {}
+                Live::Finished(r) => {
+                    self.status = match r {
+                        Ok(()) => Status::Done,
+                        Err(e) => Status::Failed(e),
+                    };
+                }
+            }
+        }
+        if self.status != Status::Running {
+            self.live = None;
+        }
+        any
+    }
+
+    pub fn frame(&self, i: usize) -> Result<Option<Frame>, String> {
+        crate::frame::frame_at(&self.model, &self.states, &self.impacts, i).map_err(|e| e.to_string())
+    }
+
+    /// The state index an instant names: `impact` (just after the first impact) or seconds.
+    pub fn index_at(&self, at: PictureTime) -> Option<usize> {
+        match at {
+            PictureTime::Impact => {
+                let t = *self.impacts_s.first()?;
+                self.states.iter().position(|s| s.t_s == t && s.phase == crate::record::messages::PHASE_POST_IMPACT)
+            }
+            PictureTime::Seconds(t) => Some(self.times.partition_point(|&x| x <= t + 1e-12).saturating_sub(1)).filter(|_| !self.times.is_empty()),
+        }
+    }
+}
