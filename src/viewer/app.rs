@@ -676,7 +676,7 @@ impl App {
                     }
                 }
                 if let Some(t) = cursor_t {
-                    p.vline(VLine::new("", t).color(Color32::from_rgb(30, 30, 30)));
+                    p.vline(VLine::new("", t).color(Color32::from_rgb(255, 190, 0)).width(1.5));
                 }
                 p.pointer_coordinate()
             });
