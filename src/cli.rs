@@ -88,6 +88,48 @@ pub enum Command {
         #[arg(long)]
         verbose: bool,
     },
+    /// Plot recordings against time as a PNG figure: one curve per recording (and per joint),
+    /// legend from each run's restitution and overrides, impacts dashed.
+    Plot {
+        #[arg(required = true)]
+        recordings: Vec<PathBuf>,
+        /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension` or `energy`.
+        #[arg(long, default_value = "phidot")]
+        quantity: String,
+        /// A link's name (`boom`, `arm`, `bucket`, …) or `all`.
+        #[arg(long, default_value = "all")]
+        joint: String,
+        /// Time from each run's first impact.
+        #[arg(long)]
+        from_impact: bool,
+        /// Show this many seconds from (a twentieth before) the first impact.
+        #[arg(long, value_name = "SECONDS")]
+        window: Option<f64>,
+        /// The figure's title (default: the scenes and the quantity).
+        #[arg(long)]
+        title: Option<String>,
+        /// Figure size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1200x750", value_parser = parse_size)]
+        size: (u32, u32),
+        /// The PNG to write.
+        #[arg(short = 'o', long = "output", value_name = "PNG")]
+        output: PathBuf,
+    },
+    /// Run the paper's cases a, b, c at k = 0.6, 0.8, 1.0 and draw its Figures 4–12 (φ̇ of the
+    /// bucket, arm and boom after the impact) with an index comparing them with the paper.
+    PaperFigures {
+        #[arg(long, value_name = "DIR", default_value = "figures")]
+        out: PathBuf,
+        /// Shorten every run to this many seconds (the default is each scene's 0.1 s).
+        #[arg(long, value_name = "SECONDS")]
+        duration: Option<f64>,
+        /// The time after the impact each figure shows.
+        #[arg(long, value_name = "SECONDS", default_value = "0.03")]
+        window: f64,
+        /// Figure size, WIDTHxHEIGHT.
+        #[arg(long, default_value = "1200x750", value_parser = parse_size)]
+        size: (u32, u32),
+    },
     /// Export a recording's /state time series.
     Export {
         recording: PathBuf,

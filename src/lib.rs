@@ -9,9 +9,11 @@
 
 pub mod cli;
 pub mod collision;
+pub mod figures;
 pub mod frame;
 pub mod geometry;
 pub mod model;
+pub mod plot;
 pub mod record;
 pub mod render;
 pub mod scene;

@@ -54,6 +54,18 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
         Command::Render { input, at, size, camera, output, verbose } => render(&input, &at, size, &camera, &output, verbose),
+        Command::Plot { recordings, quantity, joint, from_impact, window, title, size, output } => plot(&recordings, &quantity, &joint, from_impact, window, title, size, &output),
+        Command::PaperFigures { out, duration, window, size } => {
+            if duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) || !(window.is_finite() && window > 0.0) {
+                anyhow::bail!("--duration and --window are positive numbers of seconds");
+            }
+            let w = koparka::figures::make(&out, duration, window, size)?;
+            for f in &w.figures {
+                println!("{}", f.display());
+            }
+            println!("{} ({} recordings in {})", w.index.display(), w.recordings.len(), out.join("recordings").display());
+            Ok(())
+        }
         Command::View { input, overrides, out, screenshot, at, size, camera, verbose } => {
             let at: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
             if size.0 == 0 || size.1 == 0 || size.0 > render::MAX_SIDE || size.1 > render::MAX_SIDE {
@@ -176,6 +188,36 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     }
     let frame = m.frame(&model)?;
     Ok((model, frame, first))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn plot(paths: &[std::path::PathBuf], quantity: &str, joint: &str, from_impact: bool, window: Option<f64>, title: Option<String>, (w, h): (u32, u32), output: &Path) -> Result<()> {
+    use koparka::series::Quantity;
+    let quantity = match quantity {
+        "phidot" => Quantity::PhiDot,
+        "phi" => Quantity::Phi,
+        "cylinder-force" => Quantity::CylinderForce,
+        "cylinder-extension" => Quantity::CylinderExtension,
+        "energy" => Quantity::Energy,
+        q => anyhow::bail!("--quantity {q}: give phidot, phi, cylinder-force, cylinder-extension or energy"),
+    };
+    if window.is_some_and(|w| !(w.is_finite() && w > 0.0)) {
+        anyhow::bail!("--window is a positive number of seconds");
+    }
+    let mut runs = Vec::new();
+    for p in paths {
+        let rec = Recording::open(p)?;
+        if let Some(w) = &rec.warning {
+            eprintln!("warning: {w}");
+        }
+        runs.push(koparka::plot::PlotRun::from_recording(&rec).with_context(|| format!("reading {}", p.display()))?);
+    }
+    let choice = koparka::plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
+    let figure = koparka::plot::figure(&runs, &choice)?;
+    let drawn = koparka::plot::draw(&figure, w, h)?;
+    koparka::plot::save(&drawn, output)?;
+    println!("{}: {} curves, {}×{}", output.display(), figure.series.len(), w, h);
+    Ok(())
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {
