@@ -59,7 +59,8 @@ pub fn curves(model: &Model, states: &[StateMsg], quantity: Quantity, max_points
         Quantity::CylinderForce => per_link(|s| &s.cylinder_force_n, 1e-3),
         Quantity::CylinderExtension => per_link(|s| &s.cylinder_extension_m, 1e3),
         Quantity::Energy => {
-            let terms: [(&str, fn(&StateMsg) -> f64); 8] = [
+            type Term = (&'static str, fn(&StateMsg) -> f64);
+            let terms: [Term; 8] = [
                 ("kinetic", |s| s.kinetic_j),
                 ("gravity", |s| s.gravity_j),
                 ("springs", |s| s.spring_j),
@@ -78,7 +79,7 @@ pub fn curves(model: &Model, states: &[StateMsg], quantity: Quantity, max_points
 fn thin(states: &[StateMsg], max_points: usize, value: impl Fn(&StateMsg) -> Option<f64>) -> Vec<[f64; 2]> {
     let step = states.len().div_ceil(max_points.max(2)).max(1);
     let mut out: Vec<[f64; 2]> = states.iter().step_by(step).filter_map(|s| Some([s.t_s, value(s)?])).collect();
-    if let Some(last) = states.last().filter(|_| (states.len() - 1) % step != 0)
+    if let Some(last) = states.last().filter(|_| !(states.len() - 1).is_multiple_of(step))
         && let Some(v) = value(last)
     {
         out.push([last.t_s, v]);

@@ -80,6 +80,9 @@ impl Script {
     }
 }
 
+/// A screenshot as the painter hands it back, and where it goes.
+pub type Shot = (PathBuf, Arc<egui::ColorImage>);
+
 /// The device the window draws with, and the 3D view's texture on it.
 pub struct Gpu {
     state: egui_wgpu::RenderState,
@@ -168,7 +171,7 @@ pub struct App {
     /// A screenshot asked for by key or button: where it goes.
     pub screenshot_to: Option<PathBuf>,
     /// A finished screenshot handed back by the painter, and where it goes.
-    pub shot: Arc<Mutex<Option<(PathBuf, Arc<egui::ColorImage>)>>>,
+    pub shot: Arc<Mutex<Option<Shot>>>,
     pub gpu: Option<Gpu>,
     browser: Option<Browser>,
     wake: Option<egui::Context>,

@@ -119,11 +119,10 @@ impl Timeline {
         let end = times[times.len() - 1];
         self.clock_s += self.speed * wall_s;
         match self.loop_s {
-            Some((a, b)) if b > a => {
-                if self.clock_s > b || self.clock_s < a {
-                    self.clock_s = a + (self.clock_s - a).rem_euclid(b - a);
-                }
+            Some((a, b)) if b > a && (self.clock_s > b || self.clock_s < a) => {
+                self.clock_s = a + (self.clock_s - a).rem_euclid(b - a);
             }
+            Some((a, b)) if b > a => {}
             _ if self.clock_s >= end => {
                 self.clock_s = end;
                 self.playing = false;

@@ -130,7 +130,7 @@ impl Shell {
                 return self.fail(el, anyhow!(e));
             }
             if self.started.elapsed() > SCRIPT_TIMEOUT {
-                return self.fail(el, anyhow!("no picture within {} s", SCRIPT_TIMEOUT.as_secs()));
+                self.fail(el, anyhow!("no picture within {} s", SCRIPT_TIMEOUT.as_secs()));
             }
         }
     }
