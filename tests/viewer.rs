@@ -268,10 +268,45 @@ fn tempdir(name: &str) -> PathBuf {
 
 #[test]
 fn a_recorded_run_gives_each_state_as_a_frame_with_its_impact() {
-    let (rec, _) = Run::open(&example()).unwrap();
+    let (rec, _) = Run::open(&example(), u64::MAX, || {}).unwrap();
     let i = rec.index_at(PictureTime::Impact).unwrap();
     let f = rec.frame(i).unwrap().unwrap();
     let c = f.contact.expect("the post-impact state carries its impact");
     assert!(c.impulse_n_s > 0.0);
     assert_eq!(rec.frame(rec.states.len()).unwrap(), None);
+}
+
+#[test]
+fn a_large_recording_opens_at_once_from_its_index_and_fills_in() {
+    let full = koparka::record::Recording::open(&example()).unwrap();
+    // Every file is "large" here: it opens from its summary's indexes.
+    let (mut run, warning) = Run::open(&example(), 0, || {}).unwrap();
+    assert_eq!(warning, None);
+    assert_eq!(run.status, Status::Loading);
+    assert_eq!(run.states.len(), 1, "the first state, read through the chunk index");
+    assert!(run.states[0] == full.states[0]);
+    assert_eq!(run.model.name, "krajewski2012_case_a", "the scene, read through the attachment index");
+    assert_eq!(run.overrides, ["recording.interval_s=2e-4"], "the metadata, through the metadata index");
+    assert!(run.frame(0).unwrap().is_some(), "a frame to show at once");
+    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+    while run.busy() && std::time::Instant::now() < deadline {
+        run.poll();
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    assert_eq!(run.status, Status::Done);
+    assert!(run.states == full.states);
+    assert_eq!(run.impacts_s, full.impacts().iter().map(|e| e.t_s).collect::<Vec<_>>());
+}
+
+#[test]
+fn a_cut_recording_is_read_whole_as_far_as_it_goes_instead() {
+    let dir = tempdir("cut");
+    let bytes = std::fs::read(example()).unwrap();
+    let cut = dir.join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    // No footer, so no index: read in the foreground, with the reader's warning.
+    let (run, warning) = Run::open(&cut, 0, || {}).unwrap();
+    assert_eq!(run.status, Status::Done);
+    assert!(run.states.len() > 1);
+    assert!(warning.is_some_and(|w| w.contains("incomplete")));
 }

@@ -117,7 +117,7 @@ fn the_window_shows_the_machine_as_drawn_off_screen_and_a_recording_as_its_scene
     let recording = out.join("krajewski2012_case_a.mcap");
     let rec = Recording::open(&recording).unwrap();
     let model = rec.model().unwrap();
-    let (run, _) = Run::open(&recording).unwrap();
+    let (run, _) = Run::open(&recording, u64::MAX, || {}).unwrap();
     let i = run.index_at(PictureTime::Impact).unwrap();
     let frame = frame_at(&model, &rec.states, &rec.impacts(), i).unwrap().unwrap();
     let camera = Camera::new(View::Side, &frame, rect[2], rect[3]);

@@ -8,7 +8,7 @@ mod writer;
 
 use std::path::{Path, PathBuf};
 
-pub use reader::{AttachmentInfo, ChannelInfo, Recording, seek_state};
+pub use reader::{AttachmentInfo, ChannelInfo, Recording, preview, seek_state};
 pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, Tap, output_interval};
 
 use crate::frame::Frame;

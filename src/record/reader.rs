@@ -205,9 +205,18 @@ fn frame(bytes: &[u8], off: usize) -> Option<(u8, &[u8], usize)> {
     Some((head[0], bytes.get(start..end)?, end))
 }
 
-/// The last `/state` at or before `t_s`, found through the summary's chunk index: only the
-/// footer, the summary section and one chunk are read from the file.
-pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
+/// A complete file's summary section: where its chunks, attachments and metadata are.
+struct Summary {
+    file: std::fs::File,
+    start: u64,
+    chunks: Vec<mcap::records::ChunkIndex>,
+    attachments: Vec<mcap::records::AttachmentIndex>,
+    metadata: Vec<mcap::records::MetadataIndex>,
+    state_channel: Option<u16>,
+}
+
+/// Reads the footer and the summary section it points to, and nothing else.
+fn summary(path: &Path) -> Result<Summary, RecordError> {
     let io = |source| RecordError::Read { path: path.to_path_buf(), source };
     let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
     let mut f = std::fs::File::open(path).map_err(io)?;
@@ -228,27 +237,79 @@ pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
     if summary_start == 0 || summary_start > summary_end {
         return Err(bad(summary_end, "the footer points to no summary section"));
     }
-    let mut summary = vec![0u8; (summary_end - summary_start) as usize];
+    let mut bytes = vec![0u8; (summary_end - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start)).map_err(io)?;
-    f.read_exact(&mut summary).map_err(io)?;
-    let mut chunks = Vec::new();
-    let mut state_channel = None;
+    f.read_exact(&mut bytes).map_err(io)?;
+    let mut out = Summary { file: f, start: summary_start, chunks: Vec::new(), attachments: Vec::new(), metadata: Vec::new(), state_channel: None };
     let mut schema_names = BTreeMap::new();
     let mut off = 0;
-    while let Some((op, body, next)) = frame(&summary, off) {
+    while let Some((op, body, next)) = frame(&bytes, off) {
         match mcap::parse_record(op, body) {
-            Ok(Record::ChunkIndex(ci)) => chunks.push(ci),
+            Ok(Record::ChunkIndex(ci)) => out.chunks.push(ci),
+            Ok(Record::AttachmentIndex(a)) => out.attachments.push(a),
+            Ok(Record::MetadataIndex(m)) => out.metadata.push(m),
             Ok(Record::Schema { header, .. }) => {
                 schema_names.insert(header.id, header.name);
             }
-            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => {
-                state_channel = Some(c.id)
-            }
+            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => out.state_channel = Some(c.id),
             Ok(_) => {}
             Err(e) => return Err(bad(summary_start + off as u64, &format!("unreadable summary record: {e}"))),
         }
         off = next;
     }
+    Ok(out)
+}
+
+impl Summary {
+    /// The one record at `offset`, `length` bytes long, inside the data section.
+    fn record_at(&mut self, path: &Path, offset: u64, length: u64) -> Result<Vec<u8>, RecordError> {
+        let bad = |what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
+        if length > MAX_CHUNK_BYTES || offset.saturating_add(length) > self.start {
+            return Err(bad("the index points outside the data section"));
+        }
+        let mut buf = vec![0u8; length as usize];
+        self.file.seek(SeekFrom::Start(offset)).map_err(|source| RecordError::Read { path: path.to_path_buf(), source })?;
+        self.file.read_exact(&mut buf).map_err(|source| RecordError::Read { path: path.to_path_buf(), source })?;
+        Ok(buf)
+    }
+}
+
+/// A complete recording's scene, attachments, metadata and first state, read through its
+/// summary section's indexes without reading its chunks of states: a file of any size opens at
+/// once. Its `states` hold that first state only, and `complete` is false until the whole file is read.
+pub fn preview(path: &Path) -> Result<Recording, RecordError> {
+    let mut sum = summary(path)?;
+    let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
+    for a in std::mem::take(&mut sum.attachments) {
+        let bytes = sum.record_at(path, a.offset, a.length)?;
+        if let Some((op, body, _)) = frame(&bytes, 0)
+            && let Ok(Record::Attachment { header, data, .. }) = mcap::parse_record(op, body)
+        {
+            rec.attachments.push(AttachmentInfo { name: header.name, media_type: header.media_type, data: data.into_owned() });
+        }
+    }
+    for m in std::mem::take(&mut sum.metadata) {
+        let bytes = sum.record_at(path, m.offset, m.length)?;
+        if let Some((op, body, _)) = frame(&bytes, 0)
+            && let Ok(Record::Metadata(m)) = mcap::parse_record(op, body)
+        {
+            rec.metadata.insert(m.name, m.metadata);
+        }
+    }
+    rec.states.push(state_from(path, &mut sum, 0.0)?);
+    Ok(rec)
+}
+
+/// The last `/state` at or before `t_s`, found through the summary's chunk index: only the
+/// footer, the summary section and one chunk are read from the file.
+pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
+    state_from(path, &mut summary(path)?, t_s)
+}
+
+fn state_from(path: &Path, sum: &mut Summary, t_s: f64) -> Result<StateMsg, RecordError> {
+    let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
+    let summary_start = sum.start;
+    let (chunks, state_channel) = (&sum.chunks, sum.state_channel);
     let channel = state_channel.ok_or_else(|| bad(summary_start, "no /state channel in the summary"))?;
     let t = super::foxglove::time_ns(t_s);
     // The last chunk that starts at or before t (chunks hold messages in time order).
@@ -257,17 +318,13 @@ pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
         .filter(|c| c.message_start_time <= t && c.message_index_offsets.contains_key(&channel))
         .max_by_key(|c| c.message_start_time)
         .ok_or_else(|| bad(summary_start, "no /state message at or before that time"))?;
-    if ci.chunk_length > MAX_CHUNK_BYTES || ci.chunk_start_offset.saturating_add(ci.chunk_length) > summary_start {
-        return Err(bad(ci.chunk_start_offset, "the chunk index points outside the data section"));
-    }
-    let mut chunk = vec![0u8; ci.chunk_length as usize];
-    f.seek(SeekFrom::Start(ci.chunk_start_offset)).map_err(io)?;
-    f.read_exact(&mut chunk).map_err(io)?;
-    let (op, body, _) = frame(&chunk, 0).ok_or_else(|| bad(ci.chunk_start_offset, "the indexed chunk is cut off"))?;
+    let (start, length) = (ci.chunk_start_offset, ci.chunk_length);
+    let chunk = sum.record_at(path, start, length)?;
+    let (op, body, _) = frame(&chunk, 0).ok_or_else(|| bad(start, "the indexed chunk is cut off"))?;
     let Ok(Record::Chunk { header, data }) = mcap::parse_record(op, body) else {
-        return Err(bad(ci.chunk_start_offset, "the index points at something other than a chunk"));
+        return Err(bad(start, "the index points at something other than a chunk"));
     };
-    let inner = unpack(&header, &data).map_err(|e| bad(ci.chunk_start_offset, &e))?;
+    let inner = unpack(&header, &data).map_err(|e| bad(start, &e))?;
     let mut best = None;
     let mut off = 0;
     while let Some((op, body, next)) = frame(&inner, off) {
@@ -275,9 +332,9 @@ pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
             && header.channel_id == channel
             && header.log_time <= t
         {
-            best = Some(StateMsg::decode(&data[..]).map_err(|e| bad(ci.chunk_start_offset, &format!("a /state message does not decode: {e}")))?);
+            best = Some(StateMsg::decode(&data[..]).map_err(|e| bad(start, &format!("a /state message does not decode: {e}")))?);
         }
         off = next;
     }
-    best.ok_or_else(|| bad(ci.chunk_start_offset, "no /state message at or before that time"))
+    best.ok_or_else(|| bad(start, "no /state message at or before that time"))
 }

@@ -236,7 +236,7 @@ impl App {
                 let overrides = if self.runs.is_empty() { self.options.overrides.clone() } else { Vec::new() };
                 Base::from_file(path).and_then(|base| Run::simulate(base, overrides, &self.options.out, false, self.adapter(), self.waker())).map(|r| (r, None))
             }
-            Ok(Kind::Recording) => Run::open(path),
+            Ok(Kind::Recording) => Run::open(path, super::runs::PREVIEW_ABOVE_BYTES, self.waker()),
             Err(e) => Err(e),
         };
         match result {
@@ -323,7 +323,7 @@ impl App {
                 }
             });
         }
-        let live = self.runs.iter().any(|r| r.status == Status::Running);
+        let live = self.runs.iter().any(Run::busy);
         if self.timeline.playing || moved || live || self.script.is_some() {
             ctx.request_repaint();
         }
@@ -400,7 +400,7 @@ impl App {
         let Some(script) = &mut self.script else { return };
         let Some(run) = self.runs.get(self.active) else { return };
         match script.stage {
-            Stage::Waiting if run.status != Status::Running => {
+            Stage::Waiting if !run.busy() => {
                 if let Status::Failed(e) = &run.status {
                     self.message = Some((format!("the run failed: {e}"), true));
                 }
@@ -553,6 +553,7 @@ impl App {
                 ui.checkbox(&mut r.overlay, "").on_hover_text("overlay in the plots");
                 let status = match &r.status {
                     Status::Running => format!(" (running, {} states)", r.states.len()),
+                    Status::Loading => " (reading…)".into(),
                     Status::Done => String::new(),
                     Status::Failed(_) => " (failed)".into(),
                 };

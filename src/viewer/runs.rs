@@ -22,7 +22,10 @@ pub struct Base {
 
 #[derive(Clone, Debug, PartialEq)]
 pub enum Status {
+    /// Simulating; its states arrive as they are recorded.
     Running,
+    /// A large recording shown from its index (its first state) while the rest is read.
+    Loading,
     Done,
     Failed(String),
 }
@@ -50,7 +53,11 @@ enum Live {
     State(StateMsg),
     Event(EventMsg),
     Finished(Result<(), String>),
+    Loaded(Result<Box<Recording>, String>),
 }
+
+/// Recordings larger than this open from their index first and are read in the background.
+pub const PREVIEW_ABOVE_BYTES: u64 = 16 << 20;
 
 /// Hands what the recorder writes to the viewer's thread, waking it.
 struct Forward {
@@ -106,35 +113,68 @@ impl Base {
 }
 
 impl Run {
-    /// Reads a recording whole; a damaged one opens as far as it goes, with its warning.
-    pub fn open(path: &Path) -> Result<(Self, Option<String>), String> {
+    /// Reads a recording whole; a damaged one opens as far as it goes, with its warning. One
+    /// larger than `preview_above` bytes opens at once from its index (scene and first state) and
+    /// is read in the background, `wake` called when it is in.
+    pub fn open(path: &Path, preview_above: u64, wake: impl Fn() + Send + 'static) -> Result<(Self, Option<String>), String> {
+        let big = std::fs::metadata(path).map(|m| m.len() > preview_above).unwrap_or(false);
+        if big && let Ok(rec) = crate::record::preview(path) {
+            let mut run = Self::from_recording(rec, Status::Loading)?;
+            let (tx, rx) = channel();
+            let p = path.to_path_buf();
+            std::thread::Builder::new()
+                .name("koparka-read".into())
+                .spawn(move || {
+                    let _ = tx.send(Live::Loaded(Recording::open(&p).map(Box::new).map_err(|e| e.to_string())));
+                    wake();
+                })
+                .map_err(|e| format!("cannot start reading {}: {e}", path.display()))?;
+            run.live = Some(rx);
+            return Ok((run, None));
+        }
         let rec = Recording::open(path).map_err(|e| e.to_string())?;
+        let warning = rec.warning.clone();
+        Ok((Self::from_recording(rec, Status::Done)?, warning))
+    }
+
+    fn from_recording(rec: Recording, status: Status) -> Result<Self, String> {
+        let path = rec.path.clone();
         let model = rec.model().map_err(|e| e.to_string())?;
         let (name, text) = rec.scene().ok_or_else(|| format!("{} carries no scene", path.display()))?;
         let scene_path = rec.run_metadata("scene_path").map_or_else(|| PathBuf::from(name), PathBuf::from);
         let files = rec.attachments.iter().filter(|a| a.media_type != crate::record::SCENE_MEDIA_TYPE).map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() }).collect();
         let base = Base { scene_path, scene_text: text.to_string(), files: Some(files) };
         let overrides: Vec<String> = rec.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect();
-        let impacts = rec.impacts();
-        let status = match rec.metadata.get(crate::record::METADATA_OUTCOME).and_then(|m| m.get("outcome")) {
-            Some(o) if o != "complete" => Status::Failed(o.clone()),
-            _ => Status::Done,
-        };
-        let run = Self {
+        let mut run = Self {
             label: label(&model, &overrides),
             base,
-            times: rec.states.iter().map(|s| s.t_s).collect(),
-            impacts_s: impacts.iter().map(|e| e.t_s).collect(),
-            impacts,
-            states: rec.states,
             model,
             overrides,
-            recording: path.to_path_buf(),
+            recording: path,
+            states: Vec::new(),
+            times: Vec::new(),
+            impacts: Vec::new(),
+            impacts_s: Vec::new(),
             status,
             overlay: false,
             live: None,
         };
-        Ok((run, rec.warning))
+        run.take_states(rec);
+        Ok(run)
+    }
+
+    /// The recording's states and impacts, and its outcome when it is the whole file.
+    fn take_states(&mut self, rec: Recording) {
+        self.impacts = rec.impacts();
+        self.impacts_s = self.impacts.iter().map(|e| e.t_s).collect();
+        self.times = rec.states.iter().map(|s| s.t_s).collect();
+        self.states = rec.states;
+        if self.status != Status::Loading {
+            self.status = match rec.metadata.get(crate::record::METADATA_OUTCOME).and_then(|m| m.get("outcome")) {
+                Some(o) if o != "complete" => Status::Failed(o.clone()),
+                _ => Status::Done,
+            };
+        }
     }
 
     /// Starts simulating `base` with `overrides` in the background, recording to
@@ -179,7 +219,7 @@ impl Run {
 
     /// Takes in what a live run has written since the last call; whether anything arrived.
     pub fn poll(&mut self) -> bool {
-        let Some(rx) = &self.live else { return false };
+        let Some(rx) = self.live.take() else { return false };
         let mut any = false;
         while let Ok(m) = rx.try_recv() {
             any = true;
@@ -199,12 +239,22 @@ impl Run {
                         Err(e) => Status::Failed(e),
                     };
                 }
+                Live::Loaded(Ok(rec)) => {
+                    self.status = Status::Done;
+                    self.take_states(*rec);
+                }
+                Live::Loaded(Err(e)) => self.status = Status::Failed(e),
             }
         }
-        if self.status != Status::Running {
-            self.live = None;
+        if self.busy() {
+            self.live = Some(rx);
         }
         any
+    }
+
+    /// Still simulating or reading.
+    pub fn busy(&self) -> bool {
+        matches!(self.status, Status::Running | Status::Loading)
     }
 
     pub fn frame(&self, i: usize) -> Result<Option<Frame>, String> {
