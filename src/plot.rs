@@ -145,11 +145,18 @@ pub fn draw(fig: &Figure, width: u32, height: u32) -> Result<Drawn, PlotError> {
                 .filter(|(_, p)| p[1].is_finite())
                 .map(|(_, p)| (p[0], p[1]))
                 .collect();
-            chart
-                .draw_series(LineSeries::new(pts, ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: stroke }))
-                .map_err(|e| err(&e))?
+            let style = ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: stroke };
+            // Past the palette's eight colours, curves are dashed: a second run's terms stay apart.
+            let dashed = (i / 8) % 2 == 1;
+            let drawn = if dashed {
+                chart.draw_series(DashedLineSeries::new(pts, px(9.0), px(5.0), style)).map_err(|e| err(&e))?
+            } else {
+                chart.draw_series(LineSeries::new(pts, style)).map_err(|e| err(&e))?
+            };
+            let (a, b) = if dashed { ((0, 8), (13, 22)) } else { ((0, 11), (11, 22)) };
+            drawn
                 .label(s.label.clone())
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], ShapeStyle { color: c.to_rgba(), filled: false, stroke_width: stroke }));
+                .legend(move |(x, y)| EmptyElement::at((x, y)) + PathElement::new(vec![(a.0, 0), (a.1, 0)], style) + PathElement::new(vec![(b.0, 0), (b.1, 0)], style));
         }
         chart
             .configure_series_labels()
