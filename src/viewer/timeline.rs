@@ -52,7 +52,8 @@ impl Timeline {
             return;
         }
         self.cursor = times.partition_point(|&x| x <= t).saturating_sub(1);
-        self.clock_s = t.clamp(times[0], times[times.len() - 1]);
+        // Not `clamp`, which panics on the NaN a damaged recording's times could hold.
+        self.clock_s = t.max(times[0]).min(times[times.len() - 1]);
     }
 
     /// The state just after impact `i` (its post-impact state), and selects that impact.
