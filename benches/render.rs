@@ -50,9 +50,32 @@ fn main() {
     }
     let encode = t.elapsed().as_secs_f64();
 
+    // As a picture sequence would be made: each frame's PNG encoded on another thread while the
+    // next one is drawn.
+    let t = Instant::now();
+    let (tx, rx) = std::sync::mpsc::sync_channel::<image::RgbaImage>(2);
+    let encoder = std::thread::spawn(move || {
+        let mut n = 0usize;
+        for p in rx {
+            let mut out = std::io::Cursor::new(Vec::new());
+            p.write_to(&mut out, image::ImageFormat::Png).unwrap_or_else(|e| panic!("{e}"));
+            n += out.get_ref().len();
+        }
+        n
+    });
+    for ((m, c), f) in scenes.iter().zip(&frames) {
+        let mut p = renderer.draw(m, c, w, h).unwrap_or_else(|e| panic!("{e}"));
+        text::caption(&mut p, &render::caption(&model, f, None));
+        text::legend(&mut p, "cylinder extension [mm]", "-2", "+2", render::meshes::diverging);
+        let _ = tx.send(p);
+    }
+    drop(tx);
+    let _ = encoder.join();
+    let pipelined = t.elapsed().as_secs_f64() + build;
+
     let tris = scenes.iter().map(|(m, _)| m.triangles()).sum::<usize>() / n;
     println!("koparka render benchmark: {n} side views of case a at {w}×{h} on {} (~{tris} triangles each)", renderer.adapter);
-    let line = |what: &str, s: f64| println!("  {what:<22} {:>7.1} frames/s ({:.1} ms each)", n as f64 / s, 1e3 * s / n as f64);
+    let line = |what: &str, s: f64| println!("  {what:<28} {:>7.1} frames/s ({:.1} ms each)", n as f64 / s, 1e3 * s / n as f64);
     line("meshes:", build);
     line("draw + read back:", draw);
     line("caption + legend:", overlay);
@@ -60,4 +83,5 @@ fn main() {
     line("PNG encoding:", encode);
     println!("  PNG size: {} kB each", bytes / n / 1024);
     line("together:", build + draw + overlay + encode);
+    line("together, PNG on a thread:", pipelined);
 }
