@@ -82,9 +82,22 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
     let recording = out.join(format!("{}.mcap", model.name));
     let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect(), renderer: None };
-    // The device first: a machine that cannot draw says so before the run, and the recording
-    // names the adapter its pictures were drawn with.
-    let renderer = if model.pictures.is_empty() { None } else { Some(Renderer::new().context("opening the renderer for the scene's pictures")?) };
+    // The device first, so the recording names the adapter its pictures are drawn with. A
+    // machine that cannot draw still simulates and records; it says so before the run and in
+    // the summary, and the run is no less complete.
+    let mut not_drawn = None;
+    let renderer = if model.pictures.is_empty() {
+        None
+    } else {
+        match Renderer::new() {
+            Ok(r) => Some(r),
+            Err(e) => {
+                eprintln!("warning: the scene's pictures will not be drawn: {e}");
+                not_drawn = Some(e.to_string());
+                None
+            }
+        }
+    };
     let mut info = info;
     if let Some(r) = &renderer {
         info.renderer = Some(r.adapter.clone());
@@ -99,6 +112,7 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let mut summary = Summary::new(&path.display().to_string(), &model, &run);
     summary.recording = Some(recording.display().to_string());
     summary.pictures = pictures.iter().map(|p| p.display().to_string()).collect();
+    summary.pictures_not_drawn = not_drawn;
     print!("{}", summary.to_text(&model));
     if let Some(file) = summary_path {
         std::fs::write(file, summary.to_json() + "\n").with_context(|| format!("writing the summary to {}", file.display()))?;

@@ -26,6 +26,9 @@ pub struct Summary {
     pub recording: Option<String>,
     /// The pictures drawn of it.
     pub pictures: Vec<String>,
+    /// Why the scene's pictures were not drawn (no graphics adapter), when they were not.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pictures_not_drawn: Option<String>,
 }
 
 /// An impact as the summary gives it: the event, with its obstacle's name and the jump of `φ̇`.
@@ -94,6 +97,7 @@ impl Summary {
             },
             recording: None,
             pictures: Vec::new(),
+            pictures_not_drawn: None,
         }
     }
 
@@ -163,6 +167,9 @@ impl Summary {
         }
         for p in &self.pictures {
             let _ = writeln!(s, "  picture {p}");
+        }
+        if let Some(why) = &self.pictures_not_drawn {
+            let _ = writeln!(s, "  pictures NOT drawn: {why}");
         }
         s
     }

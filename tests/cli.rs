@@ -147,3 +147,22 @@ fn every_bundled_scene_passes_check() {
     assert_eq!(text(&o).matches(": ok").count(), args.len() - 1);
     assert!(scenes_dir().join("trench.obj").exists());
 }
+
+#[test]
+fn without_a_graphics_adapter_run_still_records_and_says_why_there_are_no_pictures() {
+    // A backend this build has not got: wgpu finds no adapter, as on a machine without Mesa.
+    let without = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_koparka")).args(args).env("WGPU_BACKEND", "metal").current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let (json, out) = (temp("nogpu.json"), temp("nogpu"));
+    let o = without(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("krajewski2012_case_a.mcap").exists(), "the run is recorded");
+    assert!(text(&o).contains("pictures NOT drawn") && text(&o).contains("mesa-vulkan-drivers"), "{}", text(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["pictures"].as_array().map(Vec::len), Some(0));
+    assert!(v["pictures_not_drawn"].as_str().is_some_and(|w| w.contains("no graphics adapter")));
+    // Asking for a picture itself is an error naming the package.
+    let png = temp("nogpu.png");
+    let o = without(&["render", "recordings/example_case_a.mcap", "-o", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("mesa-vulkan-drivers") && !png.exists(), "{}", text(&o));
+}
