@@ -1,18 +1,14 @@
 //! Figures: a plot's curves land on the pixels its data says, `koparka plot` draws recordings as asked and refuses what it cannot, and `paper-figures` writes the nine figures and their index.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
 use std::process::Command;
 
 use koparka::plot::{self, Choice, Figure, PlotRun, Series};
 use koparka::record::Recording;
 use koparka::series::Quantity;
 
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("koparka-figures-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// Whether a pixel of the series' colour lies within `reach` rows of `(x, y)` in column `x`: a
 /// pixel that is the colour blended over white by at least 30 % (lines are antialiased), and not
@@ -117,7 +113,7 @@ fn koparka(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn koparka_plot_writes_the_figure_asked_for_and_refuses_the_rest() {
-    let dir = tempdir("cli");
+    let dir = common::tempdir("figures-test-cli");
     let png = dir.join("f.png");
     let out = koparka(&["plot", "recordings/example_case_a.mcap", "--quantity", "cylinder-force", "--from-impact", "--window", "0.02", "--size", "800x500", "-o", &png.display().to_string()]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -141,7 +137,7 @@ fn koparka_plot_writes_the_figure_asked_for_and_refuses_the_rest() {
 
 #[test]
 fn paper_figures_on_a_short_run_writes_the_nine_figures_and_their_index() {
-    let dir = tempdir("paper");
+    let dir = common::tempdir("figures-test-paper");
     let w = koparka::figures::make(&dir, Some(0.02), 0.01, (600, 400)).unwrap();
     assert_eq!(w.recordings.len(), 9);
     assert_eq!(w.figures.len(), 9);

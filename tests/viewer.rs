@@ -177,7 +177,7 @@ fn frame(ctx: &egui::Context, app: &mut App, time: f64, keys: &[Key]) {
 
 #[test]
 fn keys_drive_the_timeline_in_the_ui() {
-    let dir = tempdir("keys");
+    let dir = common::tempdir("viewer-test-keys");
     let mut app = app(&dir);
     app.open(&example());
     assert!(app.message.as_ref().is_some_and(|m| !m.1), "{:?}", app.message);
@@ -214,7 +214,7 @@ fn keys_drive_the_timeline_in_the_ui() {
 
 #[test]
 fn a_rerun_from_the_edit_panel_is_recorded_with_its_overrides() {
-    let dir = tempdir("rerun");
+    let dir = common::tempdir("viewer-test-rerun");
     let mut app = app(&dir);
     app.open(&example());
     let edits = app.edits.as_mut().unwrap();
@@ -242,7 +242,7 @@ fn a_rerun_from_the_edit_panel_is_recorded_with_its_overrides() {
 
 #[test]
 fn a_file_that_is_neither_scene_nor_recording_is_refused_in_the_window() {
-    let dir = tempdir("bad");
+    let dir = common::tempdir("viewer-test-bad");
     let bad = dir.join("noise.bin");
     std::fs::write(&bad, [0u8, 159, 146, 150, 255, 1, 2, 3]).unwrap();
     let mut app = app(&dir);
@@ -259,12 +259,6 @@ fn a_file_that_is_neither_scene_nor_recording_is_refused_in_the_window() {
     frame(&egui::Context::default(), &mut app, 0.0, &[Key::Space]);
 }
 
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("koparka-viewer-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 #[test]
 fn a_recorded_run_gives_each_state_as_a_frame_with_its_impact() {
@@ -300,7 +294,7 @@ fn a_large_recording_opens_at_once_from_its_index_and_fills_in() {
 
 #[test]
 fn a_cut_recording_is_read_whole_as_far_as_it_goes_instead() {
-    let dir = tempdir("cut");
+    let dir = common::tempdir("viewer-test-cut");
     let bytes = std::fs::read(example()).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();

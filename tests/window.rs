@@ -20,12 +20,6 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("koparka-window-test-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
 
 /// `koparka ARGS` on the display there is, or on a fresh Xvfb through `xvfb-run` when there is
 /// none; one at a time, since two `xvfb-run -a` starting together can pick the same display.
@@ -94,7 +88,7 @@ fn share_differing(a: &image::RgbaImage, b: &image::RgbaImage, what: &str, out: 
 
 #[test]
 fn the_window_shows_the_machine_as_drawn_off_screen_and_a_recording_as_its_scene() {
-    let out = tempdir("screens");
+    let out = common::tempdir("window-test-screens");
     let scene = root().join("scenes/krajewski2012_case_a.toml");
     let (shot, rect) = screenshot(&scene, &out, "scene.png");
     let view = crop(&shot, rect);
@@ -126,7 +120,7 @@ fn the_window_shows_the_machine_as_drawn_off_screen_and_a_recording_as_its_scene
     assert!(share <= BUDGET, "the window's 3D view differs from the off-screen picture in {:.2} % of its pixels (see {})", 100.0 * share, out.display());
 
     // The recording the viewer wrote, opened in the viewer, shows the same frame.
-    let (shot2, rect2) = screenshot(&recording, &tempdir("screens-rec"), "recording.png");
+    let (shot2, rect2) = screenshot(&recording, &common::tempdir("window-test-screens-rec"), "recording.png");
     assert_eq!(rect2, rect);
     let share = share_differing(&crop(&shot2, rect2), &view, "recording-vs-scene", &out);
     assert!(share <= BUDGET, "recording and scene differ in {:.2} % of the view", 100.0 * share);
@@ -134,7 +128,7 @@ fn the_window_shows_the_machine_as_drawn_off_screen_and_a_recording_as_its_scene
 
 #[test]
 fn a_run_made_in_the_viewer_is_the_one_koparka_run_makes_byte_for_byte() {
-    let (a, b) = (tempdir("bytes-view"), tempdir("bytes-run"));
+    let (a, b) = (common::tempdir("window-test-bytes-view"), common::tempdir("window-test-bytes-run"));
     let scene = "scenes/krajewski2012_case_a.toml";
     let set = "contact.restitution=0.6";
     koparka_on_display(&["view", scene, "--set", set, "--out", &a.display().to_string(), "--screenshot", &a.join("s.png").display().to_string()]);

@@ -90,3 +90,11 @@ pub fn differing(actual: &image::RgbaImage, expected: &image::RgbaImage, thresho
     }
     (n, diff)
 }
+
+/// An empty folder of its own for a test: `<tmp>/koparka-<name>-<pid>`.
+pub fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("koparka-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
