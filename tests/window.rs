@@ -23,7 +23,7 @@ fn root() -> PathBuf {
 
 /// `koparka ARGS` on the display there is, or on a fresh Xvfb through `xvfb-run` when there is
 /// none; one at a time, since two `xvfb-run -a` starting together can pick the same display.
-fn koparka_on_display(args: &[&str]) -> String {
+fn on_display(args: &[&str]) -> std::process::Output {
     static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _turn = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let bin = env!("CARGO_BIN_EXE_koparka");
@@ -36,7 +36,11 @@ fn koparka_on_display(args: &[&str]) -> String {
         c.args(["-a", "-s", "-screen 0 1920x1080x24", bin]);
         c
     };
-    let out = cmd.args(args).current_dir(root()).output().unwrap();
+    cmd.args(args).current_dir(root()).output().unwrap()
+}
+
+fn koparka_on_display(args: &[&str]) -> String {
+    let out = on_display(args);
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned());
     assert!(out.status.success(), "koparka {args:?} failed:\n{stdout}\n{stderr}");
     stdout
@@ -145,4 +149,27 @@ fn without_a_display_the_viewer_says_how_to_get_one() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no display") && err.contains("xvfb-run"), "{err}");
+}
+
+#[test]
+fn a_scripted_screenshot_that_cannot_be_taken_fails_at_once_and_says_why() {
+    let dir = common::tempdir("window-test-fails");
+    let broken = dir.join("broken.toml");
+    std::fs::write(&broken, "title = 3\n[simulation\n").unwrap();
+    let png = dir.join("never.png");
+    let (b, p, o) = (broken.display().to_string(), png.display().to_string(), dir.display().to_string());
+    for (args, says) in [
+        (vec!["view", b.as_str(), "--screenshot", p.as_str()], "broken.toml"),
+        // The boulder moved 3 m along the edge: the bucket passes it by.
+        (vec!["view", "scenes/boulder_off_centre.toml", "--set", "obstacle[0].offset_m=[0.0, 0.0, 3.0]", "--out", o.as_str(), "--screenshot", p.as_str()], "has no impact"),
+        (vec!["view", "scenes/krajewski2012_case_a.toml", "--set", "simulation.dt_s=0.02", "--set", "simulation.duration_s=1", "--out", o.as_str(), "--screenshot", p.as_str(), "--at", "0.5"], "the run failed"),
+    ] {
+        let started = std::time::Instant::now();
+        let out = on_display(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(started.elapsed().as_secs() < 60, "{args:?} took {:?}", started.elapsed());
+        assert!(!png.exists());
+    }
 }

@@ -65,13 +65,15 @@ pub struct Script {
     stage: Stage,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 enum Stage {
     /// The run is still arriving.
     Waiting,
     /// The cursor is on the instant; frames left before the picture is asked for (layout settles).
     Posed(u32),
     Requested,
+    /// No picture will come, and why: the window exits non-zero with it.
+    Failed(String),
 }
 
 impl Script {
@@ -396,26 +398,28 @@ impl App {
     }
 
     /// The scripted screenshot's progress: wait for the run, pose, let the layout settle, ask.
+    /// A file that does not open, a run that fails and an instant the run lacks end it.
     fn script_step(&mut self, ctx: &egui::Context) {
         let Some(script) = &mut self.script else { return };
-        let Some(run) = self.runs.get(self.active) else { return };
+        ctx.request_repaint();
+        let Some(run) = self.runs.get(self.active) else {
+            if let Some((m, true)) = &self.message {
+                script.stage = Stage::Failed(m.clone());
+            }
+            return;
+        };
         match script.stage {
             Stage::Waiting if !run.busy() => {
-                if let Status::Failed(e) = &run.status {
-                    self.message = Some((format!("the run failed: {e}"), true));
-                }
-                match run.index_at(script.at) {
-                    Some(i) => {
+                script.stage = match (&run.status, run.index_at(script.at)) {
+                    (Status::Failed(e), _) => Stage::Failed(format!("the run failed: {e}")),
+                    (_, None) => Stage::Failed(format!("{} has no impact to show; give --at a time in seconds", run.label)),
+                    (_, Some(i)) => {
                         self.timeline.cursor = i;
                         self.timeline.playing = false;
                         self.timeline.selected_impact = (!run.impacts_s.is_empty()).then_some(0);
-                        script.stage = Stage::Posed(3);
+                        Stage::Posed(3)
                     }
-                    None => {
-                        self.message = Some((format!("{} has no impact to show; give --at a time in seconds", run.label), true));
-                        script.stage = Stage::Requested;
-                    }
-                }
+                };
             }
             Stage::Posed(0) => {
                 script.stage = Stage::Requested;
@@ -424,13 +428,14 @@ impl App {
             Stage::Posed(n) => script.stage = Stage::Posed(n - 1),
             _ => {}
         }
-        ctx.request_repaint();
     }
 
-    /// Whether the script has failed (no picture will come); the window then exits non-zero.
+    /// Why the script can give no picture, once it knows; the window then exits non-zero.
     pub fn script_failed(&self) -> Option<String> {
-        let s = self.script.as_ref()?;
-        (s.stage == Stage::Requested && self.screenshot_to.is_none() && self.message.as_ref().is_some_and(|m| m.1)).then(|| self.message.as_ref().map(|m| m.0.clone()).unwrap_or_default())
+        match &self.script.as_ref()?.stage {
+            Stage::Failed(why) => Some(why.clone()),
+            _ => None,
+        }
     }
 
     fn top_bar(&mut self, ui: &mut Ui) {
