@@ -204,12 +204,18 @@ impl PlotRun {
         })
     }
 
+    /// The scene's title up to its first colon ("Krajewski 2012, case a"), or its name.
+    pub fn short_title(&self) -> String {
+        let t = self.model.title.split(':').next().unwrap_or("").trim();
+        if t.is_empty() { self.model.name.clone() } else { t.to_string() }
+    }
+
     /// `k = 0.8`, and the other overrides that change the physics, for a legend; with the scene's
-    /// name first when `with_name`.
-    pub fn legend(&self, with_name: bool) -> String {
+    /// short title first when `with_title`.
+    pub fn legend(&self, with_title: bool) -> String {
         let mut parts = Vec::new();
-        if with_name {
-            parts.push(self.model.name.clone());
+        if with_title {
+            parts.push(self.short_title());
         }
         parts.push(format!("k = {}", self.model.contact.restitution));
         for o in &self.overrides {
@@ -274,8 +280,8 @@ pub fn figure(runs: &[PlotRun], choice: &Choice) -> Result<Figure, PlotError> {
         (None, _) => String::new(),
     };
     let title = choice.title.clone().unwrap_or_else(|| {
-        let scenes: Vec<&str> = runs.iter().map(|r| r.model.name.as_str()).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
-        format!("{} — {}{what}", scenes.join(", "), choice.quantity.label())
+        let scenes: Vec<String> = runs.iter().map(PlotRun::short_title).collect::<std::collections::BTreeSet<_>>().into_iter().collect();
+        format!("{} — {}{what}", scenes.join(" · "), choice.quantity.label())
     });
     let x_label = if choice.from_impact { "time from the first impact t − t_impact [s]" } else { "time t [s]" };
     Ok(Figure { title, x_label: x_label.into(), y_label: choice.quantity.label().into(), series, x_range })
