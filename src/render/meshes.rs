@@ -319,39 +319,37 @@ fn obstacle(m: &mut Mesh, o: &crate::model::Obstacle) {
     }
 }
 
-/// Grid lines 1 m apart, drawn as thin flat strips: for the side views a backdrop in the plane
-/// z = `z` behind the machine, from `min` to `max` (world x, y).
-pub fn backdrop_grid(min: [f64; 2], max: [f64; 2], z: f32) -> Mesh {
+/// Grid lines 1 m apart, drawn as flat strips `2 · half_width` wide: for the side views a
+/// backdrop in the plane z = `z` behind the machine, from `min` to `max` (world x, y).
+pub fn backdrop_grid(min: [f64; 2], max: [f64; 2], z: f32, half_width: f32) -> Mesh {
     let mut m = Mesh::default();
     let (x0, x1, y0, y1) = (min[0].floor(), max[0].ceil(), min[1].floor(), max[1].ceil());
     let (cx, cy) = ((0.5 * (x0 + x1)) as f32, (0.5 * (y0 + y1)) as f32);
     let (hx, hy) = ((0.5 * (x1 - x0)) as f32, (0.5 * (y1 - y0)) as f32);
     for x in (x0 as i64)..=(x1 as i64) {
-        m.quad(Vec3::new(x as f32, cy, z), Vec3::X * GRID_HALF_WIDTH, Vec3::Y * hy, GRID);
+        m.quad(Vec3::new(x as f32, cy, z), Vec3::X * half_width, Vec3::Y * hy, GRID);
     }
     for y in (y0 as i64)..=(y1 as i64) {
-        m.quad(Vec3::new(cx, y as f32, z), Vec3::X * hx, Vec3::Y * GRID_HALF_WIDTH, GRID);
+        m.quad(Vec3::new(cx, y as f32, z), Vec3::X * hx, Vec3::Y * half_width, GRID);
     }
     m
 }
 
 /// For perspective views: a floor, the plane y = `y`, as grid lines 1 m apart from x = `x_min`
 /// to `x_max` and `half_z` either side of the plane of motion.
-pub fn floor_grid(x_min: f64, x_max: f64, half_z: f64, y: f32) -> Mesh {
+pub fn floor_grid(x_min: f64, x_max: f64, half_z: f64, y: f32, half_width: f32) -> Mesh {
     let mut m = Mesh::default();
     let (x0, x1, z1) = (x_min.floor(), x_max.ceil(), half_z.ceil());
     let cx = (0.5 * (x0 + x1)) as f32;
     let hx = (0.5 * (x1 - x0)) as f32;
     for x in (x0 as i64)..=(x1 as i64) {
-        m.quad(Vec3::new(x as f32, y, 0.0), Vec3::Z * z1 as f32, Vec3::X * GRID_HALF_WIDTH, GRID);
+        m.quad(Vec3::new(x as f32, y, 0.0), Vec3::Z * z1 as f32, Vec3::X * half_width, GRID);
     }
     for z in (-z1 as i64)..=(z1 as i64) {
-        m.quad(Vec3::new(cx, y, z as f32), Vec3::X * hx, Vec3::Z * GRID_HALF_WIDTH, GRID);
+        m.quad(Vec3::new(cx, y, z as f32), Vec3::X * hx, Vec3::Z * half_width, GRID);
     }
     m
 }
-
-const GRID_HALF_WIDTH: f32 = 0.012;
 
 impl Mesh {
     pub fn append(&mut self, other: &Mesh) {

@@ -58,10 +58,12 @@ impl Renderer {
 /// own), then the machine, contact and obstacles.
 pub fn frame_mesh(model: &Model, frame: &Frame, camera: &Camera, layers: &Layers) -> Mesh {
     let (lo, hi) = (camera.min, camera.max);
+    // Lines about a pixel and a half wide in a 720-pixel picture of the side view, whatever it spans.
+    let half_width = (0.0011 * (hi[1] - lo[1])).clamp(0.002, 0.05) as f32;
     let mut mesh = match (layers.grid, camera.perspective) {
         (false, _) => Mesh::default(),
-        (true, false) => meshes::backdrop_grid([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0], -3.0),
-        (true, true) => meshes::floor_grid(lo[0] - 2.0, hi[0] + 2.0, 3.0, (lo[1] - 0.5) as f32),
+        (true, false) => meshes::backdrop_grid([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0], -3.0, half_width),
+        (true, true) => meshes::floor_grid(lo[0] - 2.0, hi[0] + 2.0, 3.0, (lo[1] - 0.5) as f32, 0.012),
     };
     mesh.append(&meshes::scene(model, frame, layers));
     mesh

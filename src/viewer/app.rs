@@ -310,10 +310,12 @@ impl App {
 
         egui::Panel::top("bar").show(ui, |ui| self.top_bar(ui));
         egui::Panel::bottom("timeline").show(ui, |ui| self.timeline_ui(ui));
-        egui::Panel::left("run").resizable(true).default_size(330.0).show(ui, |ui| {
+        // Side panels in proportion to the window, so the 3D view keeps half of a small one.
+        let width = ctx.content_rect().width();
+        egui::Panel::left("run").resizable(true).default_size((0.2 * width).clamp(220.0, 340.0)).show(ui, |ui| {
             egui::ScrollArea::vertical().show(ui, |ui| self.run_panel(ui));
         });
-        egui::Panel::right("plots").resizable(true).default_size(420.0).show(ui, |ui| self.plots_ui(ui));
+        egui::Panel::right("plots").resizable(true).default_size((0.26 * width).clamp(260.0, 440.0)).show(ui, |ui| self.plots_ui(ui));
         egui::CentralPanel::default().show(ui, |ui| self.view_3d(ui));
         self.browser_ui(&ctx);
 
