@@ -542,7 +542,8 @@ impl App {
     fn run_panel(&mut self, ui: &mut Ui) {
         if let Some((text, error)) = &self.message {
             let colour = if *error { Color32::from_rgb(200, 40, 40) } else { ui.visuals().weak_text_color() };
-            ui.colored_label(colour, text);
+            // Long paths are cut to the panel (whole on hover), so they do not widen it.
+            ui.add(egui::Label::new(egui::RichText::new(text.as_str()).color(colour)).truncate()).on_hover_text(text.as_str());
             ui.separator();
         }
         if self.runs.is_empty() {
@@ -564,7 +565,7 @@ impl App {
                     Status::Done => String::new(),
                     Status::Failed(_) => " (failed)".into(),
                 };
-                ui.label(format!("{}{status}", r.label)).on_hover_text(r.recording.display().to_string());
+                ui.add(egui::Label::new(format!("{}{status}", r.label)).truncate()).on_hover_text(r.recording.display().to_string());
                 if several && ui.small_button("✖").on_hover_text("close this run").clicked() {
                     remove = Some(i);
                 }
@@ -580,7 +581,8 @@ impl App {
         let Some(run) = self.runs.get(self.active) else { return };
         ui.label("Repeat it on the command line:");
         ui.add(egui::TextEdit::multiline(&mut edits::command_line(&run.base.scene_path, &run.overrides)).font(egui::TextStyle::Monospace).desired_rows(2));
-        ui.label(format!("recorded in {}", run.recording.display()));
+        let recorded = format!("recorded in {}", run.recording.display());
+        ui.add(egui::Label::new(recorded.as_str()).truncate()).on_hover_text(recorded.as_str());
         ui.separator();
         self.edit_panel(ui);
         ui.separator();
