@@ -99,6 +99,18 @@ pub fn impact_of<'a>(s: &StateMsg, impacts: &'a [ImpactEvent]) -> Option<&'a Imp
     impacts.iter().find(|e| e.t_s == s.t_s)
 }
 
+/// The state an instant names: at `impact`, the one just after the first impact (at
+/// `first_impact_s`); at a time, the last at or before it (the first, if all come after).
+pub fn index_at(states: &[StateMsg], first_impact_s: Option<f64>, at: crate::model::PictureTime) -> Option<usize> {
+    match at {
+        crate::model::PictureTime::Impact => {
+            let t = first_impact_s?;
+            states.iter().position(|s| s.t_s == t && s.phase == PHASE_POST_IMPACT)
+        }
+        crate::model::PictureTime::Seconds(t) => states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!states.is_empty()).then_some(0)),
+    }
+}
+
 /// The frame of `states[i]` with the edge's trail up to it: random access into a run, for the
 /// viewer's timeline ([`crate::record::Recording::frames`] walks them in order).
 pub fn frame_at(model: &Model, states: &[StateMsg], impacts: &[ImpactEvent], i: usize) -> Result<Option<Frame>, SimError> {

@@ -10,7 +10,6 @@ use std::io::Write;
 
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
-use koparka::record::messages::PHASE_POST_IMPACT;
 use koparka::record::{self, RecordInfo, Recording};
 use koparka::model::{Picture, PictureCamera, PictureTime};
 use koparka::render::pictures::Snapshots;
@@ -173,16 +172,12 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     }
     let model = rec.model()?;
     let impacts = rec.impacts();
-    // The index of the state to draw: the one just after the first impact, or the last at or before a time.
-    let index = match instant {
-        PictureTime::Impact => {
-            let e = impacts.first().with_context(|| format!("{} has no impact; give --at a time in seconds", path.display()))?;
-            rec.states.iter().position(|s| s.t_s == e.t_s && s.phase == PHASE_POST_IMPACT)
-        }
-        PictureTime::Seconds(t) => rec.states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!rec.states.is_empty()).then_some(0)),
+    let first = impacts.first().map(|e| e.t_s);
+    if matches!(instant, PictureTime::Impact) && first.is_none() {
+        anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    .with_context(|| format!("{} holds no state for that instant", path.display()))?;
-    let frame = rec.frames(&model).nth(index).with_context(|| format!("{} holds no state", path.display()))??;
+    let index = koparka::frame::index_at(&rec.states, first, *instant).with_context(|| format!("{} holds no state for that instant", path.display()))?;
+    let frame = koparka::frame::frame_at(&model, &rec.states, &impacts, index)?.with_context(|| format!("{} holds no state", path.display()))?;
     Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 

@@ -106,6 +106,16 @@ pub enum CylinderLaw {
     Linearized,
 }
 
+impl CylinderLaw {
+    /// As a scene writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            CylinderLaw::Exact => "exact",
+            CylinderLaw::Linearized => "linearized",
+        }
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Machine {
     pub links: Vec<Link>,
@@ -232,6 +242,16 @@ pub enum Strikes {
     First,
     /// Every contact is an impact; below the rest speed the contact holds.
     All,
+}
+
+impl Strikes {
+    /// As a scene writes it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Strikes::First => "first",
+            Strikes::All => "all",
+        }
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

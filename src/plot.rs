@@ -18,8 +18,6 @@ pub enum PlotError {
     Draw(String),
     #[error("nothing to plot: {0}")]
     Empty(String),
-    #[error("cannot write {}: {message}", path.display())]
-    Write { path: std::path::PathBuf, message: String },
 }
 
 /// One curve, with the impacts of its run (seconds, on the curve's time axis).
@@ -175,14 +173,8 @@ pub fn draw(fig: &Figure, width: u32, height: u32) -> Result<Drawn, PlotError> {
 }
 
 /// Writes a figure as PNG, whole or not at all.
-pub fn save(drawn: &Drawn, path: &Path) -> Result<(), PlotError> {
-    let err = |message: String| PlotError::Write { path: path.to_path_buf(), message };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
-    }
-    let tmp = path.with_extension("png.partial");
-    drawn.image.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+pub fn save(drawn: &Drawn, path: &Path) -> Result<(), crate::render::RenderError> {
+    crate::render::save_png(&drawn.image, path)
 }
 
 /// A run to plot: its model, states, impacts and how it differs from the scene.
@@ -200,7 +192,7 @@ impl PlotRun {
             model: rec.model()?,
             states: rec.states.clone(),
             impacts_s: rec.impacts().iter().map(|e| e.t_s).collect(),
-            overrides: rec.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect(),
+            overrides: rec.overrides(),
         })
     }
 
@@ -218,13 +210,9 @@ impl PlotRun {
             parts.push(self.short_title());
         }
         parts.push(format!("k = {}", self.model.contact.restitution));
-        for o in &self.overrides {
-            let (key, value) = o.split_once('=').unwrap_or((o, ""));
-            let key = key.trim();
-            if key != "contact.restitution" && !key.starts_with("recording.") {
-                parts.push(format!("{} = {}", key.rsplit('.').next().unwrap_or(key), value.trim()));
-            }
-        }
+        // The restitution is already there; how often it was recorded changes no curve.
+        let shown = |o: &&String| !matches!(crate::scene::override_key(o), k if k == "contact.restitution" || k.starts_with("recording."));
+        parts.extend(self.overrides.iter().filter(shown).map(|o| crate::scene::override_label(o)));
         parts.join(", ")
     }
 }

@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::model::{CylinderLaw, Model, Strikes};
+use crate::model::Model;
 use crate::sim::{ImpactEvent, RunOutput};
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -108,14 +108,7 @@ impl Summary {
     /// The summary as a person reads it.
     pub fn to_text(&self, model: &Model) -> String {
         let mut s = String::new();
-        let law = match model.machine.cylinder_law {
-            CylinderLaw::Exact => "exact",
-            CylinderLaw::Linearized => "linearized",
-        };
-        let strikes = match model.contact.strikes {
-            Strikes::First => "first",
-            Strikes::All => "all",
-        };
+        let (law, strikes) = (model.machine.cylinder_law.name(), model.contact.strikes.name());
         let _ = writeln!(s, "{} — {}", self.scene, self.title);
         let _ = writeln!(
             s,

@@ -166,3 +166,22 @@ fn without_a_graphics_adapter_run_still_records_and_says_why_there_are_no_pictur
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).contains("mesa-vulkan-drivers") && !png.exists(), "{}", text(&o));
 }
+
+#[test]
+fn render_draws_a_recorded_instant_without_re_simulating() {
+    let png = temp("rendered.png");
+    for at in ["impact", "0.05"] {
+        let o = koparka(&["render", "recordings/example_case_a.mcap", "--at", at, "--size", "321x200", "-o", png.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        let t = if at == "impact" { "t = 0.008702 s" } else { "t = 0.050000 s" };
+        assert!(text(&o).contains(t), "--at {at}: {}", text(&o));
+        assert_eq!(image::open(&png).unwrap().to_rgba8().dimensions(), (321, 200));
+    }
+    // A recording without an impact, asked for its impact.
+    let out = temp("no-impact");
+    let o = koparka(&["run", "scenes/boulder_off_centre.toml", "--set", "obstacle[0].offset_m=[0.0, 0.0, 3.0]", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = koparka(&["render", out.join("boulder_off_centre.mcap").to_str().unwrap(), "-o", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("has no impact; give --at a time"), "{}", text(&o));
+}

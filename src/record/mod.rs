@@ -89,21 +89,20 @@ impl Recording {
     /// attached files it names (meshes), so a recording replays wherever it is moved.
     pub fn model(&self) -> Result<Model, RecordError> {
         let (name, text) = self.scene().ok_or_else(|| RecordError::NoScene { path: self.path.clone() })?;
-        let overrides: Vec<Override> = self
-            .run_metadata("overrides")
-            .unwrap_or("")
-            .lines()
-            .filter(|l| !l.is_empty())
-            .filter_map(|l| l.parse().ok())
-            .collect();
-        let files: Vec<SceneFileData> = self
-            .attachments
-            .iter()
-            .filter(|a| a.media_type != SCENE_MEDIA_TYPE)
-            .map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() })
-            .collect();
+        let overrides: Vec<Override> = self.overrides().iter().filter_map(|l| l.parse().ok()).collect();
+        let files = self.scene_files();
         let source = Source { text, path: Path::new(name), files: Files::Given(&files) };
         scene::from_source(&source, &overrides).map_err(|e| RecordError::Scene { path: self.path.clone(), source: Box::new(e) })
+    }
+
+    /// The `--set` overrides the run was made with, in order.
+    pub fn overrides(&self) -> Vec<String> {
+        self.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect()
+    }
+
+    /// The attached files the scene names (meshes), by name.
+    pub fn scene_files(&self) -> Vec<SceneFileData> {
+        self.attachments.iter().filter(|a| a.media_type != SCENE_MEDIA_TYPE).map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() }).collect()
     }
 
     /// The recorded impacts, as the simulation reported them.

@@ -79,10 +79,7 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     if let Some(ti) = first_impact_s {
         t += &format!("   ({:+.3} ms from the first impact)", (frame.t_s - ti) * 1e3);
     }
-    let strikes = match model.contact.strikes {
-        crate::model::Strikes::First => "first",
-        crate::model::Strikes::All => "all",
-    };
+    let strikes = model.contact.strikes.name();
     let mut lines = vec![title, t, format!("restitution k = {}, strikes = {strikes}", model.contact.restitution)];
     if let Some(c) = frame.contact {
         let what = if c.impulse_n_s > 0.0 { format!("impulse {:.1} N·s", c.impulse_n_s) } else { format!("holding force {:.1} kN", c.force_n / 1e3) };
@@ -112,7 +109,11 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
 }
 
 /// Writes a picture as PNG, whole or not at all (to a temporary name, then renamed).
-pub fn save_png(image: &RgbaImage, path: &Path) -> Result<(), RenderError> {
+pub fn save_png<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), RenderError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
     let err = |message: String| RenderError::Write { path: path.to_path_buf(), message };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;

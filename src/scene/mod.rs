@@ -36,6 +36,22 @@ impl FromStr for Override {
     }
 }
 
+/// The key of a `KEY=VALUE` override, trimmed.
+pub fn override_key(arg: &str) -> &str {
+    arg.split_once('=').map_or(arg, |(k, _)| k).trim()
+}
+
+/// An override as a label says it: `k = 0.6` for the restitution, otherwise its last key and
+/// its value (`dt_s = 5e-6`).
+pub fn override_label(arg: &str) -> String {
+    let value = arg.split_once('=').map_or("", |(_, v)| v);
+    let key = match override_key(arg) {
+        "contact.restitution" => "k",
+        other => other.rsplit('.').next().unwrap_or(other),
+    };
+    format!("{key} = {}", value.trim())
+}
+
 /// A scene's text and where it came from, for messages and for files it names.
 pub struct Source<'a> {
     pub text: &'a str,

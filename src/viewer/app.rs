@@ -599,13 +599,13 @@ impl App {
             ui.add(egui::Slider::new(&mut e.restitution, 0.0..=1.0).step_by(0.01));
             ui.end_row();
             ui.label("strikes");
-            egui::ComboBox::from_id_salt("strikes").selected_text(edits::strikes_name(e.strikes)).show_ui(ui, |ui| {
+            egui::ComboBox::from_id_salt("strikes").selected_text(e.strikes.name()).show_ui(ui, |ui| {
                 ui.selectable_value(&mut e.strikes, Strikes::First, "first");
                 ui.selectable_value(&mut e.strikes, Strikes::All, "all");
             });
             ui.end_row();
             ui.label("cylinder law");
-            egui::ComboBox::from_id_salt("law").selected_text(edits::law_name(e.law)).show_ui(ui, |ui| {
+            egui::ComboBox::from_id_salt("law").selected_text(e.law.name()).show_ui(ui, |ui| {
                 ui.selectable_value(&mut e.law, CylinderLaw::Exact, "exact");
                 ui.selectable_value(&mut e.law, CylinderLaw::Linearized, "linearized");
             });

@@ -33,10 +33,10 @@ impl Edits {
             new.push(format!("contact.restitution={}", self.restitution));
         }
         if self.strikes != model.contact.strikes {
-            new.push(format!("contact.strikes={}", strikes_name(self.strikes)));
+            new.push(format!("contact.strikes={}", self.strikes.name()));
         }
         if self.law != model.machine.cylinder_law {
-            new.push(format!("machine.cylinder_law={}", law_name(self.law)));
+            new.push(format!("machine.cylinder_law={}", self.law.name()));
         }
         if self.dt_s != model.sim.dt_s {
             new.push(format!("simulation.dt_s={:e}", self.dt_s));
@@ -49,24 +49,10 @@ impl Edits {
             let rates: Vec<String> = model.drive[i].keyframes.iter().map(|&(_, r)| format!("{}", r * factor)).collect();
             new.push(format!("drive.{name}.rate_rad_per_s=[{}]", rates.join(", ")));
         }
-        let key = |o: &str| o.split_once('=').map_or(o.to_string(), |(k, _)| k.trim().to_string());
+        let key = crate::scene::override_key;
         let mut out: Vec<String> = base.iter().filter(|b| !new.iter().any(|n| key(n) == key(b))).cloned().collect();
         out.extend(new);
         out
-    }
-}
-
-pub fn strikes_name(s: Strikes) -> &'static str {
-    match s {
-        Strikes::First => "first",
-        Strikes::All => "all",
-    }
-}
-
-pub fn law_name(l: CylinderLaw) -> &'static str {
-    match l {
-        CylinderLaw::Exact => "exact",
-        CylinderLaw::Linearized => "linearized",
     }
 }
 

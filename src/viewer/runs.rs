@@ -81,17 +81,7 @@ pub fn label(model: &Model, overrides: &[String]) -> String {
     if overrides.is_empty() {
         return model.name.clone();
     }
-    let short: Vec<String> = overrides
-        .iter()
-        .map(|o| {
-            let (k, v) = o.split_once('=').unwrap_or((o, ""));
-            let k = match k.trim() {
-                "contact.restitution" => "k",
-                other => other.rsplit('.').next().unwrap_or(other),
-            };
-            format!("{k} = {}", v.trim())
-        })
-        .collect();
+    let short: Vec<String> = overrides.iter().map(|o| scene::override_label(o)).collect();
     format!("{} ({})", model.name, short.join(", "))
 }
 
@@ -142,9 +132,8 @@ impl Run {
         let model = rec.model().map_err(|e| e.to_string())?;
         let (name, text) = rec.scene().ok_or_else(|| format!("{} carries no scene", path.display()))?;
         let scene_path = rec.run_metadata("scene_path").map_or_else(|| PathBuf::from(name), PathBuf::from);
-        let files = rec.attachments.iter().filter(|a| a.media_type != crate::record::SCENE_MEDIA_TYPE).map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() }).collect();
-        let base = Base { scene_path, scene_text: text.to_string(), files: Some(files) };
-        let overrides: Vec<String> = rec.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect();
+        let base = Base { scene_path, scene_text: text.to_string(), files: Some(rec.scene_files()) };
+        let overrides = rec.overrides();
         let mut run = Self {
             label: label(&model, &overrides),
             base,
@@ -263,12 +252,6 @@ impl Run {
 
     /// The state index an instant names: `impact` (just after the first impact) or seconds.
     pub fn index_at(&self, at: PictureTime) -> Option<usize> {
-        match at {
-            PictureTime::Impact => {
-                let t = *self.impacts_s.first()?;
-                self.states.iter().position(|s| s.t_s == t && s.phase == crate::record::messages::PHASE_POST_IMPACT)
-            }
-            PictureTime::Seconds(t) => Some(self.times.partition_point(|&x| x <= t + 1e-12).saturating_sub(1)).filter(|_| !self.times.is_empty()),
-        }
+        crate::frame::index_at(&self.states, self.impacts_s.first().copied(), at)
     }
 }
