@@ -37,7 +37,7 @@ fn main() {
     let t = Instant::now();
     for (p, f) in pictures.iter_mut().zip(&frames) {
         text::caption(p, &render::caption(&model, f, None));
-        text::legend(p, "cylinder extension [mm]", "-2", "+2", render::meshes::diverging);
+        text::legend(p, "cylinder extension [mm]", "-2", "+2", koparka::style::diverging);
     }
     let overlay = t.elapsed().as_secs_f64();
 
@@ -66,7 +66,7 @@ fn main() {
     for ((m, c), f) in scenes.iter().zip(&frames) {
         let mut p = renderer.draw(m, c, w, h).unwrap_or_else(|e| panic!("{e}"));
         text::caption(&mut p, &render::caption(&model, f, None));
-        text::legend(&mut p, "cylinder extension [mm]", "-2", "+2", render::meshes::diverging);
+        text::legend(&mut p, "cylinder extension [mm]", "-2", "+2", koparka::style::diverging);
         let _ = tx.send(p);
     }
     drop(tx);

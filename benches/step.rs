@@ -1,4 +1,4 @@
-//! Stepping speed: steps per second and real-time factor for the paper's case a (`cargo bench --bench step`).
+//! Stepping speed: steps per second and real-time factor for every bundled scene, on the planar fast path and on the general tree core (`cargo bench --bench step`).
 
 use std::path::Path;
 use std::time::{Duration, Instant};
@@ -32,10 +32,23 @@ fn measure(label: &str, scene_path: &Path, sets: &[&str], budget: Duration) {
 
 fn main() {
     // `cargo bench` passes `--bench`; nothing else is taken.
-    let case_a = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes/krajewski2012_case_a.toml");
+    let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+    let case_a = scenes.join("krajewski2012_case_a.toml");
     let budget = Duration::from_secs(2);
-    println!("koparka step benchmark: RK4, 3 links, dt = 1e-5 s, 0.1 s of simulated time per run");
+    println!("koparka step benchmark: RK4, dt = 1e-5 s, every step's sample and ledger; the planar fast path unless it says `tree`");
     measure("case a (strikes = first)", &case_a, &[], budget);
+    measure("case a, tree core", &case_a, &["simulation.dynamics=tree"], budget);
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
+    let mut all: Vec<_> = std::fs::read_dir(&scenes)
+        .expect("scenes/")
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    all.sort();
+    for path in all {
+        let stem = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
+        measure(&stem, &path, &[], budget / 2);
+        measure(&format!("{stem}, tree core"), &path, &["simulation.dynamics=tree"], budget / 2);
+    }
 }

@@ -7,7 +7,11 @@ use clap::{Parser, Subcommand};
 use crate::scene::Override;
 
 #[derive(Debug, Parser)]
-#[command(name = "koparka", version, about = "Simulates an excavator's boom, arm and bucket on compliant hydraulic cylinders striking a fixed obstacle")]
+#[command(
+    name = "koparka",
+    version,
+    about = "Simulates an excavator's boom, arm and bucket on compliant hydraulic cylinders striking a fixed obstacle"
+)]
 pub struct Cli {
     #[command(subcommand)]
     pub command: Command,
@@ -37,9 +41,7 @@ pub enum Command {
         scenes: Vec<PathBuf>,
     },
     /// Describe a recording: scene, duration, topics and message counts, impacts, metadata.
-    Info {
-        recording: PathBuf,
-    },
+    Info { recording: PathBuf },
     /// Draw one instant of a recording (or of a scene, simulated to that instant) to PNG.
     Render {
         /// A recording (.mcap) or a scene (.toml).

@@ -1,10 +1,60 @@
-//! The collision layer: the cutting edge as a capsule along z, its signed gap to each obstacle, the contact point and normal from parry (MODEL.md §6).
+//! The collision layer: the cutting edge as a capsule along its axis wherever the bucket's pose puts it, its signed gap to each obstacle, the contact point and normal from parry (MODEL.md §6).
 
+use parry3d_f64::glamx::{DQuat, DVec3};
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query;
 use parry3d_f64::shape::{Ball, Capsule};
 
 use crate::model::{Machine, Obstacle};
+
+/// Where the cutting edge is: its middle K and the unit direction of its axis (world). A capsule
+/// is the same turned about its own axis, so this is all of the bucket's pose the edge's
+/// geometry depends on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct EdgePlace {
+    pub middle_m: [f64; 3],
+    pub axis: [f64; 3],
+}
+
+impl Default for EdgePlace {
+    fn default() -> Self {
+        Self { middle_m: [0.0; 3], axis: [0.0, 0.0, 1.0] }
+    }
+}
+
+impl EdgePlace {
+    /// The edge of a body at world pose `pose` whose edge frame (K at the origin, axis along `z`) is `pose`.
+    pub fn of_pose(pose: &nalgebra::Isometry3<f64>) -> Self {
+        let t = pose.translation.vector;
+        let e = pose.rotation * nalgebra::Vector3::z();
+        Self { middle_m: [t.x, t.y, t.z], axis: [e.x, e.y, e.z] }
+    }
+
+    /// The point of the axis `s` metres from K.
+    pub fn point_along(&self, s: f64) -> [f64; 3] {
+        std::array::from_fn(|i| self.middle_m[i] + s * self.axis[i])
+    }
+
+    /// The farthest any point of the axis (of half-length `half_width`) moves from here to `to`.
+    /// A point's displacement is affine along the axis, so the largest is at one of its ends:
+    /// `|ΔK ± w/2 Δe|`, K's travel and the ends' turn together, whatever the rotation (a turn about
+    /// the axis itself, as the paper's hinges make, moves neither end).
+    pub fn max_travel(&self, to: &EdgePlace, half_width: f64) -> f64 {
+        let end = |sign: f64| {
+            let d: [f64; 3] =
+                std::array::from_fn(|i| (to.middle_m[i] - self.middle_m[i]) + sign * half_width * (to.axis[i] - self.axis[i]));
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        };
+        end(1.0).max(end(-1.0))
+    }
+
+    /// The capsule's pose for parry: at K, its local `z` turned onto the axis (no turn at all for
+    /// an axis along `z`, so the paper's machine queries exactly as it always did).
+    fn pose(&self, along_m: f64) -> Pose {
+        let axis = DVec3::from_array(self.axis);
+        Pose::from_parts(DVec3::from_array(self.point_along(along_m)), DQuat::from_rotation_arc(DVec3::Z, axis))
+    }
+}
 
 /// Obstacles farther than this from the edge are reported as far, without a contact point.
 const PREDICTION_M: f64 = 1.0;
@@ -15,7 +65,7 @@ const MESH_SIDE_PROBE_M: f64 = 1e-6;
 /// The edge's relation to one obstacle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct EdgeContact {
-    /// Signed distance from the edge's axis (the segment through K along z) to the obstacle; negative inside.
+    /// Signed distance from the edge's axis (the segment through K along the axis) to the obstacle; negative inside.
     pub gap_m: f64,
     /// Closest point on the obstacle's surface (world).
     pub point: [f64; 3],
@@ -23,7 +73,7 @@ pub struct EdgeContact {
     pub normal: [f64; 3],
 }
 
-/// The cutting edge: a capsule of the bucket's width whose axis passes through K along z.
+/// The cutting edge: a capsule of the bucket's width whose axis passes through K.
 #[derive(Clone, Copy, Debug)]
 pub struct Edge {
     capsule: Capsule,
@@ -45,10 +95,17 @@ impl Edge {
         }
     }
 
-    /// The edge's relation to `obstacle` with K at `edge_xy`; `Ok(None)` when farther than the prediction distance.
-    pub fn contact(&self, edge_xy: [f64; 2], obstacle: &Obstacle) -> Result<Option<EdgeContact>, UnsupportedShape> {
-        let edge_pose = Pose::translation(edge_xy[0], edge_xy[1], 0.0);
-        let found = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge_pose, &self.capsule, PREDICTION_M)
+    pub fn half_width(&self) -> f64 {
+        self.half_width
+    }
+
+    /// The edge's relation to `obstacle` with the edge at `edge`; `Ok(None)` when farther than the prediction distance.
+    pub fn contact(&self, edge: &EdgePlace, obstacle: &Obstacle) -> Result<Option<EdgeContact>, UnsupportedShape> {
+        self.contact_within(edge, obstacle, PREDICTION_M)
+    }
+
+    fn contact_within(&self, edge: &EdgePlace, obstacle: &Obstacle, prediction: f64) -> Result<Option<EdgeContact>, UnsupportedShape> {
+        let found = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(0.0), &self.capsule, prediction)
             .map_err(|_| UnsupportedShape(obstacle.name.clone()))?;
         Ok(found.map(|c| {
             // parry's normals are unit to round-off; the impact law needs them unit to 1e-15.
@@ -72,12 +129,13 @@ impl Edge {
     /// The edge's relation to `obstacle` as an impact reports it: where the whole edge lies at one
     /// distance (a face parallel to it), the point is the one facing K, the edge's middle, rather
     /// than whichever end parry happened to pick.
-    pub fn contact_for_report(&self, edge_xy: [f64; 2], obstacle: &Obstacle) -> Result<Option<EdgeContact>, UnsupportedShape> {
-        let Some(mut c) = self.contact(edge_xy, obstacle)? else { return Ok(None) };
+    pub fn contact_for_report(&self, edge: &EdgePlace, obstacle: &Obstacle) -> Result<Option<EdgeContact>, UnsupportedShape> {
+        let Some(mut c) = self.contact(edge, obstacle)? else {
+            return Ok(None);
+        };
         let probe = Ball::new(self.radius);
-        let gap_at = |z: f64| -> Result<Option<f64>, UnsupportedShape> {
-            let at = Pose::translation(edge_xy[0], edge_xy[1], z);
-            let found = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &at, &probe, PREDICTION_M)
+        let gap_at = |s: f64| -> Result<Option<f64>, UnsupportedShape> {
+            let found = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(s), &probe, PREDICTION_M)
                 .map_err(|_| UnsupportedShape(obstacle.name.clone()))?;
             Ok(found.map(|f| f.dist + self.radius))
         };
@@ -86,18 +144,22 @@ impl Edge {
             && (g0 - c.gap_m).abs() < tol
             && (g1 - c.gap_m).abs() < tol
             && (gm - c.gap_m).abs() < tol
+            && let Ok(Some(f)) = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(0.0), &probe, PREDICTION_M)
         {
-            let middle = Pose::translation(edge_xy[0], edge_xy[1], 0.0);
-            if let Ok(Some(f)) = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &middle, &probe, PREDICTION_M) {
-                c.point = f.point1.to_array();
-            }
+            c.point = f.point1.to_array();
         }
         Ok(Some(c))
     }
 
     /// Signed gap only; when farther than the prediction distance, that distance (a lower bound).
-    pub fn gap(&self, edge_xy: [f64; 2], obstacle: &Obstacle) -> Result<f64, UnsupportedShape> {
-        Ok(self.contact(edge_xy, obstacle)?.map_or(PREDICTION_M, |c| c.gap_m))
+    pub fn gap(&self, edge: &EdgePlace, obstacle: &Obstacle) -> Result<f64, UnsupportedShape> {
+        Ok(self.contact(edge, obstacle)?.map_or(PREDICTION_M, |c| c.gap_m))
+    }
+
+    /// The signed gap at any distance (slower than [`Self::gap`] far away: every feature of the
+    /// obstacle is looked at), for the start, where an edge deep inside must be found too.
+    pub fn signed_gap(&self, edge: &EdgePlace, obstacle: &Obstacle) -> Result<f64, UnsupportedShape> {
+        Ok(self.contact_within(edge, obstacle, f64::MAX)?.map_or(f64::INFINITY, |c| c.gap_m))
     }
 }
 
@@ -108,7 +170,12 @@ mod tests {
     use parry3d_f64::shape::SharedShape;
 
     fn edge() -> Edge {
-        Edge::new(&Machine { links: vec![], cylinder_law: CylinderLaw::Exact, edge_width_m: 1.0, edge_radius_m: 0.01 })
+        Edge::new(&Machine::new(vec![], CylinderLaw::Exact, 1.0, 0.01).unwrap())
+    }
+
+    /// The edge at K = (x, y, 0) along z, as the paper's machine holds it.
+    fn at([x, y]: [f64; 2]) -> EdgePlace {
+        EdgePlace { middle_m: [x, y, 0.0], axis: [0.0, 0.0, 1.0] }
     }
 
     fn obstacle(shape: SharedShape, pose: Pose) -> Obstacle {
@@ -121,7 +188,7 @@ mod tests {
         let o = obstacle(SharedShape::halfspace(n), Pose::translation(1.0, -2.0, 0.0));
         for &d in &[0.3, 0.0, -0.004] {
             let k = [1.0 + d * n.x, -2.0 + d * n.y];
-            let c = edge().contact(k, &o).unwrap().unwrap();
+            let c = edge().contact(&at(k), &o).unwrap().unwrap();
             assert!((c.gap_m - d).abs() < 1e-12, "gap {} for {d}", c.gap_m);
             let got = Vector::from_array(c.normal);
             assert!((got - n).length() < 1e-12);
@@ -132,7 +199,7 @@ mod tests {
     #[test]
     fn ball_normal_points_from_centre_to_edge() {
         let o = obstacle(SharedShape::ball(0.5), Pose::translation(2.0, 0.0, 0.3));
-        let c = edge().contact([2.0, 0.8], &o).unwrap().unwrap();
+        let c = edge().contact(&at([2.0, 0.8]), &o).unwrap().unwrap();
         assert!((c.gap_m - 0.3).abs() < 1e-12);
         assert!((c.normal[1] - 1.0).abs() < 1e-12);
         assert!((c.point[2] - 0.3).abs() < 1e-12, "contact at the ball's z");
@@ -141,11 +208,11 @@ mod tests {
     #[test]
     fn a_face_parallel_to_the_edge_is_reported_at_the_edge_middle() {
         let o = obstacle(SharedShape::halfspace(Vector::Y), Pose::translation(0.0, -1.0, 0.0));
-        let c = edge().contact_for_report([0.3, -0.9], &o).unwrap().unwrap();
+        let c = edge().contact_for_report(&at([0.3, -0.9]), &o).unwrap().unwrap();
         assert!((c.point[0] - 0.3).abs() < 1e-12 && (c.point[1] + 1.0).abs() < 1e-12 && c.point[2].abs() < 1e-12, "{:?}", c.point);
         // A ball beside one end touches there, and keeps that point.
         let b = obstacle(SharedShape::ball(0.2), Pose::translation(0.0, -0.5, 0.45));
-        let c = edge().contact_for_report([0.0, 0.0], &b).unwrap().unwrap();
+        let c = edge().contact_for_report(&at([0.0, 0.0]), &b).unwrap().unwrap();
         assert!((c.point[2] - 0.45).abs() < 1e-9, "{:?}", c.point);
     }
 
@@ -158,7 +225,7 @@ mod tests {
         let o = obstacle(mesh, Pose::IDENTITY);
         // (With the axis exactly in the face parry's answer is degenerate; 1e-11 m either side is not.)
         for &y in &[0.3, 0.004, 1e-11, -1e-11, -0.004, -0.02] {
-            let c = edge().contact([0.1, y], &o).unwrap().unwrap();
+            let c = edge().contact(&at([0.1, y]), &o).unwrap().unwrap();
             // GJK on a triangle is good to ~1e-11 m, well inside the 1e-9 m the events need.
             assert!((c.gap_m - y).abs() < 1e-10, "gap {} at y = {y}", c.gap_m);
             assert!((c.normal[1] - 1.0).abs() < 1e-12, "normal {:?} at y = {y}", c.normal);
@@ -166,8 +233,57 @@ mod tests {
     }
 
     #[test]
+    fn a_turned_edge_meets_a_face_at_its_lower_end() {
+        // The edge turned 30° out of z about x: its axis leans towards −y, so its end at −z
+        // reaches lower... and the gap is from the lowest point of the axis.
+        let o = obstacle(SharedShape::halfspace(Vector::Y), Pose::translation(0.0, -1.0, 0.0));
+        let (s, c) = (30f64.to_radians()).sin_cos();
+        let edge = EdgePlace { middle_m: [0.0, 0.0, 0.0], axis: [0.0, s, c] };
+        let got = edge_contact(&edge, &o);
+        assert!((got.gap_m - (1.0 - 0.5 * s)).abs() < 1e-12, "gap {}", got.gap_m);
+        assert!((got.point[2] + 0.5 * c).abs() < 1e-9, "touches at the −z end: {:?}", got.point);
+    }
+
+    fn edge_contact(edge: &EdgePlace, o: &Obstacle) -> EdgeContact {
+        self::edge().contact(edge, o).unwrap().unwrap()
+    }
+
+    #[test]
+    fn the_swept_bound_holds_while_the_edge_turns() {
+        // A face below the edge: any motion of K and any turn of the axis may close the gap by no
+        // more than the largest travel of an end of the axis.
+        let o = obstacle(SharedShape::halfspace(Vector::new(0.3, 1.0, -0.2).normalize()), Pose::translation(0.0, -1.0, 0.0));
+        let e = self::edge();
+        let mut x = 12345u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x % 2000) as f64 / 1000.0 - 1.0
+        };
+        for _ in 0..200 {
+            let mut axis = [next(), next(), next()];
+            let n = (axis[0] * axis[0] + axis[1] * axis[1] + axis[2] * axis[2]).sqrt().max(1e-3);
+            axis = axis.map(|a| a / n);
+            let a = EdgePlace { middle_m: [0.1 * next(), 0.1 * next(), 0.1 * next()], axis };
+            let mut axis2 = [axis[0] + 0.2 * next(), axis[1] + 0.2 * next(), axis[2] + 0.2 * next()];
+            let n2 = (axis2[0] * axis2[0] + axis2[1] * axis2[1] + axis2[2] * axis2[2]).sqrt();
+            axis2 = axis2.map(|v| v / n2);
+            let b = EdgePlace {
+                middle_m: [a.middle_m[0] + 0.05 * next(), a.middle_m[1] + 0.05 * next(), a.middle_m[2] + 0.05 * next()],
+                axis: axis2,
+            };
+            let (ga, gb) = (e.gap(&a, &o).unwrap(), e.gap(&b, &o).unwrap());
+            let bound = ga - a.max_travel(&b, e.half_width());
+            assert!(gb >= bound - 1e-12, "{ga} → {gb}, bound {bound}");
+            // And it is not vacuous: a pure turn about the axis moves nothing.
+            assert_eq!(a.max_travel(&a, e.half_width()), 0.0);
+        }
+    }
+
+    #[test]
     fn far_obstacles_report_the_prediction_distance_as_a_lower_bound() {
         let o = obstacle(SharedShape::cuboid(0.5, 0.5, 0.5), Pose::translation(10.0, 0.0, 0.0));
-        assert_eq!(edge().gap([0.0, 0.0], &o).unwrap(), PREDICTION_M);
+        assert_eq!(edge().gap(&at([0.0, 0.0]), &o).unwrap(), PREDICTION_M);
     }
 }

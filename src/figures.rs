@@ -4,11 +4,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::plot::{self, Choice, PlotRun};
-use crate::record::messages::{PHASE_POST_IMPACT, PHASE_PRE_IMPACT, StateMsg};
 use crate::record::{RecordInfo, Recording};
 use crate::scene::{self, Override, Source};
 use crate::series::Quantity;
 use crate::sim::NoObserver;
+use crate::sim::{PHASE_POST_IMPACT, PHASE_PRE_IMPACT, StateRecord};
 
 /// The paper's scenes, compiled in so that the command works from any folder.
 const CASES: [(&str, &str); 3] = [
@@ -55,7 +55,8 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
             let model = scene::from_source(&Source::file(text, &scene_path), &parsed)?;
             let path = out.join("recordings").join(format!("case_{case}_k{k}.mcap"));
             let info = RecordInfo { scene_path: scene_path.clone(), scene_text: text.to_string(), overrides: sets.clone(), renderer: None };
-            crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None).with_context(|| format!("running case {case} at k = {k}"))?;
+            crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None)
+                .with_context(|| format!("running case {case} at k = {k}"))?;
             let rec = Recording::open(&path)?;
             runs.push(CaseRun { case, k, run: PlotRun::from_recording(&rec)?, recording: path, scene: scene_path.clone(), sets });
         }
@@ -103,7 +104,7 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
 }
 
 /// φ̇ of link `j` just before and just after the first impact.
-fn jump(states: &[StateMsg], j: usize) -> Option<(f64, f64)> {
+fn jump(states: &[StateRecord], j: usize) -> Option<(f64, f64)> {
     let pre = states.iter().find(|s| s.phase == PHASE_PRE_IMPACT)?;
     let post = states.iter().find(|s| s.phase == PHASE_POST_IMPACT && s.t_s == pre.t_s)?;
     Some((*pre.phidot_rad_per_s.get(j)?, *post.phidot_rad_per_s.get(j)?))
@@ -112,7 +113,8 @@ fn jump(states: &[StateMsg], j: usize) -> Option<(f64, f64)> {
 /// How long after the first impact link `j`'s φ̇ stays above 5 % of its largest magnitude after it.
 fn dies_out_s(r: &PlotRun, j: usize) -> Option<f64> {
     let t0 = *r.impacts_s.first()?;
-    let after: Vec<(f64, f64)> = r.states.iter().filter(|s| s.t_s >= t0).filter_map(|s| Some((s.t_s - t0, *s.phidot_rad_per_s.get(j)?))).collect();
+    let after: Vec<(f64, f64)> =
+        r.states.iter().filter(|s| s.t_s >= t0).filter_map(|s| Some((s.t_s - t0, *s.phidot_rad_per_s.get(j)?))).collect();
     let peak = after.iter().fold(0.0f64, |m, p| m.max(p.1.abs()));
     let last = after.iter().rev().find(|p| p.1.abs() > 0.05 * peak)?;
     // Not died out if it is still above 5 % at the end of the run.
@@ -124,11 +126,15 @@ fn link(r: &PlotRun, name: &str) -> Option<usize> {
 }
 
 fn findings_of_case(case: &str, runs: &[CaseRun]) -> String {
-    let mut s = String::from("| k | joint | φ̇ before [rad/s] | φ̇ after [rad/s] | jump [rad/s] | jump / (1 + k) | within 5 % of its peak after |\n|---|---|---|---|---|---|---|\n");
+    let mut s = String::from(
+        "| k | joint | φ̇ before [rad/s] | φ̇ after [rad/s] | jump [rad/s] | jump / (1 + k) | within 5 % of its peak after |\n|---|---|---|---|---|---|---|\n",
+    );
     for CaseRun { k, run: r, .. } in runs.iter().filter(|r| r.case == case) {
         for joint in JOINTS {
             let Some(j) = link(r, joint) else { continue };
-            let Some((a, b)) = jump(&r.states, j) else { continue };
+            let Some((a, b)) = jump(&r.states, j) else {
+                continue;
+            };
             let settle = dies_out_s(r, j).map_or("not within the run".to_string(), |t| format!("{:.1} ms", t * 1e3));
             let _ = writeln!(s, "| {k} | {joint} | {a:+.4} | {b:+.4} | {:+.4} | {:+.4} | {settle} |", b - a, (b - a) / (1.0 + k));
         }
@@ -157,7 +163,12 @@ fn comparison(runs: &[CaseRun]) -> String {
     );
     // 2. Cases a and b give the same bucket response.
     let (ja, jb) = (jump_of("a", 0.8, "bucket"), jump_of("b", 0.8, "bucket"));
-    let _ = writeln!(s, "- *Cases a and b give the same bucket response.* The bucket's jump at k = 0.8: {} in case a, {} in case b.", fmt(ja), fmt(jb));
+    let _ = writeln!(
+        s,
+        "- *Cases a and b give the same bucket response.* The bucket's jump at k = 0.8: {} in case a, {} in case b.",
+        fmt(ja),
+        fmt(jb)
+    );
     // 3. Case c: smaller bucket, larger arm velocities.
     let _ = writeln!(
         s,
@@ -179,6 +190,10 @@ fn comparison(runs: &[CaseRun]) -> String {
             }
         }
     }
-    let _ = writeln!(s, "- *Every jump grows with k, as 1 + k.* Across all cases and joints, jump / (1 + k) varies by at most {:.2e} of itself between k = 0.6, 0.8 and 1.0.", spread);
+    let _ = writeln!(
+        s,
+        "- *Every jump grows with k, as 1 + k.* Across all cases and joints, jump / (1 + k) varies by at most {:.2e} of itself between k = 0.6, 0.8 and 1.0.",
+        spread
+    );
     s
 }

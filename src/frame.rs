@@ -1,8 +1,10 @@
 //! A `Frame`: everything the renderer draws at one instant (link poses, cylinders, edge, contact), built the same way from a live sample or a recorded state.
 
-use crate::model::Model;
-use crate::record::messages::{PHASE_POST_IMPACT, StateMsg};
-use crate::sim::{self, ImpactEvent, SimError};
+use nalgebra::{Isometry3, Point3};
+
+use crate::collision::EdgePlace;
+use crate::model::{Model, Picture, PictureTime};
+use crate::sim::{ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_STEP, Sample, SimError, StateRecord};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
@@ -10,11 +12,11 @@ pub struct Frame {
     pub links: Vec<LinkFrame>,
     /// One per link; `None` for a free hinge.
     pub cylinders: Vec<Option<CylinderFrame>>,
-    /// Middle of the cutting edge, K (world x, y).
-    pub edge_m: [f64; 2],
+    /// The cutting edge: its middle K and its axis (world).
+    pub edge: EdgePlace,
     pub contact: Option<ContactFrame>,
-    /// Where the edge has been, oldest first, up to this instant (empty when not known).
-    pub trail_m: Vec<[f64; 2]>,
+    /// Where K has been, oldest first, up to this instant (empty when not known).
+    pub trail_m: Vec<[f64; 3]>,
     /// The deepest the edge's axis is inside an obstacle, if it is inside one by more than 1 µm.
     pub penetration: Option<Penetration>,
 }
@@ -28,19 +30,36 @@ pub struct Penetration {
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinkFrame {
     pub name: String,
-    /// The proximal pin (world x, y): the link frame's origin.
-    pub origin_m: [f64; 2],
-    /// Absolute angle of the link line.
-    pub angle_rad: f64,
+    /// The link's frame in the world, from the tree's forward kinematics: origin at the proximal
+    /// pin, `x` along the link line, `z` along the pin.
+    pub pose: Isometry3<f64>,
     pub length_m: f64,
+}
+
+impl LinkFrame {
+    /// A point given in the link's frame, in the world.
+    pub fn point(&self, local: [f64; 3]) -> [f64; 3] {
+        let p = self.pose * Point3::from(local);
+        [p.x, p.y, p.z]
+    }
+
+    /// The proximal pin (world).
+    pub fn origin(&self) -> [f64; 3] {
+        self.point([0.0; 3])
+    }
+
+    /// The far end of the link line (world).
+    pub fn tip(&self) -> [f64; 3] {
+        self.point([self.length_m, 0.0, 0.0])
+    }
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderFrame {
-    /// The attachment on the parent body (world x, y).
-    pub parent_end_m: [f64; 2],
-    /// The attachment on the link (world x, y).
-    pub child_end_m: [f64; 2],
+    /// The attachment on the parent body (world).
+    pub parent_end_m: [f64; 3],
+    /// The attachment on the link (world).
+    pub child_end_m: [f64; 3],
     pub extension_m: f64,
     pub force_n: f64,
 }
@@ -61,47 +80,50 @@ pub struct ContactFrame {
 pub const TRAIL_POINTS: usize = 400;
 
 /// `points` thinned to at most [`TRAIL_POINTS`], keeping the last.
-pub fn thin_trail(points: &[[f64; 2]]) -> Vec<[f64; 2]> {
+pub fn thin_trail(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
     if points.len() <= TRAIL_POINTS {
         return points.to_vec();
     }
     let step = points.len().div_ceil(TRAIL_POINTS);
-    let mut out: Vec<[f64; 2]> = points.iter().step_by(step).copied().collect();
+    let mut out: Vec<[f64; 3]> = points.iter().step_by(step).copied().collect();
     if out.last() != points.last() {
         out.extend(points.last());
     }
     out
 }
 
-/// Each cylinder's attachments in the world (parent end, child end), from the links' poses
-/// (proximal pin and absolute angle, as [`sim::link_frames`] gives them); `None` for a free hinge.
-pub fn cylinder_ends(model: &Model, poses: &[([f64; 2], f64)]) -> Vec<Option<([f64; 2], [f64; 2])>> {
+/// Each cylinder's attachments in the world (parent end, child end), from the bodies' poses
+/// (as the tree's forward kinematics gives them); `None` for a free hinge.
+pub fn cylinder_ends(model: &Model, poses: &[Isometry3<f64>]) -> Vec<Option<([f64; 3], [f64; 3])>> {
+    let world = |pose: &Isometry3<f64>, p: [f64; 3]| {
+        let w = pose * Point3::from(p);
+        [w.x, w.y, w.z]
+    };
+    let bodies = model.machine.tree.bodies();
     model
         .machine
         .links
         .iter()
         .enumerate()
         .map(|(i, l)| {
-            let (&(o, a), c) = (poses.get(i)?, l.cylinder?);
-            let (po, pa) = if i == 0 { ([0.0, 0.0], 0.0) } else { *poses.get(i - 1)? };
-            Some((to_world(po, pa, c.parent_point_m), to_world(o, a, c.child_point_m)))
+            let (pose, c) = (poses.get(i)?, l.cylinder?);
+            let parent = match bodies.get(i)?.parent {
+                Some(p) => *poses.get(p)?,
+                None => Isometry3::identity(),
+            };
+            Some((world(&parent, c.parent_point_m), world(pose, c.child_point_m)))
         })
         .collect()
 }
 
-fn to_world(origin: [f64; 2], angle: f64, p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = angle.sin_cos();
-    [origin[0] + c * p[0] - s * p[1], origin[1] + s * p[0] + c * p[1]]
-}
-
 /// The impact that `s` directly follows, if it is a post-impact state.
-pub fn impact_of<'a>(s: &StateMsg, impacts: &'a [ImpactEvent]) -> Option<&'a ImpactEvent> {
+pub fn impact_of<'a>(s: &StateRecord, impacts: &'a [ImpactEvent]) -> Option<&'a ImpactEvent> {
     impacts.iter().find(|e| e.t_s == s.t_s)
 }
 
 /// The state an instant names: at `impact`, the one just after the first impact (at
 /// `first_impact_s`); at a time, the last at or before it (the first, if all come after).
-pub fn index_at(states: &[StateMsg], first_impact_s: Option<f64>, at: crate::model::PictureTime) -> Option<usize> {
+pub fn index_at(states: &[StateRecord], first_impact_s: Option<f64>, at: crate::model::PictureTime) -> Option<usize> {
     match at {
         crate::model::PictureTime::Impact => {
             let t = first_impact_s?;
@@ -113,24 +135,107 @@ pub fn index_at(states: &[StateMsg], first_impact_s: Option<f64>, at: crate::mod
 
 /// The frame of `states[i]` with the edge's trail up to it: random access into a run, for the
 /// viewer's timeline ([`crate::record::Recording::frames`] walks them in order).
-pub fn frame_at(model: &Model, states: &[StateMsg], impacts: &[ImpactEvent], i: usize) -> Result<Option<Frame>, SimError> {
-    let Some(s) = states.get(i) else { return Ok(None) };
+pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], i: usize) -> Result<Option<Frame>, SimError> {
+    let Some(s) = states.get(i) else {
+        return Ok(None);
+    };
     let mut f = Frame::from_state(model, s, impact_of(s, impacts))?;
-    let trail: Vec<[f64; 2]> = states[..=i].iter().filter_map(|s| if let [x, y] = s.edge_m[..] { Some([x, y]) } else { None }).collect();
+    let trail: Vec<[f64; 3]> = states[..=i].iter().filter_map(StateRecord::edge).collect();
     f.trail_m = thin_trail(&trail);
     Ok(Some(f))
 }
 
+/// Catches, during a run, the state each picture shows.
+pub struct Snapshots {
+    pictures: Vec<Picture>,
+    dt_s: f64,
+    initial_total_j: Option<f64>,
+    caught: Vec<Option<(StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>)>>,
+    last: Option<StateRecord>,
+    trail: Vec<[f64; 3]>,
+    pub first_impact_s: Option<f64>,
+}
+
+impl Snapshots {
+    pub fn new(model: &Model, pictures: Vec<Picture>) -> Self {
+        let n = pictures.len();
+        Self {
+            pictures,
+            dt_s: model.sim.dt_s,
+            initial_total_j: None,
+            caught: vec![None; n],
+            last: None,
+            trail: Vec::new(),
+            first_impact_s: None,
+        }
+    }
+
+    /// Each picture with the state it shows, the impact that state directly follows, and the
+    /// edge's trail up to it. A picture `at = impact` of a run without one shows its end.
+    pub fn into_moments(self) -> Vec<Moment> {
+        let last = self.last.map(|s| (s, None, thin_trail(&self.trail)));
+        self.pictures
+            .into_iter()
+            .zip(self.caught)
+            .filter_map(|(p, c)| c.or_else(|| last.clone()).map(|(s, e, t)| Moment { picture: p, state: s, impact: e, trail: t }))
+            .collect()
+    }
+}
+
+/// What one picture shows.
+pub struct Moment {
+    pub picture: Picture,
+    pub state: StateRecord,
+    pub impact: Option<ImpactEvent>,
+    pub trail: Vec<[f64; 3]>,
+}
+
+impl Moment {
+    pub fn frame(&self, model: &Model) -> Result<Frame, SimError> {
+        let mut f = Frame::from_state(model, &self.state, self.impact.as_ref())?;
+        f.trail_m = self.trail.clone();
+        Ok(f)
+    }
+}
+
+impl Observer for Snapshots {
+    fn sample(&mut self, s: &Sample) {
+        let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
+        let msg = StateRecord::from_sample(s, PHASE_STEP, self.dt_s, initial);
+        self.trail.push(s.edge_m);
+        for (p, c) in self.pictures.iter().zip(self.caught.iter_mut()) {
+            if let (None, PictureTime::Seconds(t)) = (&c, p.at)
+                && s.t_s + 0.5 * self.dt_s >= t
+            {
+                *c = Some((msg.clone(), None, thin_trail(&self.trail)));
+            }
+        }
+        self.last = Some(msg);
+    }
+
+    fn impact(&mut self, e: &ImpactEvent, _before: &Sample, after: &Sample) {
+        if self.first_impact_s.is_some() {
+            return;
+        }
+        self.first_impact_s = Some(e.t_s);
+        let initial = self.initial_total_j.unwrap_or_else(|| after.ledger.total_j());
+        let msg = StateRecord::from_sample(after, PHASE_POST_IMPACT, self.dt_s, initial);
+        self.trail.push(after.edge_m);
+        for (p, c) in self.pictures.iter().zip(self.caught.iter_mut()) {
+            if c.is_none() && p.at == PictureTime::Impact {
+                *c = Some((msg.clone(), Some(e.clone()), thin_trail(&self.trail)));
+            }
+        }
+    }
+}
+
 impl Frame {
     /// The frame for recorded state `s`; `impact` is the impact this state directly follows, if any.
-    pub fn from_state(model: &Model, s: &StateMsg, impact: Option<&ImpactEvent>) -> Result<Self, SimError> {
-        let poses = sim::link_frames(model, &s.q_rad)?;
-        let links = &model.machine.links;
-        let frames: Vec<LinkFrame> = links
-            .iter()
-            .zip(&poses)
-            .map(|(l, &(origin, angle))| LinkFrame { name: l.name.clone(), origin_m: origin, angle_rad: angle, length_m: l.length_m })
-            .collect();
+    pub fn from_state(model: &Model, s: &StateRecord, impact: Option<&ImpactEvent>) -> Result<Self, SimError> {
+        let machine = &model.machine;
+        let poses = machine.tree.poses(&s.q_rad).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: s.q_rad.len() })?;
+        let frames: Vec<LinkFrame> =
+            machine.links.iter().zip(&poses).map(|(l, &pose)| LinkFrame { name: l.name.clone(), pose, length_m: l.length_m }).collect();
         let cylinders = cylinder_ends(model, &poses)
             .into_iter()
             .enumerate()
@@ -155,18 +260,16 @@ impl Frame {
             }),
             _ => None,
         };
-        let edge_m = match s.edge_m[..] {
-            [x, y] => [x, y],
-            _ => sim::edge_at(model, &s.q_rad)?.0,
-        };
-        let edge = crate::collision::Edge::new(&model.machine);
+        // The edge where the tree puts it: the recorded K is the same point, to round-off.
+        let edge_place = EdgePlace::of_pose(&machine.edge_pose(&poses));
+        let edge = crate::collision::Edge::new(machine);
         let penetration = model
             .obstacles
             .iter()
-            .filter_map(|o| edge.gap(edge_m, o).ok().map(|g| (o, g)))
+            .filter_map(|o| edge.gap(&edge_place, o).ok().map(|g| (o, g)))
             .filter(|(_, g)| *g < -1e-6)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge_m, contact, trail_m: Vec::new(), penetration })
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration })
     }
 }

@@ -19,5 +19,6 @@ pub mod render;
 pub mod scene;
 pub mod series;
 pub mod sim;
+pub mod style;
 pub mod summary;
 pub mod viewer;

@@ -10,9 +10,9 @@ use std::io::Write;
 
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
-use koparka::record::{self, RecordInfo, Recording};
+use koparka::frame::Snapshots;
 use koparka::model::{Picture, PictureCamera, PictureTime};
-use koparka::render::pictures::Snapshots;
+use koparka::record::{self, RecordInfo, Recording};
 use koparka::render::{self, Renderer, View};
 use koparka::scene::{self, Override};
 use koparka::summary::Summary;
@@ -53,7 +53,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
         Command::Render { input, at, size, camera, output, verbose } => render(&input, &at, size, &camera, &output, verbose),
-        Command::Plot { recordings, quantity, joint, from_impact, window, title, size, output } => plot(&recordings, &quantity, &joint, from_impact, window, title, size, &output),
+        Command::Plot { recordings, quantity, joint, from_impact, window, title, size, output } => {
+            plot(&recordings, &quantity, &joint, from_impact, window, title, size, &output)
+        }
         Command::PaperFigures { out, duration, window, size } => {
             if duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) || !(window.is_finite() && window > 0.0) {
                 anyhow::bail!("--duration and --window are positive numbers of seconds");
@@ -71,7 +73,15 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--size {}x{}: a window is 1 to {} pixels a side", size.0, size.1, render::MAX_SIDE);
             }
             let overrides = overrides.into_iter().map(|o| o.arg).collect();
-            koparka::viewer::run(koparka::viewer::ViewArgs { input, overrides, out, view: parse_view(&camera)?, size, screenshot: screenshot.map(|p| (p, at)), verbose })
+            koparka::viewer::run(koparka::viewer::ViewArgs {
+                input,
+                overrides,
+                out,
+                view: parse_view(&camera)?,
+                size,
+                screenshot: screenshot.map(|p| (p, at)),
+                verbose,
+            })
         }
     }
 }
@@ -80,7 +90,12 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let scene_text = scene::read(path)?;
     let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
     let recording = out.join(format!("{}.mcap", model.name));
-    let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect(), renderer: None };
+    let info = RecordInfo {
+        scene_path: path.to_path_buf(),
+        scene_text,
+        overrides: overrides.iter().map(|o| o.arg.clone()).collect(),
+        renderer: None,
+    };
     // The device first, so the recording names the adapter its pictures are drawn with. A
     // machine that cannot draw still simulates and records; it says so before the run and in
     // the summary, and the run is no less complete.
@@ -102,9 +117,8 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
         info.renderer = Some(r.adapter.clone());
     }
     let mut shots = Snapshots::new(&model, model.pictures.clone());
-    let run = record::run_recorded(&model, &info, &recording, &mut shots, None).with_context(|| {
-        format!("simulating {} (what was simulated is in {})", path.display(), recording.display())
-    })?;
+    let run = record::run_recorded(&model, &info, &recording, &mut shots, None)
+        .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
     let pictures = renderer
         .map_or(Ok(Vec::new()), |r| render::pictures::render_all(&r, &model, shots, out))
         .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
@@ -149,7 +163,9 @@ fn parse_view(s: &str) -> Result<View> {
     match s {
         "side" => return Ok(View::Side),
         "contact" => return Ok(View::Contact),
-        "orbit" => return Ok(View::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0, distance_m: None }),
+        "orbit" => {
+            return Ok(View::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0, distance_m: None });
+        }
         _ => {}
     }
     let bad = || anyhow::anyhow!("--camera {s}: give side, contact, orbit, or orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]");
@@ -157,7 +173,9 @@ fn parse_view(s: &str) -> Result<View> {
     let v: Vec<f64> = args.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
     match v[..] {
         [a, e] if a.is_finite() && e.is_finite() => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: None }),
-        [a, e, d] if a.is_finite() && e.is_finite() && d.is_finite() && d > 0.0 => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: Some(d) }),
+        [a, e, d] if a.is_finite() && e.is_finite() && d.is_finite() && d > 0.0 => {
+            Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: Some(d) })
+        }
         _ => Err(bad()),
     }
 }
@@ -176,8 +194,10 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     if matches!(instant, PictureTime::Impact) && first.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    let index = koparka::frame::index_at(&rec.states, first, *instant).with_context(|| format!("{} holds no state for that instant", path.display()))?;
-    let frame = koparka::frame::frame_at(&model, &rec.states, &impacts, index)?.with_context(|| format!("{} holds no state", path.display()))?;
+    let index = koparka::frame::index_at(&rec.states, first, *instant)
+        .with_context(|| format!("{} holds no state for that instant", path.display()))?;
+    let frame =
+        koparka::frame::frame_at(&model, &rec.states, &impacts, index)?.with_context(|| format!("{} holds no state", path.display()))?;
     Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 
@@ -200,7 +220,16 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
 }
 
 #[allow(clippy::too_many_arguments)]
-fn plot(paths: &[std::path::PathBuf], quantity: &str, joint: &str, from_impact: bool, window: Option<f64>, title: Option<String>, (w, h): (u32, u32), output: &Path) -> Result<()> {
+fn plot(
+    paths: &[std::path::PathBuf],
+    quantity: &str,
+    joint: &str,
+    from_impact: bool,
+    window: Option<f64>,
+    title: Option<String>,
+    (w, h): (u32, u32),
+    output: &Path,
+) -> Result<()> {
     use koparka::series::Quantity;
     let quantity = match quantity {
         "phidot" => Quantity::PhiDot,
@@ -221,7 +250,8 @@ fn plot(paths: &[std::path::PathBuf], quantity: &str, joint: &str, from_impact: 
         }
         runs.push(koparka::plot::PlotRun::from_recording(&rec).with_context(|| format!("reading {}", p.display()))?);
     }
-    let choice = koparka::plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
+    let choice =
+        koparka::plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
     let figure = koparka::plot::figure(&runs, &choice)?;
     let drawn = koparka::plot::draw(&figure, w, h)?;
     koparka::plot::save(&drawn, output)?;
@@ -236,7 +266,8 @@ fn export(path: &Path, csv: &Path) -> Result<()> {
     }
     let file = std::fs::File::create(csv).with_context(|| format!("creating {}", csv.display()))?;
     let mut w = std::io::BufWriter::new(file);
-    let rows = record::export::csv(&rec, &mut w).and_then(|n| w.flush().map(|()| n)).with_context(|| format!("writing {}", csv.display()))?;
+    let rows =
+        record::export::csv(&rec, &mut w).and_then(|n| w.flush().map(|()| n)).with_context(|| format!("writing {}", csv.display()))?;
     println!("{}: {rows} rows from {}", csv.display(), path.display());
     Ok(())
 }
@@ -245,7 +276,9 @@ fn check(paths: &[std::path::PathBuf]) -> Result<()> {
     let mut failed = 0;
     for path in paths {
         match scene::load(path, &[]) {
-            Ok(model) => println!("{}: ok — {} ({} links, {} obstacles)", path.display(), model.title, model.n_links(), model.obstacles.len()),
+            Ok(model) => {
+                println!("{}: ok — {} ({} links, {} obstacles)", path.display(), model.title, model.n_links(), model.obstacles.len())
+            }
             Err(e) => {
                 eprintln!("{e}");
                 failed += 1;

@@ -1,7 +1,42 @@
 //! The immutable description of one run: machine, drive, obstacles, contact and step settings (≈ MuJoCo's mjModel).
 
+pub mod tree;
+
+use nalgebra::{Isometry3, Matrix3, Unit, Vector3};
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::SharedShape;
+
+use tree::{Body, JointKind, Tree, TreeError};
+
+/// An enum a scene names by a word: the words, parsing (serde, for scene files) and printing
+/// (summaries, captions, `--set` lines) declared once, beside the variants.
+macro_rules! named {
+    ($(#[$m:meta])* pub enum $name:ident { $($(#[$vm:meta])* $variant:ident = $word:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Deserialize)]
+        pub enum $name {
+            $($(#[$vm])* #[serde(rename = $word)] $variant),+
+        }
+
+        impl $name {
+            /// Every variant, in declaration order.
+            pub const ALL: &'static [Self] = &[$(Self::$variant),+];
+
+            /// As a scene writes it.
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Self::$variant => $word),+
+                }
+            }
+        }
+
+        impl std::fmt::Display for $name {
+            fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str(self.name())
+            }
+        }
+    };
+}
 
 /// The most links a planar chain may have; the stepping core is monomorphised for 1..=MAX_LINKS.
 pub const MAX_LINKS: usize = 4;
@@ -84,35 +119,46 @@ pub struct SimSettings {
     /// Magnitude of gravity along −y.
     pub gravity_m_per_s2: f64,
     pub start: Start,
+    /// Which dynamics core steps the run.
+    pub dynamics: Dynamics,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Integrator {
-    /// Classical 4th-order Runge–Kutta with cubic Hermite dense output.
-    Rk4,
+named! {
+    /// The core that computes the equations of motion.
+    pub enum Dynamics {
+        /// The planar chain's closed forms where the machine is one (every hinge axis parallel), else the tree.
+        #[default]
+        Auto = "auto",
+        /// Featherstone's algorithms on the kinematic tree, always (to check the fast path against).
+        Tree = "tree",
+    }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Start {
-    /// `q(0)` balances gravity against the cylinders at `a(0)` (MODEL.md §2).
-    Static,
-    /// `q(0) = a(0)`: no initial deflection.
-    Rigid,
+named! {
+    pub enum Integrator {
+        /// Classical 4th-order Runge–Kutta with cubic Hermite dense output.
+        #[default]
+        Rk4 = "rk4",
+    }
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum CylinderLaw {
-    Exact,
-    Linearized,
+named! {
+    pub enum Start {
+        /// `q(0)` balances gravity against the cylinders at `a(0)` (MODEL.md §2).
+        #[default]
+        Static = "static",
+        /// `q(0) = a(0)`: no initial deflection.
+        Rigid = "rigid",
+    }
 }
 
-impl CylinderLaw {
-    /// As a scene writes it.
-    pub fn name(self) -> &'static str {
-        match self {
-            CylinderLaw::Exact => "exact",
-            CylinderLaw::Linearized => "linearized",
-        }
+named! {
+    /// How a cylinder's extension follows the joint (MODEL.md §4).
+    pub enum CylinderLaw {
+        #[default]
+        Exact = "exact",
+        /// The paper's first Taylor term.
+        Linearized = "linearized",
     }
 }
 
@@ -120,10 +166,36 @@ impl CylinderLaw {
 pub struct Machine {
     pub links: Vec<Link>,
     pub cylinder_law: CylinderLaw,
-    /// Width of the cutting edge along z (the bucket's width).
+    /// Width of the cutting edge along the bucket's pin axis (the bucket's width).
     pub edge_width_m: f64,
     /// Radius of the capsule parry uses for the edge; the gap is measured from its axis.
     pub edge_radius_m: f64,
+    /// The kinematic tree the links make: every pose in the program comes from its forward kinematics.
+    pub tree: Tree,
+}
+
+impl Machine {
+    /// The machine of `links` in order (each hinged to the last at its distal end, the first at
+    /// the world's origin O), with the tree they make (MODEL.md §1, §3).
+    pub fn new(links: Vec<Link>, cylinder_law: CylinderLaw, edge_width_m: f64, edge_radius_m: f64) -> Result<Self, TreeError> {
+        let tree = Tree::new(links.iter().enumerate().map(|(i, l)| l.body(i, i.checked_sub(1).map(|p| links[p].length_m))).collect())?;
+        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, tree })
+    }
+
+    /// The body that carries the cutting edge (the last link).
+    pub fn edge_body(&self) -> usize {
+        self.links.len().saturating_sub(1)
+    }
+
+    /// The cutting edge's frame in its body's frame: origin at K, the link's tip; `z` along the edge.
+    pub fn edge_in_body(&self) -> Isometry3<f64> {
+        Isometry3::translation(self.links.last().map_or(0.0, |l| l.length_m), 0.0, 0.0)
+    }
+
+    /// The cutting edge's frame in the world for body poses `poses` (from [`Tree::poses`]).
+    pub fn edge_pose(&self, poses: &[Isometry3<f64>]) -> Isometry3<f64> {
+        poses.get(self.edge_body()).map_or_else(Isometry3::identity, |p| p * self.edge_in_body())
+    }
 }
 
 #[derive(Clone, Debug)]
@@ -141,13 +213,34 @@ pub struct Link {
     pub cylinder: Option<Cylinder>,
 }
 
+impl Link {
+    /// This link as body `index` of the tree: a hinge about `z` at the distal end of the link
+    /// before it (`parent_length_m`), or at O for the first; `x` along the link line; the
+    /// centre of mass in the `x–y` plane; inertia `diag(0.1·B, B, B)` about it (MODEL.md §8),
+    /// of which the planar motion sees `B` alone.
+    fn body(&self, index: usize, parent_length_m: Option<f64>) -> Body {
+        let (s, c) = self.com_angle_rad.sin_cos();
+        let b = self.inertia_kg_m2;
+        Body {
+            name: self.name.clone(),
+            parent: index.checked_sub(1),
+            placement: Isometry3::translation(parent_length_m.unwrap_or(0.0), 0.0, 0.0),
+            kind: JointKind::Revolute,
+            axis: Unit::new_unchecked(Vector3::z()),
+            mass_kg: self.mass_kg,
+            com_m: Vector3::new(self.com_m * c, self.com_m * s, 0.0),
+            inertia_kg_m2: Matrix3::from_diagonal(&Vector3::new(0.1 * b, b, b)),
+        }
+    }
+}
+
 /// A Kelvin–Voigt cylinder between the parent body and this link (MODEL.md §4).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cylinder {
     /// Attachment on the parent, in the parent's frame (the world for the first link).
-    pub parent_point_m: [f64; 2],
+    pub parent_point_m: [f64; 3],
     /// Attachment on this link, in this link's frame (origin at its proximal joint, x along the link).
-    pub child_point_m: [f64; 2],
+    pub child_point_m: [f64; 3],
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
 }
@@ -193,11 +286,7 @@ impl DriveProfile {
             return 0.0;
         }
         let i = k.partition_point(|&(tk, _)| tk <= t);
-        if i == k.len() {
-            0.0
-        } else {
-            (k[i].1 - k[i - 1].1) / (k[i].0 - k[i - 1].0)
-        }
+        if i == k.len() { 0.0 } else { (k[i].1 - k[i - 1].1) / (k[i].0 - k[i - 1].0) }
     }
 
     /// Working angle at time `t`: the exact integral of the piecewise-linear rate from 0.
@@ -236,21 +325,13 @@ pub struct Obstacle {
     pub pose: Pose,
 }
 
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Strikes {
-    /// One strike per obstacle, then it takes no further part (the paper's assumption).
-    First,
-    /// Every contact is an impact; below the rest speed the contact holds.
-    All,
-}
-
-impl Strikes {
-    /// As a scene writes it.
-    pub fn name(self) -> &'static str {
-        match self {
-            Strikes::First => "first",
-            Strikes::All => "all",
-        }
+named! {
+    pub enum Strikes {
+        /// One strike per obstacle, then it takes no further part (the paper's assumption).
+        #[default]
+        First = "first",
+        /// Every contact is an impact; below the rest speed the contact holds.
+        All = "all",
     }
 }
 
@@ -270,8 +351,8 @@ pub struct ImpactPose {
     pub t_s: f64,
     /// Working angles at impact, relative joint angles.
     pub a_rad: Vec<f64>,
-    /// The edge of the statically deflected machine at those angles, world x, y.
-    pub edge_m: [f64; 2],
+    /// The edge's middle K of the statically deflected machine at those angles (world).
+    pub edge_m: [f64; 3],
     /// Unit vector opposite to the edge's velocity under the rigid drive there (3D, z = 0).
     pub head_on_normal: [f64; 3],
 }

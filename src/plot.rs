@@ -7,8 +7,8 @@ use plotters::prelude::*;
 
 use crate::model::Model;
 use crate::record::Recording;
-use crate::record::messages::StateMsg;
 use crate::series::{self, Quantity};
+use crate::sim::StateRecord;
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
@@ -87,7 +87,8 @@ pub fn draw(fig: &Figure, width: u32, height: u32) -> Result<Drawn, PlotError> {
     }
     register_font();
     let all = || fig.series.iter().flat_map(|s| s.points.iter());
-    let (mut x0, mut x1) = fig.x_range.unwrap_or_else(|| all().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[0]), b.max(p[0]))));
+    let (mut x0, mut x1) =
+        fig.x_range.unwrap_or_else(|| all().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p[0]), b.max(p[0]))));
     if !(x0.is_finite() && x1.is_finite()) {
         return Err(PlotError::Empty(format!("`{}` has no points", fig.title)));
     }
@@ -152,9 +153,11 @@ pub fn draw(fig: &Figure, width: u32, height: u32) -> Result<Drawn, PlotError> {
                 chart.draw_series(LineSeries::new(pts, style)).map_err(|e| err(&e))?
             };
             let (a, b) = if dashed { ((0, 8), (13, 22)) } else { ((0, 11), (11, 22)) };
-            drawn
-                .label(s.label.clone())
-                .legend(move |(x, y)| EmptyElement::at((x, y)) + PathElement::new(vec![(a.0, 0), (a.1, 0)], style) + PathElement::new(vec![(b.0, 0), (b.1, 0)], style));
+            drawn.label(s.label.clone()).legend(move |(x, y)| {
+                EmptyElement::at((x, y))
+                    + PathElement::new(vec![(a.0, 0), (a.1, 0)], style)
+                    + PathElement::new(vec![(b.0, 0), (b.1, 0)], style)
+            });
         }
         chart
             .configure_series_labels()
@@ -181,7 +184,7 @@ pub fn save(drawn: &Drawn, path: &Path) -> Result<(), crate::render::RenderError
 #[derive(Clone)]
 pub struct PlotRun {
     pub model: Model,
-    pub states: Vec<StateMsg>,
+    pub states: Vec<StateRecord>,
     pub impacts_s: Vec<f64>,
     pub overrides: Vec<String>,
 }
@@ -247,7 +250,11 @@ pub fn figure(runs: &[PlotRun], choice: &Choice) -> Result<Figure, PlotError> {
             found = true;
             let several = choice.joint.is_none() || choice.quantity == Quantity::Energy;
             let label = if several { format!("{} · {}", r.legend(names_differ), c.name) } else { r.legend(names_differ) };
-            series.push(Series { label, points: c.points.iter().map(|&[t, v]| [t - shift, v]).collect(), impacts_s: r.impacts_s.iter().map(|t| t - shift).collect() });
+            series.push(Series {
+                label,
+                points: c.points.iter().map(|&[t, v]| [t - shift, v]).collect(),
+                impacts_s: r.impacts_s.iter().map(|t| t - shift).collect(),
+            });
         }
         if !found && let Some(j) = &choice.joint {
             let names: Vec<&str> = r.model.machine.links.iter().map(|l| l.name.as_str()).collect();
@@ -256,7 +263,11 @@ pub fn figure(runs: &[PlotRun], choice: &Choice) -> Result<Figure, PlotError> {
     }
     let x_range = match choice.window_s {
         Some(w) => {
-            let start = if choice.from_impact { 0.0 } else { runs.iter().filter_map(|r| r.impacts_s.first()).fold(f64::INFINITY, |a, &b| a.min(b)) };
+            let start = if choice.from_impact {
+                0.0
+            } else {
+                runs.iter().filter_map(|r| r.impacts_s.first()).fold(f64::INFINITY, |a, &b| a.min(b))
+            };
             let start = if start.is_finite() { start } else { 0.0 };
             Some((start - w / 20.0, start + w))
         }

@@ -1,7 +1,7 @@
 //! Time series of a run's recorded states, by quantity and body, with names and units: what the viewer's plots (and figures) draw.
 
 use crate::model::Model;
-use crate::record::messages::StateMsg;
+use crate::sim::StateRecord;
 
 /// What a plot shows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -19,7 +19,8 @@ pub enum Quantity {
 }
 
 impl Quantity {
-    pub const ALL: [Quantity; 5] = [Quantity::PhiDot, Quantity::Phi, Quantity::CylinderForce, Quantity::CylinderExtension, Quantity::Energy];
+    pub const ALL: [Quantity; 5] =
+        [Quantity::PhiDot, Quantity::Phi, Quantity::CylinderForce, Quantity::CylinderExtension, Quantity::Energy];
 
     /// The axis label, with its unit.
     pub fn label(self) -> &'static str {
@@ -42,8 +43,8 @@ pub struct Curve {
 
 /// The curves of `quantity` over `states`: one per link (joints and cylinders) or one per
 /// ledger term, each at most `max_points` long (evenly thinned, the last kept).
-pub fn curves(model: &Model, states: &[StateMsg], quantity: Quantity, max_points: usize) -> Vec<Curve> {
-    let per_link = |f: fn(&StateMsg) -> &Vec<f64>, scale: f64| -> Vec<Curve> {
+pub fn curves(model: &Model, states: &[StateRecord], quantity: Quantity, max_points: usize) -> Vec<Curve> {
+    let per_link = |f: fn(&StateRecord) -> &Vec<f64>, scale: f64| -> Vec<Curve> {
         model
             .machine
             .links
@@ -59,7 +60,7 @@ pub fn curves(model: &Model, states: &[StateMsg], quantity: Quantity, max_points
         Quantity::CylinderForce => per_link(|s| &s.cylinder_force_n, 1e-3),
         Quantity::CylinderExtension => per_link(|s| &s.cylinder_extension_m, 1e3),
         Quantity::Energy => {
-            type Term = (&'static str, fn(&StateMsg) -> f64);
+            type Term = (&'static str, fn(&StateRecord) -> f64);
             let terms: [Term; 8] = [
                 ("kinetic", |s| s.kinetic_j),
                 ("gravity", |s| s.gravity_j),
@@ -70,13 +71,18 @@ pub fn curves(model: &Model, states: &[StateMsg], quantity: Quantity, max_points
                 ("contact work", |s| s.contact_work_j),
                 ("ledger error", |s| s.ledger_error_j),
             ];
-            let Some(first) = states.first() else { return Vec::new() };
-            terms.iter().map(|(name, f)| Curve { name: name.to_string(), points: thin(states, max_points, |s| Some(f(s) - f(first))) }).collect()
+            let Some(first) = states.first() else {
+                return Vec::new();
+            };
+            terms
+                .iter()
+                .map(|(name, f)| Curve { name: name.to_string(), points: thin(states, max_points, |s| Some(f(s) - f(first))) })
+                .collect()
         }
     }
 }
 
-fn thin(states: &[StateMsg], max_points: usize, value: impl Fn(&StateMsg) -> Option<f64>) -> Vec<[f64; 2]> {
+fn thin(states: &[StateRecord], max_points: usize, value: impl Fn(&StateRecord) -> Option<f64>) -> Vec<[f64; 2]> {
     let step = states.len().div_ceil(max_points.max(2)).max(1);
     let mut out: Vec<[f64; 2]> = states.iter().step_by(step).filter_map(|s| Some([s.t_s, value(s)?])).collect();
     if let Some(last) = states.last().filter(|_| !(states.len() - 1).is_multiple_of(step))

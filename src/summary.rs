@@ -128,7 +128,13 @@ impl Summary {
             let _ = writeln!(
                 s,
                 "    at ({:.4}, {:.4}, {:.4}) m, normal ({:.4}, {:.4}, {:.4}); effective mass {:.2} kg",
-                e.event.point_m[0], e.event.point_m[1], e.event.point_m[2], e.event.normal[0], e.event.normal[1], e.event.normal[2], e.event.effective_mass_kg
+                e.event.point_m[0],
+                e.event.point_m[1],
+                e.event.point_m[2],
+                e.event.normal[0],
+                e.event.normal[1],
+                e.event.normal[2],
+                e.event.effective_mass_kg
             );
             let jumps: Vec<String> = self.links.iter().zip(&e.phidot_jump_rad_per_s).map(|(n, j)| format!("{n} {j:+.5}")).collect();
             let _ = writeln!(s, "    jump of deflection rate φ̇ [rad/s]: {}", jumps.join(", "));

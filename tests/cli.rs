@@ -9,11 +9,7 @@ use common::scenes_dir;
 use serde_json::Value;
 
 fn koparka(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_koparka"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs")
+    Command::new(env!("CARGO_BIN_EXE_koparka")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().expect("the binary runs")
 }
 
 fn text(o: &Output) -> String {
@@ -151,7 +147,14 @@ fn every_bundled_scene_passes_check() {
 #[test]
 fn without_a_graphics_adapter_run_still_records_and_says_why_there_are_no_pictures() {
     // A backend this build has not got: wgpu finds no adapter, as on a machine without Mesa.
-    let without = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_koparka")).args(args).env("WGPU_BACKEND", "metal").current_dir(env!("CARGO_MANIFEST_DIR")).output().unwrap();
+    let without = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_koparka"))
+            .args(args)
+            .env("WGPU_BACKEND", "metal")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap()
+    };
     let (json, out) = (temp("nogpu.json"), temp("nogpu"));
     let o = without(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
     assert!(o.status.success(), "{}", text(&o));
@@ -179,7 +182,14 @@ fn render_draws_a_recorded_instant_without_re_simulating() {
     }
     // A recording without an impact, asked for its impact.
     let out = temp("no-impact");
-    let o = koparka(&["run", "scenes/boulder_off_centre.toml", "--set", "obstacle[0].offset_m=[0.0, 0.0, 3.0]", "--out", out.to_str().unwrap()]);
+    let o = koparka(&[
+        "run",
+        "scenes/boulder_off_centre.toml",
+        "--set",
+        "obstacle[0].offset_m=[0.0, 0.0, 3.0]",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", text(&o));
     let o = koparka(&["render", out.join("boulder_off_centre.mcap").to_str().unwrap(), "-o", png.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1));

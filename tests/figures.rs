@@ -9,7 +9,6 @@ use koparka::plot::{self, Choice, Figure, PlotRun, Series};
 use koparka::record::Recording;
 use koparka::series::Quantity;
 
-
 /// Whether a pixel of the series' colour lies within `reach` rows of `(x, y)` in column `x`: a
 /// pixel that is the colour blended over white by at least 30 % (lines are antialiased), and not
 /// the grey of the grid.
@@ -64,7 +63,10 @@ fn a_figure_has_the_asked_size_and_its_curves_lie_where_the_data_says() {
         title: "test".into(),
         x_label: "t [s]".into(),
         y_label: "v [1]".into(),
-        series: vec![Series { label: "sine".into(), points: sine, impacts_s: vec![0.5] }, Series { label: "ramp".into(), points: ramp, impacts_s: vec![] }],
+        series: vec![
+            Series { label: "sine".into(), points: sine, impacts_s: vec![0.5] },
+            Series { label: "ramp".into(), points: ramp, impacts_s: vec![] },
+        ],
         x_range: None,
     };
     for (w, h) in [(900, 560), (333, 201)] {
@@ -102,7 +104,10 @@ fn a_recordings_curves_are_its_states_relative_to_the_impact() {
 
     let all = plot::figure(&[run.clone(), run.clone()], &Choice { joint: None, ..choice }).unwrap();
     assert_eq!(all.series.len(), 6, "two runs × three joints");
-    let bad = plot::figure(&[run], &Choice { quantity: Quantity::PhiDot, joint: Some("stick".into()), from_impact: false, window_s: None, title: None });
+    let bad = plot::figure(
+        &[run],
+        &Choice { quantity: Quantity::PhiDot, joint: Some("stick".into()), from_impact: false, window_s: None, title: None },
+    );
     let Err(e) = bad else { panic!("an unknown joint") };
     assert!(e.to_string().contains("no joint `stick`") && e.to_string().contains("boom, arm, bucket"), "{e}");
 }
@@ -115,7 +120,19 @@ fn koparka(args: &[&str]) -> std::process::Output {
 fn koparka_plot_writes_the_figure_asked_for_and_refuses_the_rest() {
     let dir = common::tempdir("figures-test-cli");
     let png = dir.join("f.png");
-    let out = koparka(&["plot", "recordings/example_case_a.mcap", "--quantity", "cylinder-force", "--from-impact", "--window", "0.02", "--size", "800x500", "-o", &png.display().to_string()]);
+    let out = koparka(&[
+        "plot",
+        "recordings/example_case_a.mcap",
+        "--quantity",
+        "cylinder-force",
+        "--from-impact",
+        "--window",
+        "0.02",
+        "--size",
+        "800x500",
+        "-o",
+        &png.display().to_string(),
+    ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(image::open(&png).unwrap().to_rgb8().dimensions(), (800, 500));
     for (args, says) in [
@@ -151,7 +168,12 @@ fn paper_figures_on_a_short_run_writes_the_nine_figures_and_their_index() {
     assert!(index.contains("### Fig. 12 — case c, boom"));
     // The paper's findings, each with numbers from these runs.
     assert!(index.contains("## Against the paper"));
-    let spread: f64 = index.split("varies by at most ").nth(1).and_then(|r| r.split_whitespace().next()).and_then(|v| v.parse().ok()).expect("the 1 + k finding");
+    let spread: f64 = index
+        .split("varies by at most ")
+        .nth(1)
+        .and_then(|r| r.split_whitespace().next())
+        .and_then(|v| v.parse().ok())
+        .expect("the 1 + k finding");
     assert!(spread < 1e-9, "the impact map is linear in 1 + k: {spread}");
     assert!(!index.contains("(no value)"), "a finding without its number");
     // Each recording says how to make it again.

@@ -3,7 +3,7 @@
 mod common;
 
 use common::*;
-use koparka::collision::Edge;
+use koparka::collision::{Edge, EdgePlace};
 use koparka::sim::{self, ImpactEvent};
 
 fn first_impact(case: &str, sets: &[&str]) -> ImpactEvent {
@@ -26,12 +26,12 @@ fn head_on_face_passes_through_the_deflected_edge_and_is_met_after_the_approach(
         // The statically deflected edge there lies on the face, and the face opposes its motion.
         let q = sim::static_pose(&model, &imp.a_rad).unwrap();
         let (edge, jac) = sim::edge_at(&model, &q).unwrap();
-        let gap = Edge::new(&model.machine).gap(edge, &model.obstacles[0]).unwrap();
+        let gap = Edge::new(&model.machine).gap(&EdgePlace { middle_m: edge, axis: [0.0, 0.0, 1.0] }, &model.obstacles[0]).unwrap();
         assert!(gap.abs() < 1e-9, "case {case}: gap {gap:e} at the impact pose");
         let rates: Vec<f64> = model.drive.iter().map(|d| d.rate(imp.t_s)).collect();
-        let v = jac.iter().zip(&rates).fold([0.0, 0.0], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r]);
+        let v = jac.iter().zip(&rates).fold([0.0; 3], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r, v[2] + j[2] * r]);
         let n = imp.head_on_normal;
-        let cos = (n[0] * v[0] + n[1] * v[1]) / v[0].hypot(v[1]);
+        let cos = (n[0] * v[0] + n[1] * v[1] + n[2] * v[2]) / v[0].hypot(v[1]).hypot(v[2]);
         assert!((cos + 1.0).abs() < 1e-12, "case {case}: normal against the edge's velocity");
         // The dynamic run meets it within a few microseconds of the approach time.
         let e = first_impact(case, &[]);
@@ -101,7 +101,7 @@ fn drive_pushing_into_a_rock_builds_force_without_tunnelling_then_lets_go() {
     assert!(held.len() > 1000, "holds for a while");
     for s in &samples {
         assert!(s.contact_force_n >= 0.0, "the contact never pulls");
-        let gap = edge.gap(s.edge_m, &model.obstacles[0]).unwrap();
+        let gap = edge.gap(&EdgePlace { middle_m: s.edge_m, axis: [0.0, 0.0, 1.0] }, &model.obstacles[0]).unwrap();
         assert!(gap > -1e-6, "no tunnelling: gap {gap:e} m at t = {}", s.t_s);
     }
     // While the drive pushes on (until 0.1 s), the contact force and the arm cylinder's force build up.
@@ -115,7 +115,7 @@ fn drive_pushing_into_a_rock_builds_force_without_tunnelling_then_lets_go() {
     assert!(after.clone().count() > 0);
     for s in after {
         assert_eq!(s.holds, 0);
-        assert!(edge.gap(s.edge_m, &model.obstacles[0]).unwrap() > 0.0);
+        assert!(edge.gap(&EdgePlace { middle_m: s.edge_m, axis: [0.0, 0.0, 1.0] }, &model.obstacles[0]).unwrap() > 0.0);
     }
     assert!(out.relative_ledger_error() < 1e-6);
 }

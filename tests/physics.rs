@@ -264,14 +264,21 @@ fn a_convex_polyhedron_and_an_stl_mesh_are_struck_like_any_other_obstacle() {
         }
     }
     let drives = "[drive.boom]\nt_s = [0.0]\nrate_rad_per_s = [0.2]\n[drive.arm]\nt_s = [0.0]\nrate_rad_per_s = [-0.5]\n[drive.bucket]\nt_s = [0.0]\nrate_rad_per_s = [-1.0]\n";
-    let convex = format!("{base}{drives}[[obstacle]]\nname = \"wedge\"\nshape = \"convex\"\npoint_m = [0, 0, 0]\npoints_m = [{}]\n", points.join(", "));
+    let convex = format!(
+        "{base}{drives}[[obstacle]]\nname = \"wedge\"\nshape = \"convex\"\npoint_m = [0, 0, 0]\npoints_m = [{}]\n",
+        points.join(", ")
+    );
     // The same face as one STL triangle pair, written to a temporary folder beside a copy of the scene.
     let dir = std::env::temp_dir().join(format!("koparka-stl-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let corner = |s: f64, z: f64| format!("vertex {} {} {z}\n", k[0] + s * along[0], k[1] + s * along[1]);
     let facet = |a: String, b: String, c: String| format!("facet normal 0 0 0\nouter loop\n{a}{b}{c}endloop\nendfacet\n");
     // Wound so that the face's outside looks along the head-on normal.
-    let stl = format!("solid face\n{}{}endsolid face\n", facet(corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0)), facet(corner(-1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0)));
+    let stl = format!(
+        "solid face\n{}{}endsolid face\n",
+        facet(corner(-1.0, -1.0), corner(1.0, -1.0), corner(1.0, 1.0)),
+        facet(corner(-1.0, -1.0), corner(1.0, 1.0), corner(-1.0, 1.0))
+    );
     std::fs::write(dir.join("face.stl"), stl).unwrap();
     let mesh_scene = format!("{base}{drives}[[obstacle]]\nname = \"face\"\nshape = \"mesh\"\nfile = \"face.stl\"\npoint_m = [0, 0, 0]\n");
     std::fs::write(dir.join("face.toml"), &mesh_scene).unwrap();

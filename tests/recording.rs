@@ -7,8 +7,8 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::*;
-use koparka::record::{self, RecordInfo, Recording, messages::PHASE_STEP};
-use koparka::sim::{ImpactEvent, Observer, Sample};
+use koparka::record::{self, RecordInfo, Recording};
+use koparka::sim::{ImpactEvent, Observer, PHASE_STEP, Sample};
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("koparka-rec-{}-{name}", std::process::id()));
@@ -18,7 +18,12 @@ fn temp_dir(name: &str) -> PathBuf {
 
 fn info_for(scene: &str, sets: &[&str]) -> RecordInfo {
     let path = scenes_dir().join(scene);
-    RecordInfo { scene_text: std::fs::read_to_string(&path).unwrap(), scene_path: path, overrides: sets.iter().map(|s| s.to_string()).collect(), renderer: None }
+    RecordInfo {
+        scene_text: std::fs::read_to_string(&path).unwrap(),
+        scene_path: path,
+        overrides: sets.iter().map(|s| s.to_string()).collect(),
+        renderer: None,
+    }
 }
 
 /// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.
@@ -72,7 +77,10 @@ fn a_recording_replays_the_simulated_states_bit_for_bit() {
     let contact = frames[post].contact.expect("the impact is drawn at its instant");
     assert!((contact.impulse_n_s - seen.1[0].impulse_n_s).abs() == 0.0);
     for (f, s) in frames.iter().zip(&rec.states) {
-        assert_eq!(f.edge_m, [s.edge_m[0], s.edge_m[1]]);
+        // The frame's edge comes from the tree's forward kinematics, the recorded one from the run's: the same point.
+        for k in 0..3 {
+            assert!((f.edge.middle_m[k] - s.edge_m[k]).abs() < 1e-12, "{:?} vs {:?}", f.edge.middle_m, s.edge_m);
+        }
         assert_eq!(f.links.len(), 3);
     }
 }
@@ -138,7 +146,17 @@ fn csv_export_has_named_columns_with_units_and_a_row_per_state() {
     let text = String::from_utf8(out).unwrap();
     let mut lines = text.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    for col in ["t_s", "q1_rad", "q3_rad", "phidot1_rad_per_s", "phidot3_rad_per_s", "cyl_extension2_m", "cyl_force3_n", "kinetic_j", "ledger_error_j"] {
+    for col in [
+        "t_s",
+        "q1_rad",
+        "q3_rad",
+        "phidot1_rad_per_s",
+        "phidot3_rad_per_s",
+        "cyl_extension2_m",
+        "cyl_force3_n",
+        "kinetic_j",
+        "ledger_error_j",
+    ] {
         assert!(header.contains(&col), "no column {col}");
     }
     assert_eq!(rows, rec.states.len());
@@ -153,7 +171,16 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
     let dir = temp_dir("kill");
     let out = dir.to_str().unwrap();
     let mut child = Command::new(env!("CARGO_BIN_EXE_koparka"))
-        .args(["run", "scenes/krajewski2012_case_a.toml", "--out", out, "--set", "simulation.duration_s=60", "--set", "contact.strikes=all"])
+        .args([
+            "run",
+            "scenes/krajewski2012_case_a.toml",
+            "--out",
+            out,
+            "--set",
+            "simulation.duration_s=60",
+            "--set",
+            "contact.strikes=all",
+        ])
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -180,12 +207,18 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
         assert!(w[1].t_s >= w[0].t_s);
     }
     // `info` and `export` read it and warn.
-    for args in [vec!["info", path.to_str().unwrap()], vec!["export", path.to_str().unwrap(), "--csv", dir.join("k.csv").to_str().unwrap()]] {
+    for args in [vec!["info", path.to_str().unwrap()], vec!["export", path.to_str().unwrap(), "--csv", dir.join("k.csv").to_str().unwrap()]]
+    {
         let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(&args).output().unwrap();
         assert!(o.status.success(), "{args:?}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("warning:"), "{args:?} warns");
     }
-    assert!(String::from_utf8_lossy(&Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap().stdout).contains("INCOMPLETE"));
+    assert!(
+        String::from_utf8_lossy(
+            &Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap().stdout
+        )
+        .contains("INCOMPLETE")
+    );
 }
 
 #[test]

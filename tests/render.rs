@@ -4,11 +4,12 @@ mod common;
 
 use common::*;
 use koparka::frame::Frame;
-use koparka::record::messages::{PHASE_POST_IMPACT, StateMsg};
 use koparka::render::camera::Camera;
 use koparka::render::meshes::{self, Mesh};
 use koparka::render::{self, Renderer};
 use koparka::sim::{ImpactEvent, Observer, Sample};
+use koparka::sim::{PHASE_POST_IMPACT, StateRecord};
+use koparka::style;
 use parry3d_f64::glamx::glam::Vec3;
 
 #[test]
@@ -39,14 +40,14 @@ fn impact_frame() -> (koparka::model::Model, Frame) {
 }
 
 /// Case a's recorded state just after its impact, and the impact.
-fn impact_state() -> (koparka::model::Model, StateMsg, ImpactEvent) {
-    struct After(Option<(StateMsg, ImpactEvent)>, Option<f64>);
+fn impact_state() -> (koparka::model::Model, StateRecord, ImpactEvent) {
+    struct After(Option<(StateRecord, ImpactEvent)>, Option<f64>);
     impl Observer for After {
         fn sample(&mut self, s: &Sample) {
             self.1.get_or_insert(s.ledger.total_j());
         }
         fn impact(&mut self, e: &ImpactEvent, _: &Sample, after: &Sample) {
-            self.0.get_or_insert((StateMsg::from_sample(after, PHASE_POST_IMPACT, 1e-5, self.1.unwrap_or(0.0)), e.clone()));
+            self.0.get_or_insert((StateRecord::from_sample(after, PHASE_POST_IMPACT, 1e-5, self.1.unwrap_or(0.0)), e.clone()));
         }
     }
     let model = load("krajewski2012_case_a.toml", &["simulation.duration_s=0.01"]);
@@ -72,7 +73,8 @@ fn the_side_camera_puts_the_contact_where_its_maths_says_and_frames_the_machine(
     assert!((pz[0] - px[0]).abs() < 1e-3 && (pz[1] - px[1]).abs() < 1e-3);
     // Every pin and the edge are inside the picture, and the aspect ratio is the picture's.
     for l in &frame.links {
-        let p = cam.project(Vec3::new(l.origin_m[0] as f32, l.origin_m[1] as f32, 0.0), w, h);
+        let o = l.origin();
+        let p = cam.project(Vec3::new(o[0] as f32, o[1] as f32, o[2] as f32), w, h);
         assert!(p[0] > 0.0 && p[0] < w as f32 && p[1] > 0.0 && p[1] < h as f32, "{} at {p:?}", l.name);
     }
     let ratio = (cam.max[0] - cam.min[0]) / (cam.max[1] - cam.min[1]);
@@ -83,7 +85,7 @@ fn the_side_camera_puts_the_contact_where_its_maths_says_and_frames_the_machine(
 fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
     let mut m = Mesh::default();
     let n = Vec3::new(0.2, -0.98, 0.0).normalize();
-    m.arrow(Vec3::ZERO, n, 1.5, 0.03, meshes::CONTACT);
+    m.arrow(Vec3::ZERO, n, 1.5, 0.03, style::CONTACT);
     let tip = m.vertices.iter().map(|v| Vec3::from_array(v.position)).max_by(|a, b| a.dot(n).total_cmp(&b.dot(n))).unwrap();
     assert!((tip - n * 1.5).length() < 1e-5, "tip at {tip}");
     // In the scene, the arrow's length is the impulse over IMPULSE_PER_M.
@@ -92,42 +94,44 @@ fn the_impulse_arrow_points_along_the_normal_and_scales_with_the_impulse() {
     let scene = meshes::scene(&model, &frame, &meshes::Layers::default());
     let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
     let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
-    let green: Vec<Vec3> = scene.vertices.iter().filter(|v| v.color == meshes::CONTACT).map(|v| Vec3::from_array(v.position)).collect();
+    let green: Vec<Vec3> = scene.vertices.iter().filter(|v| v.color == style::CONTACT).map(|v| Vec3::from_array(v.position)).collect();
     let reach = green.iter().map(|q| (*q - p).dot(dir)).fold(f32::MIN, f32::max);
-    let want = (c.impulse_n_s / meshes::IMPULSE_PER_M).clamp(0.3, 4.0) as f32;
-    assert_eq!(meshes::arrow_length(&c) as f32, want);
+    let want = (c.impulse_n_s / style::IMPULSE_PER_M).clamp(0.3, 4.0) as f32;
+    assert_eq!(style::arrow_length(c.impulse_n_s, c.force_n) as f32, want);
     assert!((reach - want).abs() < 1e-3, "arrow reaches {reach} m, impulse says {want} m");
 }
 
 #[test]
 fn an_edge_inside_an_obstacle_is_marked_and_said() {
-    let (model, mut state, event) = impact_state();
+    let (mut model, state, event) = impact_state();
     let at_impact = Frame::from_state(&model, &state, Some(&event)).unwrap();
     assert!(at_impact.penetration.is_none(), "at the located impact the edge is on the face");
-    // The same state with the edge 3 mm into the face, against its normal.
+    // The same state with the face moved 3 mm through the edge, along its normal.
     let n = event.normal;
-    state.edge_m = vec![state.edge_m[0] - 0.003 * n[0], state.edge_m[1] - 0.003 * n[1]];
+    let face = &mut model.obstacles[0].pose;
+    face.translation += parry3d_f64::glamx::DVec3::from_array(n) * 0.003;
     let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
     let p = frame.penetration.clone().expect("the edge is inside");
     assert_eq!(p.obstacle, "face");
     assert!((p.depth_m - 0.003).abs() < 1e-6, "{}", p.depth_m);
     let lines = koparka::render::caption(&model, &frame, None);
     assert!(lines.iter().any(|l| l.contains("PENETRATION") && l.contains("3.000 mm")), "{lines:?}");
-    let red = meshes::scene(&model, &frame, &meshes::Layers::default()).vertices.iter().filter(|v| v.color == [0.9, 0.05, 0.05, 1.0]).count();
+    let red =
+        meshes::scene(&model, &frame, &meshes::Layers::default()).vertices.iter().filter(|v| v.color == [0.9, 0.05, 0.05, 1.0]).count();
     assert!(red > 0, "the marker is drawn");
 }
 
 #[test]
 fn a_cylinder_colour_follows_its_extension() {
-    assert_eq!(meshes::diverging(0.0), [1.0, 1.0, 1.0, 1.0]);
-    let (red, blue) = (meshes::diverging(1.0), meshes::diverging(-1.0));
+    assert_eq!(style::diverging(0.0), [1.0, 1.0, 1.0, 1.0]);
+    let (red, blue) = (style::diverging(1.0), style::diverging(-1.0));
     assert!(red[0] > 0.9 && red[2] < 0.2, "stretched is red: {red:?}");
     assert!(blue[2] > 0.9 && blue[0] < 0.2, "compressed is blue: {blue:?}");
-    assert_eq!(meshes::diverging(5.0), red, "saturates");
+    assert_eq!(style::diverging(5.0), red, "saturates");
     // More stretch, redder: the green and blue channels fall monotonically.
     let mut last = 1.0;
     for k in 1..=10 {
-        let c = meshes::diverging(k as f64 / 10.0);
+        let c = style::diverging(k as f64 / 10.0);
         assert!(c[1] < last);
         last = c[1];
     }
@@ -151,7 +155,8 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
         let c = frame.contact.unwrap();
         let p = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
         // A little way along the arrow from the point: the arrow's shaft.
-        let along = cam.project(Vec3::new((c.point_m[0] + 0.15 * c.normal[0]) as f32, (c.point_m[1] + 0.15 * c.normal[1]) as f32, 0.0), w, h);
+        let along =
+            cam.project(Vec3::new((c.point_m[0] + 0.15 * c.normal[0]) as f32, (c.point_m[1] + 0.15 * c.normal[1]) as f32, 0.0), w, h);
         // The greenest pixel round there (a thin shaft is blended into its neighbours by MSAA).
         let mut green = i32::MIN;
         for dx in -1i32..=1 {

@@ -6,9 +6,10 @@ use std::path::{Path, PathBuf};
 
 use common::*;
 use image::RgbaImage;
+use koparka::frame::Snapshots;
 use koparka::model::{Picture, PictureCamera, PictureTime};
-use koparka::render::pictures::{Snapshots, view_of};
 use koparka::render::Renderer;
+use koparka::render::pictures::view_of;
 
 /// A channel may differ by this much before the pixel counts as different (software rasterisers
 /// on other processors round differently at edges).
@@ -50,7 +51,13 @@ fn check(name: &str, actual: &RgbaImage) {
     if share > BUDGET {
         actual.save(&actual_path).unwrap();
         diff.save(&diff_path).unwrap();
-        panic!("{name}: {:.2} % of pixels differ (budget {:.2} %); see {} and {}", 100.0 * share, 100.0 * BUDGET, actual_path.display(), diff_path.display());
+        panic!(
+            "{name}: {:.2} % of pixels differ (budget {:.2} %); see {} and {}",
+            100.0 * share,
+            100.0 * BUDGET,
+            actual_path.display(),
+            diff_path.display()
+        );
     }
     let _ = std::fs::remove_file(&actual_path);
     let _ = std::fs::remove_file(&diff_path);

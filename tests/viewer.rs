@@ -259,7 +259,6 @@ fn a_file_that_is_neither_scene_nor_recording_is_refused_in_the_window() {
     frame(&egui::Context::default(), &mut app, 0.0, &[Key::Space]);
 }
 
-
 #[test]
 fn a_recorded_run_gives_each_state_as_a_frame_with_its_impact() {
     let (rec, _) = Run::open(&example(), u64::MAX, || {}).unwrap();

@@ -20,7 +20,6 @@ fn root() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
 }
 
-
 /// `koparka ARGS` on the display there is, or on a fresh Xvfb through `xvfb-run` when there is
 /// none; one at a time, since two `xvfb-run -a` starting together can pick the same display.
 fn on_display(args: &[&str]) -> std::process::Output {
@@ -31,7 +30,10 @@ fn on_display(args: &[&str]) -> std::process::Output {
         Command::new(bin)
     } else {
         let found = Command::new("xvfb-run").arg("--help").output().is_ok();
-        assert!(found, "the window tests need an X display: set DISPLAY, or install Xvfb (Debian: apt-get install xvfb xauth; .ci/run does)");
+        assert!(
+            found,
+            "the window tests need an X display: set DISPLAY, or install Xvfb (Debian: apt-get install xvfb xauth; .ci/run does)"
+        );
         let mut c = Command::new("xvfb-run");
         c.args(["-a", "-s", "-screen 0 1920x1080x24", bin]);
         c
@@ -119,9 +121,15 @@ fn the_window_shows_the_machine_as_drawn_off_screen_and_a_recording_as_its_scene
     let i = run.index_at(PictureTime::Impact).unwrap();
     let frame = frame_at(&model, &rec.states, &rec.impacts(), i).unwrap().unwrap();
     let camera = Camera::new(View::Side, &frame, rect[2], rect[3]);
-    let offscreen = Renderer::new().unwrap().draw(&render::frame_mesh(&model, &frame, &camera, &Layers::default()), &camera, rect[2], rect[3]).unwrap();
+    let offscreen =
+        Renderer::new().unwrap().draw(&render::frame_mesh(&model, &frame, &camera, &Layers::default()), &camera, rect[2], rect[3]).unwrap();
     let share = share_differing(&view, &offscreen, "window-vs-offscreen", &out);
-    assert!(share <= BUDGET, "the window's 3D view differs from the off-screen picture in {:.2} % of its pixels (see {})", 100.0 * share, out.display());
+    assert!(
+        share <= BUDGET,
+        "the window's 3D view differs from the off-screen picture in {:.2} % of its pixels (see {})",
+        100.0 * share,
+        out.display()
+    );
 
     // The recording the viewer wrote, opened in the viewer, shows the same frame.
     let (shot2, rect2) = screenshot(&recording, &common::tempdir("window-test-screens-rec"), "recording.png");
@@ -135,8 +143,21 @@ fn a_run_made_in_the_viewer_is_the_one_koparka_run_makes_byte_for_byte() {
     let (a, b) = (common::tempdir("window-test-bytes-view"), common::tempdir("window-test-bytes-run"));
     let scene = "scenes/krajewski2012_case_a.toml";
     let set = "contact.restitution=0.6";
-    koparka_on_display(&["view", scene, "--set", set, "--out", &a.display().to_string(), "--screenshot", &a.join("s.png").display().to_string()]);
-    let run = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["run", scene, "--set", set, "--out", &b.display().to_string()]).current_dir(root()).output().unwrap();
+    koparka_on_display(&[
+        "view",
+        scene,
+        "--set",
+        set,
+        "--out",
+        &a.display().to_string(),
+        "--screenshot",
+        &a.join("s.png").display().to_string(),
+    ]);
+    let run = Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["run", scene, "--set", set, "--out", &b.display().to_string()])
+        .current_dir(root())
+        .output()
+        .unwrap();
     assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
     let (x, y) = (std::fs::read(a.join("krajewski2012_case_a.mcap")).unwrap(), std::fs::read(b.join("krajewski2012_case_a.mcap")).unwrap());
     // The files name the adapter their pictures were drawn with; on one machine it is the same.
@@ -145,7 +166,13 @@ fn a_run_made_in_the_viewer_is_the_one_koparka_run_makes_byte_for_byte() {
 
 #[test]
 fn without_a_display_the_viewer_says_how_to_get_one() {
-    let out = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["view", "scenes/krajewski2012_case_a.toml"]).env_remove("DISPLAY").env_remove("WAYLAND_DISPLAY").current_dir(root()).output().unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["view", "scenes/krajewski2012_case_a.toml"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .current_dir(root())
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("no display") && err.contains("xvfb-run"), "{err}");
@@ -161,8 +188,36 @@ fn a_scripted_screenshot_that_cannot_be_taken_fails_at_once_and_says_why() {
     for (args, says) in [
         (vec!["view", b.as_str(), "--screenshot", p.as_str()], "broken.toml"),
         // The boulder moved 3 m along the edge: the bucket passes it by.
-        (vec!["view", "scenes/boulder_off_centre.toml", "--set", "obstacle[0].offset_m=[0.0, 0.0, 3.0]", "--out", o.as_str(), "--screenshot", p.as_str()], "has no impact"),
-        (vec!["view", "scenes/krajewski2012_case_a.toml", "--set", "simulation.dt_s=0.02", "--set", "simulation.duration_s=1", "--out", o.as_str(), "--screenshot", p.as_str(), "--at", "0.5"], "the run failed"),
+        (
+            vec![
+                "view",
+                "scenes/boulder_off_centre.toml",
+                "--set",
+                "obstacle[0].offset_m=[0.0, 0.0, 3.0]",
+                "--out",
+                o.as_str(),
+                "--screenshot",
+                p.as_str(),
+            ],
+            "has no impact",
+        ),
+        (
+            vec![
+                "view",
+                "scenes/krajewski2012_case_a.toml",
+                "--set",
+                "simulation.dt_s=0.02",
+                "--set",
+                "simulation.duration_s=1",
+                "--out",
+                o.as_str(),
+                "--screenshot",
+                p.as_str(),
+                "--at",
+                "0.5",
+            ],
+            "the run failed",
+        ),
     ] {
         let started = std::time::Instant::now();
         let out = on_display(&args);

@@ -3,7 +3,7 @@
 use std::io::Write;
 
 use super::Recording;
-use super::messages::StateMsg;
+use crate::sim::StateRecord;
 
 /// Column names for a machine of `n` links.
 pub fn header(n: usize) -> Vec<String> {
@@ -27,6 +27,7 @@ pub fn header(n: usize) -> Vec<String> {
         [
             "edge_x_m",
             "edge_y_m",
+            "edge_z_m",
             "kinetic_j",
             "gravity_j",
             "spring_j",
@@ -43,17 +44,39 @@ pub fn header(n: usize) -> Vec<String> {
     h
 }
 
-fn row(s: &StateMsg, n: usize) -> Vec<String> {
+fn row(s: &StateRecord, n: usize) -> Vec<String> {
     // Shortest round-trip formatting: the CSV holds the recorded doubles exactly.
     let f = |x: f64| format!("{x:?}");
     let mut r = vec![f(s.t_s), s.step.to_string(), ["step", "pre_impact", "post_impact"].get(s.phase as usize).unwrap_or(&"?").to_string()];
-    for v in [&s.q_rad, &s.qd_rad_per_s, &s.a_rad, &s.ad_rad_per_s, &s.phi_rad, &s.phidot_rad_per_s, &s.cylinder_length_m, &s.cylinder_extension_m, &s.cylinder_extension_rate_m_per_s, &s.cylinder_force_n] {
+    for v in [
+        &s.q_rad,
+        &s.qd_rad_per_s,
+        &s.a_rad,
+        &s.ad_rad_per_s,
+        &s.phi_rad,
+        &s.phidot_rad_per_s,
+        &s.cylinder_length_m,
+        &s.cylinder_extension_m,
+        &s.cylinder_extension_rate_m_per_s,
+        &s.cylinder_force_n,
+    ] {
         r.extend((0..n).map(|i| v.get(i).map_or_else(String::new, |x| f(*x))));
     }
-    r.extend((0..2).map(|i| s.edge_m.get(i).map_or_else(String::new, |x| f(*x))));
+    // K in 3D; a recording made before the tree holds (x, y) only, and its z is left empty.
+    r.extend((0..3).map(|i| s.edge_m.get(i).map_or_else(String::new, |x| f(*x))));
     r.extend(
-        [s.kinetic_j, s.gravity_j, s.spring_j, s.damper_loss_j, s.impact_loss_j, s.drive_work_j, s.contact_work_j, s.ledger_error_j, s.contact_force_n]
-            .map(f),
+        [
+            s.kinetic_j,
+            s.gravity_j,
+            s.spring_j,
+            s.damper_loss_j,
+            s.impact_loss_j,
+            s.drive_work_j,
+            s.contact_work_j,
+            s.ledger_error_j,
+            s.contact_force_n,
+        ]
+        .map(f),
     );
     r.push(s.holds.to_string());
     r

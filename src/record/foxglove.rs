@@ -1,14 +1,14 @@
 //! Foxglove's well-known messages for a run: `/tf` link frames, `/scene` bodies, cylinders and obstacles, `/contacts` markers, `/log` lines.
 
 use foxglove::schemas::{
-    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion,
-    SceneEntity, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
+    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity,
+    SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
 };
 use parry3d_f64::glamx::DQuat;
 
 use crate::model::Model;
-use crate::render::meshes;
 use crate::sim::{ImpactEvent, Sample};
+use crate::style;
 
 pub const WORLD: &str = "world";
 pub const CHASSIS: &str = "chassis";
@@ -45,9 +45,10 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
     Some(Color { r, g, b, a })
 }
 
-/// world → chassis → each link, with each link's frame at its proximal pin, x along the link line.
+/// world → chassis → each body of the tree, parent → child, each the full 3D transform the
+/// tree's forward kinematics gives (a link's frame at its proximal pin, x along the link line).
 pub fn transforms(model: &Model, s: &Sample) -> FrameTransforms {
-    let links = &model.machine.links;
+    let tree = &model.machine.tree;
     let mut out = vec![FrameTransform {
         timestamp: Some(stamp(s.t_s)),
         parent_frame_id: WORLD.into(),
@@ -55,14 +56,21 @@ pub fn transforms(model: &Model, s: &Sample) -> FrameTransforms {
         translation: Some(v3(0.0, 0.0, 0.0)),
         rotation: Some(about_z(0.0)),
     }];
-    for (i, l) in links.iter().enumerate() {
-        let (parent, along) = if i == 0 { (CHASSIS.to_string(), 0.0) } else { (links[i - 1].name.clone(), links[i - 1].length_m) };
+    let Ok(poses) = tree.poses(&s.q[..s.n]) else {
+        return FrameTransforms { transforms: out };
+    };
+    for (i, body) in tree.bodies().iter().enumerate() {
+        let (parent, relative) = match body.parent {
+            Some(p) => (tree.bodies()[p].name.clone(), poses[p].inv_mul(&poses[i])),
+            None => (CHASSIS.to_string(), poses[i]),
+        };
+        let (t, r) = (relative.translation.vector, relative.rotation);
         out.push(FrameTransform {
             timestamp: Some(stamp(s.t_s)),
             parent_frame_id: parent,
-            child_frame_id: l.name.clone(),
-            translation: Some(v3(along, 0.0, 0.0)),
-            rotation: Some(about_z(s.q[i])),
+            child_frame_id: body.name.clone(),
+            translation: Some(v3(t.x, t.y, t.z)),
+            rotation: Some(Quaternion { x: r.i, y: r.j, z: r.k, w: r.w }),
         });
     }
     FrameTransforms { transforms: out }
@@ -85,13 +93,20 @@ pub fn scene(model: &Model) -> SceneUpdate {
             size: Some(v3(l.length_m, 0.12 + 0.04 * (links.len() - i) as f64, depth)),
             color: color(0.95, 0.68, 0.1, 1.0),
         });
-        e.spheres.push(SpherePrimitive { pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)), size: Some(v3(0.18, 0.18, depth + 0.1)), color: color(0.2, 0.2, 0.22, 1.0) });
+        e.spheres.push(SpherePrimitive {
+            pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)),
+            size: Some(v3(0.18, 0.18, depth + 0.1)),
+            color: color(0.2, 0.2, 0.22, 1.0),
+        });
         if i + 1 == links.len() {
             e.lines.push(LinePrimitive {
                 r#type: line_primitive::Type::LineStrip as i32,
                 pose: pose(v3(l.length_m, 0.0, 0.0), about_z(0.0)),
                 thickness: 0.03,
-                points: vec![Point3 { x: 0.0, y: 0.0, z: -0.5 * model.machine.edge_width_m }, Point3 { x: 0.0, y: 0.0, z: 0.5 * model.machine.edge_width_m }],
+                points: vec![
+                    Point3 { x: 0.0, y: 0.0, z: -0.5 * model.machine.edge_width_m },
+                    Point3 { x: 0.0, y: 0.0, z: 0.5 * model.machine.edge_width_m },
+                ],
                 color: color(0.85, 0.1, 0.1, 1.0),
                 ..Default::default()
             });
@@ -121,7 +136,12 @@ pub fn scene(model: &Model) -> SceneUpdate {
                 let v = vertices[k as usize];
                 Point3 { x: v[0], y: v[1], z: v[2] }
             });
-            e.triangles.push(TriangleListPrimitive { pose: pose(v3(p.x, p.y, p.z), q), points: points.collect(), color: grey, ..Default::default() });
+            e.triangles.push(TriangleListPrimitive {
+                pose: pose(v3(p.x, p.y, p.z), q),
+                points: points.collect(),
+                color: grey,
+                ..Default::default()
+            });
         }
         entities.push(e);
     }
@@ -133,11 +153,11 @@ pub fn scene(model: &Model) -> SceneUpdate {
 pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
     let mut e = entity(s.t_s, WORLD, "cylinders");
     e.frame_locked = false;
-    let poses = crate::sim::link_frames(model, &s.q[..s.n]).unwrap_or_default();
-    let point = |p: [f64; 2]| Point3 { x: p[0], y: p[1], z: 0.0 };
+    let poses = model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
+    let point = |p: [f64; 3]| Point3 { x: p[0], y: p[1], z: p[2] };
     for (i, ends) in crate::frame::cylinder_ends(model, &poses).into_iter().enumerate() {
         let Some((a, b)) = ends else { continue };
-        let c = meshes::diverging(s.cylinders[i].delta_m / meshes::EXTENSION_SCALE_M);
+        let c = style::diverging(s.cylinders[i].delta_m / style::EXTENSION_SCALE_M);
         e.lines.push(LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
             pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)),
@@ -172,11 +192,11 @@ pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> Scen
 }
 
 pub fn impact_marker(e: &ImpactEvent) -> SceneUpdate {
-    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / meshes::IMPULSE_PER_M)
+    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / style::IMPULSE_PER_M)
 }
 
 pub fn hold_marker(s: &Sample) -> SceneUpdate {
-    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / meshes::FORCE_PER_M)
+    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / style::FORCE_PER_M)
 }
 
 pub fn log_line(t_s: f64, level: log::Level, message: String) -> Log {

@@ -1,5 +1,6 @@
 //! Recordings: every run written to MCAP (Foxglove's schemas and our own, protobuf throughout), read back, replayed as frames, exported.
 
+mod convert;
 pub mod export;
 mod foxglove;
 pub mod messages;
@@ -14,7 +15,7 @@ pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, Tap, output_interval};
 use crate::frame::Frame;
 use crate::model::{Model, SceneFileData};
 use crate::scene::{self, Files, Override, Source};
-use crate::sim::{self, ImpactEvent, Observer, RunOutput};
+use crate::sim::{self, ImpactEvent, Observer, RecordedEvent, RunOutput};
 
 /// The metadata record written at the start: program, scene hash, step, interval, overrides.
 pub const METADATA_RUN: &str = "koparka.run";
@@ -47,7 +48,13 @@ pub enum RecordError {
 /// Runs `model` and records it to `path`, `extra` seeing every step and `tap` (if any) every
 /// state and event written; the file is finished (footer and indexes) even when the run fails,
 /// with the failure in its outcome metadata.
-pub fn run_recorded(model: &Model, info: &RecordInfo, path: &Path, extra: &mut dyn Observer, tap: Option<&mut dyn Tap>) -> Result<RunOutput, RecordError> {
+pub fn run_recorded(
+    model: &Model,
+    info: &RecordInfo,
+    path: &Path,
+    extra: &mut dyn Observer,
+    tap: Option<&mut dyn Tap>,
+) -> Result<RunOutput, RecordError> {
     let write_err = |source| RecordError::Write { path: path.to_path_buf(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).map_err(write_err)?;
@@ -102,16 +109,16 @@ impl Recording {
 
     /// The attached files the scene names (meshes), by name.
     pub fn scene_files(&self) -> Vec<SceneFileData> {
-        self.attachments.iter().filter(|a| a.media_type != SCENE_MEDIA_TYPE).map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() }).collect()
+        self.attachments
+            .iter()
+            .filter(|a| a.media_type != SCENE_MEDIA_TYPE)
+            .map(|a| SceneFileData { name: a.name.clone(), data: a.data.clone() })
+            .collect()
     }
 
     /// The recorded impacts, as the simulation reported them.
     pub fn impacts(&self) -> Vec<ImpactEvent> {
-        self.events
-            .iter()
-            .filter(|e| e.kind == messages::EVENT_IMPACT)
-            .map(messages::EventMsg::to_impact)
-            .collect()
+        self.events.iter().filter_map(RecordedEvent::impact).cloned().collect()
     }
 
     /// Every recorded state as a frame, in order, each with the edge's trail so far.
@@ -120,13 +127,12 @@ impl Recording {
         let mut trail = Vec::new();
         self.states.iter().map(move |s| {
             let mut f = Frame::from_state(model, s, crate::frame::impact_of(s, &impacts))?;
-            trail.push(f.edge_m);
+            trail.push(f.edge.middle_m);
             f.trail_m = crate::frame::thin_trail(&trail);
             Ok(f)
         })
     }
 }
-
 
 /// A recording described for a person: scene, time range, topics, impacts, metadata.
 pub fn describe(rec: &Recording) -> String {
@@ -148,11 +154,12 @@ pub fn describe(rec: &Recording) -> String {
     for c in rec.channels.values() {
         let _ = writeln!(s, "    {:<10} {:<26} {:>8} messages", c.topic, c.schema, c.messages);
     }
-    let impacts = rec.impacts();
+    let impacts: Vec<_> = rec.events.iter().filter(|e| e.impact().is_some()).collect();
     let _ = writeln!(s, "  impacts: {}", impacts.len());
     for (i, e) in impacts.iter().enumerate() {
-        let name = rec.events.iter().find(|m| m.kind == messages::EVENT_IMPACT && m.t_s == e.t_s).map_or("", |m| m.obstacle.as_str());
-        let _ = writeln!(s, "    {} {}", i + 1, e.describe(name));
+        if let Some(impact) = e.impact() {
+            let _ = writeln!(s, "    {} {}", i + 1, impact.describe(e.obstacle()));
+        }
     }
     if let Some(m) = rec.metadata.get(METADATA_RUN) {
         let _ = writeln!(s, "  metadata:");

@@ -9,6 +9,7 @@ use prost::Message;
 
 use super::RecordError;
 use super::messages::{EventMsg, STATE_SCHEMA, StateMsg};
+use crate::sim::{RecordedEvent, StateRecord};
 
 const MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
@@ -43,8 +44,8 @@ pub struct Recording {
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
     pub channels: BTreeMap<u16, ChannelInfo>,
     /// `/state` messages in file order, with their log times.
-    pub states: Vec<StateMsg>,
-    pub events: Vec<EventMsg>,
+    pub states: Vec<StateRecord>,
+    pub events: Vec<RecordedEvent>,
     /// Earliest and latest message log times, ns.
     pub time_range_ns: Option<(u64, u64)>,
 }
@@ -78,12 +79,17 @@ impl Recording {
             let Some((op, body, next)) = frame(bytes, off) else {
                 break Some(Stop {
                     offset: off,
-                    what: format!("a record is cut off ({} bytes remain): the run that wrote it did not finish, or the file was cut", bytes.len() - off),
+                    what: format!(
+                        "a record is cut off ({} bytes remain): the run that wrote it did not finish, or the file was cut",
+                        bytes.len() - off
+                    ),
                 });
             };
             let record = match mcap::parse_record(op, body) {
                 Ok(r) => r,
-                Err(e) => break Some(Stop { offset: off, what: format!("unreadable record (opcode {op:#04x}): {e}") }),
+                Err(e) => {
+                    break Some(Stop { offset: off, what: format!("unreadable record (opcode {op:#04x}): {e}") });
+                }
             };
             match record {
                 Record::Footer(_) => {
@@ -107,7 +113,9 @@ impl Recording {
         };
         match stop {
             None => rec.complete = true,
-            Some(s) if rec.channels.is_empty() && rec.states.is_empty() => return Err(bad(s.offset, s.what)),
+            Some(s) if rec.channels.is_empty() && rec.states.is_empty() => {
+                return Err(bad(s.offset, s.what));
+            }
             Some(s) => {
                 let kept = format!("{} states and {} events before it are kept", rec.states.len(), rec.events.len());
                 rec.warning = Some(format!("{}: incomplete at byte {}: {}; {kept}", path.display(), s.offset, s.what));
@@ -120,7 +128,8 @@ impl Recording {
         let inner = unpack(&header, data)?;
         let mut off = 0;
         while off < inner.len() {
-            let (op, body, next) = frame(&inner, off).ok_or_else(|| format!("a record inside the chunk is cut off at {off} of {}", inner.len()))?;
+            let (op, body, next) =
+                frame(&inner, off).ok_or_else(|| format!("a record inside the chunk is cut off at {off} of {}", inner.len()))?;
             let record = mcap::parse_record(op, body).map_err(|e| format!("unreadable record inside the chunk: {e}"))?;
             self.take(record, schemas)?;
             off = next;
@@ -146,9 +155,12 @@ impl Recording {
                 self.time_range_ns = Some(self.time_range_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 match ch.topic.as_str() {
                     "/state" if ch.schema == STATE_SCHEMA => {
-                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?)
+                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?.into())
                     }
-                    "/events" => self.events.push(EventMsg::decode(&data[..]).map_err(|e| format!("an /events message does not decode: {e}"))?),
+                    "/events" => {
+                        let m = EventMsg::decode(&data[..]).map_err(|e| format!("an /events message does not decode: {e}"))?;
+                        self.events.extend(super::convert::recorded_event(m));
+                    }
                     _ => {}
                 }
             }
@@ -185,7 +197,9 @@ fn unpack(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
     let inner = match header.compression.as_str() {
         "" => data.to_vec(),
         "zstd" => zstd::bulk::decompress(data, size as usize).map_err(|e| format!("a chunk does not unpack: {e}"))?,
-        other => return Err(format!("chunks compressed with `{other}` are not read here (koparka writes zstd)")),
+        other => {
+            return Err(format!("chunks compressed with `{other}` are not read here (koparka writes zstd)"));
+        }
     };
     if inner.len() as u64 != size {
         return Err(format!("a chunk unpacks to {} bytes but declares {size}", inner.len()));
@@ -240,7 +254,8 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
     let mut bytes = vec![0u8; (summary_end - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start)).map_err(io)?;
     f.read_exact(&mut bytes).map_err(io)?;
-    let mut out = Summary { file: f, start: summary_start, chunks: Vec::new(), attachments: Vec::new(), metadata: Vec::new(), state_channel: None };
+    let mut out =
+        Summary { file: f, start: summary_start, chunks: Vec::new(), attachments: Vec::new(), metadata: Vec::new(), state_channel: None };
     let mut schema_names = BTreeMap::new();
     let mut off = 0;
     while let Some((op, body, next)) = frame(&bytes, off) {
@@ -251,9 +266,13 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
             Ok(Record::Schema { header, .. }) => {
                 schema_names.insert(header.id, header.name);
             }
-            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => out.state_channel = Some(c.id),
+            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => {
+                out.state_channel = Some(c.id)
+            }
             Ok(_) => {}
-            Err(e) => return Err(bad(summary_start + off as u64, &format!("unreadable summary record: {e}"))),
+            Err(e) => {
+                return Err(bad(summary_start + off as u64, &format!("unreadable summary record: {e}")));
+            }
         }
         off = next;
     }
@@ -302,11 +321,11 @@ pub fn preview(path: &Path) -> Result<Recording, RecordError> {
 
 /// The last `/state` at or before `t_s`, found through the summary's chunk index: only the
 /// footer, the summary section and one chunk are read from the file.
-pub fn seek_state(path: &Path, t_s: f64) -> Result<StateMsg, RecordError> {
+pub fn seek_state(path: &Path, t_s: f64) -> Result<StateRecord, RecordError> {
     state_from(path, &mut summary(path)?, t_s)
 }
 
-fn state_from(path: &Path, sum: &mut Summary, t_s: f64) -> Result<StateMsg, RecordError> {
+fn state_from(path: &Path, sum: &mut Summary, t_s: f64) -> Result<StateRecord, RecordError> {
     let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
     let summary_start = sum.start;
     let (chunks, state_channel) = (&sum.chunks, sum.state_channel);
@@ -332,7 +351,7 @@ fn state_from(path: &Path, sum: &mut Summary, t_s: f64) -> Result<StateMsg, Reco
             && header.channel_id == channel
             && header.log_time <= t
         {
-            best = Some(StateMsg::decode(&data[..]).map_err(|e| bad(start, &format!("a /state message does not decode: {e}")))?);
+            best = Some(StateMsg::decode(&data[..]).map_err(|e| bad(start, &format!("a /state message does not decode: {e}")))?.into());
         }
         off = next;
     }

@@ -12,9 +12,11 @@ use sha2::{Digest, Sha256};
 
 use super::RecordError;
 use super::foxglove as fx;
-use super::messages::*;
+use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, StateMsg, descriptor_set};
 use crate::model::Model;
-use crate::sim::{ImpactEvent, Observer, ReleaseEvent, Sample};
+use crate::sim::{
+    ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
+};
 
 /// Chunks are written when they reach this size, so a killed run loses at most one chunk.
 const CHUNK_BYTES: u64 = 256 * 1024;
@@ -56,8 +58,8 @@ struct Channels {
 /// What a recorder writes, handed on as it is written: the viewer follows a live run this way,
 /// so what it shows is exactly what the file holds.
 pub trait Tap {
-    fn state(&mut self, s: &StateMsg);
-    fn event(&mut self, e: &EventMsg);
+    fn state(&mut self, s: &StateRecord);
+    fn event(&mut self, e: &RecordedEvent);
 }
 
 pub struct Recorder<'m, W: Write + Seek> {
@@ -108,7 +110,13 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         })?;
         for f in &model.scene_files {
             let media_type = if f.name.to_ascii_lowercase().ends_with(".stl") { "model/stl" } else { "model/obj" };
-            out.attach(&Attachment { log_time: 0, create_time: 0, name: f.name.clone(), media_type: media_type.into(), data: Cow::Borrowed(&f.data) })?;
+            out.attach(&Attachment {
+                log_time: 0,
+                create_time: 0,
+                name: f.name.clone(),
+                media_type: media_type.into(),
+                data: Cow::Borrowed(&f.data),
+            })?;
         }
         let interval_s = output_interval(model);
         out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
@@ -149,17 +157,24 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
 
     fn state(&mut self, s: &Sample, phase: u32) {
         let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        let msg = StateMsg::from_sample(s, phase, self.model.sim.dt_s, initial);
+        let record = StateRecord::from_sample(s, phase, self.model.sim.dt_s, initial);
         let holding = s.holds > 0;
-        let data = prost::Message::encode_to_vec(&msg);
+        let data = prost::Message::encode_to_vec(&StateMsg::from(&record));
         self.write_bytes(self.ch.state, s.t_s, &data);
         if let Some(t) = self.tap.as_deref_mut() {
-            t.state(&msg);
+            t.state(&record);
         }
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));
         self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s));
         if holding {
             self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s));
+        }
+    }
+
+    fn event(&mut self, e: RecordedEvent) {
+        self.write_bytes(self.ch.events, e.t_s(), &prost::Message::encode_to_vec(&EventMsg::from(&e)));
+        if let Some(t) = self.tap.as_deref_mut() {
+            t.event(&e);
         }
     }
 
@@ -217,11 +232,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         self.state(before, PHASE_PRE_IMPACT);
         self.state(after, PHASE_POST_IMPACT);
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
-        let msg = EventMsg::from_impact(e, &name);
-        self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
-        if let Some(t) = self.tap.as_deref_mut() {
-            t.event(&msg);
-        }
+        self.event(RecordedEvent::Impact { obstacle: name.clone(), event: e.clone() });
         self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
         let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
@@ -229,11 +240,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
 
     fn release(&mut self, e: &ReleaseEvent) {
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
-        let msg = EventMsg { t_s: e.t_s, kind: EVENT_RELEASE, obstacle: name.clone(), obstacle_index: e.obstacle as u32, ..Default::default() };
-        self.write_bytes(self.ch.events, e.t_s, &prost::Message::encode_to_vec(&msg));
-        if let Some(t) = self.tap.as_deref_mut() {
-            t.event(&msg);
-        }
+        self.event(RecordedEvent::Release { obstacle: name.clone(), event: e.clone() });
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 }

@@ -1,6 +1,9 @@
 //! Cameras: the side view and the contact close-up (orthographic on the plane of motion), and the orbit (perspective), each framed on its subject.
 
-use parry3d_f64::glamx::glam::camera::rh::{proj::directx::{orthographic, perspective}, view::look_at_mat4};
+use parry3d_f64::glamx::glam::camera::rh::{
+    proj::directx::{orthographic, perspective},
+    view::look_at_mat4,
+};
 use parry3d_f64::glamx::glam::{Mat4, Vec3, Vec4};
 
 use crate::frame::Frame;
@@ -44,7 +47,8 @@ fn side_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
 
 /// The contact close-up: 2.4 m round the contact point, or the edge when there is none.
 fn contact_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
-    (frame.contact.map_or(frame.edge_m, |c| [c.point_m[0], c.point_m[1]]), 2.4, 2.4)
+    let k = frame.edge.middle_m;
+    (frame.contact.map_or([k[0], k[1]], |c| [c.point_m[0], c.point_m[1]]), 2.4, 2.4)
 }
 
 /// The world rectangle (x, y) round the frame's bodies, cylinders and contact.
@@ -59,19 +63,20 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
     };
     take(crate::render::meshes::CHASSIS_MIN);
     take(crate::render::meshes::CHASSIS_MAX);
+    let xy = |p: [f64; 3]| [p[0], p[1]];
     for l in &frame.links {
-        take(l.origin_m);
-        take([l.origin_m[0] + l.length_m * l.angle_rad.cos(), l.origin_m[1] + l.length_m * l.angle_rad.sin()]);
+        take(xy(l.origin()));
+        take(xy(l.tip()));
     }
     for c in frame.cylinders.iter().flatten() {
-        take(c.parent_end_m);
-        take(c.child_end_m);
+        take(xy(c.parent_end_m));
+        take(xy(c.child_end_m));
     }
-    take(frame.edge_m);
+    take(xy(frame.edge.middle_m));
     if let Some(c) = frame.contact {
         take([c.point_m[0], c.point_m[1]]);
         // And the tip of the contact's arrow.
-        let len = crate::render::meshes::arrow_length(&c);
+        let len = crate::style::arrow_length(c.impulse_n_s, c.force_n);
         take([c.point_m[0] + len * c.normal[0], c.point_m[1] + len * c.normal[1]]);
     }
     (lo, hi)

@@ -5,8 +5,9 @@ use std::cell::RefCell;
 use image::RgbaImage;
 
 use super::camera::Camera;
-use super::meshes::{Mesh, Vertex, encode_srgb};
+use super::meshes::{Mesh, Vertex};
 use super::{MAX_SIDE, RenderError};
+use crate::style::encode_srgb;
 
 /// The shader, also validated by a test through naga.
 pub const MESH_WGSL: &str = include_str!("../../shaders/mesh.wgsl");
@@ -85,7 +86,10 @@ impl Renderer {
         }
         let instance = wgpu::Instance::new(desc);
         let adapter = instance
-            .request_adapter(&wgpu::RequestAdapterOptions { power_preference: wgpu::PowerPreference::HighPerformance, ..Default::default() })
+            .request_adapter(&wgpu::RequestAdapterOptions {
+                power_preference: wgpu::PowerPreference::HighPerformance,
+                ..Default::default()
+            })
             .await
             .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
         let name = adapter_name(&adapter);
@@ -100,7 +104,10 @@ impl Renderer {
     /// A renderer on a device someone else opened (the viewer's window shares its device).
     pub fn with_device(device: wgpu::Device, queue: wgpu::Queue, adapter: String) -> Self {
         let d = &device;
-        let mesh_shader = d.create_shader_module(wgpu::ShaderModuleDescriptor { label: Some("mesh.wgsl"), source: wgpu::ShaderSource::Wgsl(MESH_WGSL.into()) });
+        let mesh_shader = d.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("mesh.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(MESH_WGSL.into()),
+        });
         let globals_layout = d.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
             label: Some("globals"),
             entries: &[wgpu::BindGroupLayoutEntry {
@@ -121,7 +128,11 @@ impl Renderer {
             layout: &globals_layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: globals.as_entire_binding() }],
         });
-        let mesh_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor { label: Some("mesh"), bind_group_layouts: &[Some(&globals_layout)], immediate_size: 0 });
+        let mesh_layout = d.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("mesh"),
+            bind_group_layouts: &[Some(&globals_layout)],
+            immediate_size: 0,
+        });
         let attributes = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3, 2 => Float32x4];
         let pipeline = |blend: Option<wgpu::BlendState>| {
             d.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
@@ -131,7 +142,11 @@ impl Renderer {
                     module: &mesh_shader,
                     entry_point: Some("vs_main"),
                     compilation_options: Default::default(),
-                    buffers: &[Some(wgpu::VertexBufferLayout { array_stride: size_of::<Vertex>() as u64, step_mode: wgpu::VertexStepMode::Vertex, attributes: &attributes })],
+                    buffers: &[Some(wgpu::VertexBufferLayout {
+                        array_stride: size_of::<Vertex>() as u64,
+                        step_mode: wgpu::VertexStepMode::Vertex,
+                        attributes: &attributes,
+                    })],
                 },
                 primitive: wgpu::PrimitiveState { cull_mode: None, ..Default::default() },
                 depth_stencil: Some(wgpu::DepthStencilState {
@@ -185,12 +200,22 @@ impl Renderer {
         if cache.as_ref().is_none_or(|r| r.size != (width, height)) {
             *cache = Some(self.readback_for(width, height));
         }
-        let Some(r) = cache.as_ref() else { return Err(RenderError::Readback("no read-back target".into())) };
+        let Some(r) = cache.as_ref() else {
+            return Err(RenderError::Readback("no read-back target".into()));
+        };
         let mut enc = self.device.create_command_encoder(&Default::default());
         self.encode(&mut enc, mesh, camera, &r.view, width, height);
         enc.copy_texture_to_buffer(
-            wgpu::TexelCopyTextureInfo { texture: &r.texture, mip_level: 0, origin: wgpu::Origin3d::ZERO, aspect: wgpu::TextureAspect::All },
-            wgpu::TexelCopyBufferInfo { buffer: &r.buffer, layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(r.padded_row), rows_per_image: Some(height) } },
+            wgpu::TexelCopyTextureInfo {
+                texture: &r.texture,
+                mip_level: 0,
+                origin: wgpu::Origin3d::ZERO,
+                aspect: wgpu::TextureAspect::All,
+            },
+            wgpu::TexelCopyBufferInfo {
+                buffer: &r.buffer,
+                layout: wgpu::TexelCopyBufferLayout { offset: 0, bytes_per_row: Some(r.padded_row), rows_per_image: Some(height) },
+            },
             wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
         );
         self.queue.submit([enc.finish()]);
@@ -263,9 +288,11 @@ impl Renderer {
     /// Writes the mesh into the kept buffers, growing them when it does not fit: the opaque
     /// triangles' indices, then the translucent ones'.
     fn upload(&self, mesh: &Mesh) {
-        let (vb, ib, tb): (&[u8], &[u8], &[u8]) = (bytemuck::cast_slice(&mesh.vertices), bytemuck::cast_slice(&mesh.indices), bytemuck::cast_slice(&mesh.translucent));
+        let (vb, ib, tb): (&[u8], &[u8], &[u8]) =
+            (bytemuck::cast_slice(&mesh.vertices), bytemuck::cast_slice(&mesh.indices), bytemuck::cast_slice(&mesh.translucent));
         let mut geometry = self.geometry.borrow_mut();
-        let fits = geometry.as_ref().is_some_and(|g| g.vertices.size() >= vb.len() as u64 && g.indices.size() >= (ib.len() + tb.len()) as u64);
+        let fits =
+            geometry.as_ref().is_some_and(|g| g.vertices.size() >= vb.len() as u64 && g.indices.size() >= (ib.len() + tb.len()) as u64);
         if !fits {
             let buffer = |len: usize, usage: wgpu::BufferUsages| {
                 self.device.create_buffer(&wgpu::BufferDescriptor {
@@ -275,7 +302,10 @@ impl Renderer {
                     mapped_at_creation: false,
                 })
             };
-            *geometry = Some(Geometry { vertices: buffer(vb.len(), wgpu::BufferUsages::VERTEX), indices: buffer(ib.len() + tb.len(), wgpu::BufferUsages::INDEX) });
+            *geometry = Some(Geometry {
+                vertices: buffer(vb.len(), wgpu::BufferUsages::VERTEX),
+                indices: buffer(ib.len() + tb.len(), wgpu::BufferUsages::INDEX),
+            });
         }
         if let Some(g) = geometry.as_ref() {
             self.queue.write_buffer(&g.vertices, 0, vb);
@@ -302,13 +332,15 @@ impl Renderer {
     }
 
     fn targets_for(&self, width: u32, height: u32) -> Targets {
-        let color = self.texture(width, height, SAMPLES, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
+        let color =
+            self.texture(width, height, SAMPLES, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
         let depth = self.texture(width, height, SAMPLES, DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
         Targets { size: (width, height), color, depth }
     }
 
     fn readback_for(&self, width: u32, height: u32) -> Readback {
-        let texture = self.texture(width, height, 1, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+        let texture =
+            self.texture(width, height, 1, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
         // Rows of a texture copy are padded to 256 bytes.
         let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
         let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {

@@ -4,6 +4,7 @@ use parry3d_f64::glamx::glam::{Quat, Vec3};
 
 use crate::frame::Frame;
 use crate::model::Model;
+use crate::style::*;
 
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
@@ -20,33 +21,6 @@ pub struct Mesh {
     pub vertices: Vec<Vertex>,
     pub indices: Vec<u32>,
     pub translucent: Vec<u32>,
-}
-
-pub type Rgba = [f32; 4];
-
-pub const STEEL: Rgba = [0.93, 0.66, 0.12, 1.0];
-pub const PIN: Rgba = [0.18, 0.18, 0.2, 1.0];
-pub const EDGE: Rgba = [0.85, 0.08, 0.08, 1.0];
-pub const ROCK: Rgba = [0.56, 0.52, 0.47, 1.0];
-pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
-pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
-pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
-pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
-
-/// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
-pub fn encode_srgb(c: f64) -> f64 {
-    if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
-}
-
-/// A linear colour as the 8-bit sRGB bytes the picture holds.
-pub fn srgb8(c: Rgba) -> [u8; 3] {
-    [0, 1, 2].map(|k| (encode_srgb(c[k].clamp(0.0, 1.0) as f64) * 255.0).round() as u8)
-}
-
-/// Blue (compressed) through white to red (stretched), for `x` in [−1, 1].
-pub fn diverging(x: f64) -> Rgba {
-    let x = x.clamp(-1.0, 1.0) as f32;
-    if x >= 0.0 { [1.0, 1.0 - 0.8 * x, 1.0 - 0.85 * x, 1.0] } else { [1.0 + 0.85 * x, 1.0 + 0.6 * x, 1.0, 1.0] }
 }
 
 impl Mesh {
@@ -196,21 +170,14 @@ impl Mesh {
     }
 }
 
-fn v3(p: [f64; 2], z: f64) -> Vec3 {
-    Vec3::new(p[0] as f32, p[1] as f32, z as f32)
+fn p3(p: [f64; 3]) -> Vec3 {
+    Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)
 }
 
-/// Impulses are drawn 1 m long per this many N·s, forces per this many N (capped to stay in the picture).
-pub const IMPULSE_PER_M: f64 = 2.0e3;
-pub const FORCE_PER_M: f64 = 2.0e5;
-/// A cylinder's colour is fully saturated at this extension, either way.
-pub const EXTENSION_SCALE_M: f64 = 2.0e-3;
-
-/// The contact arrow's length: the impulse, or else the holding force, on its scale, kept
-/// between 0.3 and 4 m so it stays visible and in the picture.
-pub fn arrow_length(c: &crate::frame::ContactFrame) -> f64 {
-    let len = if c.impulse_n_s > 0.0 { c.impulse_n_s / IMPULSE_PER_M } else { c.force_n / FORCE_PER_M };
-    len.clamp(0.3, 4.0)
+/// A link's orientation for the GPU.
+fn quat(pose: &nalgebra::Isometry3<f64>) -> Quat {
+    let r = pose.rotation;
+    Quat::from_xyzw(r.i as f32, r.j as f32, r.k as f32, r.w as f32)
 }
 
 /// What a picture may leave out (the viewer's toggles); pictures from the command line show all.
@@ -241,34 +208,38 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     let depth = (0.35 * width).clamp(0.15, 0.6);
     // The chassis: a block round the boom foot pin, which the planar model holds fixed.
     let (lo, hi) = (CHASSIS_MIN, CHASSIS_MAX);
-    let centre = v3([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], 0.0);
+    let centre = p3([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.0]);
     let half = Vec3::new((0.5 * (hi[0] - lo[0])) as f32, (0.5 * (hi[1] - lo[1])) as f32, (0.5 * depth + 0.1) as f32);
     m.cuboid(centre, Quat::IDENTITY, half, [0.35, 0.36, 0.4, 1.0]);
     let n = frame.links.len();
     for (i, l) in frame.links.iter().enumerate() {
         let thick = 0.14 + 0.06 * (n - i) as f32;
-        let mid = [l.origin_m[0] + 0.5 * l.length_m * l.angle_rad.cos(), l.origin_m[1] + 0.5 * l.length_m * l.angle_rad.sin()];
-        let r = Quat::from_rotation_z(l.angle_rad as f32);
-        let z_half = if i + 1 == n { 0.5 * width as f32 } else { 0.5 * depth as f32 };
-        m.cuboid(v3(mid, 0.0), r, Vec3::new(0.5 * l.length_m as f32, 0.5 * thick, z_half), STEEL);
-        m.cylinder(v3(l.origin_m, -z_half as f64 - 0.06), v3(l.origin_m, z_half as f64 + 0.06), 0.07, 0.07, PIN);
+        let z_half = if i + 1 == n { 0.5 * width } else { 0.5 * depth };
+        // Each body where the tree's forward kinematics puts it: a box along its link line, the pin along its z.
+        let mid = l.point([0.5 * l.length_m, 0.0, 0.0]);
+        m.cuboid(p3(mid), quat(&l.pose), Vec3::new(0.5 * l.length_m as f32, 0.5 * thick, z_half as f32), STEEL);
+        m.cylinder(p3(l.point([0.0, 0.0, -z_half - 0.06])), p3(l.point([0.0, 0.0, z_half + 0.06])), 0.07, 0.07, PIN);
     }
-    // Where the edge has been: a thin dark line in the plane of motion.
+    // Where the edge has been: a thin dark line.
     if layers.trail {
-        let trail: Vec<Vec3> = frame.trail_m.iter().map(|&p| v3(p, 0.0)).collect();
+        let trail: Vec<Vec3> = frame.trail_m.iter().map(|&p| p3(p)).collect();
         m.tube(&trail, 0.012, 6, TRAIL);
     }
+    let edge = frame.edge;
     // An edge inside an obstacle is ringed in red, bigger the deeper it is.
     if let Some(p) = &frame.penetration {
-        m.sphere(v3(frame.edge_m, 0.0), (0.08 + 2.0 * p.depth_m).min(0.5) as f32, [0.9, 0.05, 0.05, 1.0]);
+        m.sphere(p3(edge.middle_m), (0.08 + 2.0 * p.depth_m).min(0.5) as f32, [0.9, 0.05, 0.05, 1.0]);
     }
-    // The cutting edge along z through K.
+    // The cutting edge along its axis through K.
     let half = 0.5 * width;
-    m.cylinder(v3(frame.edge_m, -half), v3(frame.edge_m, half), 0.045, 0.045, EDGE);
-    // Cylinders in front of the links (towards the viewer), barrel on the parent's end.
+    m.cylinder(p3(edge.point_along(-half)), p3(edge.point_along(half)), 0.045, 0.045, EDGE);
+    // Cylinders in front of the links (towards the viewer: along the pins, +z for the paper's
+    // machine), barrel on the parent's end.
     let zc = 0.5 * depth + 0.12;
-    for c in frame.cylinders.iter().flatten() {
-        let (a, b) = (v3(c.parent_end_m, zc), v3(c.child_end_m, zc));
+    for (c, l) in frame.cylinders.iter().zip(&frame.links).filter_map(|(c, l)| Some((c.as_ref()?, l))) {
+        let front = l.pose.rotation * nalgebra::Vector3::z() * zc;
+        let shift = |p: [f64; 3]| p3([p[0] + front.x, p[1] + front.y, p[2] + front.z]);
+        let (a, b) = (shift(c.parent_end_m), shift(c.child_end_m));
         let color = if layers.cylinder_colours { diverging(c.extension_m / EXTENSION_SCALE_M) } else { BARREL_PLAIN };
         let split = a + (b - a) * 0.6;
         m.cylinder(a, split, 0.11, 0.11, color);
@@ -280,7 +251,7 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
         m.sphere(p, 0.07, CONTACT);
-        m.arrow(p, dir, arrow_length(&c) as f32, 0.035, CONTACT);
+        m.arrow(p, dir, arrow_length(c.impulse_n_s, c.force_n) as f32, 0.035, CONTACT);
     }
     if layers.obstacles {
         for o in &model.obstacles {

@@ -12,10 +12,10 @@ use image::RgbaImage;
 
 use crate::frame::Frame;
 use crate::model::Model;
-pub use camera::View;
 use camera::Camera;
-use meshes::{Layers, Mesh};
+pub use camera::View;
 pub use gpu::{MESH_WGSL, PICTURE_FORMAT, Renderer, adapter_name};
+use meshes::{Layers, Mesh};
 
 /// The largest picture side; wgpu's downlevel limits allow this much on every backend.
 pub const MAX_SIDE: u32 = 8192;
@@ -40,14 +40,22 @@ pub enum RenderError {
 
 impl Renderer {
     /// One frame seen by `view`, with its caption and the cylinders' colour legend drawn in.
-    pub fn picture(&self, model: &Model, frame: &Frame, view: View, first_impact_s: Option<f64>, width: u32, height: u32) -> Result<RgbaImage, RenderError> {
+    pub fn picture(
+        &self,
+        model: &Model,
+        frame: &Frame,
+        view: View,
+        first_impact_s: Option<f64>,
+        width: u32,
+        height: u32,
+    ) -> Result<RgbaImage, RenderError> {
         let camera = Camera::new(view, frame, width, height);
         let mesh = frame_mesh(model, frame, &camera, &Layers::default());
         let mut img = self.draw(&mesh, &camera, width, height)?;
         if width >= 160 && height >= 90 {
             text::caption(&mut img, &caption(model, frame, first_impact_s));
-            let mm = meshes::EXTENSION_SCALE_M * 1e3;
-            text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), meshes::diverging);
+            let mm = crate::style::EXTENSION_SCALE_M * 1e3;
+            text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), crate::style::diverging);
         }
         Ok(img)
     }
@@ -82,7 +90,11 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     let strikes = model.contact.strikes.name();
     let mut lines = vec![title, t, format!("restitution k = {}, strikes = {strikes}", model.contact.restitution)];
     if let Some(c) = frame.contact {
-        let what = if c.impulse_n_s > 0.0 { format!("impulse {:.1} N·s", c.impulse_n_s) } else { format!("holding force {:.1} kN", c.force_n / 1e3) };
+        let what = if c.impulse_n_s > 0.0 {
+            format!("impulse {:.1} N·s", c.impulse_n_s)
+        } else {
+            format!("holding force {:.1} kN", c.force_n / 1e3)
+        };
         lines.push(format!(
             "contact: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
             c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
@@ -91,19 +103,15 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     if let Some(p) = &frame.penetration {
         lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
     }
-    let forces: Vec<String> = frame
-        .links
-        .iter()
-        .zip(&frame.cylinders)
-        .filter_map(|(l, c)| c.map(|c| format!("{} {:+.1} kN", l.name, c.force_n / 1e3)))
-        .collect();
+    let forces: Vec<String> =
+        frame.links.iter().zip(&frame.cylinders).filter_map(|(l, c)| c.map(|c| format!("{} {:+.1} kN", l.name, c.force_n / 1e3))).collect();
     if !forces.is_empty() {
         lines.push(format!("cylinder forces (+ pulls): {}", forces.join(", ")));
     }
     lines.push(format!(
         "green arrow: 1 m per {:.0} kN·s of impulse, or per {:.0} kN of holding force",
-        meshes::IMPULSE_PER_M / 1e3,
-        meshes::FORCE_PER_M / 1e3
+        crate::style::IMPULSE_PER_M / 1e3,
+        crate::style::FORCE_PER_M / 1e3
     ));
     lines
 }

@@ -3,7 +3,7 @@
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use image::RgbaImage;
 
-use super::meshes::{Rgba as Colour, srgb8};
+use crate::style::{Rgba as Colour, srgb8};
 
 fn font() -> Option<FontRef<'static>> {
     FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).ok()

@@ -7,12 +7,12 @@ use parry3d_f64::glamx::{DQuat, DVec3, EulerRot};
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::{SharedShape, TriMeshFlags};
 
+use super::Files;
 use super::file::*;
 use super::geometry::inverse_kinematics;
 use super::keys::KeyPath;
-use super::Files;
 use super::mesh;
-use crate::collision::Edge;
+use crate::collision::{Edge, EdgePlace};
 use crate::model::*;
 use crate::sim;
 
@@ -55,6 +55,19 @@ impl Check {
             self.push(at, format!("must hold {K} finite numbers, not {v:?}"));
         }
         v
+    }
+
+    /// A point written `[x, y]` (in the plane of the links, `z = 0`) or `[x, y, z]`.
+    fn point(&mut self, at: &KeyPath, v: &[f64]) -> [f64; 3] {
+        let p = match *v {
+            [x, y] => [x, y, 0.0],
+            [x, y, z] => [x, y, z],
+            _ => {
+                self.push(at, format!("must be [x, y] or [x, y, z] in metres, not {} numbers", v.len()));
+                return [0.0; 3];
+            }
+        };
+        self.finite_all(at, p)
     }
 
     /// Stops here if anything was wrong, since what follows relies on it.
@@ -137,7 +150,10 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Pictur
         .map(|(i, p)| {
             let at = root("picture").index(i);
             if p.name.is_empty() || !p.name.chars().all(|ch| ch.is_ascii_alphanumeric() || ch == '-' || ch == '_') {
-                c.push(&at.key("name"), format!("`{}`: a picture's name becomes part of a file name: letters, digits, - and _ only", p.name));
+                c.push(
+                    &at.key("name"),
+                    format!("`{}`: a picture's name becomes part of a file name: letters, digits, - and _ only", p.name),
+                );
             } else if !names.insert(p.name.clone()) {
                 c.push(&at.key("name"), format!("picture name `{}` is used twice", p.name));
             }
@@ -185,22 +201,14 @@ fn simulation(c: &mut Check, s: &SimulationSection) -> SimSettings {
         if dt_s > duration_s {
             c.push(&at.key("dt_s"), format!("the step {dt_s} s is longer than the run ({duration_s} s)"));
         } else if duration_s / dt_s > 1e9 {
-            c.push(&at.key("dt_s"), format!("{:.3e} steps is more than the 1e9 a run may take: raise dt_s or shorten duration_s", duration_s / dt_s));
+            c.push(
+                &at.key("dt_s"),
+                format!("{:.3e} steps is more than the 1e9 a run may take: raise dt_s or shorten duration_s", duration_s / dt_s),
+            );
         }
     }
     let gravity = c.finite(&at.key("gravity_m_per_s2"), s.gravity_m_per_s2);
-    SimSettings {
-        duration_s,
-        dt_s,
-        integrator: match s.integrator {
-            IntegratorName::Rk4 => Integrator::Rk4,
-        },
-        gravity_m_per_s2: gravity,
-        start: match s.start {
-            StartName::Static => Start::Static,
-            StartName::Rigid => Start::Rigid,
-        },
-    }
+    SimSettings { duration_s, dt_s, integrator: s.integrator, gravity_m_per_s2: gravity, dynamics: s.dynamics, start: s.start }
 }
 
 fn machine(c: &mut Check, m: &MachineSection) -> Machine {
@@ -229,8 +237,8 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
             let cylinder = l.cylinder.as_ref().map(|cy| {
                 let at = at.key("cylinder");
                 Cylinder {
-                    parent_point_m: c.finite_all(&at.key("parent_point_m"), cy.parent_point_m),
-                    child_point_m: c.finite_all(&at.key("child_point_m"), cy.child_point_m),
+                    parent_point_m: c.point(&at.key("parent_point_m"), &cy.parent_point_m),
+                    child_point_m: c.point(&at.key("child_point_m"), &cy.child_point_m),
                     stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), cy.stiffness_n_per_m),
                     damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), cy.damping_n_s_per_m),
                 }
@@ -246,15 +254,16 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
             }
         })
         .collect();
-    Machine {
-        links,
-        cylinder_law: match m.cylinder_law {
-            LawName::Exact => CylinderLaw::Exact,
-            LawName::Linearized => CylinderLaw::Linearized,
-        },
-        edge_width_m: width,
-        edge_radius_m: radius,
+    let law = m.cylinder_law;
+    if !c.problems.is_empty() {
+        // The links stay for the checks that follow (the drive names them); the build stops
+        // before anything uses the tree, which values already refused cannot make.
+        return Machine { links, cylinder_law: law, edge_width_m: width, edge_radius_m: radius, tree: Default::default() };
     }
+    Machine::new(links, law, width, radius).unwrap_or_else(|e| {
+        c.push(&links_at, e.to_string());
+        Machine { links: Vec::new(), cylinder_law: law, edge_width_m: width, edge_radius_m: radius, tree: Default::default() }
+    })
 }
 
 fn contact(c: &mut Check, s: &ContactSection) -> ContactSettings {
@@ -265,10 +274,7 @@ fn contact(c: &mut Check, s: &ContactSection) -> ContactSettings {
     }
     ContactSettings {
         restitution: k,
-        strikes: match s.strikes {
-            StrikesName::First => Strikes::First,
-            StrikesName::All => Strikes::All,
-        },
+        strikes: s.strikes,
         rest_speed_m_per_s: c.non_negative(&at.key("rest_speed_m_per_s"), s.rest_speed_m_per_s),
     }
 }
@@ -284,10 +290,22 @@ fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> V
             continue;
         };
         if machine.links[i].cylinder.is_none() {
-            c.push(&at, format!("link `{joint}` has no cylinder, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"));
+            c.push(
+                &at,
+                format!(
+                    "link `{joint}` has no cylinder, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"
+                ),
+            );
         }
         if d.t_s.is_empty() || d.t_s.len() != d.rate_rad_per_s.len() {
-            c.push(&at.key("rate_rad_per_s"), format!("t_s and rate_rad_per_s need the same number (≥ 1) of entries; they have {} and {}", d.t_s.len(), d.rate_rad_per_s.len()));
+            c.push(
+                &at.key("rate_rad_per_s"),
+                format!(
+                    "t_s and rate_rad_per_s need the same number (≥ 1) of entries; they have {} and {}",
+                    d.t_s.len(),
+                    d.rate_rad_per_s.len()
+                ),
+            );
             continue;
         }
         for (k, (&t, &r)) in d.t_s.iter().zip(&d.rate_rad_per_s).enumerate() {
@@ -310,7 +328,9 @@ fn pose(c: &mut Check, p: &PoseSection, model: &mut Model) -> Result<(), Problem
     let n = model.n_links();
     match (&p.q_rad, &p.impact) {
         (Some(_), Some(_)) => c.push(&at, "give either pose.q_deg (working angles at the start) or [pose.impact], not both"),
-        (None, None) => c.push(&at, "give pose.q_deg (working angles at the start) or a [pose.impact] table (edge and bucket angle at impact)"),
+        (None, None) => {
+            c.push(&at, "give pose.q_deg (working angles at the start) or a [pose.impact] table (edge and bucket angle at impact)")
+        }
         (Some(q), None) => {
             let at = at.key("q_rad");
             if q.len() != n {
@@ -354,13 +374,13 @@ fn impact_pose(c: &mut Check, imp: &ImpactSection, model: &mut Model) -> Result<
     };
     let (edge_s, jac) = sim::edge_at(model, &q_s).map_err(|e| vec![(at.clone(), e.to_string())])?;
     let rates: Vec<f64> = model.drive.iter().map(|d| d.rate(approach)).collect();
-    let v = jac.iter().zip(&rates).fold([0.0, 0.0], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r]);
-    let speed = v[0].hypot(v[1]);
+    let v = jac.iter().zip(&rates).fold([0.0; 3], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r, v[2] + j[2] * r]);
+    let speed = v[0].hypot(v[1]).hypot(v[2]);
     model.impact_pose = Some(ImpactPose {
         t_s: approach,
         a_rad: a_imp.to_vec(),
         edge_m: edge_s,
-        head_on_normal: if speed > 0.0 { [-v[0] / speed, -v[1] / speed, 0.0] } else { [0.0; 3] },
+        head_on_normal: if speed > 0.0 { v.map(|x| -x / speed) } else { [0.0; 3] },
     });
     Ok(())
 }
@@ -371,7 +391,9 @@ fn check_cylinder_lengths(c: &mut Check, model: &Model) {
     let mut times: Vec<f64> = (0..=samples).map(|k| model.sim.duration_s * k as f64 / samples as f64).collect();
     times.extend(model.drive.iter().flat_map(|d| d.keyframes.iter().map(|k| k.0)).filter(|&t| t <= model.sim.duration_s));
     for t in times {
-        let Ok(lengths) = sim::cylinder_lengths(model, &model.working_angles(t)) else { return };
+        let Ok(lengths) = sim::cylinder_lengths(model, &model.working_angles(t)) else {
+            return;
+        };
         for (i, l) in lengths.iter().enumerate() {
             if let Some(l) = l
                 && !(*l > 1e-3)
@@ -400,7 +422,7 @@ fn obstacles(c: &mut Check, list: &[ObstacleSection], model: &Model, files: &Fil
             && c.problems.len() == before
         {
             let obstacle = Obstacle { name, shape, pose };
-            if Edge::new(&model.machine).gap([0.0, 0.0], &obstacle).is_err() {
+            if Edge::new(&model.machine).gap(&EdgePlace::default(), &obstacle).is_err() {
                 c.push(&at.key("shape"), "the collision layer cannot test the edge against this shape");
             }
             out.push(obstacle);
@@ -562,7 +584,10 @@ fn placement(c: &mut Check, o: &ObstacleSection, at: &KeyPath, model: &Model) ->
     match o.placement {
         Placement::Absolute => {
             let Some(p) = o.point_m else {
-                c.push(&at.key("point_m"), "an obstacle placed absolutely needs `point_m` ([x, y, z] in m), or use placement = \"head_on\" with [pose.impact]");
+                c.push(
+                    &at.key("point_m"),
+                    "an obstacle placed absolutely needs `point_m` ([x, y, z] in m), or use placement = \"head_on\" with [pose.impact]",
+                );
                 return None;
             };
             let p = DVec3::from_array(c.finite_all(&at.key("point_m"), p));
@@ -571,7 +596,10 @@ fn placement(c: &mut Check, o: &ObstacleSection, at: &KeyPath, model: &Model) ->
         }
         Placement::HeadOn => {
             if o.point_m.is_some() {
-                c.push(&at.key("point_m"), "a head-on obstacle is placed at the impact pose: leave out `point_m` (use `offset_m` to shift it)");
+                c.push(
+                    &at.key("point_m"),
+                    "a head-on obstacle is placed at the impact pose: leave out `point_m` (use `offset_m` to shift it)",
+                );
                 return None;
             }
             let Some(imp) = &model.impact_pose else {
@@ -580,17 +608,23 @@ fn placement(c: &mut Check, o: &ObstacleSection, at: &KeyPath, model: &Model) ->
             };
             let n = DVec3::from_array(imp.head_on_normal);
             if n.length() < 0.5 {
-                c.push(&at.key("placement"), "the edge does not move at the impact pose, so there is no head-on direction: give the drive a rate at impact");
+                c.push(
+                    &at.key("placement"),
+                    "the edge does not move at the impact pose, so there is no head-on direction: give the drive a rate at impact",
+                );
                 return None;
             }
-            let contact = DVec3::new(imp.edge_m[0], imp.edge_m[1], 0.0);
+            let contact = DVec3::from_array(imp.edge_m);
             // Local +x is the face's outward normal; the shape extends behind it.
             let depth = match o.shape {
                 ShapeName::Cuboid => o.half_extents_m.map_or(0.0, |h| h[0]),
                 ShapeName::Ball => o.radius_m.unwrap_or(0.0),
                 ShapeName::HalfSpace => 0.0,
                 ShapeName::Convex | ShapeName::Mesh => {
-                    c.push(&at.key("placement"), "head-on placement is for half_space, cuboid and ball; place convex shapes and meshes with `point_m`");
+                    c.push(
+                        &at.key("placement"),
+                        "head-on placement is for half_space, cuboid and ball; place convex shapes and meshes with `point_m`",
+                    );
                     return None;
                 }
             };

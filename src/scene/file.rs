@@ -2,6 +2,7 @@
 
 use std::collections::BTreeMap;
 
+use crate::model::{CylinderLaw, Dynamics, Integrator, Start, Strikes};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -74,11 +75,13 @@ pub struct SimulationSection {
     #[serde(default = "default_dt")]
     pub dt_s: f64,
     #[serde(default)]
-    pub integrator: IntegratorName,
+    pub integrator: Integrator,
     #[serde(default = "default_gravity")]
     pub gravity_m_per_s2: f64,
     #[serde(default)]
-    pub start: StartName,
+    pub start: Start,
+    #[serde(default)]
+    pub dynamics: Dynamics,
 }
 
 pub const DEFAULT_DT_S: f64 = 1e-5;
@@ -89,26 +92,11 @@ fn default_gravity() -> f64 {
     9.81
 }
 
-#[derive(Debug, Default, Deserialize, Clone, Copy)]
-#[serde(rename_all = "snake_case")]
-pub enum IntegratorName {
-    #[default]
-    Rk4,
-}
-
-#[derive(Debug, Default, Deserialize, Clone, Copy)]
-#[serde(rename_all = "snake_case")]
-pub enum StartName {
-    #[default]
-    Static,
-    Rigid,
-}
-
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MachineSection {
     #[serde(default)]
-    pub cylinder_law: LawName,
+    pub cylinder_law: CylinderLaw,
     pub bucket_width_m: f64,
     #[serde(default = "default_edge_radius")]
     pub edge_radius_m: f64,
@@ -117,14 +105,6 @@ pub struct MachineSection {
 
 fn default_edge_radius() -> f64 {
     0.005
-}
-
-#[derive(Debug, Default, Deserialize, Clone, Copy)]
-#[serde(rename_all = "snake_case")]
-pub enum LawName {
-    #[default]
-    Exact,
-    Linearized,
 }
 
 #[derive(Debug, Deserialize)]
@@ -143,8 +123,9 @@ pub struct LinkSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CylinderSection {
-    pub parent_point_m: [f64; 2],
-    pub child_point_m: [f64; 2],
+    /// `[x, y]` (read as `z = 0`) or `[x, y, z]`.
+    pub parent_point_m: Vec<f64>,
+    pub child_point_m: Vec<f64>,
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
 }
@@ -227,14 +208,14 @@ pub struct ContactSection {
     #[serde(default = "default_restitution")]
     pub restitution: f64,
     #[serde(default)]
-    pub strikes: StrikesName,
+    pub strikes: Strikes,
     #[serde(default = "default_rest_speed")]
     pub rest_speed_m_per_s: f64,
 }
 
 impl Default for ContactSection {
     fn default() -> Self {
-        Self { restitution: default_restitution(), strikes: StrikesName::default(), rest_speed_m_per_s: default_rest_speed() }
+        Self { restitution: default_restitution(), strikes: Strikes::default(), rest_speed_m_per_s: default_rest_speed() }
     }
 }
 
@@ -243,12 +224,4 @@ fn default_restitution() -> f64 {
 }
 fn default_rest_speed() -> f64 {
     0.01
-}
-
-#[derive(Debug, Default, Deserialize, Clone, Copy)]
-#[serde(rename_all = "snake_case")]
-pub enum StrikesName {
-    #[default]
-    First,
-    All,
 }

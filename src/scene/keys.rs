@@ -89,11 +89,7 @@ impl fmt::Display for KeyPath {
 
 /// `q_deg` → `q_rad`, `rate_deg_per_s` → `rate_rad_per_s`; `None` for keys not in degrees.
 pub fn radians_name(key: &str) -> Option<String> {
-    if key.ends_with("_deg") || key.contains("_deg_") {
-        Some(key.replacen("_deg", "_rad", 1))
-    } else {
-        None
-    }
+    if key.ends_with("_deg") || key.contains("_deg_") { Some(key.replacen("_deg", "_rad", 1)) } else { None }
 }
 
 /// Rewrites every `*_deg*` key as its `*_rad*` twin with the value converted; both given is an error.
@@ -105,7 +101,9 @@ pub fn degrees_to_radians(table: &mut Table, at: &KeyPath) -> Result<(), (KeyPat
             if table.contains_key(&rad) {
                 return Err((here, format!("give `{key}` or `{rad}`, not both")));
             }
-            let Some(mut value) = table.remove(&key) else { continue };
+            let Some(mut value) = table.remove(&key) else {
+                continue;
+            };
             to_radians(&mut value).map_err(|_| (here.clone(), format!("`{key}` is in degrees: give a number or an array of numbers")))?;
             table.insert(rad, value);
         } else if let Some(v) = table.get_mut(&key) {
@@ -141,10 +139,7 @@ pub fn to_radians(v: &mut Value) -> Result<(), ()> {
 
 /// Reads a `--set` value as TOML; anything that is not valid TOML is taken as a bare string.
 pub fn parse_override_value(text: &str) -> Value {
-    toml::from_str::<Table>(&format!("v = {text}"))
-        .ok()
-        .and_then(|mut t| t.remove("v"))
-        .unwrap_or_else(|| Value::String(text.to_string()))
+    toml::from_str::<Table>(&format!("v = {text}")).ok().and_then(|mut t| t.remove("v")).unwrap_or_else(|| Value::String(text.to_string()))
 }
 
 /// Puts `value` at `path`, creating tables on the way.

@@ -34,7 +34,8 @@ fn obj(text: &str) -> Result<Mesh, String> {
         let mut words = line.split_whitespace();
         match words.next() {
             Some("v") => {
-                let xyz: Vec<f64> = words.take(3).map(str::parse).collect::<Result<_, _>>().map_err(|_| at("a vertex needs three numbers".into()))?;
+                let xyz: Vec<f64> =
+                    words.take(3).map(str::parse).collect::<Result<_, _>>().map_err(|_| at("a vertex needs three numbers".into()))?;
                 match xyz[..] {
                     [x, y, z] if xyz.iter().all(|v| v.is_finite()) => mesh.vertices.push([x, y, z]),
                     _ => return Err(at("a vertex needs three finite numbers".into())),
@@ -71,19 +72,22 @@ fn stl(bytes: &[u8]) -> Result<Mesh, String> {
         for tri in bytes[84..].chunks_exact(50) {
             for v in 0..3 {
                 let at = 12 + 12 * v;
-                let f = |k: usize| f32::from_le_bytes([tri[at + 4 * k], tri[at + 4 * k + 1], tri[at + 4 * k + 2], tri[at + 4 * k + 3]]) as f64;
+                let f =
+                    |k: usize| f32::from_le_bytes([tri[at + 4 * k], tri[at + 4 * k + 1], tri[at + 4 * k + 2], tri[at + 4 * k + 3]]) as f64;
                 corners.push([f(0), f(1), f(2)]);
             }
         }
     } else {
-        let text = std::str::from_utf8(bytes).map_err(|_| "neither a binary STL (its size does not match its triangle count) nor ASCII".to_string())?;
+        let text = std::str::from_utf8(bytes)
+            .map_err(|_| "neither a binary STL (its size does not match its triangle count) nor ASCII".to_string())?;
         if !text.trim_start().starts_with("solid") {
             return Err("an ASCII STL starts with `solid`; and the size does not match a binary STL".into());
         }
         for (n, line) in text.lines().enumerate() {
             let mut w = line.split_whitespace();
             if w.next() == Some("vertex") {
-                let xyz: Vec<f64> = w.map(str::parse).collect::<Result<_, _>>().map_err(|_| format!("line {}: a vertex needs three numbers", n + 1))?;
+                let xyz: Vec<f64> =
+                    w.map(str::parse).collect::<Result<_, _>>().map_err(|_| format!("line {}: a vertex needs three numbers", n + 1))?;
                 match xyz[..] {
                     [x, y, z] => corners.push([x, y, z]),
                     _ => return Err(format!("line {}: a vertex needs three numbers", n + 1)),

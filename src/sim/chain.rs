@@ -1,12 +1,7 @@
-//! The planar serial chain: kinematics, mass matrix, bias forces and cylinder forces for N links (MODEL.md §3–5).
+//! The planar fast path: closed-form kinematics, mass matrix and bias forces of a serial chain of N hinges about `z` (MODEL.md §3–5), for machines whose kinematic tree is such a chain.
 
-use nalgebra::{SMatrix, SVector};
-
-use super::cylinder::{CylinderGeom, CylinderState, Length};
-use crate::model::{CylinderLaw, DriveProfile, Machine};
-
-pub type Vector<const N: usize> = SVector<f64, N>;
-pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
+use super::{Matrix, Vector};
+use crate::model::Machine;
 
 /// `ẑ × v` in the plane.
 #[inline]
@@ -45,7 +40,7 @@ pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
     x.sin_cos()
 }
 
-/// The machine's links and cylinders, flattened for the stepping core.
+/// The machine's links, flattened for the stepping core.
 #[derive(Clone, Debug)]
 pub struct Chain<const N: usize> {
     pub length: [f64; N],
@@ -55,8 +50,6 @@ pub struct Chain<const N: usize> {
     pub com_angle: [f64; N],
     /// `(sin ε_i, cos ε_i)`.
     com_angle_sc: [(f64, f64); N],
-    pub cylinders: [Option<CylinderGeom>; N],
-    pub law: CylinderLaw,
     pub gravity: f64,
 }
 
@@ -79,23 +72,18 @@ pub struct Kinematics<const N: usize> {
 }
 
 impl<const N: usize> Chain<N> {
-    pub fn new(machine: &Machine, gravity: f64) -> Self {
-        assert_eq!(machine.links.len(), N, "chain size must match the machine");
+    /// `None` unless the machine has `N` links.
+    pub fn new(machine: &Machine, gravity: f64) -> Option<Self> {
         let links = &machine.links;
-        Self {
+        (links.len() == N).then(|| Self {
             length: std::array::from_fn(|i| links[i].length_m),
             mass: std::array::from_fn(|i| links[i].mass_kg),
             inertia: std::array::from_fn(|i| links[i].inertia_kg_m2),
             com: std::array::from_fn(|i| links[i].com_m),
             com_angle: std::array::from_fn(|i| links[i].com_angle_rad),
             com_angle_sc: std::array::from_fn(|i| links[i].com_angle_rad.sin_cos()),
-            cylinders: std::array::from_fn(|i| {
-                let pivot = if i == 0 { [0.0, 0.0] } else { [links[i - 1].length_m, 0.0] };
-                links[i].cylinder.as_ref().map(|c| CylinderGeom::new(c, pivot))
-            }),
-            law: machine.cylinder_law,
             gravity,
-        }
+        })
     }
 
     pub fn kinematics(&self, q: &Vector<N>) -> Kinematics<N> {
@@ -199,61 +187,12 @@ impl<const N: usize> Chain<N> {
     pub fn gravity_energy(&self, k: &Kinematics<N>) -> f64 {
         (0..N).map(|i| self.mass[i] * self.gravity * k.com[i][1]).sum()
     }
-
-    /// Every cylinder's state at configuration `k` (rates `qd`) with the drive at `drive`; a free hinge gives all zero.
-    pub fn cylinders(&self, k: &Kinematics<N>, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
-        // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
-        let mut out = [CylinderState::default(); N];
-        for i in 0..N {
-            if let Some(c) = &self.cylinders[i] {
-                let (s, co) = k.sc_joint[i];
-                let now = c.length_trig(s, co);
-                out[i] = c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
-            }
-        }
-        out
-    }
-
-    /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
-    /// trigonometry from the drive at a nearby instant where it can.
-    pub fn drive_state(&self, drive: &[DriveProfile], t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
-        let a = Vector::<N>::from_fn(|i, _| drive[i].angle(t));
-        let ad = Vector::<N>::from_fn(|i, _| drive[i].rate(t));
-        self.drive_at(a, ad, near)
-    }
-
-    /// The drive frozen at working angles `a`: no motion.
-    pub fn held_at(&self, a: &Vector<N>) -> DriveState<N> {
-        self.drive_at(*a, Vector::<N>::zeros(), None)
-    }
-
-    fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
-        let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N] };
-        for i in 0..N {
-            d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
-            if let Some(c) = &self.cylinders[i] {
-                d.rest[i] = c.length_trig(d.sc[i].0, d.sc[i].1);
-            }
-        }
-        d
-    }
-}
-
-/// The drive at one instant, with what the cylinders need of it.
-#[derive(Clone, Copy, Debug)]
-pub struct DriveState<const N: usize> {
-    pub a: Vector<N>,
-    pub ad: Vector<N>,
-    /// `(sin a_i, cos a_i)`.
-    pub sc: [(f64, f64); N],
-    /// Each cylinder's rest length `L(a)` and its derivatives.
-    pub rest: [Length; N],
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{Cylinder, Link};
+    use crate::model::{Cylinder, CylinderLaw, Link};
 
     fn machine() -> Machine {
         let link = |name: &str, l: f64, m: f64, b: f64, c: f64, e: f64| Link {
@@ -264,22 +203,18 @@ mod tests {
             com_m: c,
             com_angle_rad: e,
             cylinder: Some(Cylinder {
-                parent_point_m: [0.5, -0.8],
-                child_point_m: [1.0, 0.2],
+                parent_point_m: [0.5, -0.8, 0.0],
+                child_point_m: [1.0, 0.2, 0.0],
                 stiffness_n_per_m: 1e7,
                 damping_n_s_per_m: 1e4,
             }),
         };
-        Machine {
-            links: vec![
-                link("boom", 5.6, 4200.0, 5600.0, 2.96, 0.242),
-                link("arm", 2.7, 1950.0, 1500.0, 0.86, 0.210),
-                link("bucket", 1.6, 1100.0, 250.0, 0.77, 0.690),
-            ],
-            cylinder_law: CylinderLaw::Exact,
-            edge_width_m: 1.0,
-            edge_radius_m: 0.005,
-        }
+        let links = vec![
+            link("boom", 5.6, 4200.0, 5600.0, 2.96, 0.242),
+            link("arm", 2.7, 1950.0, 1500.0, 0.86, 0.210),
+            link("bucket", 1.6, 1100.0, 250.0, 0.77, 0.690),
+        ];
+        Machine::new(links, CylinderLaw::Exact, 1.0, 0.005).unwrap()
     }
 
     /// Lagrangian of the free chain at (q, q̇), by direct summation over bodies.
@@ -300,7 +235,7 @@ mod tests {
 
     #[test]
     fn kinetic_energy_matches_body_velocities() {
-        let ch = Chain::<3>::new(&machine(), 9.81);
+        let ch = Chain::<3>::new(&machine(), 9.81).unwrap();
         let q = Vector::<3>::new(-0.4, -2.3, 0.05);
         let qd = Vector::<3>::new(0.2, -0.5, -1.0);
         let k = ch.kinematics(&q);
@@ -312,7 +247,7 @@ mod tests {
     #[test]
     fn bias_matches_euler_lagrange_by_finite_differences() {
         // h = d/dt(∂T/∂q̇) − M q̈ − ∂L/∂q evaluated with q̈ = 0: h_j = Σ_k ∂M_jk/∂q · q̇ q̇ terms − ∂L/∂q_j.
-        let ch = Chain::<3>::new(&machine(), 9.81);
+        let ch = Chain::<3>::new(&machine(), 9.81).unwrap();
         let q = Vector::<3>::new(0.3, -2.0, -0.6);
         let qd = Vector::<3>::new(0.7, -1.1, 2.0);
         let k = ch.kinematics(&q);
@@ -338,7 +273,7 @@ mod tests {
             let (s, c) = sin_cos_near(x, Some((x0, f64::sin_cos(x0))));
             assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "{x0} + {d}");
         }
-        let ch = Chain::<3>::new(&machine(), 9.81);
+        let ch = Chain::<3>::new(&machine(), 9.81).unwrap();
         let q = Vector::<3>::new(-0.41, -2.32, 0.03);
         let k0 = ch.kinematics(&q);
         let q1 = q + Vector::<3>::new(1e-4, -3e-4, 2e-3);
@@ -350,7 +285,7 @@ mod tests {
 
     #[test]
     fn mass_matrix_is_symmetric_positive_definite() {
-        let ch = Chain::<3>::new(&machine(), 9.81);
+        let ch = Chain::<3>::new(&machine(), 9.81).unwrap();
         let m = ch.mass_matrix(&ch.kinematics(&Vector::<3>::new(0.1, -1.5, 0.4)));
         assert_eq!(m, m.transpose());
         assert!(m.cholesky().is_some());
@@ -358,7 +293,7 @@ mod tests {
 
     #[test]
     fn edge_jacobian_matches_finite_differences() {
-        let ch = Chain::<3>::new(&machine(), 9.81);
+        let ch = Chain::<3>::new(&machine(), 9.81).unwrap();
         let q = Vector::<3>::new(-0.41, -2.32, 0.03);
         let jac = ch.edge_jacobian(&ch.kinematics(&q));
         for j in 0..3 {

@@ -3,12 +3,19 @@
 use crate::model::{Cylinder, CylinderLaw};
 
 /// A cylinder's geometry in its parent's frame, so that its length depends on its own joint angle only.
+///
+/// With the joint frame placed at `(t, R_p)` in the parent and the child point `b` turning about
+/// the unit axis `ω` by `q`, Rodrigues' formula gives the cylinder's vector in the parent's frame
+/// as `r(q) = (p + u cos q + v sin q) − a`: `p = t + R_p ω(ω·b)`, `u = R_p (b − ω(ω·b))`,
+/// `v = R_p (ω × b)`, `a` the parent's point. Everything that does not depend on `q` is folded in
+/// once, and for the paper's machine (no rotation, nothing along the axis) the sums are the
+/// planar formula's, in its order, so the fast path's numbers do not move.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderGeom {
-    /// The joint (the child link's proximal pin) in the parent's frame.
-    pub pivot: [f64; 2],
-    pub parent_point: [f64; 2],
-    pub child_point: [f64; 2],
+    p: [f64; 3],
+    a: [f64; 3],
+    u: [f64; 3],
+    v: [f64; 3],
     pub stiffness: f64,
     pub damping: f64,
 }
@@ -40,44 +47,54 @@ pub struct CylinderState {
     pub drive_power_w: f64,
 }
 
+#[inline]
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
 impl CylinderGeom {
-    pub fn new(c: &Cylinder, pivot: [f64; 2]) -> Self {
-        Self {
-            pivot,
-            parent_point: c.parent_point_m,
-            child_point: c.child_point_m,
-            stiffness: c.stiffness_n_per_m,
-            damping: c.damping_n_s_per_m,
-        }
+    /// The cylinder across a joint placed at `placement = (translation, rotation)` in the parent's
+    /// frame and turning about the unit `axis` (in the joint's frame).
+    pub fn new(c: &Cylinder, translation: [f64; 3], rotation: &nalgebra::Rotation3<f64>, axis: [f64; 3]) -> Self {
+        let (a, b) = (c.parent_point_m, c.child_point_m);
+        let ab = dot(axis, b);
+        let along = axis.map(|w| w * ab);
+        let perp = [b[0] - along[0], b[1] - along[1], b[2] - along[2]];
+        let cross = [axis[1] * b[2] - axis[2] * b[1], axis[2] * b[0] - axis[0] * b[2], axis[0] * b[1] - axis[1] * b[0]];
+        let rot = |p: [f64; 3]| -> [f64; 3] {
+            let m = rotation.matrix();
+            std::array::from_fn(|i| m[(i, 0)] * p[0] + m[(i, 1)] * p[1] + m[(i, 2)] * p[2])
+        };
+        let along = rot(along);
+        let p = std::array::from_fn(|i| translation[i] + along[i]);
+        Self { p, a, u: rot(perp), v: rot(cross), stiffness: c.stiffness_n_per_m, damping: c.damping_n_s_per_m }
     }
 
-    /// Length at joint angle `q`: `r(q) = pivot + R(q)·b − a`, `L = |r|`.
+    /// Length at joint angle `q`.
     pub fn length(&self, q: f64) -> Length {
         let (s, c) = q.sin_cos();
         self.length_trig(s, c)
     }
 
     /// [`Self::length`] from `sin q` and `cos q`.
+    #[inline]
     pub fn length_trig(&self, s: f64, c: f64) -> Length {
-        let [bx, by] = self.child_point;
-        // R(q)·b and its derivative ẑ × R(q)·b.
-        let rbx = c * bx - s * by;
-        let rby = s * bx + c * by;
-        let rx = self.pivot[0] + rbx - self.parent_point[0];
-        let ry = self.pivot[1] + rby - self.parent_point[1];
-        let l = (rx * rx + ry * ry).sqrt();
-        // r' = (−rby, rbx), r'' = −R(q)·b.
-        let rdot_r = -rby * rx + rbx * ry;
-        let d1 = rdot_r / l;
-        let rp2 = rbx * rbx + rby * rby;
-        let r_rpp = -(rbx * rx + rby * ry);
-        let d2 = (rp2 + r_rpp - d1 * d1) / l;
+        let (u, v) = (self.u, self.v);
+        // The turning part R(q)·b and its derivative ω × R(q)·b, in the parent's frame.
+        let rb: [f64; 3] = std::array::from_fn(|i| c * u[i] + s * v[i]);
+        let rbp: [f64; 3] = std::array::from_fn(|i| c * v[i] - s * u[i]);
+        let r: [f64; 3] = std::array::from_fn(|i| (self.p[i] + rb[i]) - self.a[i]);
+        let l = dot(r, r).sqrt();
+        let d1 = dot(r, rbp) / l;
+        // r'' = −R(q)·b's part across the axis, which is `rb` itself.
+        let d2 = (dot(rbp, rbp) - dot(r, rb) - d1 * d1) / l;
         Length { l, d1, d2 }
     }
 
     /// Forces, energy and power with the cylinder at `now = L(q)` and its rest length `rest = L(a)`,
     /// the joint at `q`, rate `qd`, the drive at `a`, rate `ad`.
     #[allow(clippy::too_many_arguments)]
+    #[inline]
     pub fn state(&self, law: CylinderLaw, now: Length, rest: Length, q: f64, qd: f64, a: f64, ad: f64) -> CylinderState {
         let (delta, delta_rate, lever, drive_extra) = match law {
             CylinderLaw::Exact => (now.l - rest.l, now.d1 * qd - rest.d1 * ad, now.d1, 0.0),
@@ -107,32 +124,52 @@ impl CylinderGeom {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::{Rotation3, Vector3};
 
     /// The state at joint angle `q` with the drive at `a`.
     fn at(g: &CylinderGeom, law: CylinderLaw, q: f64, qd: f64, a: f64, ad: f64) -> CylinderState {
         g.state(law, g.length(q), g.length(a), q, qd, a, ad)
     }
 
+    fn cylinder(a: [f64; 3], b: [f64; 3]) -> Cylinder {
+        Cylinder { parent_point_m: a, child_point_m: b, stiffness_n_per_m: 3.0e7, damping_n_s_per_m: 1.5e5 }
+    }
+
     fn geom() -> CylinderGeom {
-        CylinderGeom {
-            pivot: [5.6, 0.0],
-            parent_point: [3.2, 1.1],
-            child_point: [-0.6, 0.45],
-            stiffness: 3.0e7,
-            damping: 1.5e5,
+        CylinderGeom::new(&cylinder([3.2, 1.1, 0.0], [-0.6, 0.45, 0.0]), [5.6, 0.0, 0.0], &Rotation3::identity(), [0.0, 0.0, 1.0])
+    }
+
+    /// A tilted joint: placement rotated, axis off the coordinate axes, points out of any plane.
+    fn tilted() -> (CylinderGeom, Cylinder, [f64; 3], Rotation3<f64>, Vector3<f64>) {
+        let c = cylinder([0.4, -0.9, 0.3], [1.1, 0.2, -0.25]);
+        let t = [0.7, 0.1, -0.2];
+        let rot = Rotation3::from_euler_angles(0.3, -0.5, 1.1);
+        let axis = Vector3::new(0.2, -0.4, 1.0).normalize();
+        (CylinderGeom::new(&c, t, &rot, [axis.x, axis.y, axis.z]), c, t, rot, axis)
+    }
+
+    #[test]
+    fn length_is_the_distance_between_the_attachments() {
+        let (g, c, t, rot, axis) = tilted();
+        for &q in &[-2.0, -0.3, 0.0, 0.9, 2.5] {
+            // The child point carried through the joint into the parent's frame, the straight way.
+            let b = rot * (Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(axis), q) * Vector3::from(c.child_point_m));
+            let r = Vector3::from(t) + b - Vector3::from(c.parent_point_m);
+            assert!((g.length(q).l - r.norm()).abs() < 1e-14, "q = {q}");
         }
     }
 
     #[test]
     fn length_derivatives_match_finite_differences() {
-        let g = geom();
         let h = 1e-5;
-        for &q in &[-2.3, -0.7, 0.1, 1.4] {
-            let l = g.length(q);
-            let lp = g.length(q + h);
-            let lm = g.length(q - h);
-            assert!((l.d1 - (lp.l - lm.l) / (2.0 * h)).abs() < 1e-8, "L' at {q}");
-            assert!((l.d2 - (lp.d1 - lm.d1) / (2.0 * h)).abs() < 1e-7, "L'' at {q}");
+        for g in [geom(), tilted().0] {
+            for &q in &[-2.3, -0.7, 0.1, 1.4] {
+                let l = g.length(q);
+                let lp = g.length(q + h);
+                let lm = g.length(q - h);
+                assert!((l.d1 - (lp.l - lm.l) / (2.0 * h)).abs() < 1e-8, "L' at {q}");
+                assert!((l.d2 - (lp.d1 - lm.d1) / (2.0 * h)).abs() < 1e-7, "L'' at {q}");
+            }
         }
     }
 
@@ -153,15 +190,16 @@ mod tests {
     fn exact_power_balance_holds_pointwise() {
         // The cylinder's power balance, dU/dt + damper power + Q·q̇ = drive power (Q·q̇ is the
         // power it takes from the bodies), with dU/dt by differentiating U numerically.
-        let g = geom();
         let (q0, qd, a0, ad) = (-1.0, 0.3, -1.002, -0.2);
         let h = 1e-6;
-        for law in [CylinderLaw::Exact, CylinderLaw::Linearized] {
-            let s = at(&g, law, q0, qd, a0, ad);
-            let u = |t: f64| at(&g, law, q0 + qd * t, qd, a0 + ad * t, ad).spring_energy_j;
-            let dudt_law = (u(h) - u(-h)) / (2.0 * h);
-            let residual = dudt_law + s.damper_power_w + s.torque_n_m * qd - s.drive_power_w;
-            assert!(residual.abs() < 1e-4 * s.damper_power_w.abs().max(1.0), "{law:?}: {residual}");
+        for g in [geom(), tilted().0] {
+            for law in [CylinderLaw::Exact, CylinderLaw::Linearized] {
+                let s = at(&g, law, q0, qd, a0, ad);
+                let u = |t: f64| at(&g, law, q0 + qd * t, qd, a0 + ad * t, ad).spring_energy_j;
+                let dudt_law = (u(h) - u(-h)) / (2.0 * h);
+                let residual = dudt_law + s.damper_power_w + s.torque_n_m * qd - s.drive_power_w;
+                assert!(residual.abs() < 1e-4 * s.damper_power_w.abs().max(1.0), "{law:?}: {residual}");
+            }
         }
     }
 }

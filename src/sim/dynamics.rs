@@ -1,11 +1,15 @@
 //! Equations of motion `M q̈ + h = Q_cyl + Q_contact`, solved through a Cholesky factor, with holding contacts as unilateral constraints.
 
-use super::chain::{Chain, DriveState, Kinematics, Vector, dot};
-use super::cylinder::CylinderState;
+use super::chain::sin_cos_near;
+use super::cylinder::{CylinderGeom, CylinderState, Length};
 use super::factor::Factor;
-use crate::model::DriveProfile;
+use super::mechanism::Mechanism;
+use super::{Vector, dot3};
+use crate::collision::{EdgeContact, EdgePlace};
+use crate::model::{CylinderLaw, DriveProfile, Machine};
 
-/// At most this many contacts hold at once: the edge is one point in the plane, so two normals span every constraint it can have.
+/// At most this many contacts hold at once: two normals span every constraint an edge held at
+/// one point of its axis has in the plane of motion.
 pub const MAX_HOLDS: usize = 2;
 
 /// A contact that holds (plastic, `v_n = 0`) until it would pull.
@@ -14,22 +18,34 @@ pub struct Hold {
     pub obstacle: usize,
     /// Unit contact normal, obstacle towards edge (3D).
     pub normal: [f64; 3],
-    /// Gap and edge position when the normal was last taken from the collision layer;
-    /// within a step the gap is `gap0 + n·(K − K0)`.
+    /// Gap and the held point of the edge's axis when the normal was last taken from the
+    /// collision layer; within a step the gap is `gap0 + n·(p − p0)`, `p` that point now.
     pub gap0: f64,
-    pub edge0: [f64; 2],
+    pub point0: [f64; 3],
+    /// Where the held point lies on the edge's axis: its distance from K along the axis.
+    pub along_m: f64,
     /// The point on the obstacle's surface (world).
     pub point: [f64; 3],
 }
 
 impl Hold {
-    pub fn planar_normal(&self) -> [f64; 2] {
-        [self.normal[0], self.normal[1]]
+    /// The hold of `obstacle` at contact `c` with the edge at `edge`: the held point is the point
+    /// of the edge's axis the contact is measured from (the surface point plus the gap along the normal).
+    pub fn at(obstacle: usize, c: &EdgeContact, edge: &EdgePlace) -> Self {
+        let point0: [f64; 3] = std::array::from_fn(|i| c.point[i] + c.gap_m * c.normal[i]);
+        let k = edge.middle_m;
+        let along_m = dot3([point0[0] - k[0], point0[1] - k[1], point0[2] - k[2]], edge.axis);
+        Self { obstacle, normal: c.normal, gap0: c.gap_m, point0: edge.point_along(along_m), along_m, point: c.point }
     }
 
-    pub fn gap(&self, edge: [f64; 2]) -> f64 {
-        let n = self.planar_normal();
-        self.gap0 + dot(n, [edge[0] - self.edge0[0], edge[1] - self.edge0[1]])
+    /// The held point of the edge's axis with the edge at `edge` (K) along `axis`.
+    pub fn held_point(&self, edge: [f64; 3], axis: [f64; 3]) -> [f64; 3] {
+        std::array::from_fn(|i| edge[i] + self.along_m * axis[i])
+    }
+
+    pub fn gap(&self, edge: [f64; 3], axis: [f64; 3]) -> f64 {
+        let p = self.held_point(edge, axis);
+        self.gap0 + dot3(self.normal, [p[0] - self.point0[0], p[1] - self.point0[1], p[2] - self.point0[2]])
     }
 }
 
@@ -38,17 +54,51 @@ impl Hold {
 pub struct State<const N: usize> {
     pub q: Vector<N>,
     pub qd: Vector<N>,
-    /// ∫ damper power, ∫ drive power, ∫ contact-force power.
-    pub work: [f64; 3],
+    pub work: Work,
+}
+
+/// The energy ledger's running integrals (MODEL.md §5).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Work {
+    /// ∫ damper power: dissipated in the cylinders' dampers.
+    pub damper_j: f64,
+    /// ∫ drive power: put in by the drive.
+    pub drive_j: f64,
+    /// ∫ power of the holding-contact forces (zero but for constraint drift).
+    pub contact_j: f64,
+}
+
+impl Work {
+    /// `self + h · rate`.
+    #[inline]
+    pub fn axpy(&self, h: f64, rate: &Work) -> Self {
+        Self {
+            damper_j: self.damper_j + h * rate.damper_j,
+            drive_j: self.drive_j + h * rate.drive_j,
+            contact_j: self.contact_j + h * rate.contact_j,
+        }
+    }
+
+    /// The RK4 weighted sum of four stage rates over a step `h`.
+    #[inline]
+    pub fn rk4(&self, h: f64, k: [&Work; 4]) -> Self {
+        let w = |f: fn(&Work) -> f64| (f(k[0]) + 2.0 * (f(k[1]) + f(k[2])) + f(k[3])) * (h / 6.0);
+        Self {
+            damper_j: self.damper_j + w(|r| r.damper_j),
+            drive_j: self.drive_j + w(|r| r.drive_j),
+            contact_j: self.contact_j + w(|r| r.contact_j),
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        (self.damper_j + self.drive_j + self.contact_j).is_finite()
+    }
 }
 
 impl<const N: usize> State<N> {
+    #[inline]
     pub fn axpy(&self, h: f64, d: &Rates<N>) -> Self {
-        Self {
-            q: self.q + d.qd * h,
-            qd: self.qd + d.qdd * h,
-            work: [self.work[0] + h * d.work_rate[0], self.work[1] + h * d.work_rate[1], self.work[2] + h * d.work_rate[2]],
-        }
+        Self { q: self.q + d.qd * h, qd: self.qd + d.qdd * h, work: self.work.axpy(h, &d.work_rate) }
     }
 }
 
@@ -57,19 +107,19 @@ impl<const N: usize> State<N> {
 pub struct Rates<const N: usize> {
     pub qd: Vector<N>,
     pub qdd: Vector<N>,
-    pub work_rate: [f64; 3],
+    pub work_rate: Work,
 }
 
 /// Everything the right-hand side computes at one instant.
 #[derive(Clone, Copy, Debug)]
-pub struct Derivative<const N: usize> {
+pub struct Derivative<const N: usize, K> {
     pub rates: Rates<N>,
     /// Normal force of each hold (≥ 0), in the order of the holds given.
     pub lambda: [f64; MAX_HOLDS],
     /// The hold would need to pull to stay closed: it must be released.
     pub pulling: [bool; MAX_HOLDS],
     pub cylinders: [CylinderState; N],
-    pub kin: Kinematics<N>,
+    pub kin: K,
     pub kinetic_j: f64,
     /// The drive the derivative was taken with.
     pub drive: DriveState<N>,
@@ -84,48 +134,115 @@ pub enum DynamicsError {
     CylinderCollapsed { link: usize },
 }
 
-/// The machine with its drive: the ODE right-hand side.
+/// The drive at one instant, with what the cylinders need of it.
+#[derive(Clone, Copy, Debug)]
+pub struct DriveState<const N: usize> {
+    pub a: Vector<N>,
+    pub ad: Vector<N>,
+    /// `(sin a_i, cos a_i)`.
+    pub sc: [(f64, f64); N],
+    /// Each cylinder's rest length `L(a)` and its derivatives.
+    pub rest: [Length; N],
+}
+
+/// Each link's cylinder across its own joint, placed from the tree (`None` for a free hinge).
+pub fn cylinder_geoms<const N: usize>(machine: &Machine) -> [Option<CylinderGeom>; N] {
+    let bodies = machine.tree.bodies();
+    std::array::from_fn(|i| {
+        let (link, body) = (machine.links.get(i)?, bodies.get(i)?);
+        let t = body.placement.translation.vector;
+        let axis = body.axis.into_inner();
+        link.cylinder
+            .as_ref()
+            .map(|c| CylinderGeom::new(c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z]))
+    })
+}
+
+/// The machine with its drive and cylinders: the ODE right-hand side.
 #[derive(Clone, Debug)]
-pub struct System<const N: usize> {
-    pub chain: Chain<N>,
+pub struct System<const N: usize, M> {
+    pub mech: M,
+    pub cylinders: [Option<CylinderGeom>; N],
+    pub law: CylinderLaw,
     pub drive: Vec<DriveProfile>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
 }
 
-impl<const N: usize> System<N> {
+impl<const N: usize, M: Mechanism<N>> System<N, M> {
+    /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
+    /// trigonometry from the drive at a nearby instant where it can.
     pub fn drive_state(&self, t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
-        self.chain.drive_state(&self.drive, t, near)
+        let a = Vector::<N>::from_fn(|i, _| self.drive[i].angle(t));
+        let ad = Vector::<N>::from_fn(|i, _| self.drive[i].rate(t));
+        self.drive_at(a, ad, near)
+    }
+
+    /// The drive frozen at working angles `a`: no motion.
+    pub fn held_at(&self, a: &Vector<N>) -> DriveState<N> {
+        self.drive_at(*a, Vector::<N>::zeros(), None)
+    }
+
+    fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
+        let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N] };
+        for i in 0..N {
+            d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
+            if let Some(c) = &self.cylinders[i] {
+                d.rest[i] = c.length_trig(d.sc[i].0, d.sc[i].1);
+            }
+        }
+        d
+    }
+
+    /// Every cylinder's state at configuration `k` (rates `qd`) with the drive at `drive`; a free hinge gives all zero.
+    #[inline]
+    pub fn cylinder_states(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
+        // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
+        let mut out = [CylinderState::default(); N];
+        for i in 0..N {
+            if let Some(c) = &self.cylinders[i] {
+                let (s, co) = self.mech.joint_sin_cos(k, i);
+                let now = c.length_trig(s, co);
+                out[i] = c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
+            }
+        }
+        out
     }
 
     /// The full right-hand side, with the forces, kinematics and energies an observer reads.
-    pub fn derivative(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N>, DynamicsError> {
+    pub fn derivative(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N, M::Kin>, DynamicsError> {
         self.evaluate(drive, y, holds, None)
     }
 
     /// The rates alone, for the inner stages of a step, with the trigonometry taken from the
     /// step's start `near`: inlined, so nothing else is stored.
-    pub fn rates(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: &Kinematics<N>) -> Result<Rates<N>, DynamicsError> {
+    pub fn rates(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: &M::Kin) -> Result<Rates<N>, DynamicsError> {
         self.evaluate(drive, y, holds, Some(near)).map(|d| d.rates)
     }
 
     #[inline(always)]
-    fn evaluate(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: Option<&Kinematics<N>>) -> Result<Derivative<N>, DynamicsError> {
-        let ch = &self.chain;
-        let kin = ch.kinematics_near(&y.q, near);
-        let cylinders = ch.cylinders(&kin, &y.q, &y.qd, drive);
-        let mut force = -ch.bias(&kin, &y.qd);
+    fn evaluate(
+        &self,
+        drive: &DriveState<N>,
+        y: &State<N>,
+        holds: &[Hold],
+        near: Option<&M::Kin>,
+    ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
+        let mech = &self.mech;
+        let kin = mech.kinematics_near(&y.q, near);
+        let cylinders = self.cylinder_states(&kin, &y.q, &y.qd, drive);
+        let mut force = -mech.bias(&kin, &y.qd);
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
-            if ch.cylinders[i].is_some() && !(c.length_m > 1e-9) {
+            if self.cylinders[i].is_some() && !(c.length_m > 1e-9) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
             force[i] += c.torque_n_m;
             damper += c.damper_power_w;
             drive_power += c.drive_power_w;
         }
-        let mass = ch.mass_matrix(&kin);
+        let mass = mech.mass_matrix(&kin);
         let kinetic_j = 0.5 * y.qd.dot(&(mass * y.qd));
         let chol = Factor::new(&mass).ok_or(DynamicsError::MassMatrix)?;
         let mut qdd = chol.solve(&force);
@@ -133,20 +250,19 @@ impl<const N: usize> System<N> {
         let mut pulling = [false; MAX_HOLDS];
         let mut contact_power = 0.0;
         if !holds.is_empty() {
-            let solved = self.hold_forces(&chol, &kin, y, &qdd, holds);
+            let rows = self.hold_rows(&kin, holds);
+            let solved = self.hold_forces(&chol, &kin, y, &qdd, holds, &rows);
             lambda = solved.0;
             pulling = solved.1;
-            let jac = ch.edge_jacobian(&kin);
             let mut generalized = Vector::<N>::zeros();
-            for (k, hold) in holds.iter().enumerate() {
-                let g = Self::normal_row(&jac, hold.planar_normal());
-                generalized += g * lambda[k];
-                contact_power += lambda[k] * g.dot(&y.qd);
+            for (k, row) in rows.iter().enumerate().take(holds.len().min(MAX_HOLDS)) {
+                generalized += row * lambda[k];
+                contact_power += lambda[k] * row.dot(&y.qd);
             }
             qdd += chol.solve(&generalized);
         }
         Ok(Derivative {
-            rates: Rates { qd: y.qd, qdd, work_rate: [damper, drive_power, contact_power] },
+            rates: Rates { qd: y.qd, qdd, work_rate: Work { damper_j: damper, drive_j: drive_power, contact_j: contact_power } },
             lambda,
             pulling,
             cylinders,
@@ -156,9 +272,13 @@ impl<const N: usize> System<N> {
         })
     }
 
-    /// `Jᵀ n`: the generalized force of a unit normal force at the edge.
-    fn normal_row(jac: &[[f64; 2]; N], n: [f64; 2]) -> Vector<N> {
-        Vector::<N>::from_fn(|j, _| dot(jac[j], n))
+    /// `J_pᵀ n` at the held point of every hold: the generalized force of a unit normal force there.
+    fn hold_rows(&self, kin: &M::Kin, holds: &[Hold]) -> [Vector<N>; MAX_HOLDS] {
+        let (edge, axis) = (self.mech.edge_point(kin), self.mech.edge_axis(kin));
+        std::array::from_fn(|k| match holds.get(k) {
+            Some(h) => normal_row(&self.mech.edge_jacobian(kin, h.held_point(edge, axis)), h.normal),
+            None => Vector::<N>::zeros(),
+        })
     }
 
     /// Non-negative normal forces that keep the held gaps closed, by enumerating active sets
@@ -166,28 +286,27 @@ impl<const N: usize> System<N> {
     fn hold_forces(
         &self,
         chol: &Factor<N>,
-        kin: &Kinematics<N>,
+        kin: &M::Kin,
         y: &State<N>,
         qdd_free: &Vector<N>,
         holds: &[Hold],
+        rows: &[Vector<N>; MAX_HOLDS],
     ) -> ([f64; MAX_HOLDS], [bool; MAX_HOLDS]) {
-        let ch = &self.chain;
-        let jac = ch.edge_jacobian(kin);
-        let bias = ch.edge_bias_accel(kin, &y.qd);
+        let mech = &self.mech;
+        let (edge, axis) = (mech.edge_point(kin), mech.edge_axis(kin));
         let w = self.hold_stiffness_rad_per_s;
         let m = holds.len().min(MAX_HOLDS);
-        let rows: [Vector<N>; MAX_HOLDS] =
-            std::array::from_fn(|k| if k < m { Self::normal_row(&jac, holds[k].planar_normal()) } else { Vector::<N>::zeros() });
         let minv_rows: [Vector<N>; MAX_HOLDS] = std::array::from_fn(|k| chol.solve(&rows[k]));
         // Right-hand side: the normal acceleration that closes drift, minus what happens without the holds.
         let rhs: [f64; MAX_HOLDS] = std::array::from_fn(|k| {
             if k >= m {
                 return 0.0;
             }
-            let n = holds[k].planar_normal();
+            let hold = &holds[k];
+            let bias = mech.edge_bias_accel(kin, &y.qd, hold.held_point(edge, axis));
             let vn = rows[k].dot(&y.qd);
-            let gap = holds[k].gap(kin.edge);
-            -2.0 * w * vn - w * w * gap - rows[k].dot(qdd_free) - dot(n, bias)
+            let gap = hold.gap(edge, axis);
+            -2.0 * w * vn - w * w * gap - rows[k].dot(qdd_free) - dot3(hold.normal, bias)
         });
         let a = |i: usize, j: usize| rows[i].dot(&minv_rows[j]);
         let mut lambda = [0.0; MAX_HOLDS];
@@ -221,4 +340,9 @@ impl<const N: usize> System<N> {
         }
         (lambda, pulling)
     }
+}
+
+/// `Jᵀ n`: the generalized force of a unit force along `n` at the point whose Jacobian is `jac`.
+pub fn normal_row<const N: usize>(jac: &[[f64; 3]; N], n: [f64; 3]) -> Vector<N> {
+    Vector::<N>::from_fn(|j, _| dot3(jac[j], n))
 }

@@ -4,7 +4,7 @@
 //! rest of the right-hand side; this fixed-size one takes a fraction of that. The mass matrix is
 //! factored once per evaluation and never inverted.
 
-use super::chain::{Matrix, Vector};
+use super::{Matrix, Vector};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Factor<const N: usize> {

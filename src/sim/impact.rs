@@ -1,33 +1,33 @@
 //! The impact map (MODEL.md §6): Newton's restitution along the contact normal, the impulse into the deflection rates, and the start of holding contacts.
 
-use super::chain::{Vector, dot};
-use super::dynamics::{Hold, MAX_HOLDS};
+use super::dynamics::{Hold, MAX_HOLDS, normal_row};
 use super::factor::Factor;
+use super::mechanism::Mechanism;
 use super::{ImpactEvent, SimError, Simulation};
 
-impl<const N: usize> Simulation<'_, N> {
+impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// Applies the impact with obstacle `i` at the current instant. `None` when the edge is not
     /// approaching (it touched while leaving): then there is no impulse, but under `all` the
     /// contact starts to hold and under `first` the obstacle is done.
     pub(super) fn impact(&mut self, i: usize) -> Result<Option<ImpactEvent>, SimError> {
-        let chain = &self.system.chain;
-        let kin = chain.kinematics(&self.y.q);
-        let Some(c) = self.edge.contact_for_report(kin.edge, &self.model.obstacles[i])? else {
+        let mech = &self.system.mech;
+        let kin = mech.kinematics(&self.y.q);
+        let edge = self.place(&kin);
+        let Some(c) = self.edge.contact_for_report(&edge, &self.model.obstacles[i])? else {
             return Ok(None);
         };
-        let n2 = [c.normal[0], c.normal[1]];
-        let jac = chain.edge_jacobian(&kin);
-        let g = Vector::<N>::from_fn(|j, _| dot(jac[j], n2));
+        let hold = Hold::at(i, &c, &edge);
+        // J_p at the point of the edge's axis the contact is measured from, the full 3D normal.
+        let g = normal_row(&mech.edge_jacobian(&kin, hold.point0), c.normal);
         let vn = g.dot(&self.y.qd);
         let settings = self.model.contact;
         let holds_next = self.strikes_all() && -vn < settings.rest_speed_m_per_s && self.holds.len() < MAX_HOLDS;
         if !self.strikes_all() {
             self.retired[i] = true;
         }
-        let hold = Hold { obstacle: i, normal: c.normal, gap0: c.gap_m, edge0: kin.edge, point: c.point };
         let mut event = None;
         if vn < 0.0 {
-            let m = chain.mass_matrix(&kin);
+            let m = mech.mass_matrix(&kin);
             let chol = Factor::new(&m).ok_or(SimError::MassMatrix { t_s: self.t })?;
             let minv_g = chol.solve(&g);
             let m_eff = 1.0 / g.dot(&minv_g);
@@ -62,7 +62,7 @@ impl<const N: usize> Simulation<'_, N> {
             self.holds.push(hold);
         }
         self.here = None;
-        self.refresh_gaps(kin.edge)?;
+        self.refresh_gaps(&edge)?;
         Ok(event)
     }
 }

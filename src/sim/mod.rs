@@ -5,16 +5,32 @@ pub mod cylinder;
 pub mod dynamics;
 mod factor;
 mod impact;
+pub mod mechanism;
 pub mod output;
 mod rootfind;
 pub mod statics;
+pub mod tree;
 
-use chain::{Chain, DriveState, Kinematics, Vector};
-use dynamics::{Derivative, DynamicsError, Hold, Rates, State, System};
-pub use output::{ImpactEvent, Ledger, NoObserver, Observer, ReleaseEvent, RunOutput, Sample};
+use nalgebra::{SMatrix, SVector};
 
-use crate::collision::{Edge, UnsupportedShape};
-use crate::model::{MAX_LINKS, Model, Start, Strikes};
+use chain::Chain;
+use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, State, System, Work};
+use mechanism::{General, Mechanism};
+pub use output::{
+    ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, RunOutput,
+    Sample, StateRecord,
+};
+
+use crate::collision::{Edge, EdgePlace, UnsupportedShape};
+use crate::model::{Dynamics, MAX_LINKS, Model, Start, Strikes};
+
+pub type Vector<const N: usize> = SVector<f64, N>;
+pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
+
+#[inline]
+pub fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
 
 /// The first contact is located to this gap.
 pub const GAP_TOL_M: f64 = 1e-10;
@@ -32,11 +48,17 @@ pub enum SimError {
     MassMatrix { t_s: f64 },
     #[error(transparent)]
     Unsupported(#[from] UnsupportedShape),
-    #[error("more than {MAX_EVENTS_PER_STEP} impacts inside the step ending at t = {t_s:.9} s: the edge is chattering; raise contact.rest_speed_m_per_s")]
+    #[error(
+        "more than {MAX_EVENTS_PER_STEP} impacts inside the step ending at t = {t_s:.9} s: the edge is chattering; raise contact.rest_speed_m_per_s"
+    )]
     Chattering { t_s: f64 },
-    #[error("link `{link}` has no cylinder, so nothing holds it against gravity and a static start is impossible; set simulation.start = \"rigid\"")]
+    #[error(
+        "link `{link}` has no cylinder, so nothing holds it against gravity and a static start is impossible; set simulation.start = \"rigid\""
+    )]
     FreeJointStatic { link: String },
-    #[error("no static balance near the working angles (residual torque {residual_n_m:.3e} N·m): are the cylinders far too soft for the load?")]
+    #[error(
+        "no static balance near the working angles (residual torque {residual_n_m:.3e} N·m): are the cylinders far too soft for the load?"
+    )]
     NoBalance { residual_n_m: f64 },
     #[error("a machine has 1 to {MAX_LINKS} links; this one has {0}")]
     LinkCount(usize),
@@ -48,32 +70,31 @@ pub enum SimError {
 
 /// What the next step needs of the right-hand side at its start.
 #[derive(Clone, Copy, Debug)]
-struct Here<const N: usize> {
+struct Here<const N: usize, K> {
     rates: Rates<N>,
     /// Exact kinematics and drive, for the inner stages to take their trigonometry from.
-    kin: Kinematics<N>,
+    kin: K,
     drive: DriveState<N>,
 }
 
-impl<const N: usize> Here<N> {
-    fn of(d: &Derivative<N>) -> Self {
+impl<const N: usize, K: Copy> Here<N, K> {
+    fn of(d: &Derivative<N, K>) -> Self {
         Self { rates: d.rates, kin: d.kin, drive: d.drive }
     }
 }
 
-/// An exactly computed gap and the edge position it was computed at.
+/// An exactly computed gap and where the edge was when it was computed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct GapRef {
     gap_m: f64,
-    edge: [f64; 2],
+    edge: EdgePlace,
 }
 
 impl GapRef {
-    /// The gap cannot have shrunk by more than the edge has moved (the edge translates in the plane
-    /// and distance is 1-Lipschitz).
-    fn lower_bound(&self, edge: [f64; 2]) -> f64 {
-        let (dx, dy) = (edge[0] - self.edge[0], edge[1] - self.edge[1]);
-        self.gap_m - (dx * dx + dy * dy).sqrt()
+    /// The gap cannot have shrunk by more than any point of the edge's axis has moved, since
+    /// distance is 1-Lipschitz ([`EdgePlace::max_travel`]: a swept bound, exact for a turn about the axis).
+    fn lower_bound(&self, edge: &EdgePlace, half_width: f64) -> f64 {
+        self.gap_m - self.edge.max_travel(edge, half_width)
     }
 }
 
@@ -82,91 +103,140 @@ fn joints<const N: usize>(v: &[f64]) -> Result<Vector<N>, SimError> {
     if v.len() == N { Ok(Vector::<N>::from_column_slice(v)) } else { Err(SimError::JointCount { expected: N, got: v.len() }) }
 }
 
-/// Calls `$f::<N>(args)` for the model's number of links.
+/// A mechanism built from a model: `None` when the model is not one it can describe.
+pub trait FromModel: Sized {
+    fn from_model(model: &Model) -> Option<Self>;
+}
+
+impl<const N: usize> FromModel for Chain<N> {
+    fn from_model(model: &Model) -> Option<Self> {
+        Chain::new(&model.machine, model.sim.gravity_m_per_s2)
+    }
+}
+
+impl<const N: usize> FromModel for General<N> {
+    fn from_model(model: &Model) -> Option<Self> {
+        let m = &model.machine;
+        let gravity = nalgebra::Vector3::new(0.0, -model.sim.gravity_m_per_s2, 0.0);
+        let dynamics = tree::TreeDynamics::new(&m.tree, gravity)?;
+        Some(Self { dynamics, edge_body: m.edge_body(), edge_offset: m.edge_in_body().translation.vector })
+    }
+}
+
+/// Whether the planar chain's closed forms describe the model: its tree is the chain of its
+/// links, every hinge about the world's `z`.
+pub fn planar(model: &Model) -> bool {
+    let tree = &model.machine.tree;
+    model.sim.dynamics == Dynamics::Auto
+        && tree.dof() == model.n_links()
+        && tree.parallel_revolute_axis().is_some_and(|a| (a.into_inner() - nalgebra::Vector3::z()).norm() < 1e-15)
+}
+
+/// Calls `$f::<N, M>(args)` for the model's number of coordinates and its mechanism: the planar
+/// fast path where [`planar`] holds, the general tree otherwise.
 macro_rules! dispatch {
-    ($n:expr, $f:ident ( $($arg:expr),* )) => {
-        match $n {
-            1 => $f::<1>($($arg),*),
-            2 => $f::<2>($($arg),*),
-            3 => $f::<3>($($arg),*),
-            4 => $f::<4>($($arg),*),
-            n => Err(SimError::LinkCount(n)),
+    ($model:expr, $f:ident ( $($arg:expr),* )) => {
+        match ($model.machine.tree.dof(), planar($model)) {
+            (1, true) => $f::<1, Chain<1>>($($arg),*),
+            (2, true) => $f::<2, Chain<2>>($($arg),*),
+            (3, true) => $f::<3, Chain<3>>($($arg),*),
+            (4, true) => $f::<4, Chain<4>>($($arg),*),
+            (1, false) => $f::<1, General<1>>($($arg),*),
+            (2, false) => $f::<2, General<2>>($($arg),*),
+            (3, false) => $f::<3, General<3>>($($arg),*),
+            (4, false) => $f::<4, General<4>>($($arg),*),
+            (n, _) => Err(SimError::LinkCount(n)),
         }
     };
 }
 
+/// The right-hand side of `model` with mechanism `M`.
+fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<System<N, M>, SimError> {
+    let mech = M::from_model(model).ok_or(SimError::LinkCount(model.n_links()))?;
+    Ok(System {
+        mech,
+        cylinders: dynamics::cylinder_geoms::<N>(&model.machine),
+        law: model.machine.cylinder_law,
+        drive: model.drive.clone(),
+        // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
+        hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
+    })
+}
+
 /// Runs the whole scene, feeding every sample and event to `observer`.
 pub fn run(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
-    fn go<const N: usize>(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
-        Simulation::<N>::new(model)?.run(observer)
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
+        Simulation::<N, M>::new(model)?.run(observer)
     }
-    dispatch!(model.n_links(), go(model, observer))
+    dispatch!(model, go(model, observer))
 }
 
 /// Sets up the start state without stepping: the static balance, and the edge clear of every obstacle.
 pub fn check_start(model: &Model) -> Result<(), SimError> {
-    fn go<const N: usize>(model: &Model) -> Result<(), SimError> {
-        Simulation::<N>::new(model).map(|_| ())
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<(), SimError> {
+        Simulation::<N, M>::new(model).map(|_| ())
     }
-    dispatch!(model.n_links(), go(model))
+    dispatch!(model, go(model))
 }
 
 /// The statically deflected joint angles at working angles `a` (MODEL.md §2).
 pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
-    fn go<const N: usize>(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
-        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        balance(model, &chain, &joints::<N>(a)?).map(|q| q.as_slice().to_vec())
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
+        balance(model, &system::<N, M>(model)?, &joints::<N>(a)?).map(|q| q.as_slice().to_vec())
     }
-    dispatch!(model.n_links(), go(model, a))
+    dispatch!(model, go(model, a))
 }
 
-/// Edge position K and its planar Jacobian columns at joint angles `q`.
-pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
-    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<([f64; 2], Vec<[f64; 2]>), SimError> {
-        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        let kin = chain.kinematics(&joints::<N>(q)?);
-        Ok((kin.edge, chain.edge_jacobian(&kin).to_vec()))
+/// The edge's middle K (world) and the Jacobian columns of that point at joint angles `q`.
+pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), SimError> {
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), SimError> {
+        let mech = M::from_model(model).ok_or(SimError::LinkCount(model.n_links()))?;
+        let kin = mech.kinematics(&joints::<N>(q)?);
+        let k = mech.edge_point(&kin);
+        Ok((k, mech.edge_jacobian(&kin, k).to_vec()))
     }
-    dispatch!(model.n_links(), go(model, q))
-}
-
-/// Each link's proximal pin (world x, y) and absolute angle at joint angles `q`.
-pub fn link_frames(model: &Model, q: &[f64]) -> Result<Vec<([f64; 2], f64)>, SimError> {
-    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<Vec<([f64; 2], f64)>, SimError> {
-        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        let kin = chain.kinematics(&joints::<N>(q)?);
-        Ok((0..N).map(|i| (kin.joint[i], kin.theta[i])).collect())
-    }
-    dispatch!(model.n_links(), go(model, q))
+    dispatch!(model, go(model, q))
 }
 
 /// Cylinder lengths `L(q)` at joint angles `q` (`None` for a free hinge).
 pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
-    fn go<const N: usize>(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
-        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        let q = joints::<N>(q)?;
-        Ok((0..N).map(|i| chain.cylinders[i].map(|c| c.length(q[i]).l)).collect())
+    if q.len() != model.n_links() {
+        return Err(SimError::JointCount { expected: model.n_links(), got: q.len() });
     }
-    dispatch!(model.n_links(), go(model, q))
+    fn go<const N: usize>(model: &Model, q: &[f64]) -> Vec<Option<f64>> {
+        dynamics::cylinder_geoms::<N>(&model.machine).iter().zip(q).map(|(c, &qi)| c.map(|c| c.length(qi).l)).collect()
+    }
+    Ok(match q.len() {
+        1 => go::<1>(model, q),
+        2 => go::<2>(model, q),
+        3 => go::<3>(model, q),
+        4 => go::<4>(model, q),
+        n => return Err(SimError::LinkCount(n)),
+    })
 }
 
-fn balance<const N: usize>(model: &Model, chain: &Chain<N>, a: &Vector<N>) -> Result<Vector<N>, SimError> {
-    statics::balance(chain, a).map_err(|e| match e {
+/// Gravity's torque on the whole machine about O at full reach: the scale static residuals are judged by.
+fn torque_scale(model: &Model) -> f64 {
+    model.machine.links.iter().map(|l| l.mass_kg * model.sim.gravity_m_per_s2 * l.length_m).sum()
+}
+
+fn balance<const N: usize, M: Mechanism<N>>(model: &Model, system: &System<N, M>, a: &Vector<N>) -> Result<Vector<N>, SimError> {
+    statics::balance(system, a, torque_scale(model)).map_err(|e| match e {
         statics::BalanceError::FreeJoint(i) => SimError::FreeJointStatic { link: model.machine.links[i].name.clone() },
         statics::BalanceError::NoConvergence(r) => SimError::NoBalance { residual_n_m: r },
     })
 }
 
-/// One run in progress, for a machine of `N` links.
-pub struct Simulation<'m, const N: usize> {
+/// One run in progress, for a machine of `N` coordinates whose dynamics `M` computes.
+pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     model: &'m Model,
-    system: System<N>,
+    system: System<N, M>,
     edge: Edge,
     t: f64,
     step: u64,
     y: State<N>,
     /// The rates at `(t, y)`, reused as the next step's first stage.
-    here: Option<Here<N>>,
+    here: Option<Here<N, M::Kin>>,
     holds: Vec<Hold>,
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
@@ -177,22 +247,16 @@ pub struct Simulation<'m, const N: usize> {
     initial_total_j: f64,
 }
 
-impl<'m, const N: usize> Simulation<'m, N> {
+impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
     pub fn new(model: &'m Model) -> Result<Self, SimError> {
         if model.n_links() != N {
             return Err(SimError::LinkCount(model.n_links()));
         }
-        let chain = Chain::<N>::new(&model.machine, model.sim.gravity_m_per_s2);
-        let system = System {
-            chain,
-            drive: model.drive.clone(),
-            // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
-            hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
-        };
+        let system = system::<N, M>(model)?;
         let start = system.drive_state(0.0, None);
         let (a0, ad0) = (start.a, start.ad);
         let q0 = match model.sim.start {
-            Start::Static => balance(model, &system.chain, &a0)?,
+            Start::Static => balance(model, &system, &a0)?,
             Start::Rigid => a0,
         };
         let qd0 = ad0 + Vector::<N>::from_fn(|i, _| model.initial_phidot.get(i).copied().unwrap_or(0.0));
@@ -202,26 +266,30 @@ impl<'m, const N: usize> Simulation<'m, N> {
             edge: Edge::new(&model.machine),
             t: 0.0,
             step: 0,
-            y: State { q: q0, qd: qd0, work: [0.0; 3] },
+            y: State { q: q0, qd: qd0, work: Work::default() },
             here: None,
             holds: Vec::new(),
             retired: vec![false; model.obstacles.len()],
-            gaps: vec![GapRef { gap_m: f64::INFINITY, edge: [0.0; 2] }; model.obstacles.len()],
+            gaps: vec![GapRef { gap_m: f64::INFINITY, edge: EdgePlace::default() }; model.obstacles.len()],
             impact_loss_j: 0.0,
             initial_total_j: 0.0,
         };
-        let edge0 = sim.derivative_here()?.kin.edge;
+        let kin0 = sim.derivative_here()?.kin;
+        let edge0 = sim.place(&kin0);
         for (i, o) in model.obstacles.iter().enumerate() {
-            let gap = sim.edge.gap(edge0, o)?;
+            // At any distance: an edge that starts deep inside a large obstacle is as wrong as one just inside.
+            let gap = sim.edge.signed_gap(&edge0, o)?;
             if gap < 0.0 {
                 return Err(SimError::StartsInside { index: i, obstacle: o.name.clone(), depth_m: -gap });
             }
-            sim.gaps[i] = GapRef { gap_m: gap, edge: edge0 };
+            sim.gaps[i] = GapRef { gap_m: sim.edge.gap(&edge0, o)?, edge: edge0 };
         }
         sim.initial_total_j = sim.sample()?.ledger.total_j();
         Ok(sim)
     }
+}
 
+impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     pub fn time(&self) -> f64 {
         self.t
     }
@@ -230,11 +298,16 @@ impl<'m, const N: usize> Simulation<'m, N> {
         self.step >= self.model.steps()
     }
 
-    fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N>, SimError> {
+    /// Where the cutting edge is at configuration `k`.
+    fn place(&self, k: &M::Kin) -> EdgePlace {
+        EdgePlace { middle_m: self.system.mech.edge_point(k), axis: self.system.mech.edge_axis(k) }
+    }
+
+    fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N, M::Kin>, SimError> {
         self.system.derivative(drive, y, &self.holds).map_err(|e| self.dynamics_error(t, e))
     }
 
-    fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &Kinematics<N>) -> Result<Rates<N>, SimError> {
+    fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &M::Kin) -> Result<Rates<N>, SimError> {
         self.system.rates(drive, y, &self.holds, near).map_err(|e| self.dynamics_error(t, e))
     }
 
@@ -248,7 +321,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         }
     }
 
-    fn derivative_here(&mut self) -> Result<Here<N>, SimError> {
+    fn derivative_here(&mut self) -> Result<Here<N, M::Kin>, SimError> {
         match self.here {
             Some(h) => Ok(h),
             None => {
@@ -262,18 +335,17 @@ impl<'m, const N: usize> Simulation<'m, N> {
 
     /// One classical RK4 step of size `h` from `(t, y)`, whose right-hand side is `here`; returns
     /// the new state and the drive at its end (computed afresh, as the next step's reference).
-    fn rk4(&self, t: f64, y: &State<N>, here: &Here<N>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
+    fn rk4(&self, t: f64, y: &State<N>, here: &Here<N, M::Kin>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
         let mid = self.system.drive_state(t + 0.5 * h, Some(&here.drive));
         let end = self.system.drive_state(t + h, None);
         let (k1, near) = (&here.rates, &here.kin);
         let k2 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1), near)?;
         let k3 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2), near)?;
         let k4 = self.stage(t + h, &end, &y.axpy(h, &k3), near)?;
-        let w = |a: f64, b: f64, c: f64, d: f64| (a + 2.0 * (b + c) + d) * (h / 6.0);
         let next = State {
             q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
             qd: y.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * (h / 6.0),
-            work: [0, 1, 2].map(|i| y.work[i] + w(k1.work_rate[i], k2.work_rate[i], k3.work_rate[i], k4.work_rate[i])),
+            work: y.work.rk4(h, [&k1.work_rate, &k2.work_rate, &k3.work_rate, &k4.work_rate]),
         };
         self.check_finite(t + h, &next)?;
         Ok((next, end))
@@ -281,7 +353,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
 
     fn check_finite(&self, t: f64, y: &State<N>) -> Result<(), SimError> {
         // Any NaN or infinity makes the sum non-finite: one test on the hot path, the search only on failure.
-        if (y.q.sum() + y.qd.sum() + y.work.iter().sum::<f64>()).is_finite() {
+        if (y.q.sum() + y.qd.sum()).is_finite() && y.work.is_finite() {
             return Ok(());
         }
         let links = &self.model.machine.links;
@@ -294,28 +366,35 @@ impl<'m, const N: usize> Simulation<'m, N> {
                 return bad(format!("the joint rate q̇ of link `{}`", links[i].name), y.qd[i]);
             }
         }
-        const NAMES: [&str; 3] = ["the damper loss", "the drive work", "the contact work"];
-        match y.work.iter().position(|w| !w.is_finite()) {
-            Some(i) => bad(NAMES[i].to_string(), y.work[i]),
-            // Finite terms whose sum overflowed: nothing is wrong yet.
-            None => Ok(()),
+        let w = &y.work;
+        for (name, v) in [("the damper loss", w.damper_j), ("the drive work", w.drive_j), ("the contact work", w.contact_j)] {
+            if !v.is_finite() {
+                return bad(name.to_string(), v);
+            }
         }
+        // Finite terms whose sum overflowed: nothing is wrong yet.
+        Ok(())
     }
 
-    /// Advances one step of `dt_s` (shorter at the end), splitting it at every impact inside.
+    /// Advances one step of `dt_s` (shorter at the end), splitting it at every impact inside:
+    /// integrate, locate the first contact, apply the impact there, release holds that would
+    /// pull, emit the sample.
     pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
         let dt = self.model.sim.dt_s;
         let t_end = ((self.step + 1) as f64 * dt).min(self.model.sim.duration_s);
         for _ in 0..MAX_EVENTS_PER_STEP {
             self.refresh_holds()?;
+            // Integrate.
             let h = t_end - self.t;
             let here = self.derivative_here()?;
             let (next, drive_end) = self.rk4(self.t, &self.y, &here, h)?;
             let k_next = self.rhs(t_end, &drive_end, &next)?;
+            // Locate.
             if let Some((obstacle, tau)) = self.first_crossing(&here, &next, &k_next, h)? {
                 self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &here, tau)?.0 } else { self.y };
                 self.t += tau;
                 self.here = None;
+                // Impact.
                 let before = self.sample()?;
                 if let Some(event) = self.impact(obstacle)? {
                     observer.impact(&event, &before, &self.sample()?);
@@ -332,8 +411,10 @@ impl<'m, const N: usize> Simulation<'m, N> {
             self.t = t_end;
             self.y = next;
             self.here = Some(Here::of(&k_next));
+            // Release.
             self.release_pulling(&k_next, observer)?;
             self.step += 1;
+            // Emit.
             observer.sample(&self.sample_of(&k_next));
             return Ok(());
         }
@@ -341,7 +422,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
     }
 
     /// The gap to obstacle `i` with the edge at `edge`; `+∞` for an obstacle out of play (held or retired).
-    fn gap_now(&self, i: usize, edge: [f64; 2]) -> Result<f64, SimError> {
+    fn gap_now(&self, i: usize, edge: &EdgePlace) -> Result<f64, SimError> {
         if self.retired[i] || self.holds.iter().any(|h| h.obstacle == i) {
             return Ok(f64::INFINITY);
         }
@@ -349,9 +430,9 @@ impl<'m, const N: usize> Simulation<'m, N> {
     }
 
     /// Takes every obstacle's gap afresh with the edge at `edge`.
-    fn refresh_gaps(&mut self, edge: [f64; 2]) -> Result<(), SimError> {
+    fn refresh_gaps(&mut self, edge: &EdgePlace) -> Result<(), SimError> {
         for i in 0..self.gaps.len() {
-            self.gaps[i] = GapRef { gap_m: self.gap_now(i, edge)?, edge };
+            self.gaps[i] = GapRef { gap_m: self.gap_now(i, edge)?, edge: *edge };
         }
         Ok(())
     }
@@ -359,23 +440,24 @@ impl<'m, const N: usize> Simulation<'m, N> {
     /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
     fn first_crossing(
         &mut self,
-        here: &Here<N>,
+        here: &Here<N, M::Kin>,
         next: &State<N>,
-        k_next: &Derivative<N>,
+        k_next: &Derivative<N, M::Kin>,
         h: f64,
     ) -> Result<Option<(usize, f64)>, SimError> {
         let mut best: Option<(usize, f64)> = None;
-        let (start, end) = (here.kin.edge, k_next.kin.edge);
+        let (start, end) = (self.place(&here.kin), self.place(&k_next.kin));
+        let half_width = self.edge.half_width();
         for i in 0..self.gaps.len() {
-            if self.gaps[i].lower_bound(end) > 0.0 {
+            if self.gaps[i].lower_bound(&end, half_width) > 0.0 {
                 continue;
             }
-            let g1 = self.gap_now(i, end)?;
+            let g1 = self.gap_now(i, &end)?;
             if !(g1 < 0.0) {
                 self.gaps[i] = GapRef { gap_m: g1, edge: end };
                 continue;
             }
-            let g0 = if self.gaps[i].edge == start { self.gaps[i].gap_m } else { self.gap_now(i, start)? };
+            let g0 = if self.gaps[i].edge == start { self.gaps[i].gap_m } else { self.gap_now(i, &start)? };
             if g0 < -GAP_TOL_M {
                 continue;
             }
@@ -389,17 +471,17 @@ impl<'m, const N: usize> Simulation<'m, N> {
 
     /// Time into the step at which the gap to obstacle `i` closes: first on the dense output,
     /// then polished on true RK4 sub-steps so the state the impact acts on has `|gap| < GAP_TOL_M`.
-    fn locate(&self, i: usize, here: &Here<N>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+    fn locate(&self, i: usize, here: &Here<N, M::Kin>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
         let obstacle = &self.model.obstacles[i];
-        let chain = &self.system.chain;
+        let mech = &self.system.mech;
         let dense_gap = |s: f64| {
             let q = rootfind::hermite(&self.y.q, &self.y.qd, &next.q, &next.qd, h, s);
-            self.edge.gap(chain.kinematics(&q).edge, obstacle)
+            self.edge.gap(&self.place(&mech.kinematics(&q)), obstacle)
         };
         let guess = rootfind::illinois(dense_gap, (0.0, g0), (h, g1), None, 0.1 * GAP_TOL_M)?;
         let true_gap = |s: f64| -> Result<f64, SimError> {
             let (y, _) = self.rk4(self.t, &self.y, here, s)?;
-            Ok(self.edge.gap(chain.kinematics(&y.q).edge, obstacle)?)
+            Ok(self.edge.gap(&self.place(&mech.kinematics(&y.q)), obstacle)?)
         };
         rootfind::illinois(true_gap, (0.0, g0), (h, g1), Some(guess), GAP_TOL_M)
     }
@@ -409,16 +491,17 @@ impl<'m, const N: usize> Simulation<'m, N> {
         if self.holds.is_empty() {
             return Ok(());
         }
-        let edge = self.derivative_here()?.kin.edge;
+        let here = self.derivative_here()?;
+        let edge = self.place(&here.kin);
         let mut kept = Vec::with_capacity(self.holds.len());
         let mut changed = false;
         for hold in &self.holds {
             // The reported point, like an impact's, is the middle of an edge lying flat on a face.
-            if let Some(c) = self.edge.contact_for_report(edge, &self.model.obstacles[hold.obstacle])? {
-                let fresh = Hold { gap0: c.gap_m, edge0: edge, normal: c.normal, point: c.point, ..*hold };
+            if let Some(c) = self.edge.contact_for_report(&edge, &self.model.obstacles[hold.obstacle])? {
+                let fresh = Hold::at(hold.obstacle, &c, &edge);
                 // On a flat face the constraint is the same one: keep the derivative already taken.
                 let same_normal = (0..3).all(|k| (fresh.normal[k] - hold.normal[k]).abs() < 1e-13);
-                changed |= !same_normal || (fresh.gap0 - hold.gap(edge)).abs() > 1e-13;
+                changed |= !same_normal || (fresh.gap0 - hold.gap(edge.middle_m, edge.axis)).abs() > 1e-13;
                 kept.push(fresh);
             } else {
                 changed = true;
@@ -432,7 +515,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
     }
 
     /// Lets go of every hold that would have to pull at the step's end.
-    fn release_pulling(&mut self, d: &Derivative<N>, observer: &mut dyn Observer) -> Result<(), SimError> {
+    fn release_pulling(&mut self, d: &Derivative<N, M::Kin>, observer: &mut dyn Observer) -> Result<(), SimError> {
         if !d.pulling.iter().take(self.holds.len()).any(|&p| p) {
             return Ok(());
         }
@@ -448,7 +531,7 @@ impl<'m, const N: usize> Simulation<'m, N> {
         });
         self.here = None;
         // The released obstacles are in play again.
-        self.refresh_gaps(d.kin.edge)
+        self.refresh_gaps(&self.place(&d.kin))
     }
 
     /// The state now, with its energy ledger.
@@ -458,8 +541,8 @@ impl<'m, const N: usize> Simulation<'m, N> {
     }
 
     /// The sample at `(t, y)` from the right-hand side `d` taken there.
-    fn sample_of(&self, d: &Derivative<N>) -> Sample {
-        let ch = &self.system.chain;
+    fn sample_of(&self, d: &Derivative<N, M::Kin>) -> Sample {
+        let mech = &self.system.mech;
         let mut s = Sample {
             t_s: self.t,
             n: N,
@@ -468,15 +551,15 @@ impl<'m, const N: usize> Simulation<'m, N> {
             a: [0.0; MAX_LINKS],
             ad: [0.0; MAX_LINKS],
             cylinders: Default::default(),
-            edge_m: d.kin.edge,
+            edge_m: mech.edge_point(&d.kin),
             ledger: Ledger {
                 kinetic_j: d.kinetic_j,
-                gravity_j: ch.gravity_energy(&d.kin),
+                gravity_j: mech.gravity_energy(&d.kin),
                 spring_j: d.cylinders.iter().map(|c| c.spring_energy_j).sum(),
-                damper_loss_j: self.y.work[0],
+                damper_loss_j: self.y.work.damper_j,
                 impact_loss_j: self.impact_loss_j,
-                drive_work_j: self.y.work[1],
-                contact_work_j: self.y.work[2],
+                drive_work_j: self.y.work.drive_j,
+                contact_work_j: self.y.work.contact_j,
             },
             contact_force_n: d.lambda.iter().sum(),
             holds: self.holds.len(),

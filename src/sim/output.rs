@@ -22,9 +22,7 @@ pub struct Ledger {
 impl Ledger {
     /// Kinetic + gravity + spring + dissipated + lost − work put in.
     pub fn total_j(&self) -> f64 {
-        self.kinetic_j + self.gravity_j + self.spring_j + self.damper_loss_j + self.impact_loss_j
-            - self.drive_work_j
-            - self.contact_work_j
+        self.kinetic_j + self.gravity_j + self.spring_j + self.damper_loss_j + self.impact_loss_j - self.drive_work_j - self.contact_work_j
     }
 
     /// The energy in motion and in the springs, plus what has flowed: the scale the ledger's error is judged against.
@@ -43,8 +41,8 @@ pub struct Sample {
     pub a: [f64; MAX_LINKS],
     pub ad: [f64; MAX_LINKS],
     pub cylinders: [CylinderState; MAX_LINKS],
-    /// Middle of the cutting edge, K (world x, y).
-    pub edge_m: [f64; 2],
+    /// Middle of the cutting edge, K (world).
+    pub edge_m: [f64; 3],
     pub ledger: Ledger,
     /// Total normal force of the holding contacts.
     pub contact_force_n: f64,
@@ -156,5 +154,123 @@ pub struct RunOutput {
 impl RunOutput {
     pub fn relative_ledger_error(&self) -> f64 {
         self.max_ledger_error_j / self.ledger_scale_j.max(f64::MIN_POSITIVE)
+    }
+}
+
+/// A recorded state's phase: after a step, or just before or just after an impact at its instant.
+pub const PHASE_STEP: u32 = 0;
+pub const PHASE_PRE_IMPACT: u32 = 1;
+pub const PHASE_POST_IMPACT: u32 = 2;
+
+/// One state as it is recorded and as every stage above the simulation reads it back (frames,
+/// plots, figures, the viewer), live or from a file: the recording's wire message is made from
+/// it and read back into it, and no stage but `record` sees the wire. Repeated fields hold one
+/// value per link, in link order.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StateRecord {
+    pub t_s: f64,
+    pub step: u64,
+    /// [`PHASE_STEP`], [`PHASE_PRE_IMPACT`] or [`PHASE_POST_IMPACT`].
+    pub phase: u32,
+    pub q_rad: Vec<f64>,
+    pub qd_rad_per_s: Vec<f64>,
+    pub a_rad: Vec<f64>,
+    pub ad_rad_per_s: Vec<f64>,
+    pub phi_rad: Vec<f64>,
+    pub phidot_rad_per_s: Vec<f64>,
+    pub cylinder_length_m: Vec<f64>,
+    pub cylinder_extension_m: Vec<f64>,
+    pub cylinder_extension_rate_m_per_s: Vec<f64>,
+    pub cylinder_force_n: Vec<f64>,
+    /// K, the edge's middle (world x, y, z; a recording made before the kinematic tree holds x, y).
+    pub edge_m: Vec<f64>,
+    pub kinetic_j: f64,
+    pub gravity_j: f64,
+    pub spring_j: f64,
+    pub damper_loss_j: f64,
+    pub impact_loss_j: f64,
+    pub drive_work_j: f64,
+    pub contact_work_j: f64,
+    /// The ledger's total minus its initial value.
+    pub ledger_error_j: f64,
+    pub contact_force_n: f64,
+    pub holds: u32,
+    /// The first hold's contact point and normal (empty when none holds).
+    pub contact_point_m: Vec<f64>,
+    pub contact_normal: Vec<f64>,
+}
+
+impl StateRecord {
+    /// A sample as recorded; `dt_s` numbers the step, `initial_total_j` is the ledger's start.
+    pub fn from_sample(s: &Sample, phase: u32, dt_s: f64, initial_total_j: f64) -> Self {
+        let n = s.n;
+        let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f).collect::<Vec<f64>>();
+        let holding = s.holds > 0;
+        Self {
+            t_s: s.t_s,
+            step: (s.t_s / dt_s).round() as u64,
+            phase,
+            q_rad: s.q[..n].to_vec(),
+            qd_rad_per_s: s.qd[..n].to_vec(),
+            a_rad: s.a[..n].to_vec(),
+            ad_rad_per_s: s.ad[..n].to_vec(),
+            phi_rad: (0..n).map(|i| s.phi(i)).collect(),
+            phidot_rad_per_s: (0..n).map(|i| s.phidot(i)).collect(),
+            cylinder_length_m: cyl(|c| c.length_m),
+            cylinder_extension_m: cyl(|c| c.delta_m),
+            cylinder_extension_rate_m_per_s: cyl(|c| c.delta_rate_m_per_s),
+            cylinder_force_n: cyl(|c| c.force_n),
+            edge_m: s.edge_m.to_vec(),
+            kinetic_j: s.ledger.kinetic_j,
+            gravity_j: s.ledger.gravity_j,
+            spring_j: s.ledger.spring_j,
+            damper_loss_j: s.ledger.damper_loss_j,
+            impact_loss_j: s.ledger.impact_loss_j,
+            drive_work_j: s.ledger.drive_work_j,
+            contact_work_j: s.ledger.contact_work_j,
+            ledger_error_j: s.ledger.total_j() - initial_total_j,
+            contact_force_n: s.contact_force_n,
+            holds: s.holds as u32,
+            contact_point_m: if holding { s.contact_point_m.to_vec() } else { Vec::new() },
+            contact_normal: if holding { s.contact_normal.to_vec() } else { Vec::new() },
+        }
+    }
+
+    /// K as (x, y, z): a recording made before the kinematic tree holds (x, y), read as z = 0.
+    pub fn edge(&self) -> Option<[f64; 3]> {
+        match self.edge_m[..] {
+            [x, y, z] => Some([x, y, z]),
+            [x, y] => Some([x, y, 0.0]),
+            _ => None,
+        }
+    }
+}
+
+/// An event as recorded: an impact or a release, with its obstacle's name.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RecordedEvent {
+    Impact { obstacle: String, event: ImpactEvent },
+    Release { obstacle: String, event: ReleaseEvent },
+}
+
+impl RecordedEvent {
+    pub fn t_s(&self) -> f64 {
+        match self {
+            Self::Impact { event, .. } => event.t_s,
+            Self::Release { event, .. } => event.t_s,
+        }
+    }
+
+    pub fn obstacle(&self) -> &str {
+        match self {
+            Self::Impact { obstacle, .. } | Self::Release { obstacle, .. } => obstacle,
+        }
+    }
+
+    pub fn impact(&self) -> Option<&ImpactEvent> {
+        match self {
+            Self::Impact { event, .. } => Some(event),
+            Self::Release { .. } => None,
+        }
     }
 }

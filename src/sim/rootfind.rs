@@ -1,6 +1,6 @@
 //! Locating the instant of first contact inside a step: cubic Hermite dense output and a bracketing (Illinois) root finder.
 
-use super::chain::Vector;
+use super::Vector;
 
 /// Position on the step's dense output at `s ∈ [0, h]`: the cubic Hermite interpolant through
 /// `(q0, q̇0)` and `(q1, q̇1)`, accurate to O(h⁴) like the step itself.

@@ -1,14 +1,16 @@
 //! Static balance: the joint angles at which the cylinders hold the machine against gravity at given working angles (Newton iteration).
 
-use super::chain::{Chain, DriveState, Matrix, Vector};
+use super::dynamics::{DriveState, System};
 use super::factor::Factor;
+use super::mechanism::Mechanism;
+use super::{Matrix, Vector};
 
 /// Generalized force left over at rest at `q` with the drive held: cylinders minus gravity.
-fn residual<const N: usize>(chain: &Chain<N>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
+fn residual<const N: usize, M: Mechanism<N>>(system: &System<N, M>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
     let zero = Vector::<N>::zeros();
-    let kin = chain.kinematics(q);
-    let mut r = -chain.bias(&kin, &zero);
-    for (i, c) in chain.cylinders(&kin, q, &zero, drive).iter().enumerate() {
+    let kin = system.mech.kinematics(q);
+    let mut r = -system.mech.bias(&kin, &zero);
+    for (i, c) in system.cylinder_states(&kin, q, &zero, drive).iter().enumerate() {
         r[i] += c.torque_n_m;
     }
     r
@@ -23,23 +25,24 @@ pub enum BalanceError {
     NoConvergence(f64),
 }
 
-/// Solves `Q_cyl(q; a) = g(q)` by Newton's method with a central-difference stiffness, starting at `q = a`.
-pub fn balance<const N: usize>(chain: &Chain<N>, a: &Vector<N>) -> Result<Vector<N>, BalanceError> {
-    if let Some(i) = chain.cylinders.iter().position(Option::is_none) {
+/// Solves `Q_cyl(q; a) = g(q)` by Newton's method with a central-difference stiffness, starting
+/// at `q = a`; `scale_n_m` is the size of the torques in play (gravity's on the whole machine).
+pub fn balance<const N: usize, M: Mechanism<N>>(system: &System<N, M>, a: &Vector<N>, scale_n_m: f64) -> Result<Vector<N>, BalanceError> {
+    if let Some(i) = system.cylinders.iter().position(Option::is_none) {
         return Err(BalanceError::FreeJoint(i));
     }
-    let scale = (0..N).map(|i| chain.mass[i] * chain.gravity * chain.length[i]).sum::<f64>().max(1.0);
-    let drive = chain.held_at(a);
+    let scale = scale_n_m.max(1.0);
+    let drive = system.held_at(a);
     let a = &drive;
     let mut q = drive.a;
-    let mut r = residual(chain, &q, a);
+    let mut r = residual(system, &q, a);
     for _ in 0..60 {
         let h = 1e-7;
         let mut jac = Matrix::<N>::zeros();
         for j in 0..N {
             let mut e = Vector::<N>::zeros();
             e[j] = h;
-            let col = (residual(chain, &(q + e), a) - residual(chain, &(q - e), a)) / (2.0 * h);
+            let col = (residual(system, &(q + e), a) - residual(system, &(q - e), a)) / (2.0 * h);
             jac.set_column(j, &col);
         }
         // At a stable balance the stiffness −∂r/∂q is symmetric positive definite; the
@@ -50,7 +53,7 @@ pub fn balance<const N: usize>(chain: &Chain<N>, a: &Vector<N>) -> Result<Vector
         };
         let dq = chol.solve(&r);
         q += dq;
-        r = residual(chain, &q, a);
+        r = residual(system, &q, a);
         if !r.iter().all(|x| x.is_finite()) {
             return Err(BalanceError::NoConvergence(f64::INFINITY));
         }

@@ -15,9 +15,10 @@ use super::timeline::{SPEEDS, Timeline};
 use crate::frame::Frame;
 use crate::model::{CylinderLaw, PictureTime, Strikes};
 use crate::render::camera::{Adjust, Camera};
-use crate::render::meshes::{self, Layers};
+use crate::render::meshes::Layers;
 use crate::render::{self, PICTURE_FORMAT, Renderer, View};
 use crate::series::{self, Quantity};
+use crate::style;
 
 /// The camera presets; the orbit keeps its angles.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -120,22 +121,21 @@ impl Gpu {
     pub fn adapter(&self) -> &str {
         &self.renderer.adapter
     }
-
 }
 
 /// The 3D view's texture, made again when the view's size changes.
 fn ensure_target<'a>(state: &egui_wgpu::RenderState, slot: &'a mut Option<Target>, size: (u32, u32)) -> Option<&'a mut Target> {
     if slot.as_ref().is_none_or(|t| t.size != size) {
         let texture = state.device.create_texture(&wgpu::TextureDescriptor {
-                label: Some("3D view"),
-                size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
-                mip_level_count: 1,
-                sample_count: 1,
-                dimension: wgpu::TextureDimension::D2,
-                format: PICTURE_FORMAT,
-                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
-                view_formats: &[],
-            });
+            label: Some("3D view"),
+            size: wgpu::Extent3d { width: size.0, height: size.1, depth_or_array_layers: 1 },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: PICTURE_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        });
         let view = texture.create_view(&Default::default());
         let mut egui_renderer = state.renderer.write();
         // egui takes texture bytes as sRGB-encoded, which is what the renderer writes.
@@ -236,7 +236,9 @@ impl App {
         let result = match kind_of(path) {
             Ok(Kind::Scene) => {
                 let overrides = if self.runs.is_empty() { self.options.overrides.clone() } else { Vec::new() };
-                Base::from_file(path).and_then(|base| Run::simulate(base, overrides, &self.options.out, false, self.adapter(), self.waker())).map(|r| (r, None))
+                Base::from_file(path)
+                    .and_then(|base| Run::simulate(base, overrides, &self.options.out, false, self.adapter(), self.waker()))
+                    .map(|r| (r, None))
             }
             Ok(Kind::Recording) => Run::open(path, super::runs::PREVIEW_ABOVE_BYTES, self.waker()),
             Err(e) => Err(e),
@@ -260,7 +262,9 @@ impl App {
 
     /// A new live run of the active run's scene with the edit panel's values, shown over the others.
     pub fn rerun(&mut self) {
-        let (Some(run), Some(edits)) = (self.run(), &self.edits) else { return };
+        let (Some(run), Some(edits)) = (self.run(), &self.edits) else {
+            return;
+        };
         let overrides = edits.overrides(&run.model, &run.overrides);
         let base = run.base.clone();
         match Run::simulate(base, overrides, &self.options.out, true, self.adapter(), self.waker()) {
@@ -402,7 +406,9 @@ impl App {
     /// The scripted screenshot's progress: wait for the run, pose, let the layout settle, ask.
     /// A file that does not open, a run that fails and an instant the run lacks end it.
     fn script_step(&mut self, ctx: &egui::Context) {
-        let Some(script) = &mut self.script else { return };
+        let Some(script) = &mut self.script else {
+            return;
+        };
         ctx.request_repaint();
         let Some(run) = self.runs.get(self.active) else {
             if let Some((m, true)) = &self.message {
@@ -578,9 +584,15 @@ impl App {
             self.runs.remove(i);
             self.active = self.active.min(self.runs.len() - 1);
         }
-        let Some(run) = self.runs.get(self.active) else { return };
+        let Some(run) = self.runs.get(self.active) else {
+            return;
+        };
         ui.label("Repeat it on the command line:");
-        ui.add(egui::TextEdit::multiline(&mut edits::command_line(&run.base.scene_path, &run.overrides)).font(egui::TextStyle::Monospace).desired_rows(2));
+        ui.add(
+            egui::TextEdit::multiline(&mut edits::command_line(&run.base.scene_path, &run.overrides))
+                .font(egui::TextStyle::Monospace)
+                .desired_rows(2),
+        );
         let recorded = format!("recorded in {}", run.recording.display());
         ui.add(egui::Label::new(recorded.as_str()).truncate()).on_hover_text(recorded.as_str());
         ui.separator();
@@ -590,7 +602,9 @@ impl App {
     }
 
     fn edit_panel(&mut self, ui: &mut Ui) {
-        let Some(run) = self.runs.get(self.active) else { return };
+        let Some(run) = self.runs.get(self.active) else {
+            return;
+        };
         let model = run.model.clone();
         let Some(e) = &mut self.edits else { return };
         ui.heading("Edit and run again");
@@ -600,14 +614,16 @@ impl App {
             ui.end_row();
             ui.label("strikes");
             egui::ComboBox::from_id_salt("strikes").selected_text(e.strikes.name()).show_ui(ui, |ui| {
-                ui.selectable_value(&mut e.strikes, Strikes::First, "first");
-                ui.selectable_value(&mut e.strikes, Strikes::All, "all");
+                for &v in Strikes::ALL {
+                    ui.selectable_value(&mut e.strikes, v, v.name());
+                }
             });
             ui.end_row();
             ui.label("cylinder law");
             egui::ComboBox::from_id_salt("law").selected_text(e.law.name()).show_ui(ui, |ui| {
-                ui.selectable_value(&mut e.law, CylinderLaw::Exact, "exact");
-                ui.selectable_value(&mut e.law, CylinderLaw::Linearized, "linearized");
+                for &v in CylinderLaw::ALL {
+                    ui.selectable_value(&mut e.law, v, v.name());
+                }
             });
             ui.end_row();
             ui.label("time step [s]");
@@ -620,7 +636,9 @@ impl App {
             }
         });
         let changes = e.overrides(&model, &[]);
-        let (run, reset) = ui.horizontal(|ui| (ui.add_enabled(!changes.is_empty(), egui::Button::new("Run")).clicked(), ui.button("Reset").clicked())).inner;
+        let (run, reset) = ui
+            .horizontal(|ui| (ui.add_enabled(!changes.is_empty(), egui::Button::new("Run")).clicked(), ui.button("Reset").clicked()))
+            .inner;
         if reset {
             *e = Edits::of(&model);
         }
@@ -633,8 +651,12 @@ impl App {
     }
 
     fn caption_ui(&mut self, ui: &mut Ui) {
-        let Some(run) = self.runs.get(self.active) else { return };
-        let Ok(Some(frame)) = run.frame(self.timeline.cursor) else { return };
+        let Some(run) = self.runs.get(self.active) else {
+            return;
+        };
+        let Ok(Some(frame)) = run.frame(self.timeline.cursor) else {
+            return;
+        };
         ui.heading("At the cursor");
         for line in render::caption(&run.model, &frame, run.impacts_s.first().copied()).iter().skip(1) {
             ui.small(line);
@@ -657,9 +679,13 @@ impl App {
                 }
             }
         });
-        let Some(active) = self.runs.get(self.active) else { return };
+        let Some(active) = self.runs.get(self.active) else {
+            return;
+        };
         let shown: Vec<usize> = (0..self.runs.len()).filter(|&i| i == self.active || self.runs[i].overlay).collect();
-        let offset = |r: &Run| if self.align_on_impact { r.impacts_s.first().copied().unwrap_or(0.0) } else { 0.0 };
+        let offset = |r: &Run| {
+            if self.align_on_impact { r.impacts_s.first().copied().unwrap_or(0.0) } else { 0.0 }
+        };
         let cursor_t = self.timeline.time(&active.times).map(|t| t - offset(active));
         let n = self.plots.len().max(1) as f32;
         let height = ((ui.available_height() - 8.0 * n) / n).max(80.0);
@@ -719,11 +745,23 @@ impl App {
         let frame = match frame {
             None => return,
             Some(Err(e)) => {
-                ui.painter().text(rect.center(), egui::Align2::CENTER_CENTER, format!("cannot draw this state: {e}"), egui::FontId::proportional(16.0), Color32::RED);
+                ui.painter().text(
+                    rect.center(),
+                    egui::Align2::CENTER_CENTER,
+                    format!("cannot draw this state: {e}"),
+                    egui::FontId::proportional(16.0),
+                    Color32::RED,
+                );
                 return;
             }
             Some(Ok(None)) => {
-                ui.painter().text(rect.center(), egui::Align2::CENTER_CENTER, "waiting for the first state…", egui::FontId::proportional(16.0), ui.visuals().weak_text_color());
+                ui.painter().text(
+                    rect.center(),
+                    egui::Align2::CENTER_CENTER,
+                    "waiting for the first state…",
+                    egui::FontId::proportional(16.0),
+                    ui.visuals().weak_text_color(),
+                );
                 return;
             }
             Some(Ok(Some(f))) => f,
@@ -739,8 +777,12 @@ impl App {
             layers: self.layers,
         };
         let model = &self.runs[self.active].model;
-        let Some(Gpu { state, renderer, target }) = &mut self.gpu else { return };
-        let Some(target) = ensure_target(state, target, (w, h)) else { return };
+        let Some(Gpu { state, renderer, target }) = &mut self.gpu else {
+            return;
+        };
+        let Some(target) = ensure_target(state, target, (w, h)) else {
+            return;
+        };
         if target.drawn.as_ref() != Some(&key) {
             let mesh = render::frame_mesh(model, &frame, &camera, &self.layers);
             if let Err(e) = renderer.draw_to(&mesh, &camera, &target.view, w, h) {
@@ -886,7 +928,9 @@ fn default_loop(times: &[f64], impacts: &[f64], selected: Option<usize>) -> (f64
 /// cursor; click or drag to move the cursor.
 fn scrub_bar(ui: &mut Ui, tl: &mut Timeline, times: &[f64], impacts: &[f64]) {
     let (rect, response) = ui.allocate_exact_size(Vec2::new(ui.available_width(), 26.0), Sense::click_and_drag());
-    let (Some(&t0), Some(&t1)) = (times.first(), times.last()) else { return };
+    let (Some(&t0), Some(&t1)) = (times.first(), times.last()) else {
+        return;
+    };
     let span = (t1 - t0).max(1e-12);
     let x_of = |t: f64| rect.left() + ((t - t0) / span) as f32 * rect.width();
     let p = ui.painter();
@@ -900,7 +944,10 @@ fn scrub_bar(ui: &mut Ui, tl: &mut Timeline, times: &[f64], impacts: &[f64]) {
     }
     if let Some(t) = tl.time(times) {
         let x = x_of(t);
-        p.line_segment([Pos2::new(x, rect.top() - 2.0), Pos2::new(x, rect.bottom() + 2.0)], Stroke::new(3.0, ui.visuals().strong_text_color()));
+        p.line_segment(
+            [Pos2::new(x, rect.top() - 2.0), Pos2::new(x, rect.bottom() + 2.0)],
+            Stroke::new(3.0, ui.visuals().strong_text_color()),
+        );
     }
     if (response.clicked() || response.dragged())
         && let Some(pos) = response.interact_pointer_pos()
@@ -927,11 +974,15 @@ fn legend(ui: &mut Ui) {
     let n = 50;
     for i in 0..n {
         let x = -1.0 + 2.0 * (i as f64 + 0.5) / n as f64;
-        let [r, g, b] = meshes::srgb8(meshes::diverging(x));
+        let [r, g, b] = style::srgb8(style::diverging(x));
         let w = rect.width() / n as f32;
-        ui.painter().rect_filled(Rect::from_min_size(Pos2::new(rect.left() + i as f32 * w, rect.top()), Vec2::new(w + 0.5, rect.height())), 0.0, Color32::from_rgb(r, g, b));
+        ui.painter().rect_filled(
+            Rect::from_min_size(Pos2::new(rect.left() + i as f32 * w, rect.top()), Vec2::new(w + 0.5, rect.height())),
+            0.0,
+            Color32::from_rgb(r, g, b),
+        );
     }
-    let mm = meshes::EXTENSION_SCALE_M * 1e3;
+    let mm = style::EXTENSION_SCALE_M * 1e3;
     ui.horizontal(|ui| {
         ui.small(format!("−{mm}"));
         ui.add_space(80.0);
@@ -944,8 +995,8 @@ fn legend(ui: &mut Ui) {
 /// What is under the pointer: a link or a cylinder within 8 pixels, with its values.
 fn hover_text(run: &Run, cursor: usize, frame: &Frame, camera: &Camera, rect: Rect, (w, h): (u32, u32), pos: Pos2) -> Option<String> {
     let s = run.states.get(cursor)?;
-    let to_screen = |p: [f64; 2]| {
-        let q = camera.project(Vec3::new(p[0] as f32, p[1] as f32, 0.0), w, h);
+    let to_screen = |p: [f64; 3]| {
+        let q = camera.project(Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32), w, h);
         Pos2::new(rect.left() + q[0] * rect.width() / w as f32, rect.top() + q[1] * rect.height() / h as f32)
     };
     let dist = |a: Pos2, b: Pos2| {
@@ -965,14 +1016,18 @@ fn hover_text(run: &Run, cursor: usize, frame: &Frame, camera: &Camera, rect: Re
         let rate = s.cylinder_extension_rate_m_per_s.get(i).copied().unwrap_or(0.0);
         offer(
             dist(to_screen(c.parent_end_m), to_screen(c.child_end_m)) - 2.0,
-            format!("{name} cylinder\nforce {:+.2} kN (+ pulls)\nextension {:+.4} mm\nextension rate {:+.4} m/s", c.force_n / 1e3, c.extension_m * 1e3, rate),
+            format!(
+                "{name} cylinder\nforce {:+.2} kN (+ pulls)\nextension {:+.4} mm\nextension rate {:+.4} m/s",
+                c.force_n / 1e3,
+                c.extension_m * 1e3,
+                rate
+            ),
         );
     }
     for (i, l) in frame.links.iter().enumerate() {
-        let tip = [l.origin_m[0] + l.length_m * l.angle_rad.cos(), l.origin_m[1] + l.length_m * l.angle_rad.sin()];
         let v = |x: &Vec<f64>| x.get(i).copied().unwrap_or(0.0);
         offer(
-            dist(to_screen(l.origin_m), to_screen(tip)),
+            dist(to_screen(l.origin()), to_screen(l.tip())),
             format!(
                 "{}\nworking angle a = {:.4}°\ndeflection φ = {:+.4} mrad\ndeflection rate dφ/dt = {:+.5} rad/s\nangle rate dq/dt = {:+.5} rad/s",
                 l.name,

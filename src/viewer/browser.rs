@@ -63,7 +63,9 @@ impl Browser {
             ui.horizontal(|ui| {
                 ui.label("path:");
                 let r = ui.text_edit_singleline(&mut self.typed);
-                if (ui.button("Open").clicked() || (r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter)))) && !self.typed.is_empty() {
+                if (ui.button("Open").clicked() || (r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter))))
+                    && !self.typed.is_empty()
+                {
                     let p = PathBuf::from(self.typed.trim());
                     if p.is_dir() { go = Some(p) } else { chosen = Some(p) }
                 }

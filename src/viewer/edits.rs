@@ -21,7 +21,14 @@ impl Edits {
             strikes: model.contact.strikes,
             law: model.machine.cylinder_law,
             dt_s: model.sim.dt_s,
-            rate_scale: model.machine.links.iter().zip(&model.drive).filter(|(_, d)| !d.keyframes.is_empty()).map(|(l, _)| (l.name.clone(), 1.0)).collect(),
+            rate_scale: model
+                .machine
+                .links
+                .iter()
+                .zip(&model.drive)
+                .filter(|(_, d)| !d.keyframes.is_empty())
+                .map(|(l, _)| (l.name.clone(), 1.0))
+                .collect(),
         }
     }
 
@@ -42,7 +49,9 @@ impl Edits {
             new.push(format!("simulation.dt_s={:e}", self.dt_s));
         }
         for (name, factor) in &self.rate_scale {
-            let Some(i) = model.machine.links.iter().position(|l| &l.name == name) else { continue };
+            let Some(i) = model.machine.links.iter().position(|l| &l.name == name) else {
+                continue;
+            };
             if *factor == 1.0 {
                 continue;
             }
@@ -59,7 +68,11 @@ impl Edits {
 /// The command that repeats a run: `koparka run SCENE --set …`, each argument quoted for a shell where it needs to be.
 pub fn command_line(scene: &std::path::Path, overrides: &[String]) -> String {
     let quote = |s: &str| {
-        if s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c)) { s.to_string() } else { format!("'{}'", s.replace('\'', r"'\''")) }
+        if s.chars().all(|c| c.is_ascii_alphanumeric() || "-_./=:+,".contains(c)) {
+            s.to_string()
+        } else {
+            format!("'{}'", s.replace('\'', r"'\''"))
+        }
     };
     let mut parts = vec!["koparka".to_string(), "run".into(), quote(&scene.display().to_string())];
     for o in overrides {

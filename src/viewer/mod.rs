@@ -49,8 +49,12 @@ pub fn run(args: ViewArgs) -> anyhow::Result<()> {
         .build()
         .map_err(|e| anyhow!("cannot open the display {:?}: {e}", std::env::var("DISPLAY").unwrap_or_default()))?;
     let script = args.screenshot.map(|(png, at)| app::Script::new(png, at));
-    let app = app::App::new(app::Options { overrides: args.overrides, out: args.out, view: args.view, recent_file: recent::default_file() }, script);
-    let mut shell = window::Shell::new(app, args.size, args.input, args.verbose, event_loop.create_proxy(), event_loop.owned_display_handle());
+    let app = app::App::new(
+        app::Options { overrides: args.overrides, out: args.out, view: args.view, recent_file: recent::default_file() },
+        script,
+    );
+    let mut shell =
+        window::Shell::new(app, args.size, args.input, args.verbose, event_loop.create_proxy(), event_loop.owned_display_handle());
     event_loop.run_app(&mut shell).context("the window's event loop failed")?;
     match shell.error.take() {
         Some(e) => Err(e),

@@ -6,13 +6,17 @@ const KEEP: usize = 12;
 
 /// Where the list is kept for this user.
 pub fn default_file() -> Option<PathBuf> {
-    let base = std::env::var_os("XDG_CONFIG_HOME").map(PathBuf::from).or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
+    let base = std::env::var_os("XDG_CONFIG_HOME")
+        .map(PathBuf::from)
+        .or_else(|| std::env::var_os("HOME").map(|h| PathBuf::from(h).join(".config")))?;
     Some(base.join("koparka").join("recent"))
 }
 
 /// The list, without files that are gone; empty when there is none or it cannot be read.
 pub fn load(file: Option<&Path>) -> Vec<PathBuf> {
-    let Some(text) = file.and_then(|f| std::fs::read_to_string(f).ok()) else { return Vec::new() };
+    let Some(text) = file.and_then(|f| std::fs::read_to_string(f).ok()) else {
+        return Vec::new();
+    };
     text.lines().filter(|l| !l.is_empty()).map(PathBuf::from).filter(|p| p.exists()).take(KEEP).collect()
 }
 

@@ -5,10 +5,9 @@ use std::sync::mpsc::{Receiver, Sender, channel};
 
 use crate::frame::Frame;
 use crate::model::{Model, PictureTime, SceneFileData};
-use crate::record::messages::{EVENT_IMPACT, EventMsg, StateMsg};
 use crate::record::{RecordInfo, Recording, Tap};
 use crate::scene::{self, Files, Override, Source};
-use crate::sim::{ImpactEvent, NoObserver};
+use crate::sim::{ImpactEvent, NoObserver, RecordedEvent, StateRecord};
 
 /// Where a run's scene comes from: what a re-run starts from.
 #[derive(Clone, Debug)]
@@ -38,7 +37,7 @@ pub struct Run {
     pub overrides: Vec<String>,
     /// The MCAP file it was read from or is being written to.
     pub recording: PathBuf,
-    pub states: Vec<StateMsg>,
+    pub states: Vec<StateRecord>,
     /// The states' times, for the timeline.
     pub times: Vec<f64>,
     pub impacts: Vec<ImpactEvent>,
@@ -50,8 +49,8 @@ pub struct Run {
 }
 
 enum Live {
-    State(StateMsg),
-    Event(EventMsg),
+    State(StateRecord),
+    Event(RecordedEvent),
     Finished(Result<(), String>),
     Loaded(Result<Box<Recording>, String>),
 }
@@ -66,11 +65,11 @@ struct Forward {
 }
 
 impl Tap for Forward {
-    fn state(&mut self, s: &StateMsg) {
+    fn state(&mut self, s: &StateRecord) {
         let _ = self.tx.send(Live::State(s.clone()));
         (self.wake)();
     }
-    fn event(&mut self, e: &EventMsg) {
+    fn event(&mut self, e: &RecordedEvent) {
         let _ = self.tx.send(Live::Event(e.clone()));
         (self.wake)();
     }
@@ -169,7 +168,14 @@ impl Run {
     /// Starts simulating `base` with `overrides` in the background, recording to
     /// `<out>/<name>.mcap` (or `<name>-2.mcap`, … when `unique` and that exists), with `adapter`
     /// in the metadata as `koparka run` records the one its pictures are drawn with.
-    pub fn simulate(base: Base, overrides: Vec<String>, out: &Path, unique: bool, adapter: Option<String>, wake: impl Fn() + Send + 'static) -> Result<Self, String> {
+    pub fn simulate(
+        base: Base,
+        overrides: Vec<String>,
+        out: &Path,
+        unique: bool,
+        adapter: Option<String>,
+        wake: impl Fn() + Send + 'static,
+    ) -> Result<Self, String> {
         let model = base.model(&overrides)?;
         let mut recording = out.join(format!("{}.mcap", model.name));
         let mut n = 2;
@@ -177,7 +183,12 @@ impl Run {
             recording = out.join(format!("{}-{n}.mcap", model.name));
             n += 1;
         }
-        let info = RecordInfo { scene_path: base.scene_path.clone(), scene_text: base.scene_text.clone(), overrides: overrides.clone(), renderer: adapter };
+        let info = RecordInfo {
+            scene_path: base.scene_path.clone(),
+            scene_text: base.scene_text.clone(),
+            overrides: overrides.clone(),
+            renderer: adapter,
+        };
         let (tx, rx) = channel();
         let (m, path) = (model.clone(), recording.clone());
         std::thread::Builder::new()
@@ -185,7 +196,8 @@ impl Run {
             .spawn(move || {
                 let wake: Box<dyn Fn() + Send> = Box::new(wake);
                 let mut tap = Forward { tx: tx.clone(), wake };
-                let result = crate::record::run_recorded(&m, &info, &path, &mut NoObserver, Some(&mut tap)).map(|_| ()).map_err(|e| e.to_string());
+                let result =
+                    crate::record::run_recorded(&m, &info, &path, &mut NoObserver, Some(&mut tap)).map(|_| ()).map_err(|e| e.to_string());
                 let _ = tx.send(Live::Finished(result));
                 (tap.wake)();
             })
@@ -208,7 +220,9 @@ impl Run {
 
     /// Takes in what a live run has written since the last call; whether anything arrived.
     pub fn poll(&mut self) -> bool {
-        let Some(rx) = self.live.take() else { return false };
+        let Some(rx) = self.live.take() else {
+            return false;
+        };
         let mut any = false;
         while let Ok(m) = rx.try_recv() {
             any = true;
@@ -217,9 +231,9 @@ impl Run {
                     self.times.push(s.t_s);
                     self.states.push(s);
                 }
-                Live::Event(e) if e.kind == EVENT_IMPACT => {
-                    self.impacts_s.push(e.t_s);
-                    self.impacts.push(e.to_impact());
+                Live::Event(RecordedEvent::Impact { event, .. }) => {
+                    self.impacts_s.push(event.t_s);
+                    self.impacts.push(event);
                 }
                 Live::Event(_) => {}
                 Live::Finished(r) => {

@@ -67,11 +67,7 @@ impl Timeline {
     /// Jumps to the next impact after the cursor (`forward`) or the last one before it.
     pub fn jump_impact(&mut self, times: &[f64], impacts_s: &[f64], forward: bool) {
         let Some(now) = self.time(times) else { return };
-        let i = if forward {
-            impacts_s.iter().position(|&t| t > now + 1e-12)
-        } else {
-            impacts_s.iter().rposition(|&t| t < now - 1e-12)
-        };
+        let i = if forward { impacts_s.iter().position(|&t| t > now + 1e-12) } else { impacts_s.iter().rposition(|&t| t < now - 1e-12) };
         if let Some(i) = i {
             self.to_impact(times, impacts_s, i);
         }
@@ -90,7 +86,11 @@ impl Timeline {
 
     /// The next offered speed up (`faster`) or down from the current one.
     pub fn change_speed(&mut self, faster: bool) {
-        let next = if faster { SPEEDS.iter().find(|&&s| s > self.speed * (1.0 + 1e-9)) } else { SPEEDS.iter().rev().find(|&&s| s < self.speed * (1.0 - 1e-9)) };
+        let next = if faster {
+            SPEEDS.iter().find(|&&s| s > self.speed * (1.0 + 1e-9))
+        } else {
+            SPEEDS.iter().rev().find(|&&s| s < self.speed * (1.0 - 1e-9))
+        };
         if let Some(&s) = next {
             self.speed = s;
         }

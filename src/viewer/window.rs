@@ -39,12 +39,32 @@ pub struct Shell {
 }
 
 impl Shell {
-    pub fn new(app: App, size: (u32, u32), initial: Option<PathBuf>, verbose: bool, proxy: EventLoopProxy<Repaint>, display: winit::event_loop::OwnedDisplayHandle) -> Self {
+    pub fn new(
+        app: App,
+        size: (u32, u32),
+        initial: Option<PathBuf>,
+        verbose: bool,
+        proxy: EventLoopProxy<Repaint>,
+        display: winit::event_loop::OwnedDisplayHandle,
+    ) -> Self {
         let ctx = egui::Context::default();
         ctx.set_request_repaint_callback(move |info| {
             let _ = proxy.send_event(Repaint(info.delay));
         });
-        Self { app, ctx, size, initial, window: None, input: None, painter: None, display, next_repaint: None, started: Instant::now(), verbose, error: None }
+        Self {
+            app,
+            ctx,
+            size,
+            initial,
+            window: None,
+            input: None,
+            painter: None,
+            display,
+            next_repaint: None,
+            started: Instant::now(),
+            verbose,
+            error: None,
+        }
     }
 
     fn fail(&mut self, el: &ActiveEventLoop, e: anyhow::Error) {
@@ -55,16 +75,31 @@ impl Shell {
     fn start(&mut self, el: &ActiveEventLoop) -> anyhow::Result<()> {
         let attrs = Window::default_attributes().with_title("koparka").with_inner_size(PhysicalSize::new(self.size.0, self.size.1));
         let window = Arc::new(el.create_window(attrs).map_err(|e| anyhow!("cannot open a window: {e}"))?);
-        let config = egui_wgpu::WgpuConfiguration { wgpu_setup: egui_wgpu::WgpuSetup::from_display_handle(self.display.clone()), ..Default::default() };
+        let config = egui_wgpu::WgpuConfiguration {
+            wgpu_setup: egui_wgpu::WgpuSetup::from_display_handle(self.display.clone()),
+            ..Default::default()
+        };
         // No dithering and no MSAA of egui's own: the 3D view is shown pixel for pixel as drawn.
-        let options = egui_wgpu::RendererOptions { msaa_samples: 1, depth_stencil_format: None, dithering: false, predictable_texture_filtering: false };
+        let options = egui_wgpu::RendererOptions {
+            msaa_samples: 1,
+            depth_stencil_format: None,
+            dithering: false,
+            predictable_texture_filtering: false,
+        };
         let mut painter = pollster::block_on(Painter::new(self.ctx.clone(), config, false, options));
         pollster::block_on(painter.set_window(ViewportId::ROOT, Some(window.clone()))).map_err(|e| {
             anyhow!(
                 "no graphics adapter can draw into the window ({e}); install Mesa's software driver (Debian: `apt-get install mesa-vulkan-drivers libvulkan1 libegl1 libegl-mesa0 libgl1-mesa-dri`) or check WGPU_BACKEND"
             )
         })?;
-        let input = egui_winit::State::new(self.ctx.clone(), ViewportId::ROOT, &window, Some(window.scale_factor() as f32), None, painter.max_texture_side());
+        let input = egui_winit::State::new(
+            self.ctx.clone(),
+            ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            None,
+            painter.max_texture_side(),
+        );
         self.app.gpu = painter.render_state().map(Gpu::new);
         if let Some(g) = self.app.gpu.as_ref().filter(|_| self.verbose) {
             eprintln!("adapter: {}", g.adapter());
@@ -80,7 +115,9 @@ impl Shell {
     }
 
     fn paint(&mut self, el: &ActiveEventLoop) {
-        let (Some(window), Some(input), Some(painter)) = (&self.window, &mut self.input, &mut self.painter) else { return };
+        let (Some(window), Some(input), Some(painter)) = (&self.window, &mut self.input, &mut self.painter) else {
+            return;
+        };
         let raw = input.take_egui_input(window);
         let app = &mut self.app;
         let out = self.ctx.run_ui(raw, |ui| app.ui(ui));
@@ -98,7 +135,15 @@ impl Shell {
                 window.request_redraw();
             }
         }
-        painter.paint_and_update_textures(ViewportId::ROOT, pixels_per_point, [0.0, 0.0, 0.0, 1.0], &primitives, &mut textures_delta, captures, window);
+        painter.paint_and_update_textures(
+            ViewportId::ROOT,
+            pixels_per_point,
+            [0.0, 0.0, 0.0, 1.0],
+            &primitives,
+            &mut textures_delta,
+            captures,
+            window,
+        );
         self.after_paint(el);
     }
 
@@ -110,7 +155,12 @@ impl Shell {
                 Ok(()) => {
                     let [x, y, w, h] = self.app.view_rect_px.unwrap_or_default();
                     let t = self.app.run().and_then(|r| self.app.timeline.time(&r.times)).unwrap_or(0.0);
-                    println!("{}: {}×{} window, 3D view at {x},{y} size {w}×{h}, t = {t:.6} s", path.display(), image.size[0], image.size[1]);
+                    println!(
+                        "{}: {}×{} window, 3D view at {x},{y} size {w}×{h}, t = {t:.6} s",
+                        path.display(),
+                        image.size[0],
+                        image.size[1]
+                    );
                     if self.app.script.is_some() {
                         el.exit();
                     } else {
@@ -188,7 +238,9 @@ impl ApplicationHandler<Repaint> for Shell {
     }
 
     fn window_event(&mut self, el: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
-        let (Some(window), Some(input)) = (&self.window, &mut self.input) else { return };
+        let (Some(window), Some(input)) = (&self.window, &mut self.input) else {
+            return;
+        };
         let response = input.on_window_event(window, &event);
         match event {
             WindowEvent::CloseRequested => el.exit(),

@@ -1,0 +1,41 @@
+//! Colours, the colour map and the arrow scales, in one place for the pictures, the viewer and the recording's Foxglove scene alike.
+
+pub type Rgba = [f32; 4];
+
+pub const STEEL: Rgba = [0.93, 0.66, 0.12, 1.0];
+pub const PIN: Rgba = [0.18, 0.18, 0.2, 1.0];
+pub const EDGE: Rgba = [0.85, 0.08, 0.08, 1.0];
+pub const ROCK: Rgba = [0.56, 0.52, 0.47, 1.0];
+pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
+pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
+pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
+pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
+
+/// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
+pub fn encode_srgb(c: f64) -> f64 {
+    if c <= 0.0031308 { 12.92 * c } else { 1.055 * c.powf(1.0 / 2.4) - 0.055 }
+}
+
+/// A linear colour as the 8-bit sRGB bytes the picture holds.
+pub fn srgb8(c: Rgba) -> [u8; 3] {
+    [0, 1, 2].map(|k| (encode_srgb(c[k].clamp(0.0, 1.0) as f64) * 255.0).round() as u8)
+}
+
+/// Blue (compressed) through white to red (stretched), for `x` in [−1, 1].
+pub fn diverging(x: f64) -> Rgba {
+    let x = x.clamp(-1.0, 1.0) as f32;
+    if x >= 0.0 { [1.0, 1.0 - 0.8 * x, 1.0 - 0.85 * x, 1.0] } else { [1.0 + 0.85 * x, 1.0 + 0.6 * x, 1.0, 1.0] }
+}
+
+/// Impulses are drawn 1 m long per this many N·s, forces per this many N (capped to stay in the picture).
+pub const IMPULSE_PER_M: f64 = 2.0e3;
+pub const FORCE_PER_M: f64 = 2.0e5;
+/// A cylinder's colour is fully saturated at this extension, either way.
+pub const EXTENSION_SCALE_M: f64 = 2.0e-3;
+
+/// The contact arrow's length: the impulse, or else the holding force, on its scale, kept
+/// between 0.3 and 4 m so it stays visible and in the picture.
+pub fn arrow_length(impulse_n_s: f64, force_n: f64) -> f64 {
+    let len = if impulse_n_s > 0.0 { impulse_n_s / IMPULSE_PER_M } else { force_n / FORCE_PER_M };
+    len.clamp(0.3, 4.0)
+}
