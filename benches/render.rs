@@ -3,10 +3,11 @@
 use std::path::Path;
 use std::time::Instant;
 
+use koparka::model::View;
 use koparka::record::Recording;
 use koparka::render::camera::Camera;
 use koparka::render::meshes::Layers;
-use koparka::render::{self, Renderer, View, text};
+use koparka::render::{self, Renderer, text};
 
 fn main() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap");

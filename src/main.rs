@@ -11,9 +11,9 @@ use std::io::Write;
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
 use koparka::frame::Snapshots;
-use koparka::model::{Picture, PictureCamera, PictureTime};
+use koparka::model::{Picture, PictureTime, View};
 use koparka::record::{self, RecordInfo, Recording};
-use koparka::render::{self, Renderer, View};
+use koparka::render::{self, Renderer};
 use koparka::scene::{self, Override};
 use koparka::summary::Summary;
 
@@ -77,7 +77,7 @@ fn run(cli: Cli) -> Result<()> {
                 input,
                 overrides,
                 out,
-                view: parse_view(&camera)?,
+                view: camera.parse::<View>().map_err(|e| anyhow::anyhow!("--camera {e}"))?,
                 size,
                 screenshot: screenshot.map(|p| (p, at)),
                 verbose,
@@ -144,7 +144,7 @@ fn info(path: &Path) -> Result<()> {
 
 fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
     let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
-    let view = parse_view(camera)?;
+    let view: View = camera.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
     let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
     let renderer = Renderer::new()?;
@@ -158,27 +158,6 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
 }
 
 /// The model, the state to draw, the impact it directly follows, and when the first impact was.
-/// `side`, `contact`, or `orbit[:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]]`.
-fn parse_view(s: &str) -> Result<View> {
-    match s {
-        "side" => return Ok(View::Side),
-        "contact" => return Ok(View::Contact),
-        "orbit" => {
-            return Ok(View::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0, distance_m: None });
-        }
-        _ => {}
-    }
-    let bad = || anyhow::anyhow!("--camera {s}: give side, contact, orbit, or orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]");
-    let args = s.strip_prefix("orbit:").ok_or_else(bad)?;
-    let v: Vec<f64> = args.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
-    match v[..] {
-        [a, e] if a.is_finite() && e.is_finite() => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: None }),
-        [a, e, d] if a.is_finite() && e.is_finite() && d.is_finite() && d > 0.0 => {
-            Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: Some(d) })
-        }
-        _ => Err(bad()),
-    }
-}
 
 /// The model, the frame to draw, and when the first impact was.
 type Moment = (koparka::model::Model, Frame, Option<f64>);
@@ -207,7 +186,7 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
         PictureTime::Impact => PictureTime::Impact,
         PictureTime::Seconds(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
     };
-    let one = Picture { name: String::new(), at, camera: PictureCamera::Side, width: 1, height: 1 };
+    let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1 };
     let mut shots = Snapshots::new(&model, vec![one]);
     koparka::sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;

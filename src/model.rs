@@ -71,7 +71,7 @@ pub struct Picture {
     /// Written as `<scene-stem>-<name>.png`.
     pub name: String,
     pub at: PictureTime,
-    pub camera: PictureCamera,
+    pub camera: View,
     pub width: u32,
     pub height: u32,
 }
@@ -97,11 +97,45 @@ impl std::str::FromStr for PictureTime {
     }
 }
 
+/// Which camera draws a picture or the viewer's 3D view: the one description of a camera that
+/// scenes, the command line, the renderer and the viewer share.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum PictureCamera {
+pub enum View {
+    /// Orthographic on the plane of motion, framed on the whole machine.
     Side,
+    /// Orthographic on the plane of motion, close round the contact (or the edge).
     Contact,
-    Orbit { azimuth_rad: f64, elevation_rad: f64, distance_m: Option<f64> },
+    /// Perspective from an azimuth (from +z towards +x) and elevation, at a distance (framed
+    /// on the machine when `None`).
+    Orbit { azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64> },
+}
+
+impl View {
+    /// The orbit a bare `orbit` means.
+    pub const ORBIT: View = View::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0, distance_m: None };
+}
+
+impl std::str::FromStr for View {
+    type Err = String;
+    /// `side`, `contact`, `orbit`, or `orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "side" => return Ok(View::Side),
+            "contact" => return Ok(View::Contact),
+            "orbit" => return Ok(View::ORBIT),
+            _ => {}
+        }
+        let bad = || format!("`{s}`: give side, contact, orbit, or orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]");
+        let args = s.strip_prefix("orbit:").ok_or_else(bad)?;
+        let v: Vec<f64> = args.split(',').map(|x| x.trim().parse::<f64>()).collect::<Result<_, _>>().map_err(|_| bad())?;
+        match v[..] {
+            [a, e] if a.is_finite() && e.is_finite() => Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: None }),
+            [a, e, d] if a.is_finite() && e.is_finite() && d.is_finite() && d > 0.0 => {
+                Ok(View::Orbit { azimuth_deg: a, elevation_deg: e, distance_m: Some(d) })
+            }
+            _ => Err(bad()),
+        }
+    }
 }
 
 /// A file a scene refers to, by the name the scene gives it.

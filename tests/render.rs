@@ -61,7 +61,7 @@ fn impact_state() -> (koparka::model::Model, StateRecord, ImpactEvent) {
 fn the_side_camera_puts_the_contact_where_its_maths_says_and_frames_the_machine() {
     let (_, frame) = impact_frame();
     let (w, h) = (1280, 720);
-    let cam = Camera::new(render::View::Side, &frame, w, h);
+    let cam = Camera::new(koparka::model::View::Side, &frame, w, h);
     let c = frame.contact.expect("contact drawn at the impact");
     let px = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
     // Orthographic along z: x and y map linearly from the framed rectangle onto the picture.
@@ -142,7 +142,7 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
     let (model, frame) = impact_frame();
     let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
     for (w, h) in [(333, 187), (1, 1), (257, 64), (640, 360)] {
-        let img = renderer.picture(&model, &frame, koparka::render::View::Side, None, w, h).unwrap();
+        let img = renderer.picture(&model, &frame, koparka::model::View::Side, None, w, h).unwrap();
         assert_eq!((img.width(), img.height()), (w, h));
         if w < 300 {
             // Whole and the right size is all a thumbnail is held to: the arrow is thinner than a pixel.
@@ -151,7 +151,7 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
         // A corner is background; the contact point's pixel is the contact's green.
         let corner = img.get_pixel(0, h - 1).0;
         assert!(corner[0] > 200 && corner[1] > 200 && corner[2] > 200, "corner {corner:?}");
-        let cam = Camera::new(render::View::Side, &frame, w, h);
+        let cam = Camera::new(koparka::model::View::Side, &frame, w, h);
         let c = frame.contact.unwrap();
         let p = cam.project(Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, 0.0), w, h);
         // A little way along the arrow from the point: the arrow's shaft.
@@ -168,6 +168,6 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
         }
         assert!(green > 30, "{w}×{h}: no green arrow near {p:?} (greenness {green})");
     }
-    let too_big = renderer.picture(&model, &frame, koparka::render::View::Side, None, 0, 10).unwrap_err().to_string();
+    let too_big = renderer.picture(&model, &frame, koparka::model::View::Side, None, 0, 10).unwrap_err().to_string();
     assert!(too_big.contains("pixels a side"), "{too_big}");
 }

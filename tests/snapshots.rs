@@ -7,9 +7,8 @@ use std::path::{Path, PathBuf};
 use common::*;
 use image::RgbaImage;
 use koparka::frame::Snapshots;
-use koparka::model::{Picture, PictureCamera, PictureTime};
+use koparka::model::{Picture, PictureTime, View};
 use koparka::render::Renderer;
-use koparka::render::pictures::view_of;
 
 /// A channel may differ by this much before the pixel counts as different (software rasterisers
 /// on other processors round differently at edges).
@@ -21,7 +20,7 @@ fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/snapshots")
 }
 
-fn draw(scene: &str, at: PictureTime, camera: PictureCamera) -> RgbaImage {
+fn draw(scene: &str, at: PictureTime, camera: View) -> RgbaImage {
     let model = load(scene, &[]);
     let mut shots = Snapshots::new(&model, vec![Picture { name: "x".into(), at, camera, width: 640, height: 360 }]);
     koparka::sim::run(&model, &mut shots).unwrap();
@@ -30,7 +29,7 @@ fn draw(scene: &str, at: PictureTime, camera: PictureCamera) -> RgbaImage {
     let frame = m.frame(&model).unwrap();
     assert!(frame.trail_m.len() > 10, "the edge's trail is drawn");
     let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
-    renderer.picture(&model, &frame, view_of(m.picture.camera), first, m.picture.width, m.picture.height).unwrap()
+    renderer.picture(&model, &frame, m.picture.camera, first, m.picture.width, m.picture.height).unwrap()
 }
 
 fn check(name: &str, actual: &RgbaImage) {
@@ -65,16 +64,16 @@ fn check(name: &str, actual: &RgbaImage) {
 
 #[test]
 fn case_a_at_impact_side_view() {
-    check("case_a_impact_side", &draw("krajewski2012_case_a.toml", PictureTime::Impact, PictureCamera::Side));
+    check("case_a_impact_side", &draw("krajewski2012_case_a.toml", PictureTime::Impact, View::Side));
 }
 
 #[test]
 fn case_a_at_impact_contact_close_up() {
-    check("case_a_impact_contact", &draw("krajewski2012_case_a.toml", PictureTime::Impact, PictureCamera::Contact));
+    check("case_a_impact_contact", &draw("krajewski2012_case_a.toml", PictureTime::Impact, View::Contact));
 }
 
 #[test]
 fn rock_push_holding_orbit_view() {
-    let orbit = PictureCamera::Orbit { azimuth_rad: 35f64.to_radians(), elevation_rad: 20f64.to_radians(), distance_m: None };
+    let orbit = View::ORBIT;
     check("rock_push_holding_orbit", &draw("rock_push_all.toml", PictureTime::Seconds(0.08), orbit));
 }

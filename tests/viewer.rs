@@ -5,8 +5,8 @@ mod common;
 use std::path::{Path, PathBuf};
 
 use egui::{Event, Key, Modifiers, RawInput};
+use koparka::model::View;
 use koparka::model::{PictureTime, Strikes};
-use koparka::render::View;
 use koparka::viewer::app::{App, Options};
 use koparka::viewer::edits::{self, Edits};
 use koparka::viewer::runs::{Run, Status};
@@ -209,7 +209,7 @@ fn keys_drive_the_timeline_in_the_ui() {
     assert!((t1 - t0 - 5e-4).abs() <= step + 1e-12, "{t0} → {t1}");
     frame(&ctx, &mut app, 0.17, &[Key::Space, Key::Num3]);
     assert!(!app.timeline.playing);
-    assert_eq!(app.preset, koparka::viewer::app::Preset::Contact);
+    assert_eq!(app.preset, View::Contact);
 }
 
 #[test]

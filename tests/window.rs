@@ -7,10 +7,11 @@ use std::process::Command;
 
 use koparka::frame::frame_at;
 use koparka::model::PictureTime;
+use koparka::model::View;
 use koparka::record::Recording;
 use koparka::render::camera::Camera;
 use koparka::render::meshes::Layers;
-use koparka::render::{self, Renderer, View};
+use koparka::render::{self, Renderer};
 use koparka::viewer::runs::Run;
 
 const THRESHOLD: u8 = 24;

@@ -7,6 +7,7 @@ use parry3d_f64::glamx::glam::camera::rh::{
 use parry3d_f64::glamx::glam::{Mat4, Vec3, Vec4};
 
 use crate::frame::Frame;
+use crate::model::View;
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
@@ -18,18 +19,6 @@ pub struct Camera {
     pub max: [f64; 2],
     /// Perspective (the orbit) rather than orthographic on the plane of motion.
     pub perspective: bool,
-}
-
-/// Which camera a picture uses.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum View {
-    /// Orthographic on the plane of motion, framed on the whole machine.
-    Side,
-    /// Orthographic on the plane of motion, close round the contact (or the edge).
-    Contact,
-    /// Perspective from an azimuth (from +z towards +x) and elevation, at a distance (framed
-    /// on the machine when `None`).
-    Orbit { azimuth_deg: f64, elevation_deg: f64, distance_m: Option<f64> },
 }
 
 /// The orbit camera's vertical field of view.

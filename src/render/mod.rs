@@ -11,9 +11,8 @@ use std::path::Path;
 use image::RgbaImage;
 
 use crate::frame::Frame;
-use crate::model::Model;
+use crate::model::{Model, View};
 use camera::Camera;
-pub use camera::View;
 pub use gpu::{MESH_WGSL, PICTURE_FORMAT, Renderer, adapter_name};
 use meshes::{Layers, Mesh};
 

@@ -2,19 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use super::{RenderError, Renderer, View, save_png};
+use super::{RenderError, Renderer, save_png};
 use crate::frame::Snapshots;
-use crate::model::{Model, PictureCamera};
-
-pub fn view_of(camera: PictureCamera) -> View {
-    match camera {
-        PictureCamera::Side => View::Side,
-        PictureCamera::Contact => View::Contact,
-        PictureCamera::Orbit { azimuth_rad, elevation_rad, distance_m } => {
-            View::Orbit { azimuth_deg: azimuth_rad.to_degrees(), elevation_deg: elevation_rad.to_degrees(), distance_m }
-        }
-    }
-}
+use crate::model::Model;
 
 /// Draws every caught picture next to the recording, as `<dir>/<stem>-<name>.png`.
 pub fn render_all(renderer: &Renderer, model: &Model, shots: Snapshots, dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
@@ -24,7 +14,7 @@ pub fn render_all(renderer: &Renderer, model: &Model, shots: Snapshots, dir: &Pa
     for m in moments {
         let frame = m.frame(model)?;
         let p = &m.picture;
-        let img = renderer.picture(model, &frame, view_of(p.camera), first, p.width, p.height)?;
+        let img = renderer.picture(model, &frame, p.camera, first, p.width, p.height)?;
         let path = dir.join(format!("{}-{}.png", model.name, p.name));
         save_png(&img, &path)?;
         written.push(path);

@@ -140,7 +140,7 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Pictur
     if list.is_empty() {
         return ["side", "contact"]
             .iter()
-            .zip([PictureCamera::Side, PictureCamera::Contact])
+            .zip([View::Side, View::Contact])
             .map(|(name, camera)| Picture { name: name.to_string(), at: PictureTime::Impact, camera, width: 1280, height: 720 })
             .collect();
     }
@@ -171,18 +171,21 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Pictur
                 }
             };
             let orbit_keys = p.azimuth_rad.is_some() || p.elevation_rad.is_some() || p.distance_m.is_some();
-            let camera = match p.camera {
-                CameraName::Side | CameraName::Contact if orbit_keys => {
-                    c.push(&at.key("camera"), "azimuth, elevation and distance are for camera = \"orbit\"");
-                    PictureCamera::Side
+            let camera = match p.camera.parse::<View>() {
+                Err(e) => {
+                    c.push(&at.key("camera"), e);
+                    View::Side
                 }
-                CameraName::Side => PictureCamera::Side,
-                CameraName::Contact => PictureCamera::Contact,
-                CameraName::Orbit => PictureCamera::Orbit {
-                    azimuth_rad: c.finite(&at.key("azimuth_rad"), p.azimuth_rad.unwrap_or(35f64.to_radians())),
-                    elevation_rad: c.finite(&at.key("elevation_rad"), p.elevation_rad.unwrap_or(20f64.to_radians())),
-                    distance_m: p.distance_m.map(|d| c.positive(&at.key("distance_m"), d)),
+                Ok(View::Side | View::Contact) if orbit_keys => {
+                    c.push(&at.key("camera"), "azimuth, elevation and distance are for camera = \"orbit\"");
+                    View::Side
+                }
+                Ok(View::Orbit { azimuth_deg, elevation_deg, distance_m }) => View::Orbit {
+                    azimuth_deg: p.azimuth_rad.map_or(azimuth_deg, |a| c.finite(&at.key("azimuth_rad"), a).to_degrees()),
+                    elevation_deg: p.elevation_rad.map_or(elevation_deg, |e| c.finite(&at.key("elevation_rad"), e).to_degrees()),
+                    distance_m: p.distance_m.map(|d| c.positive(&at.key("distance_m"), d)).or(distance_m),
                 },
+                Ok(view) => view,
             };
             let [width, height] = p.size.unwrap_or([1280, 720]);
             if !(1..=8192).contains(&width) || !(1..=8192).contains(&height) {

@@ -31,8 +31,9 @@ pub struct PictureSection {
     pub name: String,
     #[serde(default)]
     pub at: AtValue,
-    #[serde(default)]
-    pub camera: CameraName,
+    /// As `--camera` takes it: `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]`.
+    #[serde(default = "default_camera")]
+    pub camera: String,
     pub size: Option<[u32; 2]>,
     pub azimuth_rad: Option<f64>,
     pub elevation_rad: Option<f64>,
@@ -53,13 +54,8 @@ impl Default for AtValue {
     }
 }
 
-#[derive(Debug, Default, Deserialize, Clone, Copy, PartialEq, Eq)]
-#[serde(rename_all = "snake_case")]
-pub enum CameraName {
-    #[default]
-    Side,
-    Contact,
-    Orbit,
+fn default_camera() -> String {
+    "side".into()
 }
 
 #[derive(Debug, Default, Deserialize)]

@@ -13,40 +13,13 @@ use super::recent;
 use super::runs::{Base, Run, Status};
 use super::timeline::{SPEEDS, Timeline};
 use crate::frame::Frame;
+use crate::model::View;
 use crate::model::{CylinderLaw, PictureTime, Strikes};
 use crate::render::camera::{Adjust, Camera};
 use crate::render::meshes::Layers;
-use crate::render::{self, PICTURE_FORMAT, Renderer, View};
+use crate::render::{self, PICTURE_FORMAT, Renderer};
 use crate::series::{self, Quantity};
 use crate::style;
-
-/// The camera presets; the orbit keeps its angles.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Preset {
-    Side,
-    Contact,
-    Orbit { azimuth_deg: f64, elevation_deg: f64 },
-}
-
-impl Preset {
-    pub fn view(self) -> View {
-        match self {
-            Preset::Side => View::Side,
-            Preset::Contact => View::Contact,
-            Preset::Orbit { azimuth_deg, elevation_deg } => View::Orbit { azimuth_deg, elevation_deg, distance_m: None },
-        }
-    }
-
-    pub fn of(view: View) -> Self {
-        match view {
-            View::Side => Preset::Side,
-            View::Contact => Preset::Contact,
-            View::Orbit { azimuth_deg, elevation_deg, .. } => Preset::Orbit { azimuth_deg, elevation_deg },
-        }
-    }
-}
-
-const ORBIT: Preset = Preset::Orbit { azimuth_deg: 35.0, elevation_deg: 20.0 };
 
 /// What the viewer was asked to do from the command line besides showing a file.
 pub struct Options {
@@ -156,7 +129,8 @@ pub struct App {
     /// The run shown in the 3D view and on the timeline.
     pub active: usize,
     pub timeline: Timeline,
-    pub preset: Preset,
+    /// The camera (the presets' keys and buttons, and the mouse's orbit, set it).
+    pub preset: View,
     pub adjust: Adjust,
     pub layers: Layers,
     pub edits: Option<Edits>,
@@ -183,7 +157,7 @@ pub struct App {
 
 impl App {
     pub fn new(options: Options, script: Option<Script>) -> Self {
-        let preset = Preset::of(options.view);
+        let preset = options.view;
         let recent = recent::load(options.recent_file.as_deref());
         Self {
             runs: Vec::new(),
@@ -381,15 +355,15 @@ impl App {
         });
         let pressed = |k: Key| ctx.input(|i| i.key_pressed(k) && !i.modifiers.command);
         if pressed(Key::Num1) {
-            self.preset = Preset::Side;
+            self.preset = View::Side;
             self.adjust = Adjust::default();
         }
         if pressed(Key::Num2) {
-            self.preset = ORBIT;
+            self.preset = View::ORBIT;
             self.adjust = Adjust::default();
         }
         if pressed(Key::Num3) {
-            self.preset = Preset::Contact;
+            self.preset = View::Contact;
             self.adjust = Adjust::default();
         }
         if pressed(Key::R) {
@@ -468,7 +442,7 @@ impl App {
             }
             ui.separator();
             ui.label("camera:");
-            for (name, preset, key) in [("side", Preset::Side, "1"), ("orbit", ORBIT, "2"), ("contact", Preset::Contact, "3")] {
+            for (name, preset, key) in [("side", View::Side, "1"), ("orbit", View::ORBIT, "2"), ("contact", View::Contact, "3")] {
                 let on = std::mem::discriminant(&self.preset) == std::mem::discriminant(&preset);
                 if ui.selectable_label(on, name).on_hover_text(format!("key {key}")).clicked() {
                     self.preset = preset;
@@ -767,12 +741,12 @@ impl App {
             Some(Ok(Some(f))) => f,
         };
         self.mouse(&response, &frame, (w, h));
-        let camera = Camera::adjusted(self.preset.view(), &frame, w, h, self.adjust);
+        let camera = Camera::adjusted(self.preset, &frame, w, h, self.adjust);
         let key = DrawKey {
             run: self.active,
             cursor: self.timeline.cursor,
             states: self.runs[self.active].states.len().min(self.timeline.cursor + 1),
-            view: self.preset.view(),
+            view: self.preset,
             adjust: self.adjust,
             layers: self.layers,
         };
@@ -822,12 +796,12 @@ impl App {
         }
         let panning = response.dragged_by(egui::PointerButton::Secondary) || response.dragged_by(egui::PointerButton::Middle) || shift;
         if panning {
-            let camera = Camera::adjusted(self.preset.view(), frame, w, h, self.adjust);
+            let camera = Camera::adjusted(self.preset, frame, w, h, self.adjust);
             // Metres per pixel at the point looked at.
             let m = (camera.max[0] - camera.min[0]).max(camera.max[1] - camera.min[1]) / w.max(h) as f64 / self.adjust.zoom;
             let (dx, dy) = (-(d.x as f64) * m, d.y as f64 * m);
             match self.preset {
-                Preset::Orbit { azimuth_deg, elevation_deg } => {
+                View::Orbit { azimuth_deg, elevation_deg, .. } => {
                     let (az, el) = (azimuth_deg.to_radians(), elevation_deg.to_radians());
                     let right = [az.cos(), 0.0, -az.sin()];
                     let up = [-el.sin() * az.sin(), el.cos(), -el.sin() * az.cos()];
@@ -841,11 +815,12 @@ impl App {
                 }
             }
         } else if response.dragged_by(egui::PointerButton::Primary) {
-            let (az, el) = match self.preset {
-                Preset::Orbit { azimuth_deg, elevation_deg } => (azimuth_deg, elevation_deg),
-                _ => (0.0, 0.0),
+            let (az, el, distance_m) = match self.preset {
+                View::Orbit { azimuth_deg, elevation_deg, distance_m } => (azimuth_deg, elevation_deg, distance_m),
+                _ => (0.0, 0.0, None),
             };
-            self.preset = Preset::Orbit { azimuth_deg: az - 0.4 * d.x as f64, elevation_deg: (el + 0.4 * d.y as f64).clamp(-89.0, 89.0) };
+            self.preset =
+                View::Orbit { azimuth_deg: az - 0.4 * d.x as f64, elevation_deg: (el + 0.4 * d.y as f64).clamp(-89.0, 89.0), distance_m };
         }
     }
 

@@ -13,7 +13,7 @@ use std::path::PathBuf;
 use anyhow::{Context, anyhow, bail};
 
 use crate::model::PictureTime;
-use crate::render::View;
+use crate::model::View;
 
 /// What `koparka view` was asked for.
 pub struct ViewArgs {
