@@ -243,8 +243,22 @@ pub struct Link {
     pub com_m: f64,
     /// Angle of the centre of mass from the link line, counter-clockwise.
     pub com_angle_rad: f64,
-    /// `None`: a free hinge (nothing drives or holds it).
+    /// `None`: a free hinge (nothing drives or holds it), unless a torsion spring does.
     pub cylinder: Option<Cylinder>,
+    /// The joint's second kind of actuator (MODEL.md §8, the second paper's).
+    pub torsion_spring: Option<TorsionSpring>,
+}
+
+/// A torsion spring and damper on a joint, holding its deflection `φ = q − a(t)`:
+/// torque `−k φ − c φ̇`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum TorsionSpring {
+    /// Constant `k` (N·m/rad) and `c` (N·m·s/rad), in place of a cylinder.
+    Constant { stiffness_n_m_per_rad: f64, damping_n_m_s_per_rad: f64 },
+    /// The link's cylinder replaced by its equivalent spring at the working angle,
+    /// `k = K L'(a)²`, `c = C L'(a)²` (MODEL.md §8): the cylinder's first Taylor term, so its
+    /// linearized law; the cylinder's geometry stays, for `L'(a)` and the pictures.
+    FromCylinder,
 }
 
 impl Link {

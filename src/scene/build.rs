@@ -246,6 +246,35 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
                     damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), cy.damping_n_s_per_m),
                 }
             });
+            let torsion_spring = l.torsion_spring.as_ref().and_then(|t| {
+                let at = at.key("torsion_spring");
+                if t.from_cylinder {
+                    if l.cylinder.is_none() {
+                        c.push(
+                            &at.key("from_cylinder"),
+                            "from_cylinder replaces the link's cylinder by its equivalent spring: add [machine.links.cylinder]",
+                        );
+                    }
+                    if t.stiffness_n_m_per_rad.is_some() || t.damping_n_m_s_per_rad.is_some() {
+                        c.push(&at, "give from_cylinder = true or stiffness and damping, not both");
+                    }
+                    return Some(TorsionSpring::FromCylinder);
+                }
+                if l.cylinder.is_some() {
+                    c.push(
+                        &at,
+                        "a joint is held by its cylinder or by a torsion spring, not both: remove one, or write from_cylinder = true",
+                    );
+                }
+                let Some(k) = t.stiffness_n_m_per_rad else {
+                    c.push(&at, "a torsion spring needs stiffness_n_m_per_rad (or from_cylinder = true)");
+                    return None;
+                };
+                Some(TorsionSpring::Constant {
+                    stiffness_n_m_per_rad: c.positive(&at.key("stiffness_n_m_per_rad"), k),
+                    damping_n_m_s_per_rad: c.non_negative(&at.key("damping_n_m_s_per_rad"), t.damping_n_m_s_per_rad.unwrap_or(0.0)),
+                })
+            });
             Link {
                 name: l.name.clone(),
                 length_m: c.positive(&at.key("length_m"), l.length_m),
@@ -254,6 +283,7 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
                 com_m: c.non_negative(&at.key("com_m"), l.com_m),
                 com_angle_rad: c.finite(&at.key("com_angle_rad"), l.com_angle_rad),
                 cylinder,
+                torsion_spring,
             }
         })
         .collect();
@@ -292,11 +322,11 @@ fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> V
             c.push(&at, format!("there is no link `{joint}`; the links are {}", names.join(", ")));
             continue;
         };
-        if machine.links[i].cylinder.is_none() {
+        if machine.links[i].cylinder.is_none() && machine.links[i].torsion_spring.is_none() {
             c.push(
                 &at,
                 format!(
-                    "link `{joint}` has no cylinder, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"
+                    "link `{joint}` has no cylinder or torsion spring, so a drive on it would do nothing: add [machine.links.cylinder] or remove the drive"
                 ),
             );
         }

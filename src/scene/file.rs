@@ -114,6 +114,16 @@ pub struct LinkSection {
     #[serde(default)]
     pub com_angle_rad: f64,
     pub cylinder: Option<CylinderSection>,
+    pub torsion_spring: Option<TorsionSpringSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TorsionSpringSection {
+    pub stiffness_n_m_per_rad: Option<f64>,
+    pub damping_n_m_s_per_rad: Option<f64>,
+    #[serde(default)]
+    pub from_cylinder: bool,
 }
 
 #[derive(Debug, Deserialize)]

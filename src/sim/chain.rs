@@ -208,6 +208,7 @@ mod tests {
                 stiffness_n_per_m: 1e7,
                 damping_n_s_per_m: 1e4,
             }),
+            torsion_spring: None,
         };
         let links = vec![
             link("boom", 5.6, 4200.0, 5600.0, 2.96, 0.242),

@@ -6,7 +6,7 @@ use super::factor::Factor;
 use super::mechanism::Mechanism;
 use super::{Vector, dot3};
 use crate::collision::{EdgeContact, EdgePlace};
-use crate::model::{CylinderLaw, DriveProfile, Machine};
+use crate::model::{CylinderLaw, DriveProfile, Machine, TorsionSpring};
 
 /// At most this many contacts hold at once: two normals span every constraint an edge held at
 /// one point of its axis has in the plane of motion.
@@ -145,16 +145,45 @@ pub struct DriveState<const N: usize> {
     pub rest: [Length; N],
 }
 
-/// Each link's cylinder across its own joint, placed from the tree (`None` for a free hinge).
-pub fn cylinder_geoms<const N: usize>(machine: &Machine) -> [Option<CylinderGeom>; N] {
+/// What holds a joint at its working angle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Actuator {
+    /// A cylinder across the joint, by the law given (the scene's, or linearized for a cylinder
+    /// replaced by its equivalent torsion spring).
+    Cylinder { geom: CylinderGeom, law: CylinderLaw },
+    /// A torsion spring and damper on the deflection `φ = q − a`.
+    Torsion { stiffness: f64, damping: f64 },
+}
+
+impl Actuator {
+    pub fn cylinder(&self) -> Option<&CylinderGeom> {
+        match self {
+            Actuator::Cylinder { geom, .. } => Some(geom),
+            Actuator::Torsion { .. } => None,
+        }
+    }
+}
+
+/// Each link's actuator across its own joint, placed from the tree (`None` for a free hinge).
+pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {
     let bodies = machine.tree.bodies();
     std::array::from_fn(|i| {
         let (link, body) = (machine.links.get(i)?, bodies.get(i)?);
         let t = body.placement.translation.vector;
         let axis = body.axis.into_inner();
-        link.cylinder
+        let geom = link
+            .cylinder
             .as_ref()
-            .map(|c| CylinderGeom::new(c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z]))
+            .map(|c| CylinderGeom::new(c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z]));
+        match (link.torsion_spring, geom) {
+            (Some(TorsionSpring::Constant { stiffness_n_m_per_rad, damping_n_m_s_per_rad }), _) => {
+                Some(Actuator::Torsion { stiffness: stiffness_n_m_per_rad, damping: damping_n_m_s_per_rad })
+            }
+            // `K L'(a)² φ`, `C L'(a)² φ̇`: exactly the linearized cylinder's torque (MODEL.md §4, §8).
+            (Some(TorsionSpring::FromCylinder), Some(geom)) => Some(Actuator::Cylinder { geom, law: CylinderLaw::Linearized }),
+            (_, Some(geom)) => Some(Actuator::Cylinder { geom, law: machine.cylinder_law }),
+            (_, None) => None,
+        }
     })
 }
 
@@ -162,8 +191,7 @@ pub fn cylinder_geoms<const N: usize>(machine: &Machine) -> [Option<CylinderGeom
 #[derive(Clone, Debug)]
 pub struct System<const N: usize, M> {
     pub mech: M,
-    pub cylinders: [Option<CylinderGeom>; N],
-    pub law: CylinderLaw,
+    pub actuators: [Option<Actuator>; N],
     pub drive: Vec<DriveProfile>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
@@ -187,23 +215,40 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N] };
         for i in 0..N {
             d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
-            if let Some(c) = &self.cylinders[i] {
+            if let Some(c) = self.actuators[i].as_ref().and_then(Actuator::cylinder) {
                 d.rest[i] = c.length_trig(d.sc[i].0, d.sc[i].1);
             }
         }
         d
     }
 
-    /// Every cylinder's state at configuration `k` (rates `qd`) with the drive at `drive`; a free hinge gives all zero.
+    /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive`; a free
+    /// hinge gives all zero, a torsion spring its torque, energy and powers (no length or force).
     #[inline]
     pub fn cylinder_states(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
         // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
         let mut out = [CylinderState::default(); N];
         for i in 0..N {
-            if let Some(c) = &self.cylinders[i] {
-                let (s, co) = self.mech.joint_sin_cos(k, i);
-                let now = c.length_trig(s, co);
-                out[i] = c.state(self.law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
+            match &self.actuators[i] {
+                Some(Actuator::Cylinder { geom, law }) => {
+                    let (s, co) = self.mech.joint_sin_cos(k, i);
+                    let now = geom.length_trig(s, co);
+                    out[i] = geom.state(*law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
+                }
+                Some(Actuator::Torsion { stiffness, damping }) => {
+                    let (stiffness, damping) = (*stiffness, *damping);
+                    let (phi, phidot) = (q[i] - drive.a[i], qd[i] - drive.ad[i]);
+                    let torque = -stiffness * phi - damping * phidot;
+                    out[i] = CylinderState {
+                        torque_n_m: torque,
+                        spring_energy_j: 0.5 * stiffness * phi * phi,
+                        damper_power_w: damping * phidot * phidot,
+                        // The spring's rest angle moves with the drive: what it pushes through ȧ.
+                        drive_power_w: torque * drive.ad[i],
+                        ..Default::default()
+                    };
+                }
+                None => {}
             }
         }
         out
@@ -235,7 +280,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
-            if self.cylinders[i].is_some() && !(c.length_m > 1e-9) {
+            if matches!(self.actuators[i], Some(Actuator::Cylinder { .. })) && !(c.length_m > 1e-9) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
             force[i] += c.torque_n_m;

@@ -53,7 +53,7 @@ pub enum SimError {
     )]
     Chattering { t_s: f64 },
     #[error(
-        "link `{link}` has no cylinder, so nothing holds it against gravity and a static start is impossible; set simulation.start = \"rigid\""
+        "link `{link}` has no cylinder or torsion spring, so nothing holds it against gravity and a static start is impossible; set simulation.start = \"rigid\""
     )]
     FreeJointStatic { link: String },
     #[error(
@@ -155,8 +155,7 @@ fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<
     let mech = M::from_model(model).ok_or(SimError::LinkCount(model.n_links()))?;
     Ok(System {
         mech,
-        cylinders: dynamics::cylinder_geoms::<N>(&model.machine),
-        law: model.machine.cylinder_law,
+        actuators: dynamics::actuators::<N>(&model.machine),
         drive: model.drive.clone(),
         // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
         hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
@@ -204,7 +203,7 @@ pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, Si
         return Err(SimError::JointCount { expected: model.n_links(), got: q.len() });
     }
     fn go<const N: usize>(model: &Model, q: &[f64]) -> Vec<Option<f64>> {
-        dynamics::cylinder_geoms::<N>(&model.machine).iter().zip(q).map(|(c, &qi)| c.map(|c| c.length(qi).l)).collect()
+        dynamics::actuators::<N>(&model.machine).iter().zip(q).map(|(a, &qi)| Some(a.as_ref()?.cylinder()?.length(qi).l)).collect()
     }
     Ok(match q.len() {
         1 => go::<1>(model, q),

@@ -28,7 +28,7 @@ pub enum BalanceError {
 /// Solves `Q_cyl(q; a) = g(q)` by Newton's method with a central-difference stiffness, starting
 /// at `q = a`; `scale_n_m` is the size of the torques in play (gravity's on the whole machine).
 pub fn balance<const N: usize, M: Mechanism<N>>(system: &System<N, M>, a: &Vector<N>, scale_n_m: f64) -> Result<Vector<N>, BalanceError> {
-    if let Some(i) = system.cylinders.iter().position(Option::is_none) {
+    if let Some(i) = system.actuators.iter().position(Option::is_none) {
         return Err(BalanceError::FreeJoint(i));
     }
     let scale = scale_n_m.max(1.0);
