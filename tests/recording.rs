@@ -283,3 +283,31 @@ fn the_committed_example_replays_and_matches_a_fresh_run() {
         }
     }
 }
+
+#[test]
+fn a_recording_made_before_the_kinematic_tree_opens_and_replays() {
+    // The committed example as the planar program wrote it (K as x, y; a hand-written schema):
+    // it opens, its scene rebuilds, and every frame the tree draws puts the edge where it was recorded.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/pre-tree_case_a.mcap");
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.complete);
+    assert!(rec.states.iter().all(|s| s.edge_m.len() == 2), "the old layout");
+    let model = rec.model().unwrap();
+    let frames: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap();
+    assert_eq!(frames.len(), rec.states.len());
+    assert!(frames.len() > 400);
+    for (f, s) in frames.iter().zip(&rec.states) {
+        assert_eq!(s.edge(), Some([s.edge_m[0], s.edge_m[1], 0.0]));
+        for k in 0..2 {
+            assert!((f.edge.middle_m[k] - s.edge_m[k]).abs() < 1e-12);
+        }
+    }
+    assert_eq!(rec.impacts().len(), 1);
+    // The CSV leaves its z empty rather than inventing one.
+    let mut csv = Vec::new();
+    record::export::csv(&rec, &mut csv).unwrap();
+    let text = String::from_utf8(csv).unwrap();
+    let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
+    let z = header.iter().position(|h| *h == "edge_z_m").unwrap();
+    assert!(text.lines().skip(1).all(|l| l.split(',').nth(z) == Some("")));
+}
