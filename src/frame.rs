@@ -92,30 +92,6 @@ pub fn thin_trail(points: &[[f64; 3]]) -> Vec<[f64; 3]> {
     out
 }
 
-/// Each cylinder's attachments in the world (parent end, child end), from the bodies' poses
-/// (as the tree's forward kinematics gives them); `None` for a free hinge.
-pub fn cylinder_ends(model: &Model, poses: &[Isometry3<f64>]) -> Vec<Option<([f64; 3], [f64; 3])>> {
-    let world = |pose: &Isometry3<f64>, p: [f64; 3]| {
-        let w = pose * Point3::from(p);
-        [w.x, w.y, w.z]
-    };
-    let bodies = model.machine.tree.bodies();
-    model
-        .machine
-        .links
-        .iter()
-        .enumerate()
-        .map(|(i, l)| {
-            let (pose, c) = (poses.get(i)?, l.cylinder?);
-            let parent = match bodies.get(i)?.parent {
-                Some(p) => *poses.get(p)?,
-                None => Isometry3::identity(),
-            };
-            Some((world(&parent, c.parent_point_m), world(pose, c.child_point_m)))
-        })
-        .collect()
-}
-
 /// The impact that `s` directly follows, if it is a post-impact state.
 pub fn impact_of<'a>(s: &StateRecord, impacts: &'a [ImpactEvent]) -> Option<&'a ImpactEvent> {
     impacts.iter().find(|e| e.t_s == s.t_s)
@@ -236,7 +212,8 @@ impl Frame {
         let poses = machine.tree.poses(&s.q_rad).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: s.q_rad.len() })?;
         let frames: Vec<LinkFrame> =
             machine.links.iter().zip(&poses).map(|(l, &pose)| LinkFrame { name: l.name.clone(), pose, length_m: l.length_m }).collect();
-        let cylinders = cylinder_ends(model, &poses)
+        let cylinders = machine
+            .cylinder_ends(&poses)
             .into_iter()
             .enumerate()
             .map(|(i, ends)| {

@@ -226,6 +226,33 @@ impl Machine {
         Isometry3::translation(self.links.last().map_or(0.0, |l| l.length_m), 0.0, 0.0)
     }
 
+    /// Each link's cylinder's ends in the world (on its parent body, on the link) for body poses
+    /// `poses` (from [`Tree::poses`]); `None` for a link without one.
+    pub fn cylinder_ends(&self, poses: &[Isometry3<f64>]) -> Vec<Option<([f64; 3], [f64; 3])>> {
+        let world = |pose: &Isometry3<f64>, p: [f64; 3]| {
+            let w = pose * nalgebra::Point3::from(p);
+            [w.x, w.y, w.z]
+        };
+        self.links
+            .iter()
+            .enumerate()
+            .map(|(i, l)| {
+                let (pose, c) = (poses.get(i)?, l.cylinder?);
+                let parent = match c.parent_body {
+                    Some(p) => *poses.get(p)?,
+                    None => Isometry3::identity(),
+                };
+                Some((world(&parent, c.parent_point_m), world(pose, c.child_point_m)))
+            })
+            .collect()
+    }
+
+    /// Whether link `i`'s cylinder spans more than its own joint.
+    pub fn cylinder_spans(&self, i: usize) -> bool {
+        let parent = self.tree.bodies().get(i).and_then(|b| b.parent);
+        self.links.get(i).and_then(|l| l.cylinder).is_some_and(|c| c.parent_body != parent)
+    }
+
     /// The cutting edge's frame in the world for body poses `poses` (from [`Tree::poses`]).
     pub fn edge_pose(&self, poses: &[Isometry3<f64>]) -> Isometry3<f64> {
         poses.get(self.edge_body()).map_or_else(Isometry3::identity, |p| p * self.edge_in_body())
@@ -282,10 +309,13 @@ impl Link {
     }
 }
 
-/// A Kelvin–Voigt cylinder between the parent body and this link (MODEL.md §4).
+/// A Kelvin–Voigt cylinder between a body and this link (MODEL.md §4): its link's parent, or
+/// any body nearer the root, so that it spans several joints.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cylinder {
-    /// Attachment on the parent, in the parent's frame (the world for the first link).
+    /// The body its first end is on: a link's index, `None` for the world (the chassis).
+    pub parent_body: Option<usize>,
+    /// Attachment on that body, in its frame.
     pub parent_point_m: [f64; 3],
     /// Attachment on this link, in this link's frame (origin at its proximal joint, x along the link).
     pub child_point_m: [f64; 3],

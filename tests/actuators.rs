@@ -127,3 +127,64 @@ fn a_torsion_spring_is_checked_like_any_other_key() {
     let err = inline(&with_torsion_springs(&free_boom(), &springs)).unwrap_err().to_string();
     assert!(err.contains("machine.links[0].torsion_spring.stiffness_n_m_per_rad") && err.contains("greater than 0"), "{err}");
 }
+
+/// Case a with the bucket's cylinder taken from the boom instead of the arm, its first end where
+/// the arm's attachment is at the impact working angles: it spans the arm and bucket joints.
+fn bucket_cylinder_on_the_boom(sets: &[&str]) -> koparka::model::Model {
+    let case_a = load("krajewski2012_case_a.toml", &[]);
+    let q2 = case_a.impact_pose.as_ref().unwrap().a_rad[1];
+    let (l1, g) = (case_a.machine.links[0].length_m, case_a.machine.links[2].cylinder.unwrap().parent_point_m);
+    let (s, c) = q2.sin_cos();
+    let on_boom = [l1 + c * g[0] - s * g[1], s * g[0] + c * g[1]];
+    let text = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml")).unwrap().replace(
+        "parent_point_m = [0.248651573072, 0.625932016914]",
+        &format!("parent_body = \"boom\"\nparent_point_m = [{:?}, {:?}]", on_boom[0], on_boom[1]),
+    );
+    koparka::scene::from_source(&koparka::scene::Source::file(&text, &scenes_dir().join("inline-test.toml")), &overrides(sets)).unwrap()
+}
+
+#[test]
+fn a_cylinder_across_several_joints_loads_each_and_keeps_the_ledger() {
+    let model = bucket_cylinder_on_the_boom(&[]);
+    assert!(model.machine.cylinder_spans(2) && !model.machine.cylinder_spans(1));
+    let (out, samples) = run_samples(&model);
+    assert_eq!(out.impacts.len(), 1);
+    assert!(out.relative_ledger_error() < 1e-9, "ledger error {:e}", out.relative_ledger_error());
+    // Its length is the distance between its ends where the tree puts them.
+    let s = &samples[samples.len() / 2];
+    let lengths = koparka::sim::cylinder_lengths(&model, &s.q[..3]).unwrap();
+    assert!((s.cylinders[2].length_m - lengths[2].unwrap()).abs() < 1e-12);
+    // It differs from case a (the arm's joint now carries the bucket cylinder too), and the two
+    // cores agree on it.
+    let plain = run(&load("krajewski2012_case_a.toml", &[]));
+    assert!((out.impacts[0].qd_after[1] - plain.impacts[0].qd_after[1]).abs() > 1e-6);
+    let tree = run(&bucket_cylinder_on_the_boom(&["simulation.dynamics=tree"]));
+    let (a, b) = (&out.impacts[0], &tree.impacts[0]);
+    assert!((a.t_s - b.t_s).abs() < 1e-12 && (a.impulse_n_s - b.impulse_n_s).abs() < 1e-9 * a.impulse_n_s);
+    for i in 0..3 {
+        assert!((out.phidot_max[i] - tree.phidot_max[i]).abs() < 1e-9 * (1.0 + out.phidot_max[i].abs()));
+    }
+}
+
+#[test]
+fn undamped_cylinders_across_several_joints_conserve_energy() {
+    // No drive, no damping anywhere, the boom set swinging: only gravity, the springs and motion.
+    let text =
+        free_boom().replace("parent_point_m = [0.248651573072, 0.625932016914]", "parent_body = \"chassis\"\nparent_point_m = [3.1, -3.0]");
+    let text =
+        text.lines().map(|l| if l.starts_with("damping_n_s_per_m") { "damping_n_s_per_m = 0" } else { l }).collect::<Vec<_>>().join("\n");
+    let model = inline(&text).unwrap();
+    assert!(model.machine.cylinder_spans(2));
+    let (out, samples) = run_samples(&model);
+    assert!(samples.iter().any(|s| s.ledger.kinetic_j > 10.0));
+    assert!(out.relative_ledger_error() < 1e-10, "ledger error {:e}", out.relative_ledger_error());
+}
+
+#[test]
+fn a_cylinder_end_on_a_body_that_is_not_nearer_the_chassis_is_refused() {
+    let text = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml"))
+        .unwrap()
+        .replace("parent_point_m = [0.248651573072, 0.625932016914]", "parent_body = \"bucket\"\nparent_point_m = [0.2, 0.6]");
+    let err = inline(&text).unwrap_err().to_string();
+    assert!(err.contains("machine.links[2].cylinder.parent_body") && err.contains("chassis"), "{err}");
+}

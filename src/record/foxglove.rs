@@ -155,7 +155,7 @@ pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
     e.frame_locked = false;
     let poses = model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
     let point = |p: [f64; 3]| Point3 { x: p[0], y: p[1], z: p[2] };
-    for (i, ends) in crate::frame::cylinder_ends(model, &poses).into_iter().enumerate() {
+    for (i, ends) in model.machine.cylinder_ends(&poses).into_iter().enumerate() {
         let Some((a, b)) = ends else { continue };
         let c = style::diverging(s.cylinders[i].delta_m / style::EXTENSION_SCALE_M);
         e.lines.push(LinePrimitive {

@@ -239,15 +239,47 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
             }
             let cylinder = l.cylinder.as_ref().map(|cy| {
                 let at = at.key("cylinder");
+                let parent_body = match cy.parent_body.as_deref() {
+                    None => i.checked_sub(1),
+                    Some("chassis") => None,
+                    Some(name) => match m.links[..i].iter().position(|p| p.name == name) {
+                        Some(p) => Some(p),
+                        None => {
+                            let earlier: Vec<&str> = m.links[..i].iter().map(|p| p.name.as_str()).collect();
+                            c.push(
+                                &at.key("parent_body"),
+                                format!(
+                                    "`{name}`: a cylinder's first end is on a body nearer the chassis: `chassis` or one of [{}]",
+                                    earlier.join(", ")
+                                ),
+                            );
+                            i.checked_sub(1)
+                        }
+                    },
+                };
+                if parent_body != i.checked_sub(1) && m.cylinder_law == CylinderLaw::Linearized {
+                    c.push(
+                        &at.key("parent_body"),
+                        "a cylinder across several joints follows the exact law only: set machine.cylinder_law = \"exact\"",
+                    );
+                }
                 Cylinder {
+                    parent_body,
                     parent_point_m: c.point(&at.key("parent_point_m"), &cy.parent_point_m),
                     child_point_m: c.point(&at.key("child_point_m"), &cy.child_point_m),
                     stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), cy.stiffness_n_per_m),
                     damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), cy.damping_n_s_per_m),
                 }
             });
+            let spans = cylinder.is_some_and(|cy| cy.parent_body != i.checked_sub(1));
             let torsion_spring = l.torsion_spring.as_ref().and_then(|t| {
                 let at = at.key("torsion_spring");
+                if t.from_cylinder && spans {
+                    c.push(
+                        &at.key("from_cylinder"),
+                        "a cylinder across several joints has no one equivalent torsion spring: attach it to the link's parent",
+                    );
+                }
                 if t.from_cylinder {
                     if l.cylinder.is_none() {
                         c.push(

@@ -129,6 +129,8 @@ pub struct TorsionSpringSection {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CylinderSection {
+    /// The body the first end is on: an earlier link's name, or `chassis`; default the link's parent.
+    pub parent_body: Option<String>,
     /// `[x, y]` (read as `z = 0`) or `[x, y, z]`.
     pub parent_point_m: Vec<f64>,
     pub child_point_m: Vec<f64>,

@@ -203,6 +203,7 @@ mod tests {
             com_m: c,
             com_angle_rad: e,
             cylinder: Some(Cylinder {
+                parent_body: None,
                 parent_point_m: [0.5, -0.8, 0.0],
                 child_point_m: [1.0, 0.2, 0.0],
                 stiffness_n_per_m: 1e7,

@@ -132,7 +132,7 @@ mod tests {
     }
 
     fn cylinder(a: [f64; 3], b: [f64; 3]) -> Cylinder {
-        Cylinder { parent_point_m: a, child_point_m: b, stiffness_n_per_m: 3.0e7, damping_n_s_per_m: 1.5e5 }
+        Cylinder { parent_body: None, parent_point_m: a, child_point_m: b, stiffness_n_per_m: 3.0e7, damping_n_s_per_m: 1.5e5 }
     }
 
     fn geom() -> CylinderGeom {

@@ -153,13 +153,47 @@ pub enum Actuator {
     Cylinder { geom: CylinderGeom, law: CylinderLaw },
     /// A torsion spring and damper on the deflection `φ = q − a`.
     Torsion { stiffness: f64, damping: f64 },
+    /// A cylinder from a body nearer the root than the link's parent (the world for `None`) to
+    /// the link, across several joints: its length from its ends' world positions, the exact law.
+    Spanning(Span),
+}
+
+/// A cylinder across several joints: `L(q) = |p_b(q) − p_a(q)|`, rest length `L(a)` with every
+/// joint at its working angle (only the joints between its ends move it), `∂L/∂q_j = u·(J_b − J_a)_j`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Span {
+    pub parent_body: Option<usize>,
+    pub parent_point: [f64; 3],
+    pub child_body: usize,
+    pub child_point: [f64; 3],
+    pub stiffness: f64,
+    pub damping: f64,
+}
+
+impl Span {
+    /// Length and its gradient over the coordinates at configuration `k`.
+    fn length<const N: usize, M: Mechanism<N>>(&self, mech: &M, k: &M::Kin) -> (f64, Vector<N>) {
+        let b = mech.body_point(k, self.child_body, self.child_point);
+        let (a, ja) = match self.parent_body {
+            Some(p) => {
+                let a = mech.body_point(k, p, self.parent_point);
+                (a, mech.body_jacobian(k, p, a))
+            }
+            None => (self.parent_point, [[0.0; 3]; N]),
+        };
+        let jb = mech.body_jacobian(k, self.child_body, b);
+        let r = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
+        let l = dot3(r, r).sqrt();
+        let u = r.map(|x| x / l);
+        (l, Vector::<N>::from_fn(|j, _| dot3(u, [jb[j][0] - ja[j][0], jb[j][1] - ja[j][1], jb[j][2] - ja[j][2]])))
+    }
 }
 
 impl Actuator {
     pub fn cylinder(&self) -> Option<&CylinderGeom> {
         match self {
             Actuator::Cylinder { geom, .. } => Some(geom),
-            Actuator::Torsion { .. } => None,
+            Actuator::Torsion { .. } | Actuator::Spanning(_) => None,
         }
     }
 }
@@ -175,6 +209,16 @@ pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {
             .cylinder
             .as_ref()
             .map(|c| CylinderGeom::new(c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z]));
+        if let (true, Some(c)) = (machine.cylinder_spans(i), link.cylinder) {
+            return Some(Actuator::Spanning(Span {
+                parent_body: c.parent_body,
+                parent_point: c.parent_point_m,
+                child_body: i,
+                child_point: c.child_point_m,
+                stiffness: c.stiffness_n_per_m,
+                damping: c.damping_n_s_per_m,
+            }));
+        }
         match (link.torsion_spring, geom) {
             (Some(TorsionSpring::Constant { stiffness_n_m_per_rad, damping_n_m_s_per_rad }), _) => {
                 Some(Actuator::Torsion { stiffness: stiffness_n_m_per_rad, damping: damping_n_m_s_per_rad })
@@ -222,18 +266,23 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         d
     }
 
-    /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive`; a free
-    /// hinge gives all zero, a torsion spring its torque, energy and powers (no length or force).
+    /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive`, and
+    /// the generalized force they put on the joints together; a free hinge gives all zero, a
+    /// torsion spring its torque, energy and powers (no length or force).
     #[inline]
-    pub fn cylinder_states(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> [CylinderState; N] {
+    pub fn actuator_forces(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> ([CylinderState; N], Vector<N>) {
         // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
         let mut out = [CylinderState::default(); N];
+        let mut force = Vector::<N>::zeros();
+        // Kinematics at the working angles, only for cylinders across several joints.
+        let mut rest: Option<M::Kin> = None;
         for i in 0..N {
             match &self.actuators[i] {
                 Some(Actuator::Cylinder { geom, law }) => {
                     let (s, co) = self.mech.joint_sin_cos(k, i);
                     let now = geom.length_trig(s, co);
                     out[i] = geom.state(*law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
+                    force[i] += out[i].torque_n_m;
                 }
                 Some(Actuator::Torsion { stiffness, damping }) => {
                     let (stiffness, damping) = (*stiffness, *damping);
@@ -247,11 +296,31 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
                         drive_power_w: torque * drive.ad[i],
                         ..Default::default()
                     };
+                    force[i] += torque;
+                }
+                Some(Actuator::Spanning(span)) => {
+                    let (l, g) = span.length(&self.mech, k);
+                    let rest = rest.get_or_insert_with(|| self.mech.kinematics(&drive.a));
+                    let (l0, g0) = span.length(&self.mech, rest);
+                    let (delta, rest_rate) = (l - l0, g0.dot(&drive.ad));
+                    let delta_rate = g.dot(qd) - rest_rate;
+                    let f = span.stiffness * delta + span.damping * delta_rate;
+                    force -= g * f;
+                    out[i] = CylinderState {
+                        length_m: l,
+                        delta_m: delta,
+                        delta_rate_m_per_s: delta_rate,
+                        force_n: f,
+                        torque_n_m: -f * g[i],
+                        spring_energy_j: 0.5 * span.stiffness * delta * delta,
+                        damper_power_w: span.damping * delta_rate * delta_rate,
+                        drive_power_w: -f * rest_rate,
+                    };
                 }
                 None => {}
             }
         }
-        out
+        (out, force)
     }
 
     /// The full right-hand side, with the forces, kinematics and energies an observer reads.
@@ -275,15 +344,14 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
         let mech = &self.mech;
         let kin = mech.kinematics_near(&y.q, near);
-        let cylinders = self.cylinder_states(&kin, &y.q, &y.qd, drive);
-        let mut force = -mech.bias(&kin, &y.qd);
+        let (cylinders, actuated) = self.actuator_forces(&kin, &y.q, &y.qd, drive);
+        let force = actuated - mech.bias(&kin, &y.qd);
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
-            if matches!(self.actuators[i], Some(Actuator::Cylinder { .. })) && !(c.length_m > 1e-9) {
+            if matches!(self.actuators[i], Some(Actuator::Cylinder { .. } | Actuator::Spanning(_))) && !(c.length_m > 1e-9) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
-            force[i] += c.torque_n_m;
             damper += c.damper_power_w;
             drive_power += c.drive_power_w;
         }

@@ -31,6 +31,10 @@ pub trait Mechanism<const N: usize> {
     fn edge_bias_accel(&self, k: &Self::Kin, qd: &Vector<N>, p: [f64; 3]) -> [f64; 3];
     /// Gravity potential, zero at the world origin's height.
     fn gravity_energy(&self, k: &Self::Kin) -> f64;
+    /// A point given in `body`'s frame, in the world.
+    fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3];
+    /// Velocity Jacobian of the point of `body` at `p` (world).
+    fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N];
 }
 
 impl<const N: usize> Mechanism<N> for Chain<N> {
@@ -73,6 +77,14 @@ impl<const N: usize> Mechanism<N> for Chain<N> {
     #[inline]
     fn gravity_energy(&self, k: &Self::Kin) -> f64 {
         Chain::gravity_energy(self, k)
+    }
+    fn body_point(&self, k: &Self::Kin, body: usize, [x, y, z]: [f64; 3]) -> [f64; 3] {
+        let ([ox, oy], (s, c)) = (k.joint[body], k.sc[body]);
+        [ox + c * x - s * y, oy + s * x + c * y, z]
+    }
+    /// Hinges about `z` at each joint up to the body's own: `ẑ × (p − J_j)`.
+    fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N] {
+        std::array::from_fn(|j| if j <= body { [-(p[1] - k.joint[j][1]), p[0] - k.joint[j][0], 0.0] } else { [0.0; 3] })
     }
 }
 
@@ -124,5 +136,12 @@ impl<const N: usize> Mechanism<N> for General<N> {
     }
     fn gravity_energy(&self, k: &Self::Kin) -> f64 {
         self.dynamics.gravity_energy(&k.tree)
+    }
+    fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3] {
+        let p = k.tree.pose[body] * nalgebra::Point3::from(local);
+        [p.x, p.y, p.z]
+    }
+    fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N] {
+        self.dynamics.point_jacobian(&k.tree, body, &p.into()).map(|c| [c.x, c.y, c.z])
     }
 }

@@ -197,21 +197,15 @@ pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), Si
     dispatch!(model, go(model, q))
 }
 
-/// Cylinder lengths `L(q)` at joint angles `q` (`None` for a free hinge).
+/// Cylinder lengths `L(q)` at joint angles `q` (`None` for a link without one), from the tree's poses.
 pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
-    if q.len() != model.n_links() {
-        return Err(SimError::JointCount { expected: model.n_links(), got: q.len() });
-    }
-    fn go<const N: usize>(model: &Model, q: &[f64]) -> Vec<Option<f64>> {
-        dynamics::actuators::<N>(&model.machine).iter().zip(q).map(|(a, &qi)| Some(a.as_ref()?.cylinder()?.length(qi).l)).collect()
-    }
-    Ok(match q.len() {
-        1 => go::<1>(model, q),
-        2 => go::<2>(model, q),
-        3 => go::<3>(model, q),
-        4 => go::<4>(model, q),
-        n => return Err(SimError::LinkCount(n)),
-    })
+    let machine = &model.machine;
+    let poses = machine.tree.poses(q).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: q.len() })?;
+    Ok(machine
+        .cylinder_ends(&poses)
+        .into_iter()
+        .map(|e| e.map(|(a, b)| ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()))
+        .collect())
 }
 
 /// Gravity's torque on the whole machine about O at full reach: the scale static residuals are judged by.

@@ -9,11 +9,7 @@ use super::{Matrix, Vector};
 fn residual<const N: usize, M: Mechanism<N>>(system: &System<N, M>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
     let zero = Vector::<N>::zeros();
     let kin = system.mech.kinematics(q);
-    let mut r = -system.mech.bias(&kin, &zero);
-    for (i, c) in system.cylinder_states(&kin, q, &zero, drive).iter().enumerate() {
-        r[i] += c.torque_n_m;
-    }
-    r
+    system.actuator_forces(&kin, q, &zero, drive).1 - system.mech.bias(&kin, &zero)
 }
 
 /// Why no balance was found.
