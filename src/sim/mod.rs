@@ -68,6 +68,15 @@ pub enum SimError {
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
 
+/// A step integrated but not yet taken: where it starts and ends, and the right-hand side at both.
+struct Trial<const N: usize, K> {
+    t_end: f64,
+    h: f64,
+    here: Here<N, K>,
+    next: State<N>,
+    end: Derivative<N, K>,
+}
+
 /// What the next step needs of the right-hand side at its start.
 #[derive(Clone, Copy, Debug)]
 struct Here<const N: usize, K> {
@@ -369,49 +378,75 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok(())
     }
 
-    /// Advances one step of `dt_s` (shorter at the end), splitting it at every impact inside:
-    /// integrate, locate the first contact, apply the impact there, release holds that would
-    /// pull, emit the sample.
+    /// Advances one step of `dt_s` (shorter at the end), splitting it at every impact inside,
+    /// in the phases of `mj_step`'s kind: integrate to the step's end; locate the first contact
+    /// inside it, and if there is one, strike there and integrate the rest; else release the
+    /// holds that would pull, and emit the sample.
     pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
         let dt = self.model.sim.dt_s;
         let t_end = ((self.step + 1) as f64 * dt).min(self.model.sim.duration_s);
         for _ in 0..MAX_EVENTS_PER_STEP {
             self.refresh_holds()?;
-            // Integrate.
-            let h = t_end - self.t;
-            let here = self.derivative_here()?;
-            let (next, drive_end) = self.rk4(self.t, &self.y, &here, h)?;
-            let k_next = self.rhs(t_end, &drive_end, &next)?;
-            // Locate.
-            if let Some((obstacle, tau)) = self.first_crossing(&here, &next, &k_next, h)? {
-                self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &here, tau)?.0 } else { self.y };
-                self.t += tau;
-                self.here = None;
-                // Impact.
-                let before = self.sample()?;
-                if let Some(event) = self.impact(obstacle)? {
-                    observer.impact(&event, &before, &self.sample()?);
-                }
-                if tau >= h {
-                    // The contact fell on the step's end: the step is done.
-                    self.t = t_end;
-                    self.step += 1;
-                    observer.sample(&self.sample()?);
+            let trial = self.integrate(t_end)?;
+            if let Some((obstacle, tau)) = self.locate(&trial)? {
+                if self.strike(&trial, obstacle, tau, observer)? {
                     return Ok(());
                 }
                 continue;
             }
-            self.t = t_end;
-            self.y = next;
-            self.here = Some(Here::of(&k_next));
-            // Release.
-            self.release_pulling(&k_next, observer)?;
-            self.step += 1;
-            // Emit.
-            observer.sample(&self.sample_of(&k_next));
+            let end = self.accept(trial);
+            self.release_pulling(&end, observer)?;
+            self.emit(&end, observer);
             return Ok(());
         }
         Err(SimError::Chattering { t_s: t_end })
+    }
+
+    /// Integrate: one RK4 step from now to `t_end`, not yet taken.
+    fn integrate(&mut self, t_end: f64) -> Result<Trial<N, M::Kin>, SimError> {
+        let h = t_end - self.t;
+        let here = self.derivative_here()?;
+        let (next, drive_end) = self.rk4(self.t, &self.y, &here, h)?;
+        let end = self.rhs(t_end, &drive_end, &next)?;
+        Ok(Trial { t_end, h, here, next, end })
+    }
+
+    /// Locate: the earliest obstacle the trial step passes into, and how far into the step.
+    fn locate(&mut self, trial: &Trial<N, M::Kin>) -> Result<Option<(usize, f64)>, SimError> {
+        self.first_crossing(&trial.here, &trial.next, &trial.end, trial.h)
+    }
+
+    /// Impact: steps to the contact `tau` into the trial and applies the impact map there;
+    /// `true` when that finished the step (the contact fell on its end).
+    fn strike(&mut self, trial: &Trial<N, M::Kin>, obstacle: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
+        self.t += tau;
+        self.here = None;
+        let before = self.sample()?;
+        if let Some(event) = self.impact(obstacle)? {
+            observer.impact(&event, &before, &self.sample()?);
+        }
+        if tau < trial.h {
+            return Ok(false);
+        }
+        self.t = trial.t_end;
+        self.step += 1;
+        observer.sample(&self.sample()?);
+        Ok(true)
+    }
+
+    /// The trial step is taken: its end is now. Returns the right-hand side there.
+    fn accept(&mut self, trial: Trial<N, M::Kin>) -> Derivative<N, M::Kin> {
+        self.t = trial.t_end;
+        self.y = trial.next;
+        self.here = Some(Here::of(&trial.end));
+        trial.end
+    }
+
+    /// Emit: the step is done; its sample (from the right-hand side `end` at its end) goes to the observer.
+    fn emit(&mut self, end: &Derivative<N, M::Kin>, observer: &mut dyn Observer) {
+        self.step += 1;
+        observer.sample(&self.sample_of(end));
     }
 
     /// The gap to obstacle `i` with the edge at `edge`; `+∞` for an obstacle out of play (held or retired).
@@ -454,7 +489,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             if g0 < -GAP_TOL_M {
                 continue;
             }
-            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.locate(i, here, next, h, g0, g1)? };
+            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.contact_time(i, here, next, h, g0, g1)? };
             if best.is_none_or(|(_, b)| tau < b) {
                 best = Some((i, tau));
             }
@@ -464,7 +499,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Time into the step at which the gap to obstacle `i` closes: first on the dense output,
     /// then polished on true RK4 sub-steps so the state the impact acts on has `|gap| < GAP_TOL_M`.
-    fn locate(&self, i: usize, here: &Here<N, M::Kin>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+    fn contact_time(&self, i: usize, here: &Here<N, M::Kin>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
         let obstacle = &self.model.obstacles[i];
         let mech = &self.system.mech;
         let dense_gap = |s: f64| {
