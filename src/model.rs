@@ -1,6 +1,7 @@
 //! The immutable description of one run: machine, drive, obstacles, contact and step settings (≈ MuJoCo's mjModel).
 
 pub mod tree;
+pub mod units;
 
 use nalgebra::{Isometry3, Matrix3, Unit, Vector3};
 use parry3d_f64::math::Pose;

@@ -44,6 +44,10 @@ pub enum SimError {
     NonFinite { t_s: f64, quantity: String, value: f64 },
     #[error("the cylinder of link `{link}` collapsed to zero length at t = {t_s:.9} s")]
     CylinderCollapsed { t_s: f64, link: String },
+    #[error(
+        "the cylinder of link `{link}` has no length at the start's working angles (its two attachment points coincide): move parent_point_m or child_point_m apart"
+    )]
+    CylinderWithoutLength { link: String },
     #[error("the mass matrix is not positive definite at t = {t_s:.9} s (is the state finite?)")]
     MassMatrix { t_s: f64 },
     #[error(transparent)]
@@ -64,7 +68,7 @@ pub enum SimError {
     LinkCount(usize),
     #[error("{got} joint values given for a machine of {expected} links")]
     JointCount { expected: usize, got: usize },
-    #[error("the edge starts {depth_m:.6} m inside obstacle `{obstacle}`: move the obstacle or the pose")]
+    #[error("the edge starts {depth} inside obstacle `{obstacle}`: move the obstacle or the pose", depth = crate::model::units::length(*depth_m))]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
 
@@ -226,6 +230,7 @@ fn balance<const N: usize, M: Mechanism<N>>(model: &Model, system: &System<N, M>
     statics::balance(system, a, torque_scale(model)).map_err(|e| match e {
         statics::BalanceError::FreeJoint(i) => SimError::FreeJointStatic { link: model.machine.links[i].name.clone() },
         statics::BalanceError::NoConvergence(r) => SimError::NoBalance { residual_n_m: r },
+        statics::BalanceError::Collapsed(i) => SimError::CylinderWithoutLength { link: model.machine.links[i].name.clone() },
     })
 }
 

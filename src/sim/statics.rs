@@ -19,6 +19,8 @@ pub enum BalanceError {
     FreeJoint(usize),
     /// Newton's iteration did not settle: the residual torque it was left with.
     NoConvergence(f64),
+    /// A cylinder has no length at the working angles (its ends coincide).
+    Collapsed(usize),
 }
 
 /// Solves `Q_cyl(q; a) = g(q)` by Newton's method with a central-difference stiffness, starting
@@ -29,6 +31,14 @@ pub fn balance<const N: usize, M: Mechanism<N>>(system: &System<N, M>, a: &Vecto
     }
     let scale = scale_n_m.max(1.0);
     let drive = system.held_at(a);
+    // A cylinder of no length has no direction, and its force no lever: say which, before the
+    // iteration turns it into a residual of NaN.
+    let (states, _) = system.actuator_forces(&system.mech.kinematics(&drive.a), &drive.a, &Vector::<N>::zeros(), &drive);
+    for (i, s) in states.iter().enumerate() {
+        if system.actuators[i].as_ref().is_some_and(|a| !matches!(a, super::dynamics::Actuator::Torsion { .. })) && !(s.length_m > 1e-9) {
+            return Err(BalanceError::Collapsed(i));
+        }
+    }
     let a = &drive;
     let mut q = drive.a;
     let mut r = residual(system, &q, a);
