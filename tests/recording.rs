@@ -121,7 +121,7 @@ fn the_recording_interval_thins_steps_but_keeps_impacts() {
     assert_eq!(steps.len(), 101, "0, 1 ms, …, 100 ms");
     assert_eq!(rec.states.len(), 103, "and the states just before and after the impact");
     assert_eq!(rec.run_metadata("output_interval_s"), Some("1e-3"));
-    assert_eq!(rec.run_metadata("overrides"), Some("recording.interval_s=1e-3"));
+    assert_eq!(rec.overrides(), ["recording.interval_s=1e-3"]);
 }
 
 #[test]
@@ -310,4 +310,64 @@ fn a_recording_made_before_the_kinematic_tree_opens_and_replays() {
     let header: Vec<&str> = text.lines().next().unwrap().split(',').collect();
     let z = header.iter().position(|h| *h == "edge_z_m").unwrap();
     assert!(text.lines().skip(1).all(|l| l.split(',').nth(z) == Some("")));
+}
+
+/// Every `/contacts` update in the file, in order, decoded with Foxglove's schema.
+fn contact_updates(path: &Path) -> Vec<foxglove::schemas::SceneUpdate> {
+    use prost::Message;
+    let bytes = std::fs::read(path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    let id = summary.channels.values().find(|c| c.topic == "/contacts").unwrap().id;
+    mcap::MessageStream::new(&bytes)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.channel.id == id)
+        .map(|m| foxglove::schemas::SceneUpdate::decode(&m.data[..]).unwrap())
+        .collect()
+}
+
+#[test]
+fn contact_markers_expire_and_a_release_deletes_them() {
+    let path = temp_dir("contacts").join("rock.mcap");
+    record("rock_push_all.toml", &["recording.interval_s=1e-3"], &path);
+    let updates = contact_updates(&path);
+    let markers: Vec<_> = updates.iter().flat_map(|u| &u.entities).collect();
+    assert!(markers.len() > 20, "strikes and a hold: {} markers", markers.len());
+    for e in &markers {
+        let life = e.lifetime.expect("every contact marker has a lifetime");
+        assert!(life != foxglove::schemas::Duration::default(), "a lifetime of 0 would keep it for ever");
+    }
+    let deletions: Vec<_> = updates.iter().flat_map(|u| &u.deletions).collect();
+    assert_eq!(deletions.len(), 1, "the one release deletes the held contact's marker");
+    assert_eq!(deletions[0].id, markers[0].id);
+}
+
+#[test]
+fn the_first_chunk_holds_messages_and_the_adapter_is_not_part_of_the_run() {
+    let path = temp_dir("chunks").join("case_a.mcap");
+    record("krajewski2012_case_a.toml", &[], &path);
+    let bytes = std::fs::read(&path).unwrap();
+    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() > 3);
+    for c in &summary.chunk_indexes {
+        assert!(!c.message_index_offsets.is_empty(), "a chunk without messages at byte {}", c.chunk_start_offset);
+    }
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.run_metadata("renderer_adapter").is_none());
+}
+
+#[test]
+fn any_override_set_accepts_replays_exactly() {
+    // A value with a newline in it (TOML allows the line break before the number) and one with
+    // characters a line-based store would split on.
+    let sets = ["machine.links[2].mass_kg=\n1200", "title=\"a; b\\nc\""];
+    let path = temp_dir("overrides").join("case_a.mcap");
+    let model = load("krajewski2012_case_a.toml", &sets);
+    assert_eq!(model.machine.links[2].mass_kg, 1200.0);
+    record::run_recorded(&model, &info_for("krajewski2012_case_a.toml", &sets), &path, &mut koparka::sim::NoObserver, None).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    assert_eq!(rec.overrides(), sets.map(String::from).to_vec());
+    let again = rec.model().unwrap();
+    assert_eq!(again.machine.links[2].mass_kg, 1200.0);
+    assert_eq!(again.title, "a; b\nc");
 }

@@ -2,7 +2,8 @@
 
 use foxglove::schemas::{
     ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity,
-    SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
+    SceneEntityDeletion, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
+    scene_entity_deletion,
 };
 use parry3d_f64::glamx::DQuat;
 
@@ -172,9 +173,11 @@ pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
 
 /// The contact at an impact, or while holding: a sphere at the point, an arrow along the normal
 /// whose length grows with the impulse or the force, on the pictures' scales.
-pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> SceneUpdate {
-    let mut e = entity(t_s, WORLD, "contact");
+pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64, lifetime_s: f64) -> SceneUpdate {
+    let mut e = entity(t_s, WORLD, CONTACT);
     e.frame_locked = false;
+    let ns = time_ns(lifetime_s).max(1);
+    e.lifetime = Some(foxglove::schemas::Duration::new((ns / 1_000_000_000) as i32, (ns % 1_000_000_000) as u32));
     let p = v3(point[0], point[1], point[2]);
     e.spheres.push(SpherePrimitive { pose: pose(p, about_z(0.0)), size: Some(v3(0.06, 0.06, 0.06)), color: color(0.1, 0.8, 0.2, 1.0) });
     let n = parry3d_f64::glamx::DVec3::from_array(normal);
@@ -191,12 +194,27 @@ pub fn contact(t_s: f64, point: [f64; 3], normal: [f64; 3], length: f64) -> Scen
     SceneUpdate { entities: vec![e], ..Default::default() }
 }
 
-pub fn impact_marker(e: &ImpactEvent) -> SceneUpdate {
-    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / style::IMPULSE_PER_M)
+/// The contact marker's entity id, one for every contact (the pictures show one at a time too).
+const CONTACT: &str = "contact";
+
+pub fn impact_marker(e: &ImpactEvent, lifetime_s: f64) -> SceneUpdate {
+    contact(e.t_s, e.point_m, e.normal, e.impulse_n_s / style::IMPULSE_PER_M, lifetime_s)
 }
 
-pub fn hold_marker(s: &Sample) -> SceneUpdate {
-    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / style::FORCE_PER_M)
+pub fn hold_marker(s: &Sample, lifetime_s: f64) -> SceneUpdate {
+    contact(s.t_s, s.contact_point_m, s.contact_normal, s.contact_force_n / style::FORCE_PER_M, lifetime_s)
+}
+
+/// The contact has ended: its marker is deleted.
+pub fn contact_gone(t_s: f64) -> SceneUpdate {
+    SceneUpdate {
+        deletions: vec![SceneEntityDeletion {
+            timestamp: Some(stamp(t_s)),
+            r#type: scene_entity_deletion::Type::MatchingId as i32,
+            id: CONTACT.into(),
+        }],
+        ..Default::default()
+    }
 }
 
 pub fn log_line(t_s: f64, level: log::Level, message: String) -> Log {

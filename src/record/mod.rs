@@ -102,9 +102,18 @@ impl Recording {
         scene::from_source(&source, &overrides).map_err(|e| RecordError::Scene { path: self.path.clone(), source: Box::new(e) })
     }
 
-    /// The `--set` overrides the run was made with, in order.
+    /// The `--set` overrides the run was made with, in order, exactly as given: stored as a
+    /// JSON array of strings, so that any value `--set` took (a newline in it too) replays;
+    /// recordings made before held one per line.
     pub fn overrides(&self) -> Vec<String> {
-        self.run_metadata("overrides").unwrap_or("").lines().filter(|l| !l.is_empty()).map(str::to_string).collect()
+        let stored = self.run_metadata("overrides").unwrap_or("");
+        if stored.starts_with('[') {
+            // A key never starts with `[`, so a line-per-override value never does either.
+            if let Ok(list) = serde_json::from_str::<Vec<String>>(stored) {
+                return list;
+            }
+        }
+        stored.lines().filter(|l| !l.is_empty()).map(str::to_string).collect()
     }
 
     /// The attached files the scene names (meshes), by name.

@@ -18,6 +18,10 @@ use crate::sim::{
     ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
 };
 
+/// How long an impact's marker stays in `/contacts` (simulation time): an impact is an instant,
+/// shown long enough to be seen when the recording plays.
+const IMPACT_MARKER_S: f64 = 0.005;
+
 /// Chunks are written when they reach this size, so a killed run loses at most one chunk.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
@@ -93,14 +97,6 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             Ok(out.add_channel(id, topic, "protobuf", &BTreeMap::new())?)
         };
         let own = descriptor_set();
-        let ch = Channels {
-            tf: channel(&mut out, "/tf", schema_of::<foxglove::schemas::FrameTransforms>())?,
-            scene: channel(&mut out, "/scene", schema_of::<foxglove::schemas::SceneUpdate>())?,
-            contacts: channel(&mut out, "/contacts", schema_of::<foxglove::schemas::SceneUpdate>())?,
-            state: channel(&mut out, "/state", foxglove::Schema::new(STATE_SCHEMA, "protobuf", own.clone()))?,
-            events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own))?,
-            log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>())?,
-        };
         out.attach(&Attachment {
             log_time: 0,
             create_time: 0,
@@ -120,6 +116,17 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         }
         let interval_s = output_interval(model);
         out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
+        // Schemas and channels after the attachments and metadata: they open the first chunk,
+        // which then also holds the first messages (written before, they made a chunk of their own
+        // with no message in it).
+        let ch = Channels {
+            tf: channel(&mut out, "/tf", schema_of::<foxglove::schemas::FrameTransforms>())?,
+            scene: channel(&mut out, "/scene", schema_of::<foxglove::schemas::SceneUpdate>())?,
+            contacts: channel(&mut out, "/contacts", schema_of::<foxglove::schemas::SceneUpdate>())?,
+            state: channel(&mut out, "/state", foxglove::Schema::new(STATE_SCHEMA, "protobuf", own.clone()))?,
+            events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own))?,
+            log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>())?,
+        };
         let mut rec = Self { model, tap: None, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
         Ok(rec)
@@ -167,7 +174,9 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));
         self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s));
         if holding {
-            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s));
+            // Lives two recorded intervals: refreshed by every state while the contact holds, it
+            // expires soon after, and a release deletes it at once.
+            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s, 2.0 * self.interval_s));
         }
     }
 
@@ -209,11 +218,9 @@ fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<S
     m.insert("duration_s".into(), format!("{}", model.sim.duration_s));
     m.insert("output_interval_s".into(), format!("{interval_s:e}"));
     m.insert("links".into(), model.machine.links.iter().map(|l| l.name.as_str()).collect::<Vec<_>>().join(","));
-    if let Some(r) = &info.renderer {
-        m.insert("renderer_adapter".into(), r.clone());
-    }
-    // One per line, so any `--set` value survives as written.
-    m.insert("overrides".into(), info.overrides.join("\n"));
+    // The graphics adapter belongs to the pictures, not to the run: the same run recorded on any
+    // adapter is the same file. The overrides as a JSON array: any `--set` value survives as written.
+    m.insert("overrides".into(), serde_json::to_string(&info.overrides).unwrap_or_else(|_| "[]".into()));
     m
 }
 
@@ -233,7 +240,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         self.state(after, PHASE_POST_IMPACT);
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         self.event(RecordedEvent::Impact { obstacle: name.clone(), event: e.clone() });
-        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e));
+        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.interval_s)));
         let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
     }
@@ -241,6 +248,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
     fn release(&mut self, e: &ReleaseEvent) {
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         self.event(RecordedEvent::Release { obstacle: name.clone(), event: e.clone() });
+        self.write(self.ch.contacts, e.t_s, &fx::contact_gone(e.t_s));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 }
