@@ -186,16 +186,24 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
         .stderr(Stdio::null())
         .spawn()
         .unwrap();
-    let path = dir.join("krajewski2012_case_a.mcap");
+    // The run writes beside its target under a temporary name of its own, renamed only when finished.
+    let partial = || -> Option<PathBuf> {
+        std::fs::read_dir(&dir).ok()?.filter_map(|e| e.ok().map(|e| e.path())).find(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            name.starts_with(".krajewski2012_case_a.mcap.") && name.ends_with(".partial")
+        })
+    };
     let start = Instant::now();
     // Several 256 kB chunks written.
-    while std::fs::metadata(&path).map_or(0, |m| m.len()) < 1_500_000 {
+    while partial().and_then(|p| std::fs::metadata(p).ok()).map_or(0, |m| m.len()) < 1_500_000 {
         assert!(start.elapsed() < Duration::from_secs(120), "the run wrote too little");
         assert!(child.try_wait().unwrap().is_none(), "the run ended before it was killed");
         std::thread::sleep(Duration::from_millis(20));
     }
     child.kill().unwrap();
     child.wait().unwrap();
+    assert!(!dir.join("krajewski2012_case_a.mcap").exists(), "nothing is left under the target's name as if complete");
+    let path = partial().unwrap();
     let rec = Recording::open(&path).unwrap();
     assert!(!rec.complete);
     let warning = rec.warning.clone().unwrap();

@@ -4,6 +4,7 @@ mod convert;
 pub mod export;
 mod foxglove;
 pub mod messages;
+pub mod output;
 mod reader;
 mod writer;
 
@@ -43,6 +44,8 @@ pub enum RecordError {
     Scene { path: PathBuf, source: Box<scene::SceneError> },
     #[error(transparent)]
     Sim(#[from] sim::SimError),
+    #[error(transparent)]
+    Output(#[from] output::OutputError),
 }
 
 /// Runs `model` and records it to `path`, `extra` seeing every step and `tap` (if any) every
@@ -57,9 +60,13 @@ pub fn run_recorded(
 ) -> Result<RunOutput, RecordError> {
     let write_err = |source| RecordError::Write { path: path.to_path_buf(), source };
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(write_err)?;
+        output::out_dir(dir)?;
     }
-    let file = std::fs::File::create(path).map_err(write_err)?;
+    // Written beside the target under a name of its own, renamed into place when finished: two
+    // runs into one folder each write a whole file (the last to finish wins), and a killed run
+    // leaves its prefix in the hidden `.<name>.<pid>-….partial`, readable by `info` and `export`.
+    let mut out = output::Output::create(path, &[info.scene_path.as_path()])?;
+    let file = out.take_file().ok_or_else(|| write_err(std::io::Error::other("the output's file was already taken")))?;
     let mut rec = Recorder::new(model, info, file)?;
     if let Some(t) = tap {
         rec = rec.tap(t);
@@ -87,7 +94,7 @@ pub fn run_recorded(
         Ok(_) => "complete".to_string(),
         Err(e) => format!("failed: {e}"),
     };
-    rec.finish(&outcome)?.sync_all().map_err(write_err)?;
+    out.commit_file(rec.finish(&outcome)?)?;
     Ok(result?)
 }
 
