@@ -32,6 +32,9 @@ struct CaseRun {
     sets: Vec<String>,
 }
 
+/// The longest `--duration` taken: 1e9 steps of the cases' 1e-5 s, the most a scene may ask for.
+const MAX_DURATION_S: f64 = 1e4;
+
 /// What was written.
 pub struct Written {
     pub recordings: Vec<PathBuf>,
@@ -43,6 +46,13 @@ pub struct Written {
 /// `duration_s` shortens every run (the figures' window shrinks with it).
 pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)) -> anyhow::Result<Written> {
     use anyhow::Context;
+    if let Some(d) = duration_s
+        && !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S)
+    {
+        anyhow::bail!("--duration {}: give the runs' length in seconds, more than 0 and at most {MAX_DURATION_S}", crate::model::units::number(d));
+    }
+    crate::record::output::out_dir(out)?;
+    crate::record::output::out_dir(&out.join("recordings"))?;
     let mut runs: Vec<CaseRun> = Vec::new();
     for (case, text) in CASES {
         let scene_path = PathBuf::from(format!("scenes/krajewski2012_case_{case}.toml"));
@@ -99,7 +109,7 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
         let _ = writeln!(index, "- `{}`: `koparka run {} {}`", rel.display(), r.scene.display(), args.join(" "));
     }
     let index_path = out.join("index.md");
-    std::fs::write(&index_path, index).with_context(|| format!("writing {}", index_path.display()))?;
+    crate::record::output::write_file(&index_path, &[], index.as_bytes())?;
     Ok(Written { recordings: runs.into_iter().map(|r| r.recording).collect(), figures, index: index_path })
 }
 

@@ -71,3 +71,16 @@ fn numbers_of_any_size_print_compactly() {
     assert_eq!(koparka::model::units::number(1e300), "1e300");
     assert_eq!(koparka::model::units::length(2.5e-7), "2.500e-7 m");
 }
+
+#[test]
+fn a_paper_figures_duration_out_of_range_names_the_option() {
+    let dir = tempdir("figures-duration");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["paper-figures", "--duration", "1e9", "--out", dir.join("f").to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("--duration 1e9") && !err.contains(".toml:"), "{err}");
+    assert!(!dir.join("f").exists(), "nothing made for a refused command");
+}
