@@ -178,6 +178,6 @@ fn paper_figures_on_a_short_run_writes_the_nine_figures_and_their_index() {
     assert!(!index.contains("(no value)"), "a finding without its number");
     // Each recording says how to make it again.
     let rec = Recording::open(&w.recordings[4]).unwrap();
-    assert_eq!(rec.run_metadata("overrides"), Some("contact.restitution=0.8\nrecording.interval_s=5e-5\nsimulation.duration_s=0.02"));
+    assert_eq!(rec.overrides(), ["contact.restitution=0.8", "recording.interval_s=5e-5", "simulation.duration_s=0.02"]);
     assert!(index.contains("`koparka run scenes/krajewski2012_case_b.toml --set contact.restitution=0.8 --set recording.interval_s=5e-5 --set simulation.duration_s=0.02`"));
 }

@@ -50,10 +50,10 @@ fn record(scene: &str, sets: &[&str], path: &Path) -> Seen {
 #[test]
 fn a_recording_replays_the_simulated_states_bit_for_bit() {
     let path = temp_dir("roundtrip").join("case_a.mcap");
-    let seen = record("krajewski2012_case_a.toml", &[], &path);
+    let seen = record("krajewski2012_case_a.toml", &["recording.interval_s=1e-5"], &path);
     let rec = Recording::open(&path).unwrap();
     assert!(rec.complete && rec.warning.is_none());
-    // Every step is recorded at the default interval, plus the two states around the impact.
+    // Every step is recorded at an interval of one step, plus the two states around the impact.
     assert_eq!(rec.states.len(), seen.0.len());
     assert_eq!(rec.states.len(), 10_001 + 2);
     for (r, s) in rec.states.iter().zip(&seen.0) {

@@ -46,6 +46,42 @@ impl From<&StateRecord> for StateMsg {
     }
 }
 
+impl From<StateRecord> for StateMsg {
+    fn from(s: StateRecord) -> Self {
+        same_fields!(
+            s,
+            StateMsg {
+                t_s,
+                step,
+                phase,
+                q_rad,
+                qd_rad_per_s,
+                a_rad,
+                ad_rad_per_s,
+                phi_rad,
+                phidot_rad_per_s,
+                cylinder_length_m,
+                cylinder_extension_m,
+                cylinder_extension_rate_m_per_s,
+                cylinder_force_n,
+                edge_m,
+                kinetic_j,
+                gravity_j,
+                spring_j,
+                damper_loss_j,
+                impact_loss_j,
+                drive_work_j,
+                contact_work_j,
+                ledger_error_j,
+                contact_force_n,
+                holds,
+                contact_point_m,
+                contact_normal,
+            }
+        )
+    }
+}
+
 impl From<StateMsg> for StateRecord {
     fn from(s: StateMsg) -> Self {
         same_fields!(

@@ -48,18 +48,18 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
 
 /// world → chassis → each body of the tree, parent → child, each the full 3D transform the
 /// tree's forward kinematics gives (a link's frame at its proximal pin, x along the link line).
-pub fn transforms(model: &Model, s: &Sample) -> FrameTransforms {
+pub fn transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>]) -> FrameTransforms {
     let tree = &model.machine.tree;
     let mut out = vec![FrameTransform {
-        timestamp: Some(stamp(s.t_s)),
+        timestamp: Some(stamp(t_s)),
         parent_frame_id: WORLD.into(),
         child_frame_id: CHASSIS.into(),
         translation: Some(v3(0.0, 0.0, 0.0)),
         rotation: Some(about_z(0.0)),
     }];
-    let Ok(poses) = tree.poses(&s.q[..s.n]) else {
+    if poses.len() != tree.dof() {
         return FrameTransforms { transforms: out };
-    };
+    }
     for (i, body) in tree.bodies().iter().enumerate() {
         let (parent, relative) = match body.parent {
             Some(p) => (tree.bodies()[p].name.clone(), poses[p].inv_mul(&poses[i])),
@@ -67,7 +67,7 @@ pub fn transforms(model: &Model, s: &Sample) -> FrameTransforms {
         };
         let (t, r) = (relative.translation.vector, relative.rotation);
         out.push(FrameTransform {
-            timestamp: Some(stamp(s.t_s)),
+            timestamp: Some(stamp(t_s)),
             parent_frame_id: parent,
             child_frame_id: body.name.clone(),
             translation: Some(v3(t.x, t.y, t.z)),
@@ -151,12 +151,11 @@ pub fn scene(model: &Model) -> SceneUpdate {
 
 /// The cylinders as lines between their attachments, in the world, at one instant, coloured by
 /// extension as the pictures colour them.
-pub fn cylinders(model: &Model, s: &Sample) -> SceneUpdate {
+pub fn cylinders(model: &Model, s: &Sample, poses: &[nalgebra::Isometry3<f64>]) -> SceneUpdate {
     let mut e = entity(s.t_s, WORLD, "cylinders");
     e.frame_locked = false;
-    let poses = model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
     let point = |p: [f64; 3]| Point3 { x: p[0], y: p[1], z: p[2] };
-    for (i, ends) in model.machine.cylinder_ends(&poses).into_iter().enumerate() {
+    for (i, ends) in model.machine.cylinder_ends(poses).into_iter().enumerate() {
         let Some((a, b)) = ends else { continue };
         let c = style::diverging(s.cylinders[i].delta_m / style::EXTENSION_SCALE_M);
         e.lines.push(LinePrimitive {

@@ -18,6 +18,12 @@ use crate::sim::{
     ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
 };
 
+/// States are recorded this often unless the scene says otherwise: 10 kHz draws the paper's
+/// 30 ms transients with 300 points and replays smoothly, at a tenth of the bytes and time of
+/// every step at the default 1e-5 s; the states just before and after every impact are always
+/// recorded, and the summary's extremes and ledger are taken on every step whatever this is.
+pub const DEFAULT_INTERVAL_S: f64 = 1e-4;
+
 /// How long an impact's marker stays in `/contacts` (simulation time): an impact is an instant,
 /// shown long enough to be seen when the recording plays.
 const IMPACT_MARKER_S: f64 = 0.005;
@@ -44,7 +50,7 @@ pub struct RecordInfo {
 /// (a whole number of steps) if that would exceed [`MAX_SAMPLES`].
 pub fn output_interval(model: &Model) -> f64 {
     let dt = model.sim.dt_s;
-    let wanted = model.recording_interval_s.unwrap_or(dt).max(dt);
+    let wanted = model.recording_interval_s.unwrap_or(DEFAULT_INTERVAL_S).max(dt);
     let floor = model.sim.duration_s / MAX_SAMPLES;
     let interval = wanted.max(floor);
     (interval / dt).round().max(1.0) * dt
@@ -77,6 +83,8 @@ pub struct Recorder<'m, W: Write + Seek> {
     initial_total_j: Option<f64>,
     /// The first write error; later writes are skipped and `finish` reports it.
     error: Option<RecordError>,
+    /// Reused for every message's bytes.
+    buf: Vec<u8>,
 }
 
 fn schema_of<T: Encode>() -> foxglove::Schema {
@@ -127,7 +135,18 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own))?,
             log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>())?,
         };
-        let mut rec = Self { model, tap: None, out, ch, sequence: 0, interval_s, next_output_s: 0.0, initial_total_j: None, error: None };
+        let mut rec = Self {
+            model,
+            tap: None,
+            out,
+            ch,
+            sequence: 0,
+            interval_s,
+            next_output_s: 0.0,
+            initial_total_j: None,
+            error: None,
+            buf: Vec::new(),
+        };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
         Ok(rec)
     }
@@ -142,12 +161,15 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         if self.error.is_some() {
             return;
         }
-        let mut buf = Vec::with_capacity(message.encoded_len().unwrap_or(256));
+        // One buffer for every message: encoding allocates nothing once it has grown.
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
         if message.encode(&mut buf).is_err() {
             self.error = Some(RecordError::Encode);
-            return;
+        } else {
+            self.write_bytes(channel, t_s, &buf);
         }
-        self.write_bytes(channel, t_s, &buf);
+        self.buf = buf;
     }
 
     fn write_bytes(&mut self, channel: u16, t_s: f64, data: &[u8]) {
@@ -166,13 +188,21 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
         let record = StateRecord::from_sample(s, phase, self.model.sim.dt_s, initial);
         let holding = s.holds > 0;
-        let data = prost::Message::encode_to_vec(&StateMsg::from(&record));
-        self.write_bytes(self.ch.state, s.t_s, &data);
         if let Some(t) = self.tap.as_deref_mut() {
             t.state(&record);
         }
-        self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s));
-        self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s));
+        let mut buf = std::mem::take(&mut self.buf);
+        buf.clear();
+        // The record's vectors move into the message: nothing is copied twice.
+        if prost::Message::encode(&StateMsg::from(record), &mut buf).is_err() {
+            self.error = Some(RecordError::Encode);
+        }
+        self.write_bytes(self.ch.state, s.t_s, &buf);
+        self.buf = buf;
+        // One forward kinematics for both the frames and the cylinders.
+        let poses = self.model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
+        self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s.t_s, &poses));
+        self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s, &poses));
         if holding {
             // Lives two recorded intervals: refreshed by every state while the contact holds, it
             // expires soon after, and a release deletes it at once.

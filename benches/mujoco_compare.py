@@ -1,0 +1,155 @@
+#!/usr/bin/env python3
+"""koparka's speed against MuJoCo's on the same machine, in one run (the Performance issue's yardstick).
+
+MuJoCo (PyPI `mujoco`) steps the paper's case-a linkage: three hinges about z with the links'
+masses, centres of mass and inertias diag(0.1 B, B, B) (MODEL.md §3, §8), each cylinder replaced
+by its linearized spring and damper K L'(a)², C L'(a)² at the impact pose (MODEL.md §8), gravity
+9.81 along -y, RK4 at dt = 1e-5 s, through its C rollout (no Python per step). koparka runs case a
+as a user starts it (`koparka run`, recording and pictures included) for 0.1 s and for 2 s; the
+marginal rate is the extra steps over the extra wall time, so that process start and the two
+pictures, which do not grow with the run, are left out. It also runs `cargo bench --bench step`
+for the pure stepping rate, unless --no-step-bench. Then, unless --no-growth, the growth table:
+wall time and peak memory (GNU time's maximum RSS) of `koparka run` for 0.1, 1, 10 and 100 s.
+
+Usage: python3 benches/mujoco_compare.py [--koparka target/release/koparka] [--no-step-bench] [--no-growth]
+"""
+
+import argparse
+import math
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+SCENE = os.path.join(ROOT, "scenes", "krajewski2012_case_a.toml")
+DT = 1e-5
+
+
+def impact_working_angles(koparka, out):
+    """The working angles at the impact, as koparka's recording of case a gives them (a at the pre-impact state)."""
+    subprocess.run([koparka, "run", SCENE, "--out", out, "--set", "recording.interval_s=1e-3"], check=True, capture_output=True)
+    csv = os.path.join(out, "a.csv")
+    subprocess.run([koparka, "export", os.path.join(out, "krajewski2012_case_a.mcap"), "--csv", csv], check=True, capture_output=True)
+    with open(csv) as f:
+        header = f.readline().strip().split(",")
+        for line in f:
+            row = dict(zip(header, line.strip().split(",")))
+            if row["phase"] == "pre_impact":
+                return [float(row[f"a{i}_rad"]) for i in (1, 2, 3)]
+    raise SystemExit("no impact in case a's recording")
+
+
+def cylinder_length(link, parent_len, q):
+    """L(q) of a link's cylinder across its own joint: |pivot + R(q) b - a| in the parent's frame (MODEL.md §4)."""
+    a = link["cylinder"]["parent_point_m"]
+    b = link["cylinder"]["child_point_m"]
+    s, c = math.sin(q), math.cos(q)
+    x = parent_len + c * b[0] - s * b[1] - a[0]
+    y = s * b[0] + c * b[1] - a[1]
+    return math.hypot(x, y)
+
+
+def mjcf(scene, a):
+    links = scene["machine"]["links"]
+    bodies, close = "", ""
+    parent_len = 0.0
+    for i, l in enumerate(links):
+        h = 1e-6
+        d1 = (cylinder_length(l, parent_len, a[i] + h) - cylinder_length(l, parent_len, a[i] - h)) / (2 * h)
+        k = l["cylinder"]["stiffness_n_per_m"] * d1 * d1
+        c = l["cylinder"]["damping_n_s_per_m"] * d1 * d1
+        B = l["inertia_kg_m2"]
+        com = (l["com_m"] * math.cos(l["com_angle_rad"]), l["com_m"] * math.sin(l["com_angle_rad"]))
+        bodies += (
+            f'<body name="{l["name"]}" pos="{parent_len} 0 0">'
+            f'<joint name="{l["name"]}" type="hinge" axis="0 0 1" stiffness="{k!r}" damping="{c!r}" springref="{a[i]!r}" ref="0"/>'
+            f'<inertial pos="{com[0]!r} {com[1]!r} 0" mass="{l["mass_kg"]!r}" diaginertia="{0.1 * B!r} {B!r} {B!r}"/>'
+        )
+        close += "</body>"
+        parent_len = l["length_m"]
+    return (
+        f'<mujoco><option timestep="{DT}" integrator="RK4" gravity="0 -9.81 0"/>'
+        f"<worldbody>{bodies}{close}</worldbody></mujoco>"
+    )
+
+
+def mujoco_rate(xml, a, steps=200_000):
+    import mujoco
+    import numpy as np
+    from mujoco import rollout
+
+    model = mujoco.MjModel.from_xml_string(xml)
+    data = mujoco.MjData(model)
+    data.qpos[:] = a
+    mujoco.mj_forward(model, data)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, data, state, spec)
+    best = math.inf
+    for _ in range(3):
+        t = time.perf_counter()
+        rollout.rollout(model, data, state[None, :], nstep=steps)
+        best = min(best, time.perf_counter() - t)
+    return steps / best
+
+
+def wall(cmd):
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    return time.perf_counter() - t
+
+
+def koparka_marginal(koparka, out, runs=3):
+    short = min(wall([koparka, "run", SCENE, "--out", out]) for _ in range(runs))
+    long = min(wall([koparka, "run", SCENE, "--out", out, "--set", "simulation.duration_s=2"]) for _ in range(runs))
+    return (200_000 - 10_000) / (long - short), short, long
+
+
+def step_bench():
+    o = subprocess.run(["cargo", "bench", "--bench", "step"], cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    m = re.search(r"case a \(strikes = first\).*?([0-9.]+) M steps/s", o)
+    return float(m.group(1)) * 1e6 if m else None
+
+
+def growth(koparka, out):
+    rows = []
+    for d in (0.1, 1.0, 10.0, 100.0):
+        cmd = ["/usr/bin/time", "-f", "%e %M", koparka, "run", SCENE, "--out", out, "--set", f"simulation.duration_s={d}"]
+        r = subprocess.run(cmd, check=True, capture_output=True, text=True)
+        secs, kib = r.stderr.strip().splitlines()[-1].split()
+        size = os.path.getsize(os.path.join(out, "krajewski2012_case_a.mcap"))
+        rows.append((d, float(secs), int(kib) / 1024, size / 1e6))
+    return rows
+
+
+def main():
+    p = argparse.ArgumentParser()
+    p.add_argument("--koparka", default=os.path.join(ROOT, "target", "release", "koparka"))
+    p.add_argument("--no-step-bench", action="store_true")
+    p.add_argument("--no-growth", action="store_true")
+    args = p.parse_args()
+    with open(SCENE, "rb") as f:
+        scene = tomllib.load(f)
+    with tempfile.TemporaryDirectory() as out:
+        a = impact_working_angles(args.koparka, out)
+        mj = mujoco_rate(mjcf(scene, a), a)
+        rate, short, long = koparka_marginal(args.koparka, out)
+        print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {mj / 1e3:8.1f} k steps/s")
+        print(f"koparka run, case a as a user starts it:     0.1 s in {short:.3f} s, 2 s in {long:.3f} s wall (best of 3)")
+        print(f"  marginal rate, recording and pictures included: {rate / 1e3:8.1f} k steps/s = {rate / mj:5.2f} x MuJoCo")
+        if not args.no_step_bench:
+            s = step_bench()
+            if s:
+                print(f"koparka stepping alone (cargo bench --bench step): {s / 1e3:8.1f} k steps/s = {s / mj:5.2f} x MuJoCo")
+        if not args.no_growth:
+            print("growth of `koparka run` case a:   simulated s   wall s   peak RSS MiB   recording MB")
+            for d, secs, mib, mb in growth(args.koparka, out):
+                print(f"                                  {d:11.1f} {secs:8.2f} {mib:14.1f} {mb:14.1f}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
