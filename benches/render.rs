@@ -1,4 +1,4 @@
-//! Off-screen picture speed on whatever adapter wgpu picks (the software driver here): frames per second at 1280×720, split into building the meshes, drawing + reading back, the caption, and PNG encoding (`cargo bench --bench render`).
+//! Off-screen picture speed on whatever adapter wgpu picks (the software driver here): frames per second at 1280×720, split into building the meshes (what moves: the obstacles are built once and kept on the device), drawing + reading back, the caption, and PNG encoding (`cargo bench --bench render`).
 
 use std::path::Path;
 use std::time::Instant;
@@ -14,9 +14,10 @@ fn main() {
     let rec = Recording::open(&path).unwrap_or_else(|e| panic!("{e}"));
     let model = rec.model().unwrap_or_else(|e| panic!("{e}"));
     let all: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap_or_else(|e| panic!("{e}"));
-    let renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let mut renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
     let (w, h) = (1280, 720);
-    // Warm up the pipelines and the rasteriser's caches.
+    // Warm up the pipelines and the rasteriser's caches; this also puts the obstacles on the
+    // device, where they stay for every frame after it.
     let _ = renderer.picture(&model, &all[0], View::Side, None, w, h);
     let n = 60.min(all.len());
     let frames: Vec<_> = all.iter().step_by(all.len() / n).take(n).collect();
@@ -74,7 +75,7 @@ fn main() {
     let _ = encoder.join();
     let pipelined = t.elapsed().as_secs_f64() + build;
 
-    let tris = scenes.iter().map(|(m, _)| m.triangles()).sum::<usize>() / n;
+    let tris = scenes.iter().map(|(m, _)| m.moving.triangles() + renderer.obstacle_triangles()).sum::<usize>() / n;
     println!("koparka render benchmark: {n} side views of case a at {w}×{h} on {} (~{tris} triangles each)", renderer.adapter);
     let line = |what: &str, s: f64| println!("  {what:<28} {:>7.1} frames/s ({:.1} ms each)", n as f64 / s, 1e3 * s / n as f64);
     line("meshes:", build);

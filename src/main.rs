@@ -120,7 +120,7 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let run = record::run_recorded(&model, &info, &recording, &mut shots, None)
         .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
     let pictures = renderer
-        .map_or(Ok(Vec::new()), |r| render::pictures::render_all(&r, &model, shots, out))
+        .map_or(Ok(Vec::new()), |mut r| render::pictures::render_all(&mut r, &model, shots, out))
         .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
     let mut summary = Summary::new(&path.display().to_string(), &model, &run);
     summary.recording = Some(recording.display().to_string());
@@ -147,7 +147,7 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
     let view: View = camera.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
     let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
-    let renderer = Renderer::new()?;
+    let mut renderer = Renderer::new()?;
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
     }

@@ -140,7 +140,7 @@ fn a_cylinder_colour_follows_its_extension() {
 #[test]
 fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
     let (model, frame) = impact_frame();
-    let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
+    let mut renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
     for (w, h) in [(333, 187), (1, 1), (257, 64), (640, 360)] {
         let img = renderer.picture(&model, &frame, koparka::model::View::Side, None, w, h).unwrap();
         assert_eq!((img.width(), img.height()), (w, h));
@@ -170,4 +170,34 @@ fn pictures_of_any_size_come_back_whole_with_the_contact_drawn() {
     }
     let too_big = renderer.picture(&model, &frame, koparka::model::View::Side, None, 0, 10).unwrap_err().to_string();
     assert!(too_big.contains("pixels a side"), "{too_big}");
+}
+
+#[test]
+fn the_obstacles_kept_on_the_device_draw_what_one_mesh_drew_and_follow_a_moved_obstacle() {
+    let (mut model, state, event) = impact_state();
+    let frame = Frame::from_state(&model, &state, Some(&event)).unwrap();
+    let (w, h) = (640, 360);
+    let mut renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
+    let camera = Camera::new(koparka::model::View::Side, &frame, w, h);
+    let split = render::frame_mesh(&model, &frame, &camera, &meshes::Layers::default());
+    // The picture as one mesh drew it, the obstacles appended last.
+    let mut whole = split.moving.clone();
+    whole.append(&meshes::obstacles(&model.obstacles));
+    let one = renderer.draw(&render::FrameMesh::of(whole), &camera, w, h).unwrap();
+    let kept = renderer.draw(&split, &camera, w, h).unwrap();
+    assert!(one == kept, "kept obstacles draw another picture than one mesh");
+    let triangles = renderer.obstacle_triangles();
+    assert!(triangles > 0);
+
+    // Moved 0.3 m back along its normal, the face is built again, and drawn where it now is.
+    model.obstacles[0].pose.translation -= parry3d_f64::glamx::DVec3::from_array(event.normal) * 0.3;
+    let moved = renderer.draw(&render::frame_mesh(&model, &frame, &camera, &meshes::Layers::default()), &camera, w, h).unwrap();
+    let fresh = Renderer::new().unwrap().draw(&render::frame_mesh(&model, &frame, &camera, &meshes::Layers::default()), &camera, w, h);
+    assert!(moved == fresh.unwrap(), "a moved obstacle is drawn as a fresh renderer draws it");
+    assert!(moved != kept, "the moved face shows");
+    // Without the obstacles' layer none are drawn, and those kept stay for when it comes back.
+    let off = meshes::Layers { obstacles: false, ..Default::default() };
+    let bare = renderer.draw(&render::frame_mesh(&model, &frame, &camera, &off), &camera, w, h).unwrap();
+    assert!(bare != moved);
+    assert_eq!(renderer.obstacle_triangles(), triangles);
 }

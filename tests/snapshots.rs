@@ -28,7 +28,7 @@ fn draw(scene: &str, at: PictureTime, camera: View) -> RgbaImage {
     let m = shots.into_moments().pop().unwrap();
     let frame = m.frame(&model).unwrap();
     assert!(frame.trail_m.len() > 10, "the edge's trail is drawn");
-    let renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
+    let mut renderer = Renderer::new().expect("a graphics adapter (CI installs Mesa's software driver)");
     renderer.picture(&model, &frame, m.picture.camera, first, m.picture.width, m.picture.height).unwrap()
 }
 

@@ -235,7 +235,7 @@ fn a_rerun_from_the_edit_panel_is_recorded_with_its_overrides() {
     assert_eq!(run.status, Status::Done);
     assert!(!run.impacts.is_empty());
     let rec = koparka::record::Recording::open(&run.recording).unwrap();
-    assert_eq!(rec.run_metadata("overrides"), Some("recording.interval_s=2e-4\ncontact.restitution=0.6"));
+    assert_eq!(rec.overrides(), ["recording.interval_s=2e-4", "contact.restitution=0.6"]);
     assert_eq!(rec.states.len(), run.states.len(), "the viewer saw every state the file holds");
     assert!(rec.states == run.states, "and the same ones");
 }

@@ -1,12 +1,14 @@
-//! The device side of the renderer: pipelines, the multisampled targets, and drawing a mesh into any texture view (or into a picture read back).
-
-use std::cell::RefCell;
+//! The device side of the renderer: pipelines, the multisampled targets, the obstacles kept on the device, and drawing a frame into any texture view (or into a picture read back).
 
 use image::RgbaImage;
+use parry3d_f64::math::Pose;
+use parry3d_f64::shape::SharedShape;
+use wgpu::util::DeviceExt;
 
 use super::camera::Camera;
-use super::meshes::{Mesh, Vertex};
-use super::{MAX_SIDE, RenderError};
+use super::meshes::{self, Mesh, Vertex};
+use super::{FrameMesh, MAX_SIDE, RenderError};
+use crate::model::Obstacle;
 use crate::style::encode_srgb;
 
 /// The shader, also validated by a test through naga.
@@ -32,17 +34,51 @@ pub struct Renderer {
     translucent_pipeline: wgpu::RenderPipeline,
     globals: wgpu::Buffer,
     globals_bind: wgpu::BindGroup,
-    /// Kept between frames and grown when a mesh needs more: a viewer draws every frame.
-    geometry: RefCell<Option<Geometry>>,
+    /// What moves, written again every frame into buffers kept between frames and grown when
+    /// a mesh needs more: a viewer draws every frame.
+    moving: Option<Geometry>,
+    /// The obstacles last drawn, built and uploaded once and kept while they stay the same.
+    fixed: Option<Fixed>,
     /// The multisampled targets of the last size drawn, reused while the size stays.
-    targets: RefCell<Option<Targets>>,
+    targets: Option<Targets>,
     /// The single-sampled picture and its read-back buffer, for pictures returned as images.
-    readback: RefCell<Option<Readback>>,
+    readback: Option<Readback>,
 }
 
 struct Geometry {
     vertices: wgpu::Buffer,
+    /// The opaque triangles' indices, then the translucent ones'.
     indices: wgpu::Buffer,
+}
+
+/// A model's obstacles on the device, and which obstacles they are.
+struct Fixed {
+    key: ObstacleKey,
+    /// `None` when there is nothing to draw.
+    geometry: Option<Geometry>,
+    /// How many of the indices are the opaque triangles' (first) and the translucent ones'.
+    opaque: u32,
+    translucent: u32,
+    triangles: usize,
+}
+
+/// Which obstacles a kept mesh shows: each one's shape and pose. The shape is compared as the
+/// `Arc` it lives in, which is held here, so no other shape can take its address while the key
+/// lives, and a shape never changes behind a shared `Arc` (parry copies on write). So a model
+/// loaded again, cloned, or edited in anything but its obstacles keeps the mesh on the device,
+/// and a moved, added or removed obstacle builds it again. Names and everything else in the
+/// model do not show in the obstacles' triangles.
+struct ObstacleKey(Vec<(SharedShape, Pose)>);
+
+impl ObstacleKey {
+    fn of(obstacles: &[Obstacle]) -> Self {
+        Self(obstacles.iter().map(|o| (o.shape.clone(), o.pose)).collect())
+    }
+
+    fn shows(&self, obstacles: &[Obstacle]) -> bool {
+        self.0.len() == obstacles.len()
+            && self.0.iter().zip(obstacles).all(|((shape, pose), o)| std::sync::Arc::ptr_eq(&shape.0, &o.shape.0) && *pose == o.pose)
+    }
 }
 
 struct Targets {
@@ -177,34 +213,48 @@ impl Renderer {
             translucent_pipeline,
             globals,
             globals_bind,
-            geometry: Default::default(),
-            targets: Default::default(),
-            readback: Default::default(),
+            moving: None,
+            fixed: None,
+            targets: None,
+            readback: None,
         }
     }
 
     /// Draws `mesh` seen by `camera` into `target`, a `width × height` view of a
-    /// [`PICTURE_FORMAT`] texture, multisampled and resolved, and submits the work.
-    pub fn draw_to(&self, mesh: &Mesh, camera: &Camera, target: &wgpu::TextureView, width: u32, height: u32) -> Result<(), RenderError> {
+    /// [`PICTURE_FORMAT`] texture, multisampled and resolved, and submits the work. The
+    /// obstacles are kept on the device as [`Self::draw`] says.
+    pub fn draw_to(
+        &mut self,
+        mesh: &FrameMesh,
+        camera: &Camera,
+        target: &wgpu::TextureView,
+        width: u32,
+        height: u32,
+    ) -> Result<(), RenderError> {
         check_size(width, height)?;
+        self.stage(mesh, width, height);
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.encode(&mut enc, mesh, camera, target, width, height);
+        self.encode(&mut enc, mesh, camera, target);
         self.queue.submit([enc.finish()]);
         Ok(())
     }
 
     /// Draws `mesh` seen by `camera` into a `width × height` picture and reads it back.
-    pub fn draw(&self, mesh: &Mesh, camera: &Camera, width: u32, height: u32) -> Result<RgbaImage, RenderError> {
+    ///
+    /// The obstacles' triangles are built and uploaded the first time they are drawn and kept on
+    /// the device until other obstacles are drawn (a moved, added or removed one: see
+    /// `ObstacleKey`); the moving part is written every time.
+    pub fn draw(&mut self, mesh: &FrameMesh, camera: &Camera, width: u32, height: u32) -> Result<RgbaImage, RenderError> {
         check_size(width, height)?;
-        let mut cache = self.readback.borrow_mut();
-        if cache.as_ref().is_none_or(|r| r.size != (width, height)) {
-            *cache = Some(self.readback_for(width, height));
+        if self.readback.as_ref().is_none_or(|r| r.size != (width, height)) {
+            self.readback = Some(readback_for(&self.device, width, height));
         }
-        let Some(r) = cache.as_ref() else {
+        self.stage(mesh, width, height);
+        let Some(r) = self.readback.as_ref() else {
             return Err(RenderError::Readback("no read-back target".into()));
         };
         let mut enc = self.device.create_command_encoder(&Default::default());
-        self.encode(&mut enc, mesh, camera, &r.view, width, height);
+        self.encode(&mut enc, mesh, camera, &r.view);
         enc.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
                 texture: &r.texture,
@@ -238,76 +288,98 @@ impl Renderer {
         RgbaImage::from_raw(width, height, pixels).ok_or_else(|| RenderError::Readback("short picture".into()))
     }
 
-    fn encode(&self, enc: &mut wgpu::CommandEncoder, mesh: &Mesh, camera: &Camera, target: &wgpu::TextureView, width: u32, height: u32) {
-        let mut targets = self.targets.borrow_mut();
-        let t = match targets.as_ref() {
-            Some(t) if t.size == (width, height) => t,
-            _ => targets.insert(self.targets_for(width, height)),
+    /// The triangles of the obstacles kept on the device (0 before any are drawn).
+    pub fn obstacle_triangles(&self) -> usize {
+        self.fixed.as_ref().map_or(0, |f| f.triangles)
+    }
+
+    /// Everything a draw needs on the device before it is encoded: targets of its size, the
+    /// moving triangles written, the obstacles' built and uploaded if they are not those kept.
+    fn stage(&mut self, mesh: &FrameMesh, width: u32, height: u32) {
+        if self.targets.as_ref().is_none_or(|t| t.size != (width, height)) {
+            self.targets = Some(targets_for(&self.device, width, height));
+        }
+        if !mesh.moving.is_empty() {
+            self.upload(&mesh.moving);
+        }
+        // A frame drawn without obstacles (their layer off) leaves those kept for when it is back on.
+        if !mesh.obstacles.is_empty() && !self.fixed.as_ref().is_some_and(|f| f.key.shows(mesh.obstacles)) {
+            self.fixed = Some(self.fixed_for(mesh.obstacles));
+        }
+    }
+
+    /// Encodes the draw [`Self::stage`] readied: opaque triangles (moving, then fixed), then
+    /// translucent ones (moving, then fixed), the order one mesh with the obstacles last had.
+    fn encode(&self, enc: &mut wgpu::CommandEncoder, mesh: &FrameMesh, camera: &Camera, target: &wgpu::TextureView) {
+        let Some(t) = self.targets.as_ref() else {
+            return;
         };
         let [r, g, b] = BACKGROUND.map(encode_srgb);
         let background = wgpu::Color { r, g, b, a: 1.0 };
         let globals = Globals { view_proj: camera.view_proj.to_cols_array_2d(), light_dir: camera.light.extend(0.0).to_array() };
         self.queue.write_buffer(&self.globals, 0, bytemuck::bytes_of(&globals));
-        if !mesh.is_empty() {
-            self.upload(mesh);
-        }
-        let geometry = self.geometry.borrow();
-        {
-            let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
-                label: Some("meshes"),
-                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
-                    view: &t.color,
-                    depth_slice: None,
-                    resolve_target: Some(target),
-                    ops: wgpu::Operations { load: wgpu::LoadOp::Clear(background), store: wgpu::StoreOp::Discard },
-                })],
-                depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
-                    view: &t.depth,
-                    depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
-                    stencil_ops: None,
-                }),
-                timestamp_writes: None,
-                occlusion_query_set: None,
-                multiview_mask: None,
-            });
-            if let Some(g) = geometry.as_ref().filter(|_| !mesh.is_empty()) {
-                let (opaque, all) = (mesh.indices.len() as u32, (mesh.indices.len() + mesh.translucent.len()) as u32);
-                pass.set_bind_group(0, &self.globals_bind, &[]);
-                pass.set_vertex_buffer(0, g.vertices.slice(..));
-                pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
-                for (pipeline, range) in [(&self.opaque_pipeline, 0..opaque), (&self.translucent_pipeline, opaque..all)] {
-                    if !range.is_empty() {
-                        pass.set_pipeline(pipeline);
-                        pass.draw_indexed(range, 0, 0..1);
-                    }
+        let mut pass = enc.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("meshes"),
+            color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                view: &t.color,
+                depth_slice: None,
+                resolve_target: Some(target),
+                ops: wgpu::Operations { load: wgpu::LoadOp::Clear(background), store: wgpu::StoreOp::Discard },
+            })],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &t.depth,
+                depth_ops: Some(wgpu::Operations { load: wgpu::LoadOp::Clear(1.0), store: wgpu::StoreOp::Discard }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        pass.set_bind_group(0, &self.globals_bind, &[]);
+        let moving = self.moving.as_ref().filter(|_| !mesh.moving.is_empty()).map(|g| {
+            let opaque = mesh.moving.indices.len() as u32;
+            (g, opaque, opaque + mesh.moving.translucent.len() as u32)
+        });
+        let fixed = self
+            .fixed
+            .as_ref()
+            .filter(|_| !mesh.obstacles.is_empty())
+            .and_then(|f| Some((f.geometry.as_ref()?, f.opaque, f.opaque + f.translucent)));
+        for (pipeline, translucent) in [(&self.opaque_pipeline, false), (&self.translucent_pipeline, true)] {
+            for (g, opaque, all) in moving.into_iter().chain(fixed) {
+                let range = if translucent { opaque..all } else { 0..opaque };
+                if !range.is_empty() {
+                    pass.set_pipeline(pipeline);
+                    pass.set_vertex_buffer(0, g.vertices.slice(..));
+                    pass.set_index_buffer(g.indices.slice(..), wgpu::IndexFormat::Uint32);
+                    pass.draw_indexed(range, 0, 0..1);
                 }
             }
         }
     }
 
-    /// Writes the mesh into the kept buffers, growing them when it does not fit: the opaque
-    /// triangles' indices, then the translucent ones'.
-    fn upload(&self, mesh: &Mesh) {
+    /// Writes the moving mesh into the kept buffers, growing them when it does not fit: the
+    /// opaque triangles' indices, then the translucent ones'.
+    fn upload(&mut self, mesh: &Mesh) {
         let (vb, ib, tb): (&[u8], &[u8], &[u8]) =
             (bytemuck::cast_slice(&mesh.vertices), bytemuck::cast_slice(&mesh.indices), bytemuck::cast_slice(&mesh.translucent));
-        let mut geometry = self.geometry.borrow_mut();
         let fits =
-            geometry.as_ref().is_some_and(|g| g.vertices.size() >= vb.len() as u64 && g.indices.size() >= (ib.len() + tb.len()) as u64);
+            self.moving.as_ref().is_some_and(|g| g.vertices.size() >= vb.len() as u64 && g.indices.size() >= (ib.len() + tb.len()) as u64);
         if !fits {
             let buffer = |len: usize, usage: wgpu::BufferUsages| {
                 self.device.create_buffer(&wgpu::BufferDescriptor {
-                    label: None,
+                    label: Some("moving"),
                     size: (len as u64).next_power_of_two().max(4096),
                     usage: usage | wgpu::BufferUsages::COPY_DST,
                     mapped_at_creation: false,
                 })
             };
-            *geometry = Some(Geometry {
+            self.moving = Some(Geometry {
                 vertices: buffer(vb.len(), wgpu::BufferUsages::VERTEX),
                 indices: buffer(ib.len() + tb.len(), wgpu::BufferUsages::INDEX),
             });
         }
-        if let Some(g) = geometry.as_ref() {
+        if let Some(g) = self.moving.as_ref() {
             self.queue.write_buffer(&g.vertices, 0, vb);
             if !ib.is_empty() {
                 self.queue.write_buffer(&g.indices, 0, ib);
@@ -318,38 +390,26 @@ impl Renderer {
         }
     }
 
-    fn texture(&self, width: u32, height: u32, samples: u32, format: wgpu::TextureFormat, usage: wgpu::TextureUsages) -> wgpu::Texture {
-        self.device.create_texture(&wgpu::TextureDescriptor {
-            label: None,
-            size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
-            mip_level_count: 1,
-            sample_count: samples,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage,
-            view_formats: &[],
-        })
-    }
-
-    fn targets_for(&self, width: u32, height: u32) -> Targets {
-        let color =
-            self.texture(width, height, SAMPLES, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
-        let depth = self.texture(width, height, SAMPLES, DEPTH, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
-        Targets { size: (width, height), color, depth }
-    }
-
-    fn readback_for(&self, width: u32, height: u32) -> Readback {
-        let texture =
-            self.texture(width, height, 1, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
-        // Rows of a texture copy are padded to 256 bytes.
-        let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let buffer = self.device.create_buffer(&wgpu::BufferDescriptor {
-            label: None,
-            size: padded_row as u64 * height as u64,
-            usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
-            mapped_at_creation: false,
+    /// The obstacles' triangles, built and put in buffers of their own, made to measure.
+    fn fixed_for(&self, obstacles: &[Obstacle]) -> Fixed {
+        let mesh = meshes::obstacles(obstacles);
+        let indices: Vec<u32> = mesh.indices.iter().chain(&mesh.translucent).copied().collect();
+        let geometry = (!mesh.is_empty()).then(|| {
+            let buffer = |label: &str, contents: &[u8], usage: wgpu::BufferUsages| {
+                self.device.create_buffer_init(&wgpu::util::BufferInitDescriptor { label: Some(label), contents, usage })
+            };
+            Geometry {
+                vertices: buffer("obstacle vertices", bytemuck::cast_slice(&mesh.vertices), wgpu::BufferUsages::VERTEX),
+                indices: buffer("obstacle indices", bytemuck::cast_slice(&indices), wgpu::BufferUsages::INDEX),
+            }
         });
-        Readback { size: (width, height), view: texture.create_view(&Default::default()), texture, buffer, padded_row }
+        Fixed {
+            key: ObstacleKey::of(obstacles),
+            geometry,
+            opaque: mesh.indices.len() as u32,
+            translucent: mesh.translucent.len() as u32,
+            triangles: mesh.triangles(),
+        }
     }
 
     pub fn device(&self) -> &wgpu::Device {
@@ -359,6 +419,45 @@ impl Renderer {
     pub fn queue(&self) -> &wgpu::Queue {
         &self.queue
     }
+}
+
+fn texture(
+    device: &wgpu::Device,
+    width: u32,
+    height: u32,
+    samples: u32,
+    format: wgpu::TextureFormat,
+    usage: wgpu::TextureUsages,
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+        mip_level_count: 1,
+        sample_count: samples,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage,
+        view_formats: &[],
+    })
+}
+
+fn targets_for(device: &wgpu::Device, width: u32, height: u32) -> Targets {
+    let attachment =
+        |format| texture(device, width, height, SAMPLES, format, wgpu::TextureUsages::RENDER_ATTACHMENT).create_view(&Default::default());
+    Targets { size: (width, height), color: attachment(PICTURE_FORMAT), depth: attachment(DEPTH) }
+}
+
+fn readback_for(device: &wgpu::Device, width: u32, height: u32) -> Readback {
+    let texture = texture(device, width, height, 1, PICTURE_FORMAT, wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC);
+    // Rows of a texture copy are padded to 256 bytes.
+    let padded_row = (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: padded_row as u64 * height as u64,
+        usage: wgpu::BufferUsages::COPY_DST | wgpu::BufferUsages::MAP_READ,
+        mapped_at_creation: false,
+    });
+    Readback { size: (width, height), view: texture.create_view(&Default::default()), texture, buffer, padded_row }
 }
 
 /// An adapter as people name it: its name and backend.

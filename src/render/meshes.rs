@@ -3,7 +3,7 @@
 use parry3d_f64::glamx::glam::{Quat, Vec3};
 
 use crate::frame::Frame;
-use crate::model::Model;
+use crate::model::{Model, Obstacle};
 use crate::style::*;
 
 #[repr(C)]
@@ -201,7 +201,9 @@ pub const CHASSIS_MIN: [f64; 2] = [-1.4, -0.7];
 pub const CHASSIS_MAX: [f64; 2] = [0.2, 0.3];
 const BARREL_PLAIN: Rgba = [0.62, 0.64, 0.7, 1.0];
 
-/// Everything but the grid for one frame: machine, cylinders, obstacles, contact.
+/// What moves in one frame, but the grid: machine, cylinders, trail, contact. The obstacles are
+/// fixed for a whole model and built apart ([`obstacles`]), so the renderer can keep them on the
+/// device.
 pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     let mut m = Mesh::default();
     let width = model.machine.edge_width_m;
@@ -253,15 +255,21 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         m.sphere(p, 0.07, CONTACT);
         m.arrow(p, dir, arrow_length(c.impulse_n_s, c.force_n) as f32, 0.035, CONTACT);
     }
-    if layers.obstacles {
-        for o in &model.obstacles {
-            obstacle(&mut m, o);
-        }
+    m
+}
+
+/// The obstacles, where the model places them, from the same parry shapes the collision layer
+/// uses. Drawn after everything [`scene`] and the grid draw (the translucent half-space patch
+/// blends over the machine).
+pub fn obstacles(obstacles: &[Obstacle]) -> Mesh {
+    let mut m = Mesh::default();
+    for o in obstacles {
+        obstacle(&mut m, o);
     }
     m
 }
 
-fn obstacle(m: &mut Mesh, o: &crate::model::Obstacle) {
+fn obstacle(m: &mut Mesh, o: &Obstacle) {
     let t = o.pose.translation;
     let p = Vec3::new(t.x as f32, t.y as f32, t.z as f32);
     let q = o.pose.rotation;

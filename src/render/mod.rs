@@ -1,4 +1,4 @@
-//! The renderer: a wgpu device (Mesa's software driver where there is no GPU), lit 4× MSAA meshes drawn into any texture view (`Renderer::draw_to`: the viewer's window) or read back as pictures and PNG.
+//! The renderer: a wgpu device (Mesa's software driver where there is no GPU), lit 4× MSAA meshes drawn into any texture view (`Renderer::draw_to`: the viewer's window) or read back as pictures and PNG; a model's obstacles stay on the device, the moving rest is written every frame.
 
 pub mod camera;
 mod gpu;
@@ -11,7 +11,7 @@ use std::path::Path;
 use image::RgbaImage;
 
 use crate::frame::Frame;
-use crate::model::{Model, View};
+use crate::model::{Model, Obstacle, View};
 use camera::Camera;
 pub use gpu::{MESH_WGSL, PICTURE_FORMAT, Renderer, adapter_name};
 use meshes::{Layers, Mesh};
@@ -40,7 +40,7 @@ pub enum RenderError {
 impl Renderer {
     /// One frame seen by `view`, with its caption and the cylinders' colour legend drawn in.
     pub fn picture(
-        &self,
+        &mut self,
         model: &Model,
         frame: &Frame,
         view: View,
@@ -60,10 +60,27 @@ impl Renderer {
     }
 }
 
+/// What one view of a frame draws: the triangles that move, built for every frame, and the
+/// obstacles, which the renderer builds and uploads once and keeps (see [`Renderer::draw`]).
+#[derive(Clone, Debug)]
+pub struct FrameMesh<'a> {
+    /// Grid, machine, cylinders, trail, contact.
+    pub moving: Mesh,
+    /// The model's obstacles, or none when the layer is off.
+    pub obstacles: &'a [Obstacle],
+}
+
+impl FrameMesh<'_> {
+    /// Only `moving`: a mesh of one's own, drawn without obstacles.
+    pub fn of(moving: Mesh) -> Self {
+        FrameMesh { moving, obstacles: &[] }
+    }
+}
+
 /// All a frame shows in 3D seen by `camera`: a 1 m grid (behind the plane of motion in the side
 /// views; in perspective a floor under everything, since the planar model has no ground of its
-/// own), then the machine, contact and obstacles.
-pub fn frame_mesh(model: &Model, frame: &Frame, camera: &Camera, layers: &Layers) -> Mesh {
+/// own), then the machine and contact, and the obstacles (drawn last).
+pub fn frame_mesh<'a>(model: &'a Model, frame: &Frame, camera: &Camera, layers: &Layers) -> FrameMesh<'a> {
     let (lo, hi) = (camera.min, camera.max);
     // Lines about a pixel and a half wide in a 720-pixel picture of the side view, whatever it spans.
     let half_width = (0.0011 * (hi[1] - lo[1])).clamp(0.002, 0.05) as f32;
@@ -73,7 +90,7 @@ pub fn frame_mesh(model: &Model, frame: &Frame, camera: &Camera, layers: &Layers
         (true, true) => meshes::floor_grid(lo[0] - 2.0, hi[0] + 2.0, 3.0, (lo[1] - 0.5) as f32, 0.012),
     };
     mesh.append(&meshes::scene(model, frame, layers));
-    mesh
+    FrameMesh { moving: mesh, obstacles: if layers.obstacles { &model.obstacles } else { &[] } }
 }
 
 /// What the picture says: scene, time, restitution, the contact's impulse or force, the cylinders' forces, the arrow's scale.

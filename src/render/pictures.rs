@@ -7,7 +7,7 @@ use crate::frame::Snapshots;
 use crate::model::Model;
 
 /// Draws every caught picture next to the recording, as `<dir>/<stem>-<name>.png`.
-pub fn render_all(renderer: &Renderer, model: &Model, shots: Snapshots, dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
+pub fn render_all(renderer: &mut Renderer, model: &Model, shots: Snapshots, dir: &Path) -> Result<Vec<PathBuf>, RenderError> {
     let first = shots.first_impact_s;
     let moments = shots.into_moments();
     let mut written = Vec::new();

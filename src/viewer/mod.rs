@@ -1,11 +1,23 @@
 //! `koparka view`: the interactive window over a scene (simulated live) or a recording, with a scripted screenshot mode for tests and docs.
+//!
+//! Split by concern, as re_viewer splits its app: `app` holds the state (the runs, the timeline,
+//! the camera and layers; opening files, running again) and lays out each frame; `input` reads
+//! the keys and the mouse on the 3D view; `panels` draws the egui panels (top bar, timeline, run
+//! and edit panel, plots, hover text); `view3d` draws the 3D view through the renderer;
+//! `script` steps the scripted screenshot (`--screenshot`). Beside them: `runs` (a run being
+//! simulated or read), `timeline`, `edits`, `browser` and `recent` (opening files), and
+//! `window` (winit and the egui painter).
 
 pub mod app;
 mod browser;
 pub mod edits;
+mod input;
+mod panels;
 mod recent;
 pub mod runs;
+mod script;
 pub mod timeline;
+mod view3d;
 mod window;
 
 use std::path::PathBuf;
