@@ -49,7 +49,10 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
     if let Some(d) = duration_s
         && !(d.is_finite() && d > 0.0 && d <= MAX_DURATION_S)
     {
-        anyhow::bail!("--duration {}: give the runs' length in seconds, more than 0 and at most {MAX_DURATION_S}", crate::model::units::number(d));
+        anyhow::bail!(
+            "--duration {}: give the runs' length in seconds, more than 0 and at most {MAX_DURATION_S}",
+            crate::model::units::number(d)
+        );
     }
     crate::record::output::out_dir(out)?;
     crate::record::output::out_dir(&out.join("recordings"))?;
@@ -64,7 +67,7 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
             let parsed: Vec<Override> = sets.iter().map(|s| s.parse::<Override>()).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
             let model = scene::from_source(&Source::file(text, &scene_path), &parsed)?;
             let path = out.join("recordings").join(format!("case_{case}_k{k}.mcap"));
-            let info = RecordInfo { scene_path: scene_path.clone(), scene_text: text.to_string(), overrides: sets.clone(), renderer: None };
+            let info = RecordInfo { scene_path: scene_path.clone(), scene_text: text.to_string(), overrides: sets.clone() };
             crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None)
                 .with_context(|| format!("running case {case} at k = {k}"))?;
             let rec = Recording::open(&path)?;
@@ -94,7 +97,7 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
             let figure = plot::figure(&these, &choice)?;
             let drawn = plot::draw(&figure, size.0, size.1)?;
             let name = format!("fig{fig:02}_case_{case}_{joint}.png");
-            plot::save(&drawn, &out.join(&name))?;
+            plot::save(&drawn, &out.join(&name), &[])?;
             let _ = writeln!(index, "### Fig. {fig} — case {case}, {joint}\n\n![Fig. {fig}]({name})\n");
             figures.push(out.join(name));
             fig += 1;

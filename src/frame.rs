@@ -121,12 +121,15 @@ pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], 
     Ok(Some(f))
 }
 
+/// A picture's state, the impact it directly follows, and the edge's trail up to it.
+type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>);
+
 /// Catches, during a run, the state each picture shows.
 pub struct Snapshots {
     pictures: Vec<Picture>,
     dt_s: f64,
     initial_total_j: Option<f64>,
-    caught: Vec<Option<(StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>)>>,
+    caught: Vec<Option<Caught>>,
     last: Option<StateRecord>,
     trail: Vec<[f64; 3]>,
     pub first_impact_s: Option<f64>,

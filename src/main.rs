@@ -6,8 +6,6 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Parser;
 
-use std::io::Write;
-
 use koparka::cli::{Cli, Command};
 use koparka::frame::Frame;
 use koparka::frame::Snapshots;
@@ -22,9 +20,15 @@ fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e}");
+            let mut said = e.to_string();
+            eprintln!("error: {said}");
+            // A cause already part of what was said (a message that quotes its source) is not said again.
             for cause in e.chain().skip(1) {
-                eprintln!("  caused by: {cause}");
+                let text = cause.to_string();
+                if !said.contains(&text) {
+                    eprintln!("  caused by: {text}");
+                    said.push_str(&text);
+                }
             }
             ExitCode::FAILURE
         }
@@ -89,16 +93,16 @@ fn run(cli: Cli) -> Result<()> {
 fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Option<&Path>) -> Result<()> {
     let scene_text = scene::read(path)?;
     let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
+    // Every output checked before the run, so that a bad one does not cost the run.
+    record::output::out_dir(out)?;
     let recording = out.join(format!("{}.mcap", model.name));
-    let info = RecordInfo {
-        scene_path: path.to_path_buf(),
-        scene_text,
-        overrides: overrides.iter().map(|o| o.arg.clone()).collect(),
-        renderer: None,
-    };
-    // The device first, so the recording names the adapter its pictures are drawn with. A
-    // machine that cannot draw still simulates and records; it says so before the run and in
-    // the summary, and the run is no less complete.
+    record::output::check_target(&recording, &[path])?;
+    if let Some(file) = summary_path {
+        record::output::check_target(file, &[path, &recording])?;
+    }
+    let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect() };
+    // The device first: a machine that cannot draw still simulates and records; it says so
+    // before the run and in the summary, and the run is no less complete.
     let mut not_drawn = None;
     let renderer = if model.pictures.is_empty() {
         None
@@ -112,10 +116,7 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
             }
         }
     };
-    let mut info = info;
-    if let Some(r) = &renderer {
-        info.renderer = Some(r.adapter.clone());
-    }
+    let adapter = renderer.as_ref().map(|r| r.adapter.clone());
     let mut shots = Snapshots::new(&model, model.pictures.clone());
     let run = record::run_recorded(&model, &info, &recording, &mut shots, None)
         .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
@@ -126,9 +127,11 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     summary.recording = Some(recording.display().to_string());
     summary.pictures = pictures.iter().map(|p| p.display().to_string()).collect();
     summary.pictures_not_drawn = not_drawn;
+    summary.pictures_adapter = adapter.filter(|_| !summary.pictures.is_empty());
     print!("{}", summary.to_text(&model));
     if let Some(file) = summary_path {
-        std::fs::write(file, summary.to_json() + "\n").with_context(|| format!("writing the summary to {}", file.display()))?;
+        record::output::write_file(file, &[path, &recording], (summary.to_json() + "\n").as_bytes())
+            .with_context(|| format!("writing the summary to {}", file.display()))?;
     }
     Ok(())
 }
@@ -145,6 +148,8 @@ fn info(path: &Path) -> Result<()> {
 fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
     let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
     let view: View = camera.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))?;
+    // Refused before the work: writing the picture over what it is drawn from would destroy it.
+    record::output::check_target(output, &[input])?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
     let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
     let mut renderer = Renderer::new()?;
@@ -152,12 +157,10 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
         eprintln!("adapter: {}", renderer.adapter);
     }
     let picture = renderer.picture(&model, &frame, view, first_impact, width, height)?;
-    render::save_png(&picture, output)?;
+    render::save_png_beside(&picture, output, &[input])?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
 }
-
-/// The model, the state to draw, the impact it directly follows, and when the first impact was.
 
 /// The model, the frame to draw, and when the first impact was.
 type Moment = (koparka::model::Model, Frame, Option<f64>);
@@ -221,6 +224,8 @@ fn plot(
     if window.is_some_and(|w| !(w.is_finite() && w > 0.0)) {
         anyhow::bail!("--window is a positive number of seconds");
     }
+    let inputs: Vec<&Path> = paths.iter().map(|p| p.as_path()).collect();
+    record::output::check_target(output, &inputs)?;
     let mut runs = Vec::new();
     for p in paths {
         let rec = Recording::open(p)?;
@@ -233,7 +238,7 @@ fn plot(
         koparka::plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
     let figure = koparka::plot::figure(&runs, &choice)?;
     let drawn = koparka::plot::draw(&figure, w, h)?;
-    koparka::plot::save(&drawn, output)?;
+    koparka::plot::save(&drawn, output, &inputs)?;
     println!("{}: {} curves, {}×{}", output.display(), figure.series.len(), w, h);
     Ok(())
 }
@@ -243,10 +248,13 @@ fn export(path: &Path, csv: &Path) -> Result<()> {
     if let Some(w) = &rec.warning {
         eprintln!("warning: {w}");
     }
-    let file = std::fs::File::create(csv).with_context(|| format!("creating {}", csv.display()))?;
-    let mut w = std::io::BufWriter::new(file);
-    let rows =
-        record::export::csv(&rec, &mut w).and_then(|n| w.flush().map(|()| n)).with_context(|| format!("writing {}", csv.display()))?;
+    record::output::check_target(csv, &[path])?;
+    if !rec.channels.values().any(|c| c.topic == "/state" && c.schema == record::messages::STATE_SCHEMA) {
+        anyhow::bail!("{}: not a koparka recording (it has no /state channel of koparka.State): nothing to export", path.display());
+    }
+    let mut table = Vec::new();
+    let rows = record::export::csv(&rec, &mut table).with_context(|| format!("writing {}", csv.display()))?;
+    record::output::write_file(csv, &[path], &table)?;
     println!("{}: {rows} rows from {}", csv.display(), path.display());
     Ok(())
 }

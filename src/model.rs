@@ -329,13 +329,31 @@ pub struct Cylinder {
 pub struct DriveProfile {
     pub a0_rad: f64,
     /// `(t_s, rate_rad_per_s)`, sorted by time; empty means no motion. The rate is held
-    /// constant before the first and after the last keyframe.
+    /// constant before the first and after the last keyframe. Build a profile with
+    /// [`DriveProfile::new`]: the integrals below are computed from these keyframes.
     pub keyframes: Vec<(f64, f64)>,
+    /// `∫ rate dt` from the first keyframe to each keyframe, computed once, so that an angle
+    /// is a lookup and one segment's integral rather than a walk over every earlier keyframe.
+    integral_to: Vec<f64>,
 }
 
 impl DriveProfile {
+    /// A profile from `a(0)` and keyframes sorted by time.
+    pub fn new(a0_rad: f64, keyframes: Vec<(f64, f64)>) -> Self {
+        let mut integral_to = Vec::with_capacity(keyframes.len());
+        let mut total = 0.0;
+        for (k, &(t, r)) in keyframes.iter().enumerate() {
+            if let Some(&(t0, r0)) = k.checked_sub(1).map(|p| &keyframes[p]) {
+                // The rate is linear between keyframes, so the trapezoid rule is exact there.
+                total += 0.5 * (r0 + r) * (t - t0);
+            }
+            integral_to.push(total);
+        }
+        Self { a0_rad, keyframes, integral_to }
+    }
+
     pub fn still(a0_rad: f64) -> Self {
-        Self { a0_rad, keyframes: Vec::new() }
+        Self::new(a0_rad, Vec::new())
     }
 
     /// Rate at time `t`.
@@ -378,21 +396,29 @@ impl DriveProfile {
         }
     }
 
-    /// ∫ rate dt from `t0` to `t1` (`t0 ≤ t1`), exact for the piecewise-linear rate.
+    /// ∫ rate dt from `t0` to `t1` (`t0 ≤ t1`), exact for the piecewise-linear rate, in
+    /// O(log N) for N keyframes.
     pub fn integral(&self, t0: f64, t1: f64) -> f64 {
         let k = &self.keyframes;
         if k.is_empty() || t1 <= t0 {
             return 0.0;
         }
-        // Breakpoints inside (t0, t1) split the integral into pieces on which the rate is linear,
-        // so the trapezoid rule is exact on each.
-        let mut total = 0.0;
-        let mut a = t0;
-        for &(tk, _) in k.iter().filter(|&&(tk, _)| tk > t0 && tk < t1) {
-            total += 0.5 * (self.rate(a) + self.rate(tk)) * (tk - a);
-            a = tk;
+        if self.integral_to.len() != k.len() {
+            // Keyframes changed after `new` (the field is public): integrate them afresh.
+            return Self::new(self.a0_rad, k.clone()).integral(t0, t1);
         }
-        total + 0.5 * (self.rate(a) + self.rate(t1)) * (t1 - a)
+        // Keyframes strictly inside (t0, t1) are k[i..j]; the pieces before the first and after
+        // the last are linear in the rate, so the trapezoid rule is exact on each, and between
+        // them the sums computed in `new` hold the whole.
+        let i = k.partition_point(|&(tk, _)| tk <= t0);
+        let j = k.partition_point(|&(tk, _)| tk < t1);
+        if i >= j {
+            return 0.5 * (self.rate(t0) + self.rate(t1)) * (t1 - t0);
+        }
+        let (first, last) = (k[i].0, k[j - 1].0);
+        0.5 * (self.rate(t0) + k[i].1) * (first - t0)
+            + (self.integral_to[j - 1] - self.integral_to[i])
+            + 0.5 * (k[j - 1].1 + self.rate(t1)) * (t1 - last)
     }
 }
 
@@ -458,7 +484,7 @@ mod tests {
 
     #[test]
     fn drive_angle_integrates_piecewise_linear_rates_exactly() {
-        let d = DriveProfile { a0_rad: 1.0, keyframes: vec![(0.1, 2.0), (0.3, -2.0), (0.4, -2.0)] };
+        let d = DriveProfile::new(1.0, vec![(0.1, 2.0), (0.3, -2.0), (0.4, -2.0)]);
         // Before the first keyframe the rate is held at 2.
         assert!((d.angle(0.1) - 1.2).abs() < 1e-15);
         // Ramp 2 → −2 over 0.2 s integrates to zero.

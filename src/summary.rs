@@ -26,6 +26,9 @@ pub struct Summary {
     pub recording: Option<String>,
     /// The pictures drawn of it.
     pub pictures: Vec<String>,
+    /// The graphics adapter that drew them (the pictures', not the run's: it is in no recording).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub pictures_adapter: Option<String>,
     /// Why the scene's pictures were not drawn (no graphics adapter), when they were not.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub pictures_not_drawn: Option<String>,
@@ -97,6 +100,7 @@ impl Summary {
             },
             recording: None,
             pictures: Vec::new(),
+            pictures_adapter: None,
             pictures_not_drawn: None,
         }
     }

@@ -12,7 +12,7 @@ fn a_release_always_follows_a_reported_hold() {
     let out = run(&model);
     assert!(!out.releases.is_empty(), "the drive reverses and the contact lets go");
     for r in &out.releases {
-        let began = out.impacts.iter().filter(|e| e.t_s <= r.t_s && e.obstacle == r.obstacle).next_back();
+        let began = out.impacts.iter().rfind(|e| e.t_s <= r.t_s && e.obstacle == r.obstacle);
         assert!(began.is_some_and(|e| e.holds), "the release at {} s follows the start of its hold", r.t_s);
     }
     for e in out.impacts.iter().filter(|e| e.impulse_n_s == 0.0) {

@@ -170,7 +170,7 @@ proptest! {
         let overrides: Vec<Override> = sets.iter().map(|s| s.parse().unwrap()).collect();
         let model = scene::from_source(&Source::file(&text, &path), &overrides).unwrap();
         let out = tempdir("prop-replay").join("r.mcap");
-        let info = RecordInfo { scene_path: path.clone(), scene_text: text.clone(), overrides: sets.to_vec(), renderer: None };
+        let info = RecordInfo { scene_path: path.clone(), scene_text: text.clone(), overrides: sets.to_vec() };
         let first = record::run_recorded(&model, &info, &out, &mut NoObserver, None).unwrap();
         let rec = Recording::open(&out).unwrap();
         prop_assert!(rec.complete);

@@ -22,7 +22,6 @@ fn info_for(scene: &str, sets: &[&str]) -> RecordInfo {
         scene_text: std::fs::read_to_string(&path).unwrap(),
         scene_path: path,
         overrides: sets.iter().map(|s| s.to_string()).collect(),
-        renderer: None,
     }
 }
 

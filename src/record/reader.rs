@@ -1,4 +1,4 @@
-//! Reading recordings back: every record walked with bounds checked against the file, complete chunks recovered from a killed run, seeking by the chunk index.
+//! Reading recordings back: record by record from the file, each length bounded by what the file holds and a limit before it is read; complete chunks recovered from a killed run, seeking by the chunk index.
 
 use std::collections::BTreeMap;
 use std::io::{Read, Seek, SeekFrom};
@@ -52,40 +52,95 @@ pub struct Recording {
 
 /// Reading stopped: where, and why.
 struct Stop {
-    offset: usize,
+    offset: u64,
     what: String,
 }
 
+/// No one record may be longer than this: koparka's chunks are far smaller, and an attachment
+/// (the scene, a mesh) is within the scene's limits. A length past it, or past the end of the
+/// file, is refused before anything is allocated for it.
+const MAX_RECORD_BYTES: u64 = MAX_CHUNK_BYTES;
+
+// A recording carries each mesh whole, as one attachment record.
+const _: () = assert!(crate::scene::MESH_LIMIT.bytes + (1 << 20) < MAX_RECORD_BYTES);
+const _: () = assert!(crate::scene::SCENE_LIMIT.bytes + (1 << 20) < MAX_RECORD_BYTES);
+
+/// Fills `buf` from `src` as far as it goes: the bytes read, fewer than asked only at the end.
+fn fill(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match src.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
+}
+
 impl Recording {
-    /// Reads `path` whole. A damaged or cut file is an error only if nothing at all can be
-    /// read from it; otherwise [`Recording::warning`] says where reading stopped.
+    /// Reads `path` record by record, each bounded before it is read: never more than the
+    /// file holds (its size when opened), never one record over [`MAX_RECORD_BYTES`]; a pipe
+    /// or a device that is not an MCAP file is refused at its first bytes. A damaged or cut
+    /// file is an error only if nothing at all can be read from it; otherwise
+    /// [`Recording::warning`] says where reading stopped.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
-        let bytes = std::fs::read(path).map_err(|source| RecordError::Read { path: path.to_path_buf(), source })?;
-        Self::from_bytes(path, &bytes)
+        let io = |source| RecordError::Read { path: path.to_path_buf(), source };
+        let opened = crate::input::open(path, "a recording (an .mcap file)").map_err(io)?;
+        let size = opened.size;
+        // A file still being written is read as far as it went when opened.
+        let mut src = std::io::BufReader::with_capacity(1 << 16, opened.file.take(size.unwrap_or(u64::MAX)));
+        Self::read_from(path, &mut src, size)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        let bad = |offset: usize, what: String| RecordError::Damaged { path: path.to_path_buf(), offset: offset as u64, what };
-        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes)".into()));
+        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64))
+    }
+
+    /// Reads records from `src`, `size` bytes long where that is known.
+    fn read_from(path: &Path, src: &mut dyn Read, size: Option<u64>) -> Result<Self, RecordError> {
+        let io = |source| RecordError::Read { path: path.to_path_buf(), source };
+        let bad = |offset: u64, what: String| RecordError::Damaged { path: path.to_path_buf(), offset, what };
+        let mut magic = [0u8; MAGIC.len()];
+        if fill(src, &mut magic).map_err(io)? < MAGIC.len() || &magic != MAGIC {
+            return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes): give a recording koparka wrote".into()));
         }
         let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
-        let mut off = MAGIC.len();
+        let mut off = MAGIC.len() as u64;
+        let mut body = Vec::new();
+        let cut =
+            |remain: u64| format!("a record is cut off ({remain} bytes remain): the run that wrote it did not finish, or the file was cut");
         let stop = loop {
-            if off == bytes.len() {
+            let mut head = [0u8; 9];
+            let got = fill(src, &mut head).map_err(io)?;
+            if got == 0 {
                 break Some(Stop { offset: off, what: "the file ends without a footer: the run that wrote it did not finish".into() });
             }
-            let Some((op, body, next)) = frame(bytes, off) else {
-                break Some(Stop {
-                    offset: off,
-                    what: format!(
-                        "a record is cut off ({} bytes remain): the run that wrote it did not finish, or the file was cut",
-                        bytes.len() - off
-                    ),
-                });
-            };
-            let record = match mcap::parse_record(op, body) {
+            if got < head.len() {
+                break Some(Stop { offset: off, what: cut(got as u64) });
+            }
+            let op = head[0];
+            let len = u64::from_le_bytes([head[1], head[2], head[3], head[4], head[5], head[6], head[7], head[8]]);
+            if let Some(remain) = size.map(|s| s.saturating_sub(off + 9))
+                && len > remain
+            {
+                break Some(Stop { offset: off, what: cut(remain + 9) });
+            }
+            if len > MAX_RECORD_BYTES {
+                let limit = crate::input::limit_words(MAX_RECORD_BYTES);
+                break Some(Stop { offset: off, what: format!("a record claims {len} bytes, more than the {limit} limit on one record") });
+            }
+            body.clear();
+            // Room for the record where the file is known to hold it; otherwise it grows as it is read.
+            body.reserve(if size.is_some() { len as usize } else { 0 });
+            let read = (&mut *src).take(len).read_to_end(&mut body).map_err(io)?;
+            if (read as u64) < len {
+                break Some(Stop { offset: off, what: cut(read as u64 + 9) });
+            }
+            let next = off + 9 + len;
+            let record = match mcap::parse_record(op, &body) {
                 Ok(r) => r,
                 Err(e) => {
                     break Some(Stop { offset: off, what: format!("unreadable record (opcode {op:#04x}): {e}") });
@@ -93,7 +148,9 @@ impl Recording {
             };
             match record {
                 Record::Footer(_) => {
-                    if &bytes[next..] == MAGIC {
+                    // The closing magic, and then the end of the file.
+                    let mut tail = [0u8; MAGIC.len() + 1];
+                    if fill(src, &mut tail).map_err(io)? == MAGIC.len() && &tail[..MAGIC.len()] == MAGIC {
                         break None;
                     }
                     break Some(Stop { offset: next, what: "the footer is not followed by the closing magic bytes".into() });
@@ -233,7 +290,8 @@ struct Summary {
 fn summary(path: &Path) -> Result<Summary, RecordError> {
     let io = |source| RecordError::Read { path: path.to_path_buf(), source };
     let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
-    let mut f = std::fs::File::open(path).map_err(io)?;
+    // Seeking through the index needs a regular file: a pipe or a device is refused by name.
+    let mut f = crate::input::open_regular(path, "a recording (an .mcap file)").map_err(io)?.file;
     let len = f.seek(SeekFrom::End(0)).map_err(io)?;
     // Footer record (1 + 8 + 20 bytes) and the closing magic.
     let tail_len = 29 + 8;
@@ -250,6 +308,10 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
     let summary_end = len - tail_len as u64;
     if summary_start == 0 || summary_start > summary_end {
         return Err(bad(summary_end, "the footer points to no summary section"));
+    }
+    if summary_end - summary_start > MAX_RECORD_BYTES {
+        let limit = crate::input::limit_words(MAX_RECORD_BYTES);
+        return Err(bad(summary_start, &format!("the summary section is larger than the {limit} limit on an index")));
     }
     let mut bytes = vec![0u8; (summary_end - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start)).map_err(io)?;

@@ -42,8 +42,6 @@ pub struct RecordInfo {
     pub scene_text: String,
     /// The `--set` arguments, in order.
     pub overrides: Vec<String>,
-    /// The graphics adapter the run's pictures are drawn with, if any.
-    pub renderer: Option<String>,
 }
 
 /// The interval at which a run of `model` is recorded: its scene's, or every step, made coarser

@@ -35,6 +35,8 @@ pub enum RenderError {
     Write { path: std::path::PathBuf, message: String },
     #[error(transparent)]
     Frame(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Output(#[from] crate::record::output::OutputError),
 }
 
 impl Renderer {
@@ -138,11 +140,22 @@ where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
 {
-    let err = |message: String| RenderError::Write { path: path.to_path_buf(), message };
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(dir).map_err(|e| err(e.to_string()))?;
-    }
-    let tmp = path.with_extension("png.partial");
-    image.save_with_format(&tmp, image::ImageFormat::Png).map_err(|e| err(e.to_string()))?;
-    std::fs::rename(&tmp, path).map_err(|e| err(e.to_string()))
+    save_png_beside(image, path, &[])
+}
+
+/// [`save_png`], refusing to write over any of the command's `inputs`. Encoded in memory, then
+/// written through `record::output` (a unique temporary beside the target, renamed only over a
+/// regular file): two commands drawing one picture never mix their bytes.
+pub fn save_png_beside<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path, inputs: &[&Path]) -> Result<(), RenderError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    crate::record::output::check_target(path, inputs)?;
+    let mut png = std::io::Cursor::new(Vec::new());
+    image
+        .write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|e| RenderError::Write { path: path.to_path_buf(), message: e.to_string() })?;
+    crate::record::output::write_file(path, inputs, png.get_ref())?;
+    Ok(())
 }

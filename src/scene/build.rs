@@ -1,5 +1,6 @@
 //! Checks every value of a parsed scene and builds the [`Model`]: units, ranges, reachability, drive, obstacles and their placement.
 
+use std::cmp::Ordering;
 use std::collections::HashSet;
 use std::path::Path;
 
@@ -112,7 +113,7 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
         description: file.description.clone().unwrap_or_default(),
         sim: sim_settings,
         machine,
-        drive: drive_rates.into_iter().map(|k| DriveProfile { a0_rad: 0.0, keyframes: k }).collect(),
+        drive: drive_rates.into_iter().map(|k| DriveProfile::new(0.0, k)).collect(),
         initial_phidot: phidot,
         obstacles: Vec::new(),
         contact,
@@ -376,7 +377,8 @@ fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> V
         for (k, (&t, &r)) in d.t_s.iter().zip(&d.rate_rad_per_s).enumerate() {
             c.non_negative(&at.key("t_s").index(k), t);
             c.finite(&at.key("rate_rad_per_s").index(k), r);
-            if k > 0 && !(t > d.t_s[k - 1]) {
+            // Written so that a NaN, which is not greater than anything, fails it too.
+            if k > 0 && t.partial_cmp(&d.t_s[k - 1]) != Some(Ordering::Greater) {
                 c.push(&at.key("t_s").index(k), format!("keyframe times must increase: {t} s after {} s", d.t_s[k - 1]));
             }
         }
@@ -461,7 +463,7 @@ fn check_cylinder_lengths(c: &mut Check, model: &Model) {
         };
         for (i, l) in lengths.iter().enumerate() {
             if let Some(l) = l
-                && !(*l > 1e-3)
+                && l.partial_cmp(&1e-3) != Some(Ordering::Greater)
             {
                 let at = root("machine").key("links").index(i).key("cylinder");
                 c.push(&at, format!("the cylinder of link `{}` shrinks to {l:.4} m at t = {t:.4} s: move its attachment points apart or change the drive", model.machine.links[i].name));
@@ -542,7 +544,7 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, files: &Files<'_>, re
                 (None, Placement::HeadOn) => [1.0, 0.0, 0.0],
             };
             let v = DVec3::from_array(n);
-            if !(v.length() > 1e-12) {
+            if v.length().partial_cmp(&1e-12) != Some(Ordering::Greater) {
                 c.push(&at.key("normal"), "the normal must not be zero");
                 return None;
             }
@@ -635,6 +637,8 @@ fn scale(c: &mut Check, o: &ObstacleSection, at: &KeyPath) -> f64 {
 }
 
 fn mesh_file(c: &mut Check, at: &KeyPath, files: &Files<'_>, name: &str, read: &mut Vec<SceneFileData>) -> Option<mesh::Mesh> {
+    // The extension first, so that a file of the wrong kind is not read at all.
+    mesh::format(Path::new(name)).map_err(|e| c.push(&at.key("file"), format!("{name}: {e}"))).ok()?;
     let bytes = files.read(name).map_err(|e| c.push(&at.key("file"), e)).ok()?;
     let parsed = mesh::parse(Path::new(name), &bytes).map_err(|e| c.push(&at.key("file"), e)).ok();
     if !read.iter().any(|f| f.name == name) {

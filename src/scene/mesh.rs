@@ -10,15 +10,29 @@ pub struct Mesh {
     pub triangles: Vec<[u32; 3]>,
 }
 
+/// The mesh formats read, by extension.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Format {
+    Obj,
+    Stl,
+}
+
+/// The format `name`'s extension says (either case), checked before the file is read.
+pub fn format(name: &Path) -> Result<Format, String> {
+    match name.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        Some("obj") => Ok(Format::Obj),
+        Some("stl") => Ok(Format::Stl),
+        _ => Err("a mesh file must end in .obj or .stl".to_string()),
+    }
+}
+
 /// Parses a file's bytes as OBJ or STL by the extension of `name`; errors name the file and,
 /// where it helps, the line.
 pub fn parse(name: &Path, bytes: &[u8]) -> Result<Mesh, String> {
     let shown = name.display();
-    let ext = name.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase);
-    let mesh = match ext.as_deref() {
-        Some("obj") => obj(std::str::from_utf8(bytes).map_err(|_| format!("{shown}: an OBJ file must be text (UTF-8)"))?),
-        Some("stl") => stl(bytes),
-        _ => Err("a mesh file must end in .obj or .stl".to_string()),
+    let mesh = match format(name).map_err(|e| format!("{shown}: {e}"))? {
+        Format::Obj => obj(std::str::from_utf8(bytes).map_err(|_| format!("{shown}: an OBJ file must be text (UTF-8)"))?),
+        Format::Stl => stl(bytes),
     }
     .map_err(|e| format!("{shown}: {e}"))?;
     if mesh.triangles.is_empty() {

@@ -15,6 +15,7 @@ pub use file::DEFAULT_DT_S;
 use keys::KeyPath;
 use toml::{Table, Value};
 
+use crate::input::{self, Limit};
 use crate::model::{Model, SceneFileData};
 
 /// A `--set KEY=VALUE` override: VALUE is read as TOML, a bare word as a string.
@@ -80,10 +81,7 @@ pub enum Files<'a> {
 impl Files<'_> {
     fn read(&self, name: &str) -> Result<Vec<u8>, String> {
         match self {
-            Files::Dir(dir) => {
-                let path = dir.join(name);
-                std::fs::read(&path).map_err(|e| format!("cannot read mesh file {}: {e}", path.display()))
-            }
+            Files::Dir(dir) => read_beside(dir, name),
             Files::Given(files) => files
                 .iter()
                 .find(|f| f.name == name)
@@ -93,14 +91,62 @@ impl Files<'_> {
     }
 }
 
+/// The most a scene file may hold: far more than settings and tens of thousands of drive
+/// keyframes take, and little enough to read and check at once.
+pub const SCENE_LIMIT: Limit = Limit {
+    what: "a scene file",
+    bytes: 4 << 20,
+    fix: "a scene holds settings and keyframes; put large geometry in an OBJ or STL file it names with `file`",
+};
+
+/// The most a mesh file may hold: millions of triangles, and under the limit on one record of
+/// a recording, which carries each mesh whole.
+pub const MESH_LIMIT: Limit = Limit {
+    what: "a mesh file",
+    bytes: 128 << 20,
+    fix: "simplify the mesh (fewer triangles) or use a binary STL, which is smaller than OBJ",
+};
+
+/// A mesh file `name` from the scene's folder `dir`: only beside the scene or below its folder
+/// (a relative path that, with every symbolic link followed, stays inside it), so that a scene
+/// cannot read any file it likes and a recording carries what the folder holds. Only a regular
+/// file is read: a FIFO would wait for ever for a writer when opened, a device would never end,
+/// and a mesh is attached to the recording whole, so it must read the same each time.
+fn read_beside(dir: &Path, name: &str) -> Result<Vec<u8>, String> {
+    let relative = Path::new(name);
+    if relative.has_root() || relative.is_absolute() {
+        return Err(format!(
+            "`{name}` is an absolute path; a mesh file is named relative to the scene, beside it or in a folder below it: \
+             copy the file next to the scene and give its name"
+        ));
+    }
+    // A scene named without a folder (`scene.toml`) has the empty path as its folder.
+    let dir = if dir.as_os_str().is_empty() { Path::new(".") } else { dir };
+    let path = dir.join(relative);
+    let root = dir.canonicalize().map_err(|e| format!("cannot read the scene's folder {}: {e}", dir.display()))?;
+    let real = path.canonicalize().map_err(|e| format!("cannot read mesh file {}: {e}", path.display()))?;
+    if !real.starts_with(&root) {
+        return Err(format!(
+            "`{name}` resolves to {}, outside the scene's folder {}: a mesh file must be beside the scene or below its folder \
+             (symbolic links are followed); copy it there",
+            real.display(),
+            root.display()
+        ));
+    }
+    // The resolved path is opened, so that a link changed after the check above cannot lead out.
+    let opened = input::open_regular(&real, "a mesh file").map_err(|e| format!("cannot read mesh file {}: {e}", path.display()))?;
+    input::read_opened(opened, &MESH_LIMIT).map_err(|e| format!("cannot read mesh file {}: {e}", path.display()))
+}
+
 /// Reads, checks and builds the scene at `path`.
 pub fn load(path: &Path, overrides: &[Override]) -> Result<Model, SceneError> {
     from_source(&Source::file(&read(path)?, path), overrides)
 }
 
-/// A scene file's text, as a recording attaches it.
+/// A scene file's text, as a recording attaches it: no more than [`SCENE_LIMIT`], checked
+/// before it is read (a pipe or a device is read to one byte past it at most).
 pub fn read(path: &Path) -> Result<String, SceneError> {
-    std::fs::read_to_string(path).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })
+    input::read_text(path, &SCENE_LIMIT).map_err(|source| SceneError::Read { path: path.to_path_buf(), source })
 }
 
 /// Checks and builds a scene from its text.

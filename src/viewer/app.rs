@@ -110,17 +110,13 @@ impl App {
         }
     }
 
-    fn adapter(&self) -> Option<String> {
-        self.gpu.as_ref().map(|g| g.adapter().to_string())
-    }
-
     /// Opens a scene (simulated live) or a recording, replacing what is shown.
     pub fn open(&mut self, path: &Path) {
         let result = match kind_of(path) {
             Ok(Kind::Scene) => {
                 let overrides = if self.runs.is_empty() { self.options.overrides.clone() } else { Vec::new() };
                 Base::from_file(path)
-                    .and_then(|base| Run::simulate(base, overrides, &self.options.out, false, self.adapter(), self.waker()))
+                    .and_then(|base| Run::simulate(base, overrides, &self.options.out, false, self.waker()))
                     .map(|r| (r, None))
             }
             Ok(Kind::Recording) => Run::open(path, super::runs::PREVIEW_ABOVE_BYTES, self.waker()),
@@ -150,7 +146,7 @@ impl App {
         };
         let overrides = edits.overrides(&run.model, &run.overrides);
         let base = run.base.clone();
-        match Run::simulate(base, overrides, &self.options.out, true, self.adapter(), self.waker()) {
+        match Run::simulate(base, overrides, &self.options.out, true, self.waker()) {
             Ok(new) => {
                 for r in &mut self.runs {
                     r.overlay = true;

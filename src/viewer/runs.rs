@@ -166,14 +166,13 @@ impl Run {
     }
 
     /// Starts simulating `base` with `overrides` in the background, recording to
-    /// `<out>/<name>.mcap` (or `<name>-2.mcap`, … when `unique` and that exists), with `adapter`
-    /// in the metadata as `koparka run` records the one its pictures are drawn with.
+    /// `<out>/<name>.mcap` (or `<name>-2.mcap`, … when `unique` and that exists), exactly as
+    /// `koparka run` records it.
     pub fn simulate(
         base: Base,
         overrides: Vec<String>,
         out: &Path,
         unique: bool,
-        adapter: Option<String>,
         wake: impl Fn() + Send + 'static,
     ) -> Result<Self, String> {
         let model = base.model(&overrides)?;
@@ -183,12 +182,7 @@ impl Run {
             recording = out.join(format!("{}-{n}.mcap", model.name));
             n += 1;
         }
-        let info = RecordInfo {
-            scene_path: base.scene_path.clone(),
-            scene_text: base.scene_text.clone(),
-            overrides: overrides.clone(),
-            renderer: adapter,
-        };
+        let info = RecordInfo { scene_path: base.scene_path.clone(), scene_text: base.scene_text.clone(), overrides: overrides.clone() };
         let (tx, rx) = channel();
         let (m, path) = (model.clone(), recording.clone());
         std::thread::Builder::new()

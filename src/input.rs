@@ -1,0 +1,155 @@
+//! Opening and reading input files with their size bounded before a byte is read: folders refused, pipes and devices read to at most the limit plus one byte.
+
+use std::fs::{File, Metadata};
+use std::io::{self, Read};
+use std::path::Path;
+
+/// What kind of input a file is, and how much of it may be read.
+#[derive(Clone, Copy, Debug)]
+pub struct Limit {
+    /// What the file should be, for messages: "a scene file", "a mesh file".
+    pub what: &'static str,
+    /// The most bytes it may hold.
+    pub bytes: u64,
+    /// What to do about a file over the limit, said after the limit.
+    pub fix: &'static str,
+}
+
+impl Limit {
+    /// The error for an input over the limit: `size` when it is known (a regular file), else
+    /// the input went on past the limit (a pipe or a device).
+    pub fn exceeded(&self, size: Option<u64>) -> io::Error {
+        let (what, limit, fix) = (self.what, limit_words(self.bytes), self.fix);
+        let size = size.map_or_else(|| "it goes on past that".to_string(), |s| format!("it holds {s} bytes"));
+        invalid(format!("{what} is larger than the {limit} limit ({size}): {fix}"))
+    }
+}
+
+/// A limit as a message says it: `4194304-byte (4 MiB)`, as in "the 4194304-byte (4 MiB) limit".
+pub fn limit_words(n: u64) -> String {
+    match n {
+        n if n >= 1 << 20 && n % (1 << 20) == 0 => format!("{n}-byte ({} MiB)", n >> 20),
+        n if n >= 1 << 10 && n % (1 << 10) == 0 => format!("{n}-byte ({} KiB)", n >> 10),
+        n => format!("{n}-byte"),
+    }
+}
+
+fn invalid(message: String) -> io::Error {
+    io::Error::new(io::ErrorKind::InvalidInput, message)
+}
+
+/// What a file that is not a regular file is, for messages: `a FIFO (named pipe)`.
+pub fn kind(meta: &Metadata) -> &'static str {
+    let t = meta.file_type();
+    if t.is_dir() {
+        return "a folder";
+    }
+    if t.is_file() {
+        return "a regular file";
+    }
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        if t.is_fifo() {
+            return "a FIFO (named pipe)";
+        }
+        if t.is_char_device() {
+            return "a character device";
+        }
+        if t.is_block_device() {
+            return "a block device";
+        }
+        if t.is_socket() {
+            return "a socket";
+        }
+    }
+    "not a regular file"
+}
+
+/// An input opened for reading: the file, and its size where that means something (a
+/// regular file's; a pipe's or a device's reported size does not).
+pub struct Opened {
+    pub file: File,
+    pub size: Option<u64>,
+}
+
+/// Opens `path` for reading as `what` ("a recording"), refusing a folder by name. Symbolic links
+/// are followed. A FIFO opens as any program would open it: waiting for its writer.
+pub fn open(path: &Path, what: &str) -> io::Result<Opened> {
+    let meta = std::fs::metadata(path)?;
+    if meta.is_dir() {
+        return Err(invalid(format!("it is a folder, not {what}: give the path of the file inside it")));
+    }
+    let file = File::open(path)?;
+    // The size of what was opened, not of what the path named a moment before.
+    let meta = file.metadata()?;
+    let size = meta.is_file().then_some(meta.len());
+    Ok(Opened { file, size })
+}
+
+/// Opens `path` as a regular file only: a pipe, a device or a folder is refused before it is
+/// opened, since opening a FIFO with no writer would wait for ever and a device never ends.
+pub fn open_regular(path: &Path, what: &str) -> io::Result<Opened> {
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(invalid(format!("it is {}, not {what}: give a regular file", kind(&meta))));
+    }
+    open(path, what)
+}
+
+/// Reads an opened input whole: refused before reading if its size is over the limit, and
+/// never more than the limit plus one byte read in any case (a file that grows, a pipe, a device).
+pub fn read_opened(opened: Opened, limit: &Limit) -> io::Result<Vec<u8>> {
+    if let Some(size) = opened.size
+        && size > limit.bytes
+    {
+        return Err(limit.exceeded(Some(size)));
+    }
+    let mut out = Vec::with_capacity(opened.size.unwrap_or(0) as usize);
+    opened.file.take(limit.bytes.saturating_add(1)).read_to_end(&mut out)?;
+    if out.len() as u64 > limit.bytes {
+        return Err(limit.exceeded(opened.size.filter(|&s| s > limit.bytes)));
+    }
+    Ok(out)
+}
+
+/// Reads `path` whole within `limit`: see [`open`] and [`read_opened`].
+pub fn read(path: &Path, limit: &Limit) -> io::Result<Vec<u8>> {
+    read_opened(open(path, limit.what)?, limit)
+}
+
+/// Reads `path` as UTF-8 text within `limit`.
+pub fn read_text(path: &Path, limit: &Limit) -> io::Result<String> {
+    let bytes = read(path, limit)?;
+    String::from_utf8(bytes).map_err(|_| io::Error::new(io::ErrorKind::InvalidData, format!("{} must be text (UTF-8)", limit.what)))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TINY: Limit = Limit { what: "a test file", bytes: 8, fix: "make it shorter" };
+
+    #[test]
+    fn limits_are_checked_on_regular_files_and_devices() {
+        let dir = std::env::temp_dir().join(format!("koparka-input-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let (ok, big) = (dir.join("ok"), dir.join("big"));
+        std::fs::write(&ok, b"12345678").unwrap();
+        std::fs::write(&big, b"123456789").unwrap();
+        assert_eq!(read(&ok, &TINY).unwrap(), b"12345678");
+        let e = read(&big, &TINY).unwrap_err().to_string();
+        assert!(e.contains("larger than the 8-byte limit (it holds 9 bytes): make it shorter"), "{e}");
+        let e = read(&dir, &TINY).unwrap_err().to_string();
+        assert!(e.contains("folder"), "{e}");
+        #[cfg(unix)]
+        {
+            let e = read(Path::new("/dev/zero"), &TINY).unwrap_err().to_string();
+            assert!(e.contains("larger than the 8-byte limit (it goes on past that)"), "{e}");
+            let e = open_regular(Path::new("/dev/zero"), "a test file").err().unwrap().to_string();
+            assert!(e.contains("a character device"), "{e}");
+        }
+        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(limit_words(4 << 20), "4194304-byte (4 MiB)");
+    }
+}
