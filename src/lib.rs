@@ -12,7 +12,6 @@ pub mod collision;
 pub mod figures;
 pub mod frame;
 pub mod geometry;
-pub mod input;
 pub mod model;
 pub mod plot;
 pub mod record;

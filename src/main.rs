@@ -225,7 +225,6 @@ fn plot(
         anyhow::bail!("--window is a positive number of seconds");
     }
     let inputs: Vec<&Path> = paths.iter().map(|p| p.as_path()).collect();
-    record::output::check_target(output, &inputs)?;
     let mut runs = Vec::new();
     for p in paths {
         let rec = Recording::open(p)?;

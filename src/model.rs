@@ -1,5 +1,6 @@
 //! The immutable description of one run: machine, drive, obstacles, contact and step settings (≈ MuJoCo's mjModel).
 
+pub mod input;
 pub mod tree;
 pub mod units;
 

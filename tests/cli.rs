@@ -68,13 +68,17 @@ fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
     let info = koparka(&["info", recording.to_str().unwrap()]);
     assert!(info.status.success());
     let t = text(&info);
-    for needle in ["complete", "/state", "koparka.State", "10003 messages", "impacts: 1", "scene_sha256", "renderer_adapter: llvmpipe"] {
+    // 0.1 s at the default 10 kHz, and the two states around the impact.
+    for needle in ["complete", "/state", "koparka.State", "1003 messages", "impacts: 1", "scene_sha256"] {
         assert!(t.contains(needle), "`{needle}` missing from info:\n{t}");
     }
+    // The adapter belongs to the pictures: in the summary, not in the recording.
+    assert!(!t.contains("renderer_adapter"), "{t}");
+    assert!(v["pictures_adapter"].as_str().is_some_and(|a| !a.is_empty()));
     let csv = temp("a.csv");
     let e = koparka(&["export", recording.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
     assert!(e.status.success(), "{}", text(&e));
-    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 10003 + 1);
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 1003 + 1);
 }
 
 #[test]

@@ -87,7 +87,7 @@ impl Recording {
     /// [`Recording::warning`] says where reading stopped.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
-        let opened = crate::input::open(path, "a recording (an .mcap file)").map_err(io)?;
+        let opened = crate::model::input::open(path, "a recording (an .mcap file)").map_err(io)?;
         let size = opened.size;
         // A file still being written is read as far as it went when opened.
         let mut src = std::io::BufReader::with_capacity(1 << 16, opened.file.take(size.unwrap_or(u64::MAX)));
@@ -129,7 +129,7 @@ impl Recording {
                 break Some(Stop { offset: off, what: cut(remain + 9) });
             }
             if len > MAX_RECORD_BYTES {
-                let limit = crate::input::limit_words(MAX_RECORD_BYTES);
+                let limit = crate::model::input::limit_words(MAX_RECORD_BYTES);
                 break Some(Stop { offset: off, what: format!("a record claims {len} bytes, more than the {limit} limit on one record") });
             }
             body.clear();
@@ -291,7 +291,7 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
     let io = |source| RecordError::Read { path: path.to_path_buf(), source };
     let bad = |offset: u64, what: &str| RecordError::Damaged { path: path.to_path_buf(), offset, what: what.to_string() };
     // Seeking through the index needs a regular file: a pipe or a device is refused by name.
-    let mut f = crate::input::open_regular(path, "a recording (an .mcap file)").map_err(io)?.file;
+    let mut f = crate::model::input::open_regular(path, "a recording (an .mcap file)").map_err(io)?.file;
     let len = f.seek(SeekFrom::End(0)).map_err(io)?;
     // Footer record (1 + 8 + 20 bytes) and the closing magic.
     let tail_len = 29 + 8;
@@ -310,7 +310,7 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
         return Err(bad(summary_end, "the footer points to no summary section"));
     }
     if summary_end - summary_start > MAX_RECORD_BYTES {
-        let limit = crate::input::limit_words(MAX_RECORD_BYTES);
+        let limit = crate::model::input::limit_words(MAX_RECORD_BYTES);
         return Err(bad(summary_start, &format!("the summary section is larger than the {limit} limit on an index")));
     }
     let mut bytes = vec![0u8; (summary_end - summary_start) as usize];

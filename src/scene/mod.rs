@@ -15,7 +15,7 @@ pub use file::DEFAULT_DT_S;
 use keys::KeyPath;
 use toml::{Table, Value};
 
-use crate::input::{self, Limit};
+use crate::model::input::{self, Limit};
 use crate::model::{Model, SceneFileData};
 
 /// A `--set KEY=VALUE` override: VALUE is read as TOML, a bare word as a string.
