@@ -84,3 +84,11 @@ fn a_paper_figures_duration_out_of_range_names_the_option() {
     assert!(err.contains("--duration 1e9") && !err.contains(".toml:"), "{err}");
     assert!(!dir.join("f").exists(), "nothing made for a refused command");
 }
+
+#[test]
+fn a_huge_value_is_quoted_compactly_in_the_error() {
+    let err = koparka::scene::load(&scenes_dir().join("krajewski2012_case_a.toml"), &overrides(&["machine.links[0].mass_kg=-1e300"]))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("-1e300") && err.len() < 600, "{err}");
+}

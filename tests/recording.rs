@@ -378,3 +378,29 @@ fn any_override_set_accepts_replays_exactly() {
     assert_eq!(again.machine.links[2].mass_kg, 1200.0);
     assert_eq!(again.title, "a; b\nc");
 }
+
+#[test]
+fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
+    let good = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap")).unwrap();
+    let whole = Recording::from_bytes(Path::new("whole.mcap"), &good).unwrap();
+    let summary = mcap::Summary::read(&good).unwrap().unwrap();
+    assert!(summary.chunk_indexes.len() >= 2, "a file of several chunks");
+    // A byte deep inside the second chunk's compressed data (the first declares the channels).
+    let c = &summary.chunk_indexes[1];
+    let mut bad = good.clone();
+    let at = (c.chunk_start_offset + c.chunk_length / 2) as usize;
+    bad[at] ^= 0x40;
+    let dir = temp_dir("flipped");
+    let path = dir.join("flipped.mcap");
+    std::fs::write(&path, &bad).unwrap();
+    let rec = Recording::open(&path).unwrap();
+    assert!(rec.complete, "the file is finished: it has its footer");
+    let w = rec.warning.clone().unwrap();
+    assert!(w.contains(&format!("chunk at byte {}", c.chunk_start_offset)) && w.contains("every other chunk is read"), "{w}");
+    assert!(!rec.states.is_empty() && rec.states.len() < whole.states.len(), "{} of {}", rec.states.len(), whole.states.len());
+    // The states after the damaged chunk are all there: the last is the run's last.
+    assert_eq!(rec.states.last().unwrap(), whole.states.last().unwrap());
+    let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("DAMAGED") && !text.contains("INCOMPLETE"), "{text}");
+}

@@ -157,6 +157,9 @@ pub fn describe(rec: &Recording) -> String {
     let title = rec.run_metadata("title").unwrap_or("(no title)");
     let _ = writeln!(s, "{} — {title}", rec.path.display());
     let _ = writeln!(s, "  {}", if rec.complete { "complete" } else { "INCOMPLETE: the run did not finish writing it" });
+    for d in &rec.damaged {
+        let _ = writeln!(s, "  DAMAGED: {d}");
+    }
     if let Some(o) = rec.metadata.get(METADATA_OUTCOME).and_then(|m| m.get("outcome")) {
         let _ = writeln!(s, "  run: {o}");
     }

@@ -48,6 +48,10 @@ pub struct Recording {
     pub events: Vec<RecordedEvent>,
     /// Earliest and latest message log times, ns.
     pub time_range_ns: Option<(u64, u64)>,
+    /// Chunks whose bytes are damaged (a bad checksum, data that does not unpack) although their
+    /// record is whole: each skipped, with its byte offset and what is wrong; every other chunk
+    /// is read.
+    pub damaged: Vec<String>,
 }
 
 /// Reading stopped: where, and why.
@@ -156,8 +160,14 @@ impl Recording {
                     break Some(Stop { offset: next, what: "the footer is not followed by the closing magic bytes".into() });
                 }
                 Record::Chunk { header, data } => {
+                    // The record's length was whole, so the file goes on after it: a chunk whose
+                    // inside is damaged costs its own messages only. What it had added before the
+                    // damage was found is taken back, so that no half chunk is kept.
+                    let (states, events) = (rec.states.len(), rec.events.len());
                     if let Err(what) = rec.read_chunk(header, &data, &mut schemas) {
-                        break Some(Stop { offset: off, what });
+                        rec.states.truncate(states);
+                        rec.events.truncate(events);
+                        rec.damaged.push(format!("the chunk at byte {off} is damaged and skipped: {what}"));
                     }
                 }
                 other => {
@@ -168,14 +178,20 @@ impl Recording {
             }
             off = next;
         };
+        let damaged =
+            (!rec.damaged.is_empty()).then(|| format!("{}: {}; every other chunk is read", path.display(), rec.damaged.join("; ")));
         match stop {
-            None => rec.complete = true,
+            None => {
+                rec.complete = true;
+                rec.warning = damaged;
+            }
             Some(s) if rec.channels.is_empty() && rec.states.is_empty() => {
                 return Err(bad(s.offset, s.what));
             }
             Some(s) => {
                 let kept = format!("{} states and {} events before it are kept", rec.states.len(), rec.events.len());
-                rec.warning = Some(format!("{}: incomplete at byte {}: {}; {kept}", path.display(), s.offset, s.what));
+                let also = damaged.map_or(String::new(), |d| format!(" (before it, {d})"));
+                rec.warning = Some(format!("{}: incomplete at byte {}: {}; {kept}{also}", path.display(), s.offset, s.what));
             }
         }
         Ok(rec)

@@ -32,21 +32,21 @@ impl Check {
 
     fn finite(&mut self, at: &KeyPath, v: f64) -> f64 {
         if !v.is_finite() {
-            self.push(at, format!("must be a finite number, not {v}"));
+            self.push(at, format!("must be a finite number, not {}", units::number(v)));
         }
         v
     }
 
     fn positive(&mut self, at: &KeyPath, v: f64) -> f64 {
         if !(v.is_finite() && v > 0.0) {
-            self.push(at, format!("must be a finite number greater than 0, not {v}"));
+            self.push(at, format!("must be a finite number greater than 0, not {}", units::number(v)));
         }
         v
     }
 
     fn non_negative(&mut self, at: &KeyPath, v: f64) -> f64 {
         if !(v.is_finite() && v >= 0.0) {
-            self.push(at, format!("must be a finite number ≥ 0, not {v}"));
+            self.push(at, format!("must be a finite number ≥ 0, not {}", units::number(v)));
         }
         v
     }
@@ -166,7 +166,10 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Pictur
                 }
                 AtValue::Seconds(t) => {
                     if !(t.is_finite() && *t >= 0.0 && *t <= duration) {
-                        c.push(&at.key("at"), format!("{t} s is not within the run (0 to {duration} s)"));
+                        c.push(
+                            &at.key("at"),
+                            format!("{} s is not within the run (0 to {} s)", units::number(*t), units::number(duration)),
+                        );
                     }
                     PictureTime::Seconds(*t)
                 }
@@ -203,7 +206,7 @@ fn simulation(c: &mut Check, s: &SimulationSection) -> SimSettings {
     let dt_s = c.positive(&at.key("dt_s"), s.dt_s);
     if dt_s > 0.0 && duration_s > 0.0 {
         if dt_s > duration_s {
-            c.push(&at.key("dt_s"), format!("the step {dt_s} s is longer than the run ({duration_s} s)"));
+            c.push(&at.key("dt_s"), format!("the step {} s is longer than the run ({} s)", units::number(dt_s), units::number(duration_s)));
         } else if duration_s / dt_s > 1e9 {
             c.push(
                 &at.key("dt_s"),
@@ -220,7 +223,10 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
     let width = c.positive(&at.key("bucket_width_m"), m.bucket_width_m);
     let radius = c.positive(&at.key("edge_radius_m"), m.edge_radius_m);
     if radius > 0.0 && width > 0.0 && radius >= 0.5 * width {
-        c.push(&at.key("edge_radius_m"), format!("the edge's radius {radius} m must be less than half the bucket's width ({width} m)"));
+        c.push(
+            &at.key("edge_radius_m"),
+            format!("the edge's radius {} m must be less than half the bucket's width ({} m)", units::number(radius), units::number(width)),
+        );
     }
     let links_at = at.key("links");
     if m.links.is_empty() || m.links.len() > MAX_LINKS {
@@ -379,11 +385,17 @@ fn drive(c: &mut Check, file: &SceneFile, machine: &Machine, duration: f64) -> V
             c.finite(&at.key("rate_rad_per_s").index(k), r);
             // Written so that a NaN, which is not greater than anything, fails it too.
             if k > 0 && t.partial_cmp(&d.t_s[k - 1]) != Some(Ordering::Greater) {
-                c.push(&at.key("t_s").index(k), format!("keyframe times must increase: {t} s after {} s", d.t_s[k - 1]));
+                c.push(
+                    &at.key("t_s").index(k),
+                    format!("keyframe times must increase: {} s after {} s", units::number(t), units::number(d.t_s[k - 1])),
+                );
             }
         }
         if d.t_s[0] > duration {
-            c.push(&at.key("t_s"), format!("the first keyframe ({} s) is after the run ends ({duration} s)", d.t_s[0]));
+            c.push(
+                &at.key("t_s"),
+                format!("the first keyframe ({} s) is after the run ends ({} s)", units::number(d.t_s[0]), units::number(duration)),
+            );
         }
         out[i] = d.t_s.iter().copied().zip(d.rate_rad_per_s.iter().copied()).collect();
     }
