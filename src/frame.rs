@@ -124,14 +124,58 @@ pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], 
 /// A picture's state, the impact it directly follows, and the edge's trail up to it.
 type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>);
 
-/// Catches, during a run, the state each picture shows.
+/// Where the edge has been, kept to a bounded number of evenly spaced points however long the
+/// run: memory stays flat, and a picture's trail is thinned from it to [`TRAIL_POINTS`] anyway.
+#[derive(Debug, Default)]
+struct Trail {
+    points: Vec<[f64; 3]>,
+    /// Every `stride`-th point is kept; the stride doubles whenever the points fill up.
+    stride: usize,
+    seen: usize,
+    last: Option<[f64; 3]>,
+}
+
+impl Trail {
+    fn push(&mut self, p: [f64; 3]) {
+        self.stride = self.stride.max(1);
+        if self.seen.is_multiple_of(self.stride) {
+            self.points.push(p);
+            if self.points.len() >= 4 * TRAIL_POINTS {
+                // Every other point, and every other one from now on.
+                let kept: Vec<[f64; 3]> = self.points.iter().step_by(2).copied().collect();
+                self.points = kept;
+                self.stride *= 2;
+                self.seen = 0;
+                self.last = Some(p);
+                return;
+            }
+        }
+        self.seen += 1;
+        self.last = Some(p);
+    }
+
+    /// The trail up to now, thinned for a picture, its last point the edge's latest.
+    fn thinned(&self) -> Vec<[f64; 3]> {
+        let mut all = self.points.clone();
+        if let Some(p) = self.last
+            && all.last() != Some(&p)
+        {
+            all.push(p);
+        }
+        thin_trail(&all)
+    }
+}
+
+/// Catches, during a run, the state each picture shows. It keeps the samples themselves (they
+/// are `Copy`) and makes the records only for the states a picture shows, so that catching costs
+/// next to nothing per step.
 pub struct Snapshots {
     pictures: Vec<Picture>,
     dt_s: f64,
     initial_total_j: Option<f64>,
     caught: Vec<Option<Caught>>,
-    last: Option<StateRecord>,
-    trail: Vec<[f64; 3]>,
+    last: Option<Sample>,
+    trail: Trail,
     pub first_impact_s: Option<f64>,
 }
 
@@ -144,15 +188,19 @@ impl Snapshots {
             initial_total_j: None,
             caught: vec![None; n],
             last: None,
-            trail: Vec::new(),
+            trail: Trail::default(),
             first_impact_s: None,
         }
+    }
+
+    fn record(&self, s: &Sample, phase: u32) -> StateRecord {
+        StateRecord::from_sample(s, phase, self.dt_s, self.initial_total_j.unwrap_or_else(|| s.ledger.total_j()))
     }
 
     /// Each picture with the state it shows, the impact that state directly follows, and the
     /// edge's trail up to it. A picture `at = impact` of a run without one shows its end.
     pub fn into_moments(self) -> Vec<Moment> {
-        let last = self.last.map(|s| (s, None, thin_trail(&self.trail)));
+        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned()));
         self.pictures
             .into_iter()
             .zip(self.caught)
@@ -179,17 +227,16 @@ impl Moment {
 
 impl Observer for Snapshots {
     fn sample(&mut self, s: &Sample) {
-        let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        let msg = StateRecord::from_sample(s, PHASE_STEP, self.dt_s, initial);
+        self.initial_total_j.get_or_insert(s.ledger.total_j());
         self.trail.push(s.edge_m);
-        for (p, c) in self.pictures.iter().zip(self.caught.iter_mut()) {
-            if let (None, PictureTime::Seconds(t)) = (&c, p.at)
+        for i in 0..self.pictures.len() {
+            if let (None, PictureTime::Seconds(t)) = (&self.caught[i], self.pictures[i].at)
                 && s.t_s + 0.5 * self.dt_s >= t
             {
-                *c = Some((msg.clone(), None, thin_trail(&self.trail)));
+                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
             }
         }
-        self.last = Some(msg);
+        self.last = Some(*s);
     }
 
     fn impact(&mut self, e: &ImpactEvent, _before: &Sample, after: &Sample) {
@@ -197,12 +244,11 @@ impl Observer for Snapshots {
             return;
         }
         self.first_impact_s = Some(e.t_s);
-        let initial = self.initial_total_j.unwrap_or_else(|| after.ledger.total_j());
-        let msg = StateRecord::from_sample(after, PHASE_POST_IMPACT, self.dt_s, initial);
+        self.initial_total_j.get_or_insert(after.ledger.total_j());
         self.trail.push(after.edge_m);
-        for (p, c) in self.pictures.iter().zip(self.caught.iter_mut()) {
-            if c.is_none() && p.at == PictureTime::Impact {
-                *c = Some((msg.clone(), Some(e.clone()), thin_trail(&self.trail)));
+        for i in 0..self.pictures.len() {
+            if self.caught[i].is_none() && self.pictures[i].at == PictureTime::Impact {
+                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned()));
             }
         }
     }
@@ -251,5 +297,27 @@ impl Frame {
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
         Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_trail_stays_bounded_and_keeps_its_ends() {
+        let mut t = Trail::default();
+        for i in 0..1_000_000 {
+            t.push([i as f64, 0.0, 0.0]);
+            assert!(t.points.len() < 4 * TRAIL_POINTS);
+        }
+        let thin = t.thinned();
+        assert!(thin.len() <= TRAIL_POINTS + 1);
+        assert_eq!(thin.first(), Some(&[0.0, 0.0, 0.0]));
+        assert_eq!(thin.last(), Some(&[999_999.0, 0.0, 0.0]));
+        // Evenly spaced: no gap much wider than the mean.
+        let gaps: Vec<f64> = thin.windows(2).map(|w| w[1][0] - w[0][0]).collect();
+        let mean = 1e6 / gaps.len() as f64;
+        assert!(gaps[..gaps.len() - 1].iter().all(|g| *g < 2.5 * mean), "{gaps:?}");
     }
 }
