@@ -140,11 +140,27 @@ impl Edge {
             Ok(found.map(|f| f.dist + self.radius))
         };
         let tol = 1e-9;
-        if let (Some(g0), Some(g1), Some(gm)) = (gap_at(-self.half_width)?, gap_at(self.half_width)?, gap_at(0.0)?)
-            && (g0 - c.gap_m).abs() < tol
-            && (g1 - c.gap_m).abs() < tol
-            && (gm - c.gap_m).abs() < tol
-            && let Ok(Some(f)) = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(0.0), &probe, PREDICTION_M)
+        let touches = |s: f64| -> Result<bool, UnsupportedShape> { Ok(gap_at(s)?.is_some_and(|g| (g - c.gap_m).abs() < tol)) };
+        let h = self.half_width;
+        // The end where the touching part stops, between a point `out` that does not touch and
+        // one `inside` that does: bisection, to far below any feature of the shapes.
+        let boundary = |mut out: f64, mut inside: f64| -> Result<f64, UnsupportedShape> {
+            for _ in 0..40 {
+                let mid = 0.5 * (out + inside);
+                if touches(mid)? { inside = mid } else { out = mid }
+            }
+            Ok(inside)
+        };
+        // A line contact with a face: the middle of the part of the edge that lies on it. A
+        // point contact (a ball, a corner) keeps the point parry found.
+        let middle = match (touches(-h)?, touches(0.0)?, touches(h)?) {
+            (true, true, true) => Some(0.0),
+            (false, true, true) => Some(0.5 * (boundary(-h, 0.0)? + h)),
+            (true, true, false) => Some(0.5 * (boundary(h, 0.0)? - h)),
+            _ => None,
+        };
+        if let Some(s) = middle
+            && let Ok(Some(f)) = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(s), &probe, PREDICTION_M)
         {
             c.point = f.point1.to_array();
         }
@@ -230,6 +246,19 @@ mod tests {
             assert!((c.gap_m - y).abs() < 1e-10, "gap {} at y = {y}", c.gap_m);
             assert!((c.normal[1] - 1.0).abs() < 1e-12, "normal {:?} at y = {y}", c.normal);
         }
+    }
+
+    #[test]
+    fn a_line_contact_over_part_of_the_edge_is_reported_at_the_middle_of_that_part() {
+        // The edge lies along z, 0.1 m above the top face (y = −0.9) of a box that spans z from
+        // −0.2 to 2: the edge (z from −0.5 to 0.5) faces it on z ∈ [−0.2, 0.5], whose middle is 0.15.
+        let b = obstacle(SharedShape::cuboid(1.0, 0.05, 1.1), Pose::translation(0.0, -0.95, 0.9));
+        let c = edge().contact_for_report(&at([0.0, -0.8]), &b).unwrap().unwrap();
+        assert!((c.gap_m - 0.1).abs() < 1e-9, "gap {}", c.gap_m);
+        // The part's end is where the gap first exceeds the contact's by 1e-9 m: past the box's
+        // edge by sqrt(2 · 0.1 · 1e-9) ≈ 1.4e-5 m, so the middle is good to about that.
+        assert!((c.point[2] - 0.15).abs() < 2e-5, "{:?}", c.point);
+        assert!((c.point[1] + 0.9).abs() < 1e-9, "{:?}", c.point);
     }
 
     #[test]
