@@ -352,7 +352,7 @@ fn contact_markers_expire_and_a_release_deletes_them() {
 #[test]
 fn the_first_chunk_holds_messages_and_the_adapter_is_not_part_of_the_run() {
     let path = temp_dir("chunks").join("case_a.mcap");
-    record("krajewski2012_case_a.toml", &[], &path);
+    record("krajewski2012_case_a.toml", &["recording.interval_s=1e-5"], &path);
     let bytes = std::fs::read(&path).unwrap();
     let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
     assert!(summary.chunk_indexes.len() > 3);

@@ -24,6 +24,11 @@ use crate::sim::{
 /// recorded, and the summary's extremes and ledger are taken on every step whatever this is.
 pub const DEFAULT_INTERVAL_S: f64 = 1e-4;
 
+/// `/tf` and the cylinders are written at most this often (1 kHz; every recorded state when the
+/// states are sparser), and always at the states around an impact: far past any screen's rate,
+/// and a tenth of the bytes of every state at the default interval.
+pub const DISPLAY_INTERVAL_S: f64 = 1e-3;
+
 /// How long an impact's marker stays in `/contacts` (simulation time): an impact is an instant,
 /// shown long enough to be seen when the recording plays.
 const IMPACT_MARKER_S: f64 = 0.005;
@@ -83,6 +88,9 @@ pub struct Recorder<'m, W: Write + Seek> {
     error: Option<RecordError>,
     /// Reused for every message's bytes.
     buf: Vec<u8>,
+    /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
+    visual_interval_s: f64,
+    next_visual_s: f64,
 }
 
 fn schema_of<T: Encode>() -> foxglove::Schema {
@@ -94,6 +102,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
     pub fn new(model: &'m Model, info: &RecordInfo, sink: W) -> Result<Self, RecordError> {
         let options = WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
+            .compression_level(1)
+            .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
             .profile("")
             .library(format!("koparka {}", env!("CARGO_PKG_VERSION")));
@@ -144,6 +154,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             initial_total_j: None,
             error: None,
             buf: Vec::new(),
+            visual_interval_s: interval_s.max(DISPLAY_INTERVAL_S),
+            next_visual_s: 0.0,
         };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
         Ok(rec)
@@ -197,14 +209,23 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         }
         self.write_bytes(self.ch.state, s.t_s, &buf);
         self.buf = buf;
+        // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at
+        // every impact's two states: a replay needs no more, and it is most of a state's bytes.
+        let due = phase != PHASE_STEP || s.t_s + 0.5 * self.model.sim.dt_s >= self.next_visual_s;
+        if !due {
+            return;
+        }
+        while self.next_visual_s <= s.t_s + 0.5 * self.model.sim.dt_s {
+            self.next_visual_s += self.visual_interval_s;
+        }
         // One forward kinematics for both the frames and the cylinders.
         let poses = self.model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s.t_s, &poses));
         self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s, &poses));
         if holding {
-            // Lives two recorded intervals: refreshed by every state while the contact holds, it
-            // expires soon after, and a release deletes it at once.
-            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s, 2.0 * self.interval_s));
+            // Lives two display intervals: refreshed while the contact holds, it expires soon
+            // after, and a release deletes it at once.
+            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s, 2.0 * self.visual_interval_s));
         }
     }
 
@@ -268,7 +289,7 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         self.state(after, PHASE_POST_IMPACT);
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         self.event(RecordedEvent::Impact { obstacle: name.clone(), event: e.clone() });
-        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.interval_s)));
+        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.visual_interval_s)));
         let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
     }
