@@ -381,16 +381,18 @@ fn any_override_set_accepts_replays_exactly() {
 
 #[test]
 fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
-    let good = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap")).unwrap();
+    let dir = temp_dir("flipped");
+    let made = dir.join("every-step.mcap");
+    record("krajewski2012_case_a.toml", &["recording.interval_s=1e-5"], &made);
+    let good = std::fs::read(&made).unwrap();
     let whole = Recording::from_bytes(Path::new("whole.mcap"), &good).unwrap();
     let summary = mcap::Summary::read(&good).unwrap().unwrap();
-    assert!(summary.chunk_indexes.len() >= 2, "a file of several chunks");
+    assert!(summary.chunk_indexes.len() >= 3, "a file of several chunks");
     // A byte deep inside the second chunk's compressed data (the first declares the channels).
     let c = &summary.chunk_indexes[1];
     let mut bad = good.clone();
     let at = (c.chunk_start_offset + c.chunk_length / 2) as usize;
     bad[at] ^= 0x40;
-    let dir = temp_dir("flipped");
     let path = dir.join("flipped.mcap");
     std::fs::write(&path, &bad).unwrap();
     let rec = Recording::open(&path).unwrap();
