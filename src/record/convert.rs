@@ -3,120 +3,56 @@
 use super::messages::{EVENT_IMPACT, EVENT_RELEASE, EventMsg, StateMsg};
 use crate::sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord};
 
-/// Field by field, both ways: the record and the message hold the same values.
-macro_rules! same_fields {
-    ($from:expr, $to:ident { $($f:ident),* $(,)? }) => {
-        $to { $($f: $from.$f.clone()),* }
+/// The record and the message hold the same fields: the list, once, and the three conversions
+/// it makes (a copy for the tap's sake, a move when the record is done with, and back).
+macro_rules! mirror {
+    ($($f:ident),* $(,)?) => {
+        impl From<&StateRecord> for StateMsg {
+            fn from(s: &StateRecord) -> Self {
+                StateMsg { $($f: s.$f.clone()),* }
+            }
+        }
+        impl From<StateRecord> for StateMsg {
+            fn from(s: StateRecord) -> Self {
+                StateMsg { $($f: s.$f),* }
+            }
+        }
+        impl From<StateMsg> for StateRecord {
+            fn from(s: StateMsg) -> Self {
+                StateRecord { $($f: s.$f),* }
+            }
+        }
     };
 }
 
-impl From<&StateRecord> for StateMsg {
-    fn from(s: &StateRecord) -> Self {
-        same_fields!(
-            s,
-            StateMsg {
-                t_s,
-                step,
-                phase,
-                q_rad,
-                qd_rad_per_s,
-                a_rad,
-                ad_rad_per_s,
-                phi_rad,
-                phidot_rad_per_s,
-                cylinder_length_m,
-                cylinder_extension_m,
-                cylinder_extension_rate_m_per_s,
-                cylinder_force_n,
-                edge_m,
-                kinetic_j,
-                gravity_j,
-                spring_j,
-                damper_loss_j,
-                impact_loss_j,
-                drive_work_j,
-                contact_work_j,
-                ledger_error_j,
-                contact_force_n,
-                holds,
-                contact_point_m,
-                contact_normal,
-            }
-        )
-    }
-}
-
-impl From<StateRecord> for StateMsg {
-    fn from(s: StateRecord) -> Self {
-        same_fields!(
-            s,
-            StateMsg {
-                t_s,
-                step,
-                phase,
-                q_rad,
-                qd_rad_per_s,
-                a_rad,
-                ad_rad_per_s,
-                phi_rad,
-                phidot_rad_per_s,
-                cylinder_length_m,
-                cylinder_extension_m,
-                cylinder_extension_rate_m_per_s,
-                cylinder_force_n,
-                edge_m,
-                kinetic_j,
-                gravity_j,
-                spring_j,
-                damper_loss_j,
-                impact_loss_j,
-                drive_work_j,
-                contact_work_j,
-                ledger_error_j,
-                contact_force_n,
-                holds,
-                contact_point_m,
-                contact_normal,
-            }
-        )
-    }
-}
-
-impl From<StateMsg> for StateRecord {
-    fn from(s: StateMsg) -> Self {
-        same_fields!(
-            s,
-            StateRecord {
-                t_s,
-                step,
-                phase,
-                q_rad,
-                qd_rad_per_s,
-                a_rad,
-                ad_rad_per_s,
-                phi_rad,
-                phidot_rad_per_s,
-                cylinder_length_m,
-                cylinder_extension_m,
-                cylinder_extension_rate_m_per_s,
-                cylinder_force_n,
-                edge_m,
-                kinetic_j,
-                gravity_j,
-                spring_j,
-                damper_loss_j,
-                impact_loss_j,
-                drive_work_j,
-                contact_work_j,
-                ledger_error_j,
-                contact_force_n,
-                holds,
-                contact_point_m,
-                contact_normal,
-            }
-        )
-    }
-}
+mirror!(
+    t_s,
+    step,
+    phase,
+    q_rad,
+    qd_rad_per_s,
+    a_rad,
+    ad_rad_per_s,
+    phi_rad,
+    phidot_rad_per_s,
+    cylinder_length_m,
+    cylinder_extension_m,
+    cylinder_extension_rate_m_per_s,
+    cylinder_force_n,
+    edge_m,
+    kinetic_j,
+    gravity_j,
+    spring_j,
+    damper_loss_j,
+    impact_loss_j,
+    drive_work_j,
+    contact_work_j,
+    ledger_error_j,
+    contact_force_n,
+    holds,
+    contact_point_m,
+    contact_normal,
+);
 
 impl From<&RecordedEvent> for EventMsg {
     fn from(e: &RecordedEvent) -> Self {

@@ -26,42 +26,24 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             self.retired[i] = true;
         }
         let mut event = None;
-        if vn >= 0.0 && holds_next {
-            // Touching without approaching (a graze at the rest speed): no impulse, but the hold
-            // that starts here is reported like any strike's, so that its release has a beginning.
-            let m = mech.mass_matrix(&kin);
-            let chol = Factor::new(&m).ok_or(SimError::MassMatrix { t_s: self.t })?;
-            let kinetic = 0.5 * self.y.qd.dot(&(m * self.y.qd));
-            event = Some(ImpactEvent {
-                t_s: self.t,
-                obstacle: i,
-                point_m: c.point,
-                normal: c.normal,
-                gap_m: c.gap_m,
-                vn_before_m_per_s: vn,
-                vn_after_m_per_s: vn,
-                restitution: 0.0,
-                effective_mass_kg: 1.0 / g.dot(&chol.solve(&g)),
-                impulse_n_s: 0.0,
-                energy_lost_j: 0.0,
-                kinetic_before_j: kinetic,
-                kinetic_after_j: kinetic,
-                qd_before: self.y.qd.as_slice().to_vec(),
-                qd_after: self.y.qd.as_slice().to_vec(),
-                holds: true,
-            });
-        } else if vn < 0.0 {
+        // An approach strikes; touching without approaching (a graze at the rest speed) gives no
+        // impulse, but the hold that starts there is reported like any strike's, so that its
+        // release has a beginning.
+        let approaching = vn < 0.0;
+        if approaching || holds_next {
             let m = mech.mass_matrix(&kin);
             let chol = Factor::new(&m).ok_or(SimError::MassMatrix { t_s: self.t })?;
             let minv_g = chol.solve(&g);
             let m_eff = 1.0 / g.dot(&minv_g);
             let k = if holds_next { 0.0 } else { settings.restitution };
-            let impulse = -(1.0 + k) * m_eff * vn;
+            let (impulse, energy_lost) =
+                if approaching { (-(1.0 + k) * m_eff * vn, 0.5 * (1.0 - k * k) * m_eff * vn * vn) } else { (0.0, 0.0) };
             let qd_before = self.y.qd;
             let kinetic_before = 0.5 * qd_before.dot(&(m * qd_before));
-            self.y.qd += minv_g * impulse;
+            if approaching {
+                self.y.qd += minv_g * impulse;
+            }
             let kinetic_after = 0.5 * self.y.qd.dot(&(m * self.y.qd));
-            let energy_lost = 0.5 * (1.0 - k * k) * m_eff * vn * vn;
             self.impact_loss_j += energy_lost;
             event = Some(ImpactEvent {
                 t_s: self.t,
