@@ -294,7 +294,18 @@ fn a_large_recording_opens_at_once_from_its_index_and_fills_in() {
 #[test]
 fn a_cut_recording_is_read_whole_as_far_as_it_goes_instead() {
     let dir = common::tempdir("viewer-test-cut");
-    let bytes = std::fs::read(example()).unwrap();
+    // A recording of many chunks (every step), so that two thirds of it hold whole ones.
+    let scene = common::scenes_dir().join("krajewski2012_case_a.toml");
+    let sets = ["recording.interval_s=1e-5"];
+    let model = common::load("krajewski2012_case_a.toml", &sets);
+    let info = koparka::record::RecordInfo {
+        scene_text: std::fs::read_to_string(&scene).unwrap(),
+        scene_path: scene,
+        overrides: sets.map(String::from).to_vec(),
+    };
+    let whole = dir.join("whole.mcap");
+    koparka::record::run_recorded(&model, &info, &whole, &mut koparka::sim::NoObserver, None).unwrap();
+    let bytes = std::fs::read(&whole).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).unwrap();
     // No footer, so no index: read in the foreground, with the reader's warning.
