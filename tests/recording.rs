@@ -388,21 +388,23 @@ fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
     let whole = Recording::from_bytes(Path::new("whole.mcap"), &good).unwrap();
     let summary = mcap::Summary::read(&good).unwrap().unwrap();
     assert!(summary.chunk_indexes.len() >= 3, "a file of several chunks");
-    // A byte deep inside the second chunk's compressed data (the first declares the channels).
-    let c = &summary.chunk_indexes[1];
-    let mut bad = good.clone();
-    let at = (c.chunk_start_offset + c.chunk_length / 2) as usize;
-    bad[at] ^= 0x40;
-    let path = dir.join("flipped.mcap");
-    std::fs::write(&path, &bad).unwrap();
-    let rec = Recording::open(&path).unwrap();
-    assert!(rec.complete, "the file is finished: it has its footer");
-    let w = rec.warning.clone().unwrap();
-    assert!(w.contains(&format!("chunk at byte {}", c.chunk_start_offset)) && w.contains("every other chunk is read"), "{w}");
-    assert!(!rec.states.is_empty() && rec.states.len() < whole.states.len(), "{} of {}", rec.states.len(), whole.states.len());
-    // The states after the damaged chunk are all there: the last is the run's last.
-    assert_eq!(rec.states.last().unwrap(), whole.states.last().unwrap());
-    let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap();
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(text.contains("DAMAGED") && !text.contains("INCOMPLETE"), "{text}");
+    // A byte deep inside the first chunk's compressed data (where the channels are declared:
+    // the summary repeats them) and inside the second's.
+    for c in &summary.chunk_indexes[..2] {
+        let mut bad = good.clone();
+        let at = (c.chunk_start_offset + c.chunk_length / 2) as usize;
+        bad[at] ^= 0x40;
+        let path = dir.join("flipped.mcap");
+        std::fs::write(&path, &bad).unwrap();
+        let rec = Recording::open(&path).unwrap();
+        assert!(rec.complete, "the file is finished: it has its footer");
+        let w = rec.warning.clone().unwrap();
+        assert!(w.contains(&format!("chunk at byte {}", c.chunk_start_offset)) && w.contains("every other chunk is read"), "{w}");
+        assert!(!rec.states.is_empty() && rec.states.len() < whole.states.len(), "{} of {}", rec.states.len(), whole.states.len());
+        // The states after the damaged chunk are all there: the last is the run's last.
+        assert_eq!(rec.states.last().unwrap(), whole.states.last().unwrap());
+        let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(text.contains("DAMAGED") && !text.contains("INCOMPLETE"), "{text}");
+    }
 }

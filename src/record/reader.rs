@@ -95,15 +95,18 @@ impl Recording {
         let size = opened.size;
         // A file still being written is read as far as it went when opened.
         let mut src = std::io::BufReader::with_capacity(1 << 16, opened.file.take(size.unwrap_or(u64::MAX)));
-        Self::read_from(path, &mut src, size)
+        // A finished file repeats its channels in its summary: known from the start, a damaged
+        // first chunk (where they are declared) costs only its own messages, not every later one's.
+        let known = if size.is_some() { summary(path).map(|s| s.channels).unwrap_or_default() } else { Vec::new() };
+        Self::read_from(path, &mut src, size, &known)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64))
+        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[])
     }
 
     /// Reads records from `src`, `size` bytes long where that is known.
-    fn read_from(path: &Path, src: &mut dyn Read, size: Option<u64>) -> Result<Self, RecordError> {
+    fn read_from(path: &Path, src: &mut dyn Read, size: Option<u64>, known: &[(u16, String, String)]) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let bad = |offset: u64, what: String| RecordError::Damaged { path: path.to_path_buf(), offset, what };
         let mut magic = [0u8; MAGIC.len()];
@@ -111,6 +114,9 @@ impl Recording {
             return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes): give a recording koparka wrote".into()));
         }
         let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
+        for (id, topic, schema) in known {
+            rec.channels.insert(*id, ChannelInfo { topic: topic.clone(), schema: schema.clone(), messages: 0 });
+        }
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
         let mut off = MAGIC.len() as u64;
         let mut body = Vec::new();
@@ -300,6 +306,8 @@ struct Summary {
     attachments: Vec<mcap::records::AttachmentIndex>,
     metadata: Vec<mcap::records::MetadataIndex>,
     state_channel: Option<u16>,
+    /// Every channel the summary declares: id, topic, schema name.
+    channels: Vec<(u16, String, String)>,
 }
 
 /// Reads the footer and the summary section it points to, and nothing else.
@@ -332,8 +340,15 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
     let mut bytes = vec![0u8; (summary_end - summary_start) as usize];
     f.seek(SeekFrom::Start(summary_start)).map_err(io)?;
     f.read_exact(&mut bytes).map_err(io)?;
-    let mut out =
-        Summary { file: f, start: summary_start, chunks: Vec::new(), attachments: Vec::new(), metadata: Vec::new(), state_channel: None };
+    let mut out = Summary {
+        file: f,
+        start: summary_start,
+        chunks: Vec::new(),
+        attachments: Vec::new(),
+        metadata: Vec::new(),
+        state_channel: None,
+        channels: Vec::new(),
+    };
     let mut schema_names = BTreeMap::new();
     let mut off = 0;
     while let Some((op, body, next)) = frame(&bytes, off) {
@@ -344,8 +359,12 @@ fn summary(path: &Path) -> Result<Summary, RecordError> {
             Ok(Record::Schema { header, .. }) => {
                 schema_names.insert(header.id, header.name);
             }
-            Ok(Record::Channel(c)) if c.topic == "/state" && schema_names.get(&c.schema_id).is_some_and(|n| n == STATE_SCHEMA) => {
-                out.state_channel = Some(c.id)
+            Ok(Record::Channel(c)) => {
+                let schema = schema_names.get(&c.schema_id).cloned().unwrap_or_default();
+                if c.topic == "/state" && schema == STATE_SCHEMA {
+                    out.state_channel = Some(c.id);
+                }
+                out.channels.push((c.id, c.topic, schema));
             }
             Ok(_) => {}
             Err(e) => {
