@@ -56,24 +56,27 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
     }
     crate::record::output::out_dir(out)?;
     crate::record::output::out_dir(&out.join("recordings"))?;
-    let mut runs: Vec<CaseRun> = Vec::new();
-    for (case, text) in CASES {
+    // The nine runs on every core: each writes its own file, and the results come back in the
+    // order of the jobs, so the figures and the index are the same whatever the cores.
+    let jobs: Vec<(&'static str, &'static str, f64)> =
+        CASES.iter().flat_map(|&(case, text)| RESTITUTIONS.map(|k| (case, text, k))).collect();
+    let run_one = |&(case, text, k): &(&'static str, &'static str, f64)| -> anyhow::Result<CaseRun> {
         let scene_path = PathBuf::from(format!("scenes/krajewski2012_case_{case}.toml"));
-        for k in RESTITUTIONS {
-            let mut sets = vec![format!("contact.restitution={k}"), INTERVAL.to_string()];
-            if let Some(d) = duration_s {
-                sets.push(format!("simulation.duration_s={d}"));
-            }
-            let parsed: Vec<Override> = sets.iter().map(|s| s.parse::<Override>()).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
-            let model = scene::from_source(&Source::file(text, &scene_path), &parsed)?;
-            let path = out.join("recordings").join(format!("case_{case}_k{k}.mcap"));
-            let info = RecordInfo { scene_path: scene_path.clone(), scene_text: text.to_string(), overrides: sets.clone() };
-            crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None)
-                .with_context(|| format!("running case {case} at k = {k}"))?;
-            let rec = Recording::open(&path)?;
-            runs.push(CaseRun { case, k, run: PlotRun::from_recording(&rec)?, recording: path, scene: scene_path.clone(), sets });
+        let mut sets = vec![format!("contact.restitution={k}"), INTERVAL.to_string()];
+        if let Some(d) = duration_s {
+            sets.push(format!("simulation.duration_s={d}"));
         }
-    }
+        let parsed: Vec<Override> = sets.iter().map(|s| s.parse::<Override>()).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
+        let model = scene::from_source(&Source::file(text, &scene_path), &parsed)?;
+        let path = out.join("recordings").join(format!("case_{case}_k{k}.mcap"));
+        let info = RecordInfo { scene_path: scene_path.clone(), scene_text: text.to_string(), overrides: sets.clone() };
+        crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None)
+            .with_context(|| format!("running case {case} at k = {k}"))?;
+        let rec = Recording::open(&path)?;
+        Ok(CaseRun { case, k, run: PlotRun::from_recording(&rec)?, recording: path, scene: scene_path, sets })
+    };
+    use rayon::prelude::*;
+    let runs: Vec<CaseRun> = jobs.par_iter().map(run_one).collect::<anyhow::Result<_>>()?;
     let mut figures = Vec::new();
     let mut index = String::new();
     let _ = writeln!(index, "# The paper's Figures 4–12, remade\n");
