@@ -88,6 +88,8 @@ pub struct Recorder<'m, W: Write + Seek> {
     error: Option<RecordError>,
     /// Reused for every message's bytes.
     buf: Vec<u8>,
+    /// Reused for every state.
+    record: StateRecord,
     /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
     visual_interval_s: f64,
     next_visual_s: f64,
@@ -154,6 +156,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             initial_total_j: None,
             error: None,
             buf: Vec::new(),
+            record: StateRecord::default(),
             visual_interval_s: interval_s.max(DISPLAY_INTERVAL_S),
             next_visual_s: 0.0,
         };
@@ -196,17 +199,20 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
 
     fn state(&mut self, s: &Sample, phase: u32) {
         let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        let record = StateRecord::from_sample(s, phase, self.model.sim.dt_s, initial);
+        // One record, reused: its vectors move into the message to be encoded and back.
+        let mut record = std::mem::take(&mut self.record);
+        record.set_from_sample(s, phase, self.model.sim.dt_s, initial);
         let holding = s.holds > 0;
         if let Some(t) = self.tap.as_deref_mut() {
             t.state(&record);
         }
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        // The record's vectors move into the message: nothing is copied twice.
-        if prost::Message::encode(&StateMsg::from(record), &mut buf).is_err() {
+        let msg = StateMsg::from(record);
+        if prost::Message::encode(&msg, &mut buf).is_err() {
             self.error = Some(RecordError::Encode);
         }
+        self.record = StateRecord::from(msg);
         self.write_bytes(self.ch.state, s.t_s, &buf);
         self.buf = buf;
         // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at

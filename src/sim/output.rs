@@ -203,37 +203,47 @@ pub struct StateRecord {
 impl StateRecord {
     /// A sample as recorded; `dt_s` numbers the step, `initial_total_j` is the ledger's start.
     pub fn from_sample(s: &Sample, phase: u32, dt_s: f64, initial_total_j: f64) -> Self {
+        let mut r = Self::default();
+        r.set_from_sample(s, phase, dt_s, initial_total_j);
+        r
+    }
+
+    /// [`Self::from_sample`] into this record, reusing its vectors: a recorder that writes one
+    /// state after another allocates nothing once they have grown.
+    pub fn set_from_sample(&mut self, s: &Sample, phase: u32, dt_s: f64, initial_total_j: f64) {
         let n = s.n;
-        let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f).collect::<Vec<f64>>();
+        let put = |v: &mut Vec<f64>, values: &mut dyn Iterator<Item = f64>| {
+            v.clear();
+            v.extend(values);
+        };
+        let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f);
         let holding = s.holds > 0;
-        Self {
-            t_s: s.t_s,
-            step: (s.t_s / dt_s).round() as u64,
-            phase,
-            q_rad: s.q[..n].to_vec(),
-            qd_rad_per_s: s.qd[..n].to_vec(),
-            a_rad: s.a[..n].to_vec(),
-            ad_rad_per_s: s.ad[..n].to_vec(),
-            phi_rad: (0..n).map(|i| s.phi(i)).collect(),
-            phidot_rad_per_s: (0..n).map(|i| s.phidot(i)).collect(),
-            cylinder_length_m: cyl(|c| c.length_m),
-            cylinder_extension_m: cyl(|c| c.delta_m),
-            cylinder_extension_rate_m_per_s: cyl(|c| c.delta_rate_m_per_s),
-            cylinder_force_n: cyl(|c| c.force_n),
-            edge_m: s.edge_m.to_vec(),
-            kinetic_j: s.ledger.kinetic_j,
-            gravity_j: s.ledger.gravity_j,
-            spring_j: s.ledger.spring_j,
-            damper_loss_j: s.ledger.damper_loss_j,
-            impact_loss_j: s.ledger.impact_loss_j,
-            drive_work_j: s.ledger.drive_work_j,
-            contact_work_j: s.ledger.contact_work_j,
-            ledger_error_j: s.ledger.total_j() - initial_total_j,
-            contact_force_n: s.contact_force_n,
-            holds: s.holds as u32,
-            contact_point_m: if holding { s.contact_point_m.to_vec() } else { Vec::new() },
-            contact_normal: if holding { s.contact_normal.to_vec() } else { Vec::new() },
-        }
+        self.t_s = s.t_s;
+        self.step = (s.t_s / dt_s).round() as u64;
+        self.phase = phase;
+        put(&mut self.q_rad, &mut s.q[..n].iter().copied());
+        put(&mut self.qd_rad_per_s, &mut s.qd[..n].iter().copied());
+        put(&mut self.a_rad, &mut s.a[..n].iter().copied());
+        put(&mut self.ad_rad_per_s, &mut s.ad[..n].iter().copied());
+        put(&mut self.phi_rad, &mut (0..n).map(|i| s.phi(i)));
+        put(&mut self.phidot_rad_per_s, &mut (0..n).map(|i| s.phidot(i)));
+        put(&mut self.cylinder_length_m, &mut cyl(|c| c.length_m));
+        put(&mut self.cylinder_extension_m, &mut cyl(|c| c.delta_m));
+        put(&mut self.cylinder_extension_rate_m_per_s, &mut cyl(|c| c.delta_rate_m_per_s));
+        put(&mut self.cylinder_force_n, &mut cyl(|c| c.force_n));
+        put(&mut self.edge_m, &mut s.edge_m.iter().copied());
+        self.kinetic_j = s.ledger.kinetic_j;
+        self.gravity_j = s.ledger.gravity_j;
+        self.spring_j = s.ledger.spring_j;
+        self.damper_loss_j = s.ledger.damper_loss_j;
+        self.impact_loss_j = s.ledger.impact_loss_j;
+        self.drive_work_j = s.ledger.drive_work_j;
+        self.contact_work_j = s.ledger.contact_work_j;
+        self.ledger_error_j = s.ledger.total_j() - initial_total_j;
+        self.contact_force_n = s.contact_force_n;
+        self.holds = s.holds as u32;
+        put(&mut self.contact_point_m, &mut s.contact_point_m.iter().copied().filter(|_| holding));
+        put(&mut self.contact_normal, &mut s.contact_normal.iter().copied().filter(|_| holding));
     }
 
     /// K as (x, y, z): a recording made before the kinematic tree holds (x, y), read as z = 0.
