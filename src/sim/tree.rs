@@ -213,6 +213,12 @@ impl<const N: usize> TreeDynamics<N> {
             let momentum = k.inertia[i].apply(&v[i]);
             f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
         }
+        self.joint_forces(k, f)
+    }
+
+    /// The joint forces that body forces `f` need: each summed over its body's subtree, root-wards,
+    /// and projected on that body's joint (RNEA's backward pass).
+    fn joint_forces(&self, k: &TreeKinematics<N>, mut f: [Force; N]) -> Vector<N> {
         let mut tau = [0.0; N];
         for i in (0..N).rev() {
             tau[i] = k.s[i].dot(&f[i]);
@@ -232,15 +238,8 @@ impl<const N: usize> TreeDynamics<N> {
     pub fn gravity_torque(&self, k: &TreeKinematics<N>) -> Vector<N> {
         // With no motion each body needs only I a_base = (h × (−g), −m g); sum them over subtrees.
         let base = Motion { w: Vector3::zeros(), v: -self.gravity };
-        let mut f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
-        let mut tau = [0.0; N];
-        for i in (0..N).rev() {
-            tau[i] = k.s[i].dot(&f[i]);
-            if let Some(p) = self.parent[i] {
-                f[p] = f[p].add(&f[i]);
-            }
-        }
-        Vector::<N>::from_column_slice(&tau)
+        let f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
+        self.joint_forces(k, f)
     }
 
     /// Linear-velocity Jacobian of a point fixed to `body`, given in world coordinates: column j = ∂v_p/∂q̇_j (zero for
