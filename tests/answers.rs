@@ -92,3 +92,11 @@ fn a_huge_value_is_quoted_compactly_in_the_error() {
         .to_string();
     assert!(err.contains("-1e300") && err.len() < 600, "{err}");
 }
+
+#[test]
+fn a_cause_already_in_the_message_is_not_said_again() {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", "/nonexistent/never.mcap"]).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1));
+    assert_eq!(err.matches("os error 2").count(), 1, "{err}");
+}
