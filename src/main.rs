@@ -7,8 +7,7 @@ use anyhow::{Context, Result};
 use clap::Parser;
 
 use koparka::cli::{Cli, Command};
-use koparka::frame::Frame;
-use koparka::frame::Snapshots;
+use koparka::frame::{Frame, Snapshots};
 use koparka::model::{Picture, PictureTime, View};
 use koparka::record::{self, RecordInfo, Recording};
 use koparka::render::{self, Renderer};
@@ -81,7 +80,7 @@ fn run(cli: Cli) -> Result<()> {
                 input,
                 overrides,
                 out,
-                view: camera.parse::<View>().map_err(|e| anyhow::anyhow!("--camera {e}"))?,
+                view: camera_arg(&camera)?,
                 size,
                 screenshot: screenshot.map(|p| (p, at)),
                 verbose,
@@ -145,9 +144,14 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
+/// `--camera`, as `render` and `view` take it.
+fn camera_arg(s: &str) -> Result<View> {
+    s.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))
+}
+
 fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
     let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
-    let view: View = camera.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))?;
+    let view = camera_arg(camera)?;
     // Refused before the work: writing the picture over what it is drawn from would destroy it.
     record::output::check_target(output, &[input])?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
@@ -157,7 +161,7 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
         eprintln!("adapter: {}", renderer.adapter);
     }
     let picture = renderer.picture(&model, &frame, view, first_impact, width, height)?;
-    render::save_png_beside(&picture, output, &[input])?;
+    render::save_png(&picture, output, &[input])?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
 }

@@ -177,7 +177,7 @@ pub fn draw(fig: &Figure, width: u32, height: u32) -> Result<Drawn, PlotError> {
 
 /// Writes a figure as PNG, whole or not at all.
 pub fn save(drawn: &Drawn, path: &Path, inputs: &[&Path]) -> Result<(), crate::render::RenderError> {
-    crate::render::save_png_beside(&drawn.image, path, inputs)
+    crate::render::save_png(&drawn.image, path, inputs)
 }
 
 /// A run to plot: its model, states, impacts and how it differs from the scene.

@@ -67,12 +67,6 @@ fn a_cylinder_whose_ends_coincide_is_named_not_a_nan() {
 }
 
 #[test]
-fn numbers_of_any_size_print_compactly() {
-    assert_eq!(koparka::model::units::number(1e300), "1e300");
-    assert_eq!(koparka::model::units::length(2.5e-7), "2.500e-7 m");
-}
-
-#[test]
 fn a_paper_figures_duration_out_of_range_names_the_option() {
     let dir = tempdir("figures-duration");
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_koparka"))

@@ -23,6 +23,13 @@ fn example(dir: &Path) -> PathBuf {
     p
 }
 
+/// Nothing half-written is left in `dir`.
+fn no_temporaries_left(dir: &Path) {
+    let left: Vec<_> =
+        std::fs::read_dir(dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().ends_with(".partial")).collect();
+    assert!(left.is_empty(), "{left:?}");
+}
+
 fn refused(o: &Output, what: &str) {
     let err = String::from_utf8_lossy(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
@@ -52,9 +59,7 @@ fn devices_fifos_and_folders_are_never_replaced() {
         assert!(std::fs::symlink_metadata(&node).unwrap().file_type().is_char_device(), "the device is still a device");
     }
     // No temporary is left beside any of them.
-    let left: Vec<_> =
-        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().ends_with(".partial")).collect();
-    assert!(left.is_empty(), "{left:?}");
+    no_temporaries_left(&dir);
 }
 
 #[test]
@@ -103,23 +108,23 @@ fn four_runs_into_one_folder_at_once_each_write_whole_files() {
             })
         })
         .collect();
+    let mut drawn = true;
     for h in handles {
         let o = h.join().unwrap();
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        // Without a graphics adapter the runs record and say so; the pictures are then not asked of them.
+        drawn &= !String::from_utf8_lossy(&o.stdout).contains("pictures NOT drawn");
     }
     let rec = koparka::record::Recording::open(&dir.join("krajewski2012_case_a.mcap")).unwrap();
     assert!(rec.complete && rec.warning.is_none(), "the file is whole");
     assert_eq!(rec.impacts().len(), 1);
     let fresh = run(&load("krajewski2012_case_a.toml", &[]));
     assert_eq!(rec.states.last().unwrap().t_s, fresh.last.t_s, "and holds the whole run");
-    for png in ["krajewski2012_case_a-side.png", "krajewski2012_case_a-contact.png"] {
-        if dir.join(png).exists() {
-            image::open(dir.join(png)).unwrap_or_else(|e| panic!("{png}: {e}"));
-        }
+    for png in ["krajewski2012_case_a-side.png", "krajewski2012_case_a-contact.png"].iter().filter(|_| drawn) {
+        let img = image::open(dir.join(png)).unwrap_or_else(|e| panic!("{png}: {e}"));
+        assert_eq!((img.width(), img.height()), (1280, 720), "{png} is whole");
     }
-    let left: Vec<_> =
-        std::fs::read_dir(&dir).unwrap().filter_map(|e| e.ok()).filter(|e| e.file_name().to_string_lossy().ends_with(".partial")).collect();
-    assert!(left.is_empty(), "{left:?}");
+    no_temporaries_left(&dir);
 }
 
 #[test]

@@ -134,24 +134,15 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     lines
 }
 
-/// Writes a picture as PNG, whole or not at all (to a temporary name, then renamed).
-pub fn save_png<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path) -> Result<(), RenderError>
+/// Writes `image` as PNG to `path`, refusing to write over any of the command's `inputs`:
+/// encoded in memory, then written through `record::output` (a unique temporary beside the
+/// target, renamed only over a regular file), so two commands drawing one picture never mix
+/// their bytes and a refused target is left as it was.
+pub fn save_png<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path, inputs: &[&Path]) -> Result<(), RenderError>
 where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
 {
-    save_png_beside(image, path, &[])
-}
-
-/// [`save_png`], refusing to write over any of the command's `inputs`. Encoded in memory, then
-/// written through `record::output` (a unique temporary beside the target, renamed only over a
-/// regular file): two commands drawing one picture never mix their bytes.
-pub fn save_png_beside<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>, path: &Path, inputs: &[&Path]) -> Result<(), RenderError>
-where
-    P: image::PixelWithColorType,
-    [P::Subpixel]: image::EncodableLayout,
-{
-    crate::record::output::check_target(path, inputs)?;
     let mut png = std::io::Cursor::new(Vec::new());
     image
         .write_to(&mut png, image::ImageFormat::Png)

@@ -16,7 +16,7 @@ pub fn render_all(renderer: &mut Renderer, model: &Model, shots: Snapshots, dir:
         let p = &m.picture;
         let img = renderer.picture(model, &frame, p.camera, first, p.width, p.height)?;
         let path = dir.join(format!("{}-{}.png", model.name, p.name));
-        save_png(&img, &path)?;
+        save_png(&img, &path, &[])?;
         written.push(path);
     }
     Ok(written)

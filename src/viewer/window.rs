@@ -191,7 +191,7 @@ fn save(path: &std::path::Path, image: &egui::ColorImage) -> anyhow::Result<()> 
     let [w, h] = image.size;
     let bytes: Vec<u8> = image.pixels.iter().flat_map(|c| c.to_srgba_unmultiplied()).collect();
     let img = image::RgbaImage::from_raw(w as u32, h as u32, bytes).ok_or_else(|| anyhow!("the screenshot came back short"))?;
-    crate::render::save_png(&img, path)?;
+    crate::render::save_png(&img, path, &[])?;
     Ok(())
 }
 
