@@ -186,7 +186,7 @@ mod tests {
     use parry3d_f64::shape::SharedShape;
 
     fn edge() -> Edge {
-        Edge::new(&Machine::new(vec![], CylinderLaw::Exact, 1.0, 0.01).unwrap())
+        Edge::new(&Machine::new(vec![], CylinderLaw::Exact, 1.0, 0.01, None).unwrap())
     }
 
     /// The edge at K = (x, y, 0) along z, as the paper's machine holds it.

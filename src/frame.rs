@@ -19,6 +19,31 @@ pub struct Frame {
     pub trail_m: Vec<[f64; 3]>,
     /// The deepest the edge's axis is inside an obstacle, if it is inside one by more than 1 µm.
     pub penetration: Option<Penetration>,
+    /// The undercarriage and platform, for a machine on one.
+    pub base: Option<BaseFrame>,
+}
+
+/// The undercarriage, its platform and its supports at one instant (MODEL.md §8).
+#[derive(Clone, Debug, PartialEq)]
+pub struct BaseFrame {
+    /// The undercarriage's frame in the world: origin O1, `x` forward, `y` up.
+    pub undercarriage: Isometry3<f64>,
+    /// The platform's frame in the world: origin O1, `x` along the manipulator.
+    pub platform: Isometry3<f64>,
+    /// `a` along x, `b` along z, and `h1`.
+    pub spacing_m: [f64; 2],
+    pub com_height_m: f64,
+    pub stabilizers: bool,
+    /// Each support, in [`crate::model::SUPPORT_NAMES`] order.
+    pub supports: Vec<SupportFrame>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupportFrame {
+    /// The support point (world).
+    pub point_m: [f64; 3],
+    /// Its upward force; 0 when lifted.
+    pub force_n: f64,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -258,9 +283,34 @@ impl Frame {
     /// The frame for recorded state `s`; `impact` is the impact this state directly follows, if any.
     pub fn from_state(model: &Model, s: &StateRecord, impact: Option<&ImpactEvent>) -> Result<Self, SimError> {
         let machine = &model.machine;
-        let poses = machine.tree.poses(&s.q_rad).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: s.q_rad.len() })?;
-        let frames: Vec<LinkFrame> =
-            machine.links.iter().zip(&poses).map(|(l, &pose)| LinkFrame { name: l.name.clone(), pose, length_m: l.length_m }).collect();
+        let q = s.coordinates();
+        let poses = machine.tree.poses(&q).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: q.len() })?;
+        let frames: Vec<LinkFrame> = machine
+            .links
+            .iter()
+            .zip(&poses[machine.base_dof()..])
+            .map(|(l, &pose)| LinkFrame { name: l.name.clone(), pose, length_m: l.length_m })
+            .collect();
+        let base = machine.base.as_ref().map(|b| {
+            let undercarriage = poses[crate::model::CHASSIS_BODY];
+            let supports = b
+                .support_points()
+                .iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let w = undercarriage * Point3::from(*p);
+                    SupportFrame { point_m: [w.x, w.y, w.z], force_n: s.support_force_n.get(k).copied().unwrap_or(0.0) }
+                })
+                .collect();
+            BaseFrame {
+                undercarriage,
+                platform: undercarriage * b.platform_frame(),
+                spacing_m: b.undercarriage.support_spacing_m,
+                com_height_m: b.undercarriage.com_height_m,
+                stabilizers: b.undercarriage.supports == crate::model::SupportKind::Stabilizers,
+                supports,
+            }
+        });
         let cylinders = machine
             .cylinder_ends(&poses)
             .into_iter()
@@ -296,7 +346,7 @@ impl Frame {
             .filter(|(_, g)| *g < -1e-6)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration })
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base })
     }
 }
 

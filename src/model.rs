@@ -4,7 +4,7 @@ pub mod input;
 pub mod tree;
 pub mod units;
 
-use nalgebra::{Isometry3, Matrix3, Unit, Vector3};
+use nalgebra::{Isometry3, Matrix3, Translation3, Unit, UnitQuaternion, Vector3};
 use parry3d_f64::math::Pose;
 use parry3d_f64::shape::SharedShape;
 
@@ -40,8 +40,19 @@ macro_rules! named {
     };
 }
 
-/// The most links a planar chain may have; the stepping core is monomorphised for 1..=MAX_LINKS.
+/// The most links a machine may have.
 pub const MAX_LINKS: usize = 4;
+
+/// The coordinates of an undercarriage, before the links' (MODEL.md §8): heave, roll, pitch.
+pub const BASE_COORDINATES: [&str; 3] = ["heave", "roll", "pitch"];
+pub const BASE_DOF: usize = 3;
+/// The most coordinates a machine may have (an undercarriage and the most links); the stepping
+/// core is monomorphised for 1..=MAX_COORDINATES.
+pub const MAX_COORDINATES: usize = BASE_DOF + MAX_LINKS;
+/// The undercarriage's supports, in the order every output lists them (MODEL.md §8).
+pub const SUPPORT_NAMES: [&str; 4] = ["front_left", "front_right", "rear_left", "rear_right"];
+/// The tree body that is the undercarriage with its platform (after the massless heave and roll frames).
+pub const CHASSIS_BODY: usize = 2;
 
 #[derive(Clone, Debug)]
 pub struct Model {
@@ -206,21 +217,201 @@ pub struct Machine {
     pub edge_width_m: f64,
     /// Radius of the capsule parry uses for the edge; the gap is measured from its axis.
     pub edge_radius_m: f64,
+    /// The wheeled undercarriage and turned platform the linkage stands on (MODEL.md §8); `None`:
+    /// the paper's fixed chassis.
+    pub base: Option<Base>,
     /// The kinematic tree the links make: every pose in the program comes from its forward kinematics.
     pub tree: Tree,
+}
+
+/// The undercarriage on its four supports and the platform fixed on it (MODEL.md §8).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Base {
+    pub undercarriage: Undercarriage,
+    pub platform: Platform,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Undercarriage {
+    pub mass_kg: f64,
+    /// Principal inertia about O1: roll (x), yaw (y), pitch (z).
+    pub inertia_kg_m2: [f64; 3],
+    /// `h1`: O1's height with the supports unloaded.
+    pub com_height_m: f64,
+    /// `a` along x, `b` along z.
+    pub support_spacing_m: [f64; 2],
+    pub supports: SupportKind,
+    pub tyres: SupportLaw,
+    pub stabilizers: SupportLaw,
+}
+
+/// One support's unilateral spring and damper: `f = max(0, −c y − d ẏ)` below the ground.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SupportLaw {
+    pub stiffness_n_per_m: f64,
+    pub damping_n_s_per_m: f64,
+}
+
+named! {
+    /// What the undercarriage stands on.
+    pub enum SupportKind {
+        /// Four pneumatic tyres.
+        #[default]
+        Tyres = "tyres",
+        /// Four stabilizer pads let down.
+        Stabilizers = "stabilizers",
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Platform {
+    /// `ψ`, right-handed about the undercarriage's y through O1.
+    pub swing_rad: f64,
+    pub mass_kg: f64,
+    /// In the platform frame (x along the manipulator, y up, origin O1).
+    pub com_m: [f64; 3],
+    /// Principal inertia about its centre of mass, in the platform frame.
+    pub inertia_kg_m2: [f64; 3],
+    /// The boom's foot pin O, in the platform frame.
+    pub boom_pin_m: [f64; 3],
+}
+
+impl Base {
+    /// The supports' law in use.
+    pub fn law(&self) -> SupportLaw {
+        match self.undercarriage.supports {
+            SupportKind::Tyres => self.undercarriage.tyres,
+            SupportKind::Stabilizers => self.undercarriage.stabilizers,
+        }
+    }
+
+    /// Each support's point in the undercarriage's frame (origin O1), in [`SUPPORT_NAMES`] order.
+    pub fn support_points(&self) -> [[f64; 3]; 4] {
+        let u = &self.undercarriage;
+        let (a, b, h) = (0.5 * u.support_spacing_m[0], 0.5 * u.support_spacing_m[1], u.com_height_m);
+        [[a, -h, -b], [a, -h, b], [-a, -h, -b], [-a, -h, b]]
+    }
+
+    /// The platform's frame in the undercarriage's: turned by the swing about y through O1.
+    pub fn platform_frame(&self) -> Isometry3<f64> {
+        Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.platform.swing_rad))
+    }
+
+    /// The linkage's frame in the undercarriage's: the platform's axes, origin at the boom pin O.
+    pub fn linkage_frame(&self) -> Isometry3<f64> {
+        self.platform_frame()
+            * Isometry3::translation(self.platform.boom_pin_m[0], self.platform.boom_pin_m[1], self.platform.boom_pin_m[2])
+    }
+
+    /// The tree's first three bodies: massless heave and roll frames, then the undercarriage with
+    /// the platform's mass merged in (the platform is fixed on it), pitching about the rolled z.
+    fn bodies(&self) -> [Body; 3] {
+        let u = &self.undercarriage;
+        let p = &self.platform;
+        let frame = |name: &str, parent, placement, kind, axis: Vector3<f64>| Body {
+            name: name.to_string(),
+            parent,
+            placement,
+            kind,
+            axis: Unit::new_unchecked(axis),
+            mass_kg: 0.0,
+            com_m: Vector3::zeros(),
+            inertia_kg_m2: Matrix3::zeros(),
+        };
+        let heave = frame("heave", None, Isometry3::translation(0.0, u.com_height_m, 0.0), JointKind::Prismatic, Vector3::y());
+        let roll = frame("roll", Some(0), Isometry3::identity(), JointKind::Revolute, Vector3::x());
+        // The composite of the undercarriage (its centre at O1) and the platform, about their common centre.
+        let r = self.platform_frame().rotation.to_rotation_matrix();
+        let cp = r * Vector3::from(p.com_m);
+        let m = u.mass_kg + p.mass_kg;
+        let com = cp * (p.mass_kg / m);
+        let shift = |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * mass;
+        let inertia = Matrix3::from_diagonal(&Vector3::from(u.inertia_kg_m2))
+            + shift(u.mass_kg, -com)
+            + r.matrix() * Matrix3::from_diagonal(&Vector3::from(p.inertia_kg_m2)) * r.matrix().transpose()
+            + shift(p.mass_kg, cp - com);
+        let chassis = Body {
+            mass_kg: m,
+            com_m: com,
+            inertia_kg_m2: inertia,
+            ..frame("undercarriage", Some(1), Isometry3::identity(), JointKind::Revolute, Vector3::z())
+        };
+        [heave, roll, chassis]
+    }
 }
 
 impl Machine {
     /// The machine of `links` in order (each hinged to the last at its distal end, the first at
     /// the world's origin O), with the tree they make (MODEL.md §1, §3).
-    pub fn new(links: Vec<Link>, cylinder_law: CylinderLaw, edge_width_m: f64, edge_radius_m: f64) -> Result<Self, TreeError> {
-        let tree = Tree::new(links.iter().enumerate().map(|(i, l)| l.body(i, i.checked_sub(1).map(|p| links[p].length_m))).collect())?;
-        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, tree })
+    /// On an undercarriage (`base`), the links stand on it at the platform's boom pin, in the
+    /// platform's plane, after the base's three coordinates (MODEL.md §8).
+    pub fn new(
+        links: Vec<Link>,
+        cylinder_law: CylinderLaw,
+        edge_width_m: f64,
+        edge_radius_m: f64,
+        base: Option<Base>,
+    ) -> Result<Self, TreeError> {
+        let offset = if base.is_some() { BASE_DOF } else { 0 };
+        let mut bodies: Vec<Body> = base.as_ref().map_or_else(Vec::new, |b| b.bodies().to_vec());
+        for (i, l) in links.iter().enumerate() {
+            let mut body = l.body(i.checked_sub(1).map(|p| links[p].length_m));
+            body.parent = match (i, &base) {
+                (0, Some(b)) => {
+                    body.placement = b.linkage_frame();
+                    Some(CHASSIS_BODY)
+                }
+                (0, None) => None,
+                _ => Some(offset + i - 1),
+            };
+            bodies.push(body);
+        }
+        let tree = Tree::new(bodies)?;
+        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, base, tree })
+    }
+
+    /// Coordinates before the links' (the undercarriage's heave, roll and pitch; none on a fixed chassis).
+    pub fn base_dof(&self) -> usize {
+        if self.base.is_some() { BASE_DOF } else { 0 }
+    }
+
+    /// Every coordinate's name, in order: the base's, then the links'.
+    pub fn coordinate_names(&self) -> Vec<String> {
+        let base = if self.base.is_some() { &BASE_COORDINATES[..] } else { &[] };
+        base.iter().map(|s| s.to_string()).chain(self.links.iter().map(|l| l.name.clone())).collect()
+    }
+
+    /// The tree body (and coordinate) of link `i`.
+    pub fn link_body(&self, i: usize) -> usize {
+        self.base_dof() + i
+    }
+
+    /// Where the chassis is: the body the first link's joint and `chassis` cylinder ends sit on
+    /// (`None`: the world), and the linkage's frame in it (origin O, the plane of the links).
+    pub fn chassis(&self) -> (Option<usize>, Isometry3<f64>) {
+        match &self.base {
+            Some(b) => (Some(CHASSIS_BODY), b.linkage_frame()),
+            None => (None, Isometry3::identity()),
+        }
+    }
+
+    /// Link `i`'s cylinder's first end: its body in the tree (`None`: the world) and the point in
+    /// that body's frame.
+    pub fn cylinder_anchor(&self, i: usize) -> Option<(Option<usize>, [f64; 3])> {
+        let c = self.links.get(i)?.cylinder?;
+        Some(match c.parent_body {
+            Some(p) => (Some(self.link_body(p)), c.parent_point_m),
+            None => {
+                let (body, frame) = self.chassis();
+                let w = frame * nalgebra::Point3::from(c.parent_point_m);
+                (body, [w.x, w.y, w.z])
+            }
+        })
     }
 
     /// The body that carries the cutting edge (the last link).
     pub fn edge_body(&self) -> usize {
-        self.links.len().saturating_sub(1)
+        self.link_body(self.links.len().saturating_sub(1))
     }
 
     /// The cutting edge's frame in its body's frame: origin at K, the link's tip; `z` along the edge.
@@ -239,20 +430,20 @@ impl Machine {
             .iter()
             .enumerate()
             .map(|(i, l)| {
-                let (pose, c) = (poses.get(i)?, l.cylinder?);
-                let parent = match c.parent_body {
+                let (pose, c) = (poses.get(self.link_body(i))?, l.cylinder?);
+                let (body, point) = self.cylinder_anchor(i)?;
+                let parent = match body {
                     Some(p) => *poses.get(p)?,
                     None => Isometry3::identity(),
                 };
-                Some((world(&parent, c.parent_point_m), world(pose, c.child_point_m)))
+                Some((world(&parent, point), world(pose, c.child_point_m)))
             })
             .collect()
     }
 
     /// Whether link `i`'s cylinder spans more than its own joint.
     pub fn cylinder_spans(&self, i: usize) -> bool {
-        let parent = self.tree.bodies().get(i).and_then(|b| b.parent);
-        self.links.get(i).and_then(|l| l.cylinder).is_some_and(|c| c.parent_body != parent)
+        self.links.get(i).and_then(|l| l.cylinder).is_some_and(|c| c.parent_body != i.checked_sub(1))
     }
 
     /// The cutting edge's frame in the world for body poses `poses` (from [`Tree::poses`]).
@@ -268,6 +459,9 @@ pub struct Link {
     pub mass_kg: f64,
     /// Moment of inertia about the centre of mass, about z.
     pub inertia_kg_m2: f64,
+    /// Principal inertia about the centre of mass in the link's frame (x along the link line, z
+    /// the pin); `None`: `diag(0.1·B, B, B)` from [`Link::inertia_kg_m2`] (MODEL.md §8).
+    pub inertia_3d_kg_m2: Option<[f64; 3]>,
     /// Distance of the centre of mass from the proximal joint.
     pub com_m: f64,
     /// Angle of the centre of mass from the link line, counter-clockwise.
@@ -291,22 +485,23 @@ pub enum TorsionSpring {
 }
 
 impl Link {
-    /// This link as body `index` of the tree: a hinge about `z` at the distal end of the link
-    /// before it (`parent_length_m`), or at O for the first; `x` along the link line; the
-    /// centre of mass in the `x–y` plane; inertia `diag(0.1·B, B, B)` about it (MODEL.md §8),
-    /// of which the planar motion sees `B` alone.
-    fn body(&self, index: usize, parent_length_m: Option<f64>) -> Body {
+    /// This link as a body of the tree (its parent set by [`Machine::new`]): a hinge about `z`
+    /// at the distal end of the link before it (`parent_length_m`), or at O for the first; `x`
+    /// along the link line; the centre of mass in the `x–y` plane; inertia `diag(0.1·B, B, B)`
+    /// about it unless given (MODEL.md §8), of which the planar motion sees `B` alone.
+    fn body(&self, parent_length_m: Option<f64>) -> Body {
         let (s, c) = self.com_angle_rad.sin_cos();
         let b = self.inertia_kg_m2;
+        let inertia = self.inertia_3d_kg_m2.unwrap_or([0.1 * b, b, b]);
         Body {
             name: self.name.clone(),
-            parent: index.checked_sub(1),
+            parent: None,
             placement: Isometry3::translation(parent_length_m.unwrap_or(0.0), 0.0, 0.0),
             kind: JointKind::Revolute,
             axis: Unit::new_unchecked(Vector3::z()),
             mass_kg: self.mass_kg,
             com_m: Vector3::new(self.com_m * c, self.com_m * s, 0.0),
-            inertia_kg_m2: Matrix3::from_diagonal(&Vector3::new(0.1 * b, b, b)),
+            inertia_kg_m2: Matrix3::from_diagonal(&Vector3::from(inertia)),
         }
     }
 }

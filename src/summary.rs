@@ -4,7 +4,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::model::Model;
+use crate::model::{BASE_COORDINATES, Model, SUPPORT_NAMES};
 use crate::sim::{ImpactEvent, RunOutput};
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -20,6 +20,11 @@ pub struct Summary {
     pub phidot_min_rad_per_s: Vec<f64>,
     pub phidot_max_rad_per_s: Vec<f64>,
     pub cylinder_force_max_n: Vec<f64>,
+    /// Every generalized coordinate in order: the undercarriage's (heave, roll, pitch), then the links' joint angles `q`.
+    pub coordinates: Vec<CoordinateSummary>,
+    /// The undercarriage's supports (empty on a fixed chassis).
+    pub supports: Vec<SupportSummary>,
+    pub support_events: Vec<SupportEventSummary>,
     pub energy: EnergySummary,
     /// Where the run was recorded, if it was.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -43,6 +48,34 @@ pub struct ImpactSummary {
     pub phidot_jump_rad_per_s: Vec<f64>,
 }
 
+/// One coordinate over the run: `start` after the static start, the rest over the run (MODEL.md §8).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CoordinateSummary {
+    pub name: String,
+    /// `m` for the heave, `rad` for the others; rates are per second.
+    pub unit: String,
+    pub start: f64,
+    pub min: f64,
+    pub max: f64,
+    pub rate_min: f64,
+    pub rate_max: f64,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SupportSummary {
+    pub name: String,
+    pub force_max_n: f64,
+    pub time_lifted_s: f64,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct SupportEventSummary {
+    pub t_s: f64,
+    pub support: String,
+    /// `lift_off`, `touch_down` or `tipping`.
+    pub event: String,
+}
+
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ReleaseSummary {
     pub t_s: f64,
@@ -63,6 +96,9 @@ pub struct EnergySummary {
     pub impact_loss_j: f64,
     pub drive_work_j: f64,
     pub contact_work_j: f64,
+    /// The supports' spring energy at the end, and their losses over the run (0 on a fixed chassis).
+    pub support_spring_final_j: f64,
+    pub support_loss_j: f64,
 }
 
 impl Summary {
@@ -85,6 +121,32 @@ impl Summary {
             phidot_min_rad_per_s: out.phidot_min.clone(),
             phidot_max_rad_per_s: out.phidot_max.clone(),
             cylinder_force_max_n: out.force_max_n.clone(),
+            coordinates: model
+                .machine
+                .coordinate_names()
+                .into_iter()
+                .zip(&out.coordinates)
+                .enumerate()
+                .map(|(j, (name, c))| CoordinateSummary {
+                    name,
+                    unit: if j == 0 && model.machine.base.is_some() { "m" } else { "rad" }.to_string(),
+                    start: c.start,
+                    min: c.min,
+                    max: c.max,
+                    rate_min: c.rate_min,
+                    rate_max: c.rate_max,
+                })
+                .collect(),
+            supports: SUPPORT_NAMES
+                .iter()
+                .zip(&out.supports)
+                .map(|(n, s)| SupportSummary { name: n.to_string(), force_max_n: s.force_max_n, time_lifted_s: s.time_lifted_s })
+                .collect(),
+            support_events: out
+                .support_events
+                .iter()
+                .map(|e| SupportEventSummary { t_s: e.t_s, support: e.support.to_string(), event: e.kind.name().to_string() })
+                .collect(),
             energy: EnergySummary {
                 initial_j: out.initial.ledger.total_j(),
                 final_j: last.total_j(),
@@ -97,6 +159,8 @@ impl Summary {
                 impact_loss_j: last.impact_loss_j,
                 drive_work_j: last.drive_work_j,
                 contact_work_j: last.contact_work_j,
+                support_spring_final_j: last.support_spring_j,
+                support_loss_j: last.support_loss_j,
             },
             recording: None,
             pictures: Vec::new(),
@@ -146,6 +210,38 @@ impl Summary {
         for r in &self.releases {
             let _ = writeln!(s, "  released from `{}` at t = {:.6} s", r.obstacle, r.t_s);
         }
+        if let Some(b) = &model.machine.base {
+            let (u, p) = (&b.undercarriage, &b.platform);
+            let _ = writeln!(
+                s,
+                "  on {} ({} kg undercarriage, {} kg platform at swing {}°): over the run, from the static start",
+                u.supports.name(),
+                units_compact(u.mass_kg),
+                units_compact(p.mass_kg),
+                units_compact(p.swing_rad.to_degrees())
+            );
+            for c in self.coordinates.iter().take(BASE_COORDINATES.len()) {
+                // Millimetres and milliradians: the undercarriage moves little.
+                let (scale, unit) = if c.unit == "m" { (1e3, "mm") } else { (1e3, "mrad") };
+                let _ = writeln!(
+                    s,
+                    "    {:<10} start {:+.4} {unit}, min {:+.4}, max {:+.4}; rate {:+.4} … {:+.4} {unit}/s",
+                    c.name,
+                    c.start * scale,
+                    c.min * scale,
+                    c.max * scale,
+                    c.rate_min * scale,
+                    c.rate_max * scale
+                );
+            }
+            for sup in &self.supports {
+                let lifted = if sup.time_lifted_s > 0.0 { format!(", lifted {:.6} s", sup.time_lifted_s) } else { String::new() };
+                let _ = writeln!(s, "    {:<11} force ≤ {:.4e} N{lifted}", sup.name, sup.force_max_n);
+            }
+            for e in &self.support_events {
+                let _ = writeln!(s, "    {} of {} at t = {:.9} s", e.event.replace('_', "-"), e.support, e.t_s);
+            }
+        }
         let _ = writeln!(s, "  deflection rate φ̇ over the run [rad/s], and peak cylinder force:");
         for (i, n) in self.links.iter().enumerate() {
             let _ = writeln!(
@@ -160,6 +256,9 @@ impl Summary {
             "  energy [J]: kinetic {:.4}, spring {:.4}; dissipated {:.4} in dampers, {:.4} in impacts; drive work {:+.4}",
             e.kinetic_final_j, e.spring_final_j, e.damper_loss_j, e.impact_loss_j, e.drive_work_j
         );
+        if model.machine.base.is_some() {
+            let _ = writeln!(s, "  supports [J]: spring {:.4}; lost {:.4}", e.support_spring_final_j, e.support_loss_j);
+        }
         let _ = writeln!(
             s,
             "  ledger: total {:.6} → {:.6} J, largest error {:.3e} J ({:.2e} of the energy in play)",
@@ -176,4 +275,9 @@ impl Summary {
         }
         s
     }
+}
+
+/// A number as a person writes it: no trailing zeros.
+fn units_compact(x: f64) -> String {
+    crate::model::units::number(x)
 }

@@ -45,7 +45,7 @@ pub enum TreeError {
     NotFinite { body: usize, name: String, field: &'static str },
     /// An axis, or the placement's rotation quaternion, whose length is not 1 (within 1e-9).
     NotUnit { body: usize, name: String, field: &'static str, norm: f64 },
-    /// A mass that is not positive.
+    /// A mass that is negative or not finite (zero is a massless frame between joints).
     Mass { body: usize, name: String, mass_kg: f64 },
     /// An inertia that no rigid body can have.
     Inertia { body: usize, name: String, reason: &'static str },
@@ -64,7 +64,7 @@ impl fmt::Display for TreeError {
                 write!(f, "body {body} (\"{name}\"): {field} must have length 1 (it has {norm})")
             }
             Self::Mass { body, name, mass_kg } => {
-                write!(f, "body {body} (\"{name}\"): mass must be positive and finite (it is {mass_kg} kg)")
+                write!(f, "body {body} (\"{name}\"): mass must be finite and ≥ 0 (it is {mass_kg} kg)")
             }
             Self::Inertia { body, name, reason } => {
                 write!(f, "body {body} (\"{name}\"): inertia {reason}")
@@ -122,10 +122,14 @@ impl Tree {
                 return Err(TreeError::NotUnit { body: i, name: name(), field: "axis", norm: an });
             }
             b.axis = Unit::new_normalize(b.axis.into_inner());
-            if !(b.mass_kg.is_finite() && b.mass_kg > 0.0) {
+            if !(b.mass_kg.is_finite() && b.mass_kg >= 0.0) {
                 return Err(TreeError::Mass { body: i, name: name(), mass_kg: b.mass_kg });
             }
             check_inertia(&b.inertia_kg_m2).map_err(|reason| TreeError::Inertia { body: i, name: name(), reason })?;
+            // A massless body is a frame between joints (the base's heave and roll): it can carry no inertia either.
+            if b.mass_kg == 0.0 && b.inertia_kg_m2.iter().any(|&x| x != 0.0) {
+                return Err(TreeError::Inertia { body: i, name: name(), reason: "must be zero for a massless body" });
+            }
             b.inertia_kg_m2 = (b.inertia_kg_m2 + b.inertia_kg_m2.transpose()) * 0.5;
         }
         Ok(Tree { bodies })
@@ -386,9 +390,13 @@ mod tests {
         assert!(matches!(reject(Body { axis: long, ..bad() }), TreeError::NotUnit { field: "axis", .. }));
         let zero = Unit::new_unchecked(Vector3::zeros());
         assert!(matches!(reject(Body { axis: zero, ..bad() }), TreeError::NotUnit { .. }));
-        for m in [0.0, -3.0, f64::NAN] {
+        for m in [-3.0, f64::NAN] {
             assert!(matches!(reject(Body { mass_kg: m, ..bad() }), TreeError::Mass { .. }));
         }
+        // A massless frame between joints is a body too, but only without inertia.
+        let massless = Body { mass_kg: 0.0, inertia_kg_m2: Matrix3::zeros(), ..bad() };
+        assert!(Tree::new(vec![good(), massless.clone()]).is_ok());
+        assert!(matches!(reject(Body { inertia_kg_m2: Matrix3::identity(), ..massless }), TreeError::Inertia { .. }));
         let mut skew = Matrix3::identity();
         skew[(0, 1)] = 0.1;
         assert!(matches!(reject(Body { inertia_kg_m2: skew, ..bad() }), TreeError::Inertia { reason: "must be symmetric", .. }));

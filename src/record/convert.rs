@@ -1,7 +1,8 @@
 //! Between the simulation's own records and the wire: `StateRecord` ⇄ `koparka.State`, `RecordedEvent` ⇄ `koparka.Event`.
 
-use super::messages::{EVENT_IMPACT, EVENT_RELEASE, EventMsg, StateMsg};
-use crate::sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord};
+use super::messages::{EVENT_IMPACT, EVENT_LIFT_OFF, EVENT_RELEASE, EVENT_TIPPING, EVENT_TOUCH_DOWN, EventMsg, StateMsg};
+use crate::sim::output::support_name;
+use crate::sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord, SupportEvent, SupportEventKind};
 
 /// The record and the message hold the same fields: the list, once, and the three conversions
 /// it makes (a copy for the tap's sake, a move when the record is done with, and back).
@@ -52,6 +53,12 @@ mirror!(
     holds,
     contact_point_m,
     contact_normal,
+    base_q,
+    base_qd,
+    support_force_n,
+    support_height_m,
+    support_spring_j,
+    support_loss_j,
 );
 
 impl From<&RecordedEvent> for EventMsg {
@@ -77,6 +84,18 @@ impl From<&RecordedEvent> for EventMsg {
                 qd_after_rad_per_s: e.qd_after.clone(),
                 phidot_jump_rad_per_s: e.phidot_jump(),
                 holds: e.holds,
+                coordinate_rate_jump: e.coordinate_rate_jump.clone(),
+                support: String::new(),
+            },
+            RecordedEvent::Support(e) => EventMsg {
+                t_s: e.t_s,
+                kind: match e.kind {
+                    SupportEventKind::LiftOff => EVENT_LIFT_OFF,
+                    SupportEventKind::TouchDown => EVENT_TOUCH_DOWN,
+                    SupportEventKind::Tipping => EVENT_TIPPING,
+                },
+                support: e.support.to_string(),
+                ..Default::default()
             },
             RecordedEvent::Release { obstacle, event } => EventMsg {
                 t_s: event.t_s,
@@ -114,12 +133,21 @@ pub fn recorded_event(m: EventMsg) -> Option<RecordedEvent> {
                 kinetic_after_j: m.kinetic_after_j,
                 qd_before: m.qd_before_rad_per_s,
                 qd_after: m.qd_after_rad_per_s,
+                coordinate_rate_jump: m.coordinate_rate_jump,
                 holds: m.holds,
             },
             obstacle: m.obstacle,
         }),
         EVENT_RELEASE => {
             Some(RecordedEvent::Release { event: ReleaseEvent { t_s: m.t_s, obstacle: m.obstacle_index as usize }, obstacle: m.obstacle })
+        }
+        EVENT_LIFT_OFF | EVENT_TOUCH_DOWN | EVENT_TIPPING => {
+            let kind = match m.kind {
+                EVENT_LIFT_OFF => SupportEventKind::LiftOff,
+                EVENT_TOUCH_DOWN => SupportEventKind::TouchDown,
+                _ => SupportEventKind::Tipping,
+            };
+            Some(RecordedEvent::Support(SupportEvent { t_s: m.t_s, kind, support: support_name(&m.support)? }))
         }
         _ => None,
     }
@@ -158,11 +186,14 @@ mod tests {
             kinetic_after_j: 5.0,
             qd_before: vec![0.1, 0.2],
             qd_after: vec![0.3, 0.4],
+            coordinate_rate_jump: vec![0.01, 0.02, 0.03, 0.2, 0.2],
             holds: false,
         };
         for e in [
             RecordedEvent::Impact { obstacle: "rock".into(), event: impact },
             RecordedEvent::Release { obstacle: "rock".into(), event: ReleaseEvent { t_s: 0.5, obstacle: 1 } },
+            RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::LiftOff, support: "rear_left" }),
+            RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::Tipping, support: "left" }),
         ] {
             assert_eq!(recorded_event(EventMsg::from(&e)), Some(e));
         }

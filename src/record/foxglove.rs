@@ -13,6 +13,8 @@ use crate::style;
 
 pub const WORLD: &str = "world";
 pub const CHASSIS: &str = "chassis";
+/// The platform on an undercarriage: the frame the links' first joint is placed in.
+pub const PLATFORM: &str = "platform";
 
 /// Simulation time as a message timestamp (the same value as the log time).
 pub fn stamp(t_s: f64) -> Timestamp {
@@ -60,10 +62,26 @@ pub fn transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>]) -
     if poses.len() != tree.dof() {
         return FrameTransforms { transforms: out };
     }
+    let machine = &model.machine;
+    // On an undercarriage the platform is a frame fixed on it, and the links hang from the platform.
+    let platform = machine.base.as_ref().map(|b| (poses[crate::model::CHASSIS_BODY] * b.platform_frame(), b.platform_frame()));
+    if let Some((_, fixed)) = &platform {
+        let (t, r) = (fixed.translation.vector, fixed.rotation);
+        out.push(FrameTransform {
+            timestamp: Some(stamp(t_s)),
+            parent_frame_id: tree.bodies()[crate::model::CHASSIS_BODY].name.clone(),
+            child_frame_id: PLATFORM.into(),
+            translation: Some(v3(t.x, t.y, t.z)),
+            rotation: Some(Quaternion { x: r.i, y: r.j, z: r.k, w: r.w }),
+        });
+    }
     for (i, body) in tree.bodies().iter().enumerate() {
-        let (parent, relative) = match body.parent {
-            Some(p) => (tree.bodies()[p].name.clone(), poses[p].inv_mul(&poses[i])),
-            None => (CHASSIS.to_string(), poses[i]),
+        let (parent, relative) = match (body.parent, &platform) {
+            (Some(crate::model::CHASSIS_BODY), Some((world, _))) if i == machine.link_body(0) => {
+                (PLATFORM.to_string(), world.inv_mul(&poses[i]))
+            }
+            (Some(p), _) => (tree.bodies()[p].name.clone(), poses[p].inv_mul(&poses[i])),
+            (None, _) => (CHASSIS.to_string(), poses[i]),
         };
         let (t, r) = (relative.translation.vector, relative.rotation);
         out.push(FrameTransform {

@@ -23,6 +23,10 @@ pub use koparka::{Event as EventMsg, State as StateMsg};
 
 pub const EVENT_IMPACT: u32 = 1;
 pub const EVENT_RELEASE: u32 = 2;
+/// The undercarriage's support events (MODEL.md §8).
+pub const EVENT_LIFT_OFF: u32 = 3;
+pub const EVENT_TOUCH_DOWN: u32 = 4;
+pub const EVENT_TIPPING: u32 = 5;
 
 pub const STATE_SCHEMA: &str = "koparka.State";
 pub const EVENT_SCHEMA: &str = "koparka.Event";
@@ -48,7 +52,7 @@ mod tests {
         let set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
         let [file] = &set.file[..] else { panic!("one file, no imports: {} files", set.file.len()) };
         assert_eq!((file.package(), file.syntax()), ("koparka", "proto3"));
-        for (schema, len) in [(STATE_SCHEMA, 26), (EVENT_SCHEMA, 19)] {
+        for (schema, len) in [(STATE_SCHEMA, 32), (EVENT_SCHEMA, 21)] {
             let name = schema.strip_prefix("koparka.").unwrap();
             let msg = file.message_type.iter().find(|m| m.name() == name).unwrap_or_else(|| panic!("{schema} missing"));
             let mut numbers: Vec<i32> = msg.field.iter().map(|f| f.number()).collect();

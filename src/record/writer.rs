@@ -225,7 +225,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             self.next_visual_s += self.visual_interval_s;
         }
         // One forward kinematics for both the frames and the cylinders.
-        let poses = self.model.machine.tree.poses(&s.q[..s.n]).unwrap_or_default();
+        let poses = self.model.machine.tree.poses(&s.coordinates()).unwrap_or_default();
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s.t_s, &poses));
         self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s, &poses));
         if holding {

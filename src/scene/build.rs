@@ -319,6 +319,7 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
                 length_m: c.positive(&at.key("length_m"), l.length_m),
                 mass_kg: c.positive(&at.key("mass_kg"), l.mass_kg),
                 inertia_kg_m2: c.positive(&at.key("inertia_kg_m2"), l.inertia_kg_m2),
+                inertia_3d_kg_m2: l.inertia_3d_kg_m2.map(|v| principal_inertia(c, &at.key("inertia_3d_kg_m2"), v)),
                 com_m: c.non_negative(&at.key("com_m"), l.com_m),
                 com_angle_rad: c.finite(&at.key("com_angle_rad"), l.com_angle_rad),
                 cylinder,
@@ -327,15 +328,79 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
         })
         .collect();
     let law = m.cylinder_law;
+    let base = base(c, m);
     if !c.problems.is_empty() {
         // The links stay for the checks that follow (the drive names them); the build stops
         // before anything uses the tree, which values already refused cannot make.
-        return Machine { links, cylinder_law: law, edge_width_m: width, edge_radius_m: radius, tree: Default::default() };
+        return Machine { links, cylinder_law: law, edge_width_m: width, edge_radius_m: radius, base, tree: Default::default() };
     }
-    Machine::new(links, law, width, radius).unwrap_or_else(|e| {
+    Machine::new(links, law, width, radius, base.clone()).unwrap_or_else(|e| {
         c.push(&links_at, e.to_string());
-        Machine { links: Vec::new(), cylinder_law: law, edge_width_m: width, edge_radius_m: radius, tree: Default::default() }
+        Machine { links: Vec::new(), cylinder_law: law, edge_width_m: width, edge_radius_m: radius, base, tree: Default::default() }
     })
+}
+
+/// Principal moments of inertia `[x, y, z]`: each positive, and each no more than the other two
+/// together (what a rigid body's are).
+fn principal_inertia(c: &mut Check, at: &KeyPath, v: [f64; 3]) -> [f64; 3] {
+    v.iter().for_each(|&x| {
+        c.positive(at, x);
+    });
+    if v.iter().all(|x| x.is_finite() && *x > 0.0) && (0..3).any(|i| v[i] > (v[(i + 1) % 3] + v[(i + 2) % 3]) * (1.0 + 1e-12)) {
+        c.push(at, format!("{v:?}: no rigid body has one principal moment larger than the other two together"));
+    }
+    v
+}
+
+/// The undercarriage and platform (MODEL.md §8): both tables, or neither.
+fn base(c: &mut Check, m: &MachineSection) -> Option<Base> {
+    let at = root("machine");
+    let (u, p) = match (&m.undercarriage, &m.platform) {
+        (None, None) => return None,
+        (Some(u), Some(p)) => (u, p),
+        (Some(_), None) => {
+            c.push(&at.key("platform"), "a machine on an undercarriage needs [machine.platform] (swing, mass, boom pin) too");
+            return None;
+        }
+        (None, Some(_)) => {
+            c.push(&at.key("undercarriage"), "[machine.platform] stands on an undercarriage: add [machine.undercarriage]");
+            return None;
+        }
+    };
+    let ua = at.key("undercarriage");
+    let law = |c: &mut Check, key: &str, given: &Option<SupportLawSection>, chosen: bool| -> SupportLaw {
+        let at = ua.key(key);
+        match given {
+            Some(l) => SupportLaw {
+                stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), l.stiffness_n_per_m),
+                damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), l.damping_n_s_per_m),
+            },
+            None => {
+                if chosen {
+                    c.push(&at, format!("supports = \"{key}\" needs {key} = {{ stiffness_n_per_m = …, damping_n_s_per_m = … }}"));
+                }
+                SupportLaw { stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0 }
+            }
+        }
+    };
+    let undercarriage = Undercarriage {
+        mass_kg: c.positive(&ua.key("mass_kg"), u.mass_kg),
+        inertia_kg_m2: principal_inertia(c, &ua.key("inertia_kg_m2"), u.inertia_kg_m2),
+        com_height_m: c.positive(&ua.key("com_height_m"), u.com_height_m),
+        support_spacing_m: u.support_spacing_m.map(|x| c.positive(&ua.key("support_spacing_m"), x)),
+        supports: u.supports,
+        tyres: law(c, "tyres", &u.tyres, u.supports == SupportKind::Tyres),
+        stabilizers: law(c, "stabilizers", &u.stabilizers, u.supports == SupportKind::Stabilizers),
+    };
+    let pa = at.key("platform");
+    let platform = Platform {
+        swing_rad: c.finite(&pa.key("swing_rad"), p.swing_rad),
+        mass_kg: c.positive(&pa.key("mass_kg"), p.mass_kg),
+        com_m: c.finite_all(&pa.key("com_m"), p.com_m),
+        inertia_kg_m2: principal_inertia(c, &pa.key("inertia_kg_m2"), p.inertia_kg_m2),
+        boom_pin_m: c.finite_all(&pa.key("boom_pin_m"), p.boom_pin_m),
+    };
+    Some(Base { undercarriage, platform })
 }
 
 fn contact(c: &mut Check, s: &ContactSection) -> ContactSettings {
@@ -449,10 +514,11 @@ fn impact_pose(c: &mut Check, imp: &ImpactSection, model: &mut Model) -> Result<
     // The obstacle's face goes through the edge of the statically deflected pose at impact.
     let q_s = match model.sim.start {
         Start::Static => sim::static_pose(model, &a_imp).map_err(|e| vec![(at.clone(), e.to_string())])?,
-        Start::Rigid => a_imp.to_vec(),
+        Start::Rigid => sim::with_base(model, &a_imp),
     };
     let (edge_s, jac) = sim::edge_at(model, &q_s).map_err(|e| vec![(at.clone(), e.to_string())])?;
-    let rates: Vec<f64> = model.drive.iter().map(|d| d.rate(approach)).collect();
+    // ȧ has zeros for the undercarriage's coordinates (MODEL.md §8).
+    let rates = sim::with_base(model, &model.drive.iter().map(|d| d.rate(approach)).collect::<Vec<_>>());
     let v = jac.iter().zip(&rates).fold([0.0; 3], |v, (j, r)| [v[0] + j[0] * r, v[1] + j[1] * r, v[2] + j[2] * r]);
     let speed = v[0].hypot(v[1]).hypot(v[2]);
     model.impact_pose = Some(ImpactPose {

@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::model::{CylinderLaw, Dynamics, Integrator, Start, Strikes};
+use crate::model::{CylinderLaw, Dynamics, Integrator, Start, Strikes, SupportKind};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -97,6 +97,39 @@ pub struct MachineSection {
     #[serde(default = "default_edge_radius")]
     pub edge_radius_m: f64,
     pub links: Vec<LinkSection>,
+    /// The wheeled undercarriage (MODEL.md §8); without it the chassis is fixed.
+    pub undercarriage: Option<UndercarriageSection>,
+    pub platform: Option<PlatformSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UndercarriageSection {
+    pub mass_kg: f64,
+    pub inertia_kg_m2: [f64; 3],
+    pub com_height_m: f64,
+    pub support_spacing_m: [f64; 2],
+    #[serde(default)]
+    pub supports: SupportKind,
+    pub tyres: Option<SupportLawSection>,
+    pub stabilizers: Option<SupportLawSection>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SupportLawSection {
+    pub stiffness_n_per_m: f64,
+    pub damping_n_s_per_m: f64,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlatformSection {
+    pub swing_rad: f64,
+    pub mass_kg: f64,
+    pub com_m: [f64; 3],
+    pub inertia_kg_m2: [f64; 3],
+    pub boom_pin_m: [f64; 3],
 }
 
 fn default_edge_radius() -> f64 {
@@ -110,6 +143,7 @@ pub struct LinkSection {
     pub length_m: f64,
     pub mass_kg: f64,
     pub inertia_kg_m2: f64,
+    pub inertia_3d_kg_m2: Option<[f64; 3]>,
     pub com_m: f64,
     #[serde(default)]
     pub com_angle_rad: f64,

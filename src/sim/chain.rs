@@ -200,6 +200,7 @@ mod tests {
             length_m: l,
             mass_kg: m,
             inertia_kg_m2: b,
+            inertia_3d_kg_m2: None,
             com_m: c,
             com_angle_rad: e,
             cylinder: Some(Cylinder {
@@ -216,7 +217,7 @@ mod tests {
             link("arm", 2.7, 1950.0, 1500.0, 0.86, 0.210),
             link("bucket", 1.6, 1100.0, 250.0, 0.77, 0.690),
         ];
-        Machine::new(links, CylinderLaw::Exact, 1.0, 0.005).unwrap()
+        Machine::new(links, CylinderLaw::Exact, 1.0, 0.005, None).unwrap()
     }
 
     /// Lagrangian of the free chain at (q, q̇), by direct summation over bodies.

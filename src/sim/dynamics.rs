@@ -6,7 +6,73 @@ use super::factor::Factor;
 use super::mechanism::Mechanism;
 use super::{Vector, dot3};
 use crate::collision::{EdgeContact, EdgePlace};
-use crate::model::{CylinderLaw, DriveProfile, Machine, TorsionSpring};
+use crate::model::{CHASSIS_BODY, CylinderLaw, DriveProfile, Machine, SupportLaw, TorsionSpring};
+
+/// The undercarriage's four supports (MODEL.md §8).
+pub const SUPPORTS: usize = 4;
+
+/// The supports of an undercarriage: points on the chassis body and their law.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Supports {
+    /// In the chassis body's frame (origin O1).
+    pub points: [[f64; 3]; SUPPORTS],
+    pub law: SupportLaw,
+}
+
+/// Whether each support is pressing: the law's branch in force. Within a step it is held fixed,
+/// and changed only at an event located inside the step, so that every step integrates a smooth
+/// right-hand side.
+pub type SupportModes = [bool; SUPPORTS];
+
+/// One support at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct SupportState {
+    /// Height of the support point above the ground, and its rate.
+    pub height_m: f64,
+    pub height_rate_m_per_s: f64,
+    /// The force it presses up with (the branch of its mode).
+    pub force_n: f64,
+    /// `−c y − d ẏ`: the pressing branch's force, whatever the mode (its sign decides lift-off and touch-down).
+    pub pressing_n: f64,
+}
+
+impl Supports {
+    /// Each support's state at `k` (rates `qd`) in `modes`, and the generalized force, spring energy
+    /// `½ c min(y, 0)²` and loss rate `−f ẏ − d/dt(½ c min(y, 0)²)` of them all (≥ 0 in either branch:
+    /// the damper's `d ẏ²` while pressing, the spring's energy that a lifted support lets go).
+    /// `modes` `None`: the law's own branch, `f = max(0, −c y − d ẏ)` below the ground.
+    pub fn forces<const N: usize, M: Mechanism<N>>(
+        &self,
+        mech: &M,
+        k: &M::Kin,
+        qd: &Vector<N>,
+        modes: Option<&SupportModes>,
+    ) -> ([SupportState; SUPPORTS], Vector<N>, f64, f64) {
+        let (c, d) = (self.law.stiffness_n_per_m, self.law.damping_n_s_per_m);
+        let mut out = [SupportState::default(); SUPPORTS];
+        let mut force = Vector::<N>::zeros();
+        let (mut energy, mut loss) = (0.0, 0.0);
+        for (s, point) in self.points.iter().enumerate() {
+            let p = mech.body_point(k, CHASSIS_BODY, *point);
+            let jac = mech.body_jacobian(k, CHASSIS_BODY, p);
+            let (y, yd) = (p[1], (0..N).map(|j| jac[j][1] * qd[j]).sum::<f64>());
+            let pressing = -c * y - d * yd;
+            let pressed = match modes {
+                Some(m) => m[s],
+                None => y < 0.0 && pressing > 0.0,
+            };
+            let f = if pressed { pressing } else { 0.0 };
+            for j in 0..N {
+                force[j] += jac[j][1] * f;
+            }
+            let sunk = y.min(0.0);
+            energy += 0.5 * c * sunk * sunk;
+            loss += -f * yd - c * sunk * yd;
+            out[s] = SupportState { height_m: y, height_rate_m_per_s: yd, force_n: f, pressing_n: pressing };
+        }
+        (out, force, energy, loss)
+    }
+}
 
 /// At most this many contacts hold at once: two normals span every constraint an edge held at
 /// one point of its axis has in the plane of motion.
@@ -66,6 +132,8 @@ pub struct Work {
     pub drive_j: f64,
     /// ∫ power of the holding-contact forces (zero but for constraint drift).
     pub contact_j: f64,
+    /// ∫ the supports' loss rate: their dampers', and spring energy a lifting support lets go.
+    pub support_j: f64,
 }
 
 impl Work {
@@ -76,6 +144,7 @@ impl Work {
             damper_j: self.damper_j + h * rate.damper_j,
             drive_j: self.drive_j + h * rate.drive_j,
             contact_j: self.contact_j + h * rate.contact_j,
+            support_j: self.support_j + h * rate.support_j,
         }
     }
 
@@ -87,11 +156,12 @@ impl Work {
             damper_j: self.damper_j + w(|r| r.damper_j),
             drive_j: self.drive_j + w(|r| r.drive_j),
             contact_j: self.contact_j + w(|r| r.contact_j),
+            support_j: self.support_j + w(|r| r.support_j),
         }
     }
 
     pub fn is_finite(&self) -> bool {
-        (self.damper_j + self.drive_j + self.contact_j).is_finite()
+        (self.damper_j + self.drive_j + self.contact_j + self.support_j).is_finite()
     }
 }
 
@@ -119,6 +189,9 @@ pub struct Derivative<const N: usize, K> {
     /// The hold would need to pull to stay closed: it must be released.
     pub pulling: [bool; MAX_HOLDS],
     pub cylinders: [CylinderState; N],
+    /// The supports' states (all zero without an undercarriage), and their spring energy.
+    pub supports: [SupportState; SUPPORTS],
+    pub support_energy_j: f64,
     pub kin: K,
     pub kinetic_j: f64,
     /// The drive the derivative was taken with.
@@ -198,22 +271,26 @@ impl Actuator {
     }
 }
 
-/// Each link's actuator across its own joint, placed from the tree (`None` for a free hinge).
+/// Each coordinate's actuator: a link's across its own joint, placed from the tree (`None` for a
+/// free hinge and for the undercarriage's coordinates, which the supports hold).
 pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {
     let bodies = machine.tree.bodies();
-    std::array::from_fn(|i| {
-        let (link, body) = (machine.links.get(i)?, bodies.get(i)?);
+    std::array::from_fn(|coordinate| {
+        let i = coordinate.checked_sub(machine.base_dof())?;
+        let (link, body) = (machine.links.get(i)?, bodies.get(coordinate)?);
         let t = body.placement.translation.vector;
         let axis = body.axis.into_inner();
-        let geom = link
-            .cylinder
-            .as_ref()
-            .map(|c| CylinderGeom::new(c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z]));
-        if let (true, Some(c)) = (machine.cylinder_spans(i), link.cylinder) {
+        // The first end in its body's frame: the chassis's ends are given in the linkage's frame.
+        let anchor = machine.cylinder_anchor(i);
+        let geom = link.cylinder.as_ref().zip(anchor).map(|(c, (_, point))| {
+            let c = crate::model::Cylinder { parent_point_m: point, ..*c };
+            CylinderGeom::new(&c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z])
+        });
+        if let (true, Some(c), Some((parent_body, parent_point))) = (machine.cylinder_spans(i), link.cylinder, anchor) {
             return Some(Actuator::Spanning(Span {
-                parent_body: c.parent_body,
-                parent_point: c.parent_point_m,
-                child_body: i,
+                parent_body,
+                parent_point,
+                child_body: coordinate,
                 child_point: c.child_point_m,
                 stiffness: c.stiffness_n_per_m,
                 damping: c.damping_n_s_per_m,
@@ -236,6 +313,9 @@ pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {
 pub struct System<const N: usize, M> {
     pub mech: M,
     pub actuators: [Option<Actuator>; N],
+    /// The undercarriage's supports, if the machine stands on one.
+    pub supports: Option<Supports>,
+    /// One profile per coordinate (the undercarriage's are still at 0: their deflection is the coordinate).
     pub drive: Vec<DriveProfile>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
@@ -324,14 +404,27 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
     }
 
     /// The full right-hand side, with the forces, kinematics and energies an observer reads.
-    pub fn derivative(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold]) -> Result<Derivative<N, M::Kin>, DynamicsError> {
-        self.evaluate(drive, y, holds, None)
+    pub fn derivative(
+        &self,
+        drive: &DriveState<N>,
+        y: &State<N>,
+        holds: &[Hold],
+        modes: &SupportModes,
+    ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
+        self.evaluate(drive, y, holds, modes, None)
     }
 
     /// The rates alone, for the inner stages of a step, with the trigonometry taken from the
     /// step's start `near`: inlined, so nothing else is stored.
-    pub fn rates(&self, drive: &DriveState<N>, y: &State<N>, holds: &[Hold], near: &M::Kin) -> Result<Rates<N>, DynamicsError> {
-        self.evaluate(drive, y, holds, Some(near)).map(|d| d.rates)
+    pub fn rates(
+        &self,
+        drive: &DriveState<N>,
+        y: &State<N>,
+        holds: &[Hold],
+        modes: &SupportModes,
+        near: &M::Kin,
+    ) -> Result<Rates<N>, DynamicsError> {
+        self.evaluate(drive, y, holds, modes, Some(near)).map(|d| d.rates)
     }
 
     #[inline(always)]
@@ -340,12 +433,19 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         drive: &DriveState<N>,
         y: &State<N>,
         holds: &[Hold],
+        modes: &SupportModes,
         near: Option<&M::Kin>,
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
         let mech = &self.mech;
         let kin = mech.kinematics_near(&y.q, near);
         let (cylinders, actuated) = self.actuator_forces(&kin, &y.q, &y.qd, drive);
-        let force = actuated - mech.bias(&kin, &y.qd);
+        let mut force = actuated - mech.bias(&kin, &y.qd);
+        let (mut supports, mut support_energy_j, mut support_loss) = ([SupportState::default(); SUPPORTS], 0.0, 0.0);
+        if let Some(s) = &self.supports {
+            let pushed;
+            (supports, pushed, support_energy_j, support_loss) = s.forces(mech, &kin, &y.qd, Some(modes));
+            force += pushed;
+        }
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
@@ -375,10 +475,16 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
             qdd += chol.solve(&generalized);
         }
         Ok(Derivative {
-            rates: Rates { qd: y.qd, qdd, work_rate: Work { damper_j: damper, drive_j: drive_power, contact_j: contact_power } },
+            rates: Rates {
+                qd: y.qd,
+                qdd,
+                work_rate: Work { damper_j: damper, drive_j: drive_power, contact_j: contact_power, support_j: support_loss },
+            },
             lambda,
             pulling,
             cylinders,
+            supports,
+            support_energy_j,
             kin,
             kinetic_j,
             drive: *drive,

@@ -39,6 +39,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             let (impulse, energy_lost) =
                 if approaching { (-(1.0 + k) * m_eff * vn, 0.5 * (1.0 - k * k) * m_eff * vn * vn) } else { (0.0, 0.0) };
             let qd_before = self.y.qd;
+            // The per-link rates as today; the jump of every coordinate beside them.
+            let base = self.model.machine.base_dof();
             let kinetic_before = 0.5 * qd_before.dot(&(m * qd_before));
             if approaching {
                 self.y.qd += minv_g * impulse;
@@ -59,8 +61,9 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 energy_lost_j: energy_lost,
                 kinetic_before_j: kinetic_before,
                 kinetic_after_j: kinetic_after,
-                qd_before: qd_before.as_slice().to_vec(),
-                qd_after: self.y.qd.as_slice().to_vec(),
+                qd_before: qd_before.as_slice()[base..].to_vec(),
+                qd_after: self.y.qd.as_slice()[base..].to_vec(),
+                coordinate_rate_jump: (self.y.qd - qd_before).as_slice().to_vec(),
                 holds: holds_next,
             });
         }

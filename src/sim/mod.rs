@@ -14,15 +14,15 @@ pub mod tree;
 use nalgebra::{SMatrix, SVector};
 
 use chain::Chain;
-use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, State, System, Work};
+use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, SUPPORTS, State, SupportModes, Supports, System, Work};
 use mechanism::{General, Mechanism};
 pub use output::{
-    ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, RunOutput,
-    Sample, StateRecord,
+    BaseSample, CoordinateStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent,
+    ReleaseEvent, RunOutput, Sample, StateRecord, SupportEvent, SupportEventKind, SupportStats, TIPPING_PAIRS,
 };
 
 use crate::collision::{Edge, EdgePlace, UnsupportedShape};
-use crate::model::{Dynamics, MAX_LINKS, Model, Start, Strikes};
+use crate::model::{BASE_DOF, Dynamics, MAX_COORDINATES, MAX_LINKS, Model, SUPPORT_NAMES, Start, Strikes};
 
 pub type Vector<const N: usize> = SVector<f64, N>;
 pub type Matrix<const N: usize> = SMatrix<f64, N, N>;
@@ -64,10 +64,16 @@ pub enum SimError {
         "no static balance near the working angles (residual torque {residual_n_m:.3e} N·m): are the cylinders far too soft for the load?"
     )]
     NoBalance { residual_n_m: f64 },
-    #[error("a machine has 1 to {MAX_LINKS} links; this one has {0}")]
+    #[error(
+        "a machine has 1 to {MAX_LINKS} links (and at most {MAX_COORDINATES} coordinates with its undercarriage); this one has {0} coordinates"
+    )]
     LinkCount(usize),
-    #[error("{got} joint values given for a machine of {expected} links")]
+    #[error("{got} joint values given for a machine of {expected} coordinates")]
     JointCount { expected: usize, got: usize },
+    #[error(
+        "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; move the load in over the supports, or let the stabilizers down"
+    )]
+    Tips { residual_n_m: f64 },
     #[error("the edge starts {depth} inside obstacle `{obstacle}`: move the obstacle or the pose", depth = crate::model::units::length(*depth_m))]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
@@ -94,6 +100,22 @@ impl<const N: usize, K: Copy> Here<N, K> {
     fn of(d: &Derivative<N, K>) -> Self {
         Self { rates: d.rates, kin: d.kin, drive: d.drive }
     }
+}
+
+/// What happens inside a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Found {
+    /// The edge reaches an obstacle.
+    Contact(usize),
+    /// A support's law changes branch.
+    Support(usize),
+}
+
+/// What must stay positive for support `state` to stay in its branch (`pressing` or not), in
+/// newtons: while pressing, its force `−c y − d ẏ`; while lifted, `max(c y, c y + d ẏ)` — it
+/// presses again once it is below the ground and its force would push.
+fn switch_signal(pressing: bool, state: &dynamics::SupportState, c: f64) -> f64 {
+    if pressing { state.pressing_n } else { (c * state.height_m).max(-state.pressing_n) }
 }
 
 /// An exactly computed gap and where the edge was when it was computed.
@@ -158,6 +180,9 @@ macro_rules! dispatch {
             (2, false) => $f::<2, General<2>>($($arg),*),
             (3, false) => $f::<3, General<3>>($($arg),*),
             (4, false) => $f::<4, General<4>>($($arg),*),
+            (5, false) => $f::<5, General<5>>($($arg),*),
+            (6, false) => $f::<6, General<6>>($($arg),*),
+            (7, false) => $f::<7, General<7>>($($arg),*),
             (n, _) => Err(SimError::LinkCount(n)),
         }
     };
@@ -165,11 +190,15 @@ macro_rules! dispatch {
 
 /// The right-hand side of `model` with mechanism `M`.
 fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<System<N, M>, SimError> {
-    let mech = M::from_model(model).ok_or(SimError::LinkCount(model.n_links()))?;
+    let mech = M::from_model(model).ok_or(SimError::LinkCount(model.machine.tree.dof()))?;
+    let machine = &model.machine;
+    let base = machine.base_dof();
     Ok(System {
         mech,
-        actuators: dynamics::actuators::<N>(&model.machine),
-        drive: model.drive.clone(),
+        actuators: dynamics::actuators::<N>(machine),
+        supports: machine.base.as_ref().map(|b| Supports { points: b.support_points(), law: b.law() }),
+        // The undercarriage's coordinates have no working angle: their deflection is the coordinate.
+        drive: (0..base).map(|_| crate::model::DriveProfile::still(0.0)).chain(model.drive.iter().cloned()).collect(),
         // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
         hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
     })
@@ -191,18 +220,24 @@ pub fn check_start(model: &Model) -> Result<(), SimError> {
     dispatch!(model, go(model))
 }
 
-/// The statically deflected joint angles at working angles `a` (MODEL.md §2).
+/// Every coordinate of the statically deflected machine at the links' working angles `a`
+/// (MODEL.md §2; on an undercarriage its heave, roll and pitch too, §8).
 pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
     fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
-        balance(model, &system::<N, M>(model)?, &joints::<N>(a)?).map(|q| q.as_slice().to_vec())
+        balance(model, &system::<N, M>(model)?, &joints::<N>(&with_base(model, a))?).map(|q| q.as_slice().to_vec())
     }
     dispatch!(model, go(model, a))
 }
 
-/// The edge's middle K (world) and the Jacobian columns of that point at joint angles `q`.
+/// The links' values `v` with the undercarriage's coordinates (zero) before them: a full coordinate vector.
+pub fn with_base(model: &Model, v: &[f64]) -> Vec<f64> {
+    std::iter::repeat_n(0.0, model.machine.base_dof()).chain(v.iter().copied()).collect()
+}
+
+/// The edge's middle K (world) and the Jacobian columns of that point at coordinates `q` (all of them).
 pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), SimError> {
     fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), SimError> {
-        let mech = M::from_model(model).ok_or(SimError::LinkCount(model.n_links()))?;
+        let mech = M::from_model(model).ok_or(SimError::LinkCount(model.machine.tree.dof()))?;
         let kin = mech.kinematics(&joints::<N>(q)?);
         let k = mech.edge_point(&kin);
         Ok((k, mech.edge_jacobian(&kin, k).to_vec()))
@@ -210,10 +245,12 @@ pub fn edge_at(model: &Model, q: &[f64]) -> Result<([f64; 3], Vec<[f64; 3]>), Si
     dispatch!(model, go(model, q))
 }
 
-/// Cylinder lengths `L(q)` at joint angles `q` (`None` for a link without one), from the tree's poses.
+/// Cylinder lengths `L(q)` at the links' joint angles `q` (`None` for a link without one; the
+/// undercarriage level), from the tree's poses.
 pub fn cylinder_lengths(model: &Model, q: &[f64]) -> Result<Vec<Option<f64>>, SimError> {
     let machine = &model.machine;
-    let poses = machine.tree.poses(q).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: q.len() })?;
+    let q = with_base(model, q);
+    let poses = machine.tree.poses(&q).map_err(|_| SimError::JointCount { expected: machine.tree.dof(), got: q.len() })?;
     Ok(machine
         .cylinder_ends(&poses)
         .into_iter()
@@ -226,12 +263,26 @@ fn torque_scale(model: &Model) -> f64 {
     model.machine.links.iter().map(|l| l.mass_kg * model.sim.gravity_m_per_s2 * l.length_m).sum()
 }
 
+/// The static balance at working angles `a` (every coordinate's; the undercarriage's are 0).
 fn balance<const N: usize, M: Mechanism<N>>(model: &Model, system: &System<N, M>, a: &Vector<N>) -> Result<Vector<N>, SimError> {
-    statics::balance(system, a, torque_scale(model)).map_err(|e| match e {
-        statics::BalanceError::FreeJoint(i) => SimError::FreeJointStatic { link: model.machine.links[i].name.clone() },
+    let base = model.machine.base_dof();
+    let link = |i: usize| model.machine.links[i - base].name.clone();
+    let mut q0 = *a;
+    if let (Some(s), true) = (&system.supports, base > 0) {
+        // Start sunk as if the four supports shared the weight: every support pressing, away from the law's kink at y = 0.
+        let weight: f64 = model.machine.tree.bodies().iter().map(|b| b.mass_kg).sum::<f64>() * model.sim.gravity_m_per_s2;
+        q0[0] = -weight / (SUPPORTS as f64 * s.law.stiffness_n_per_m);
+    }
+    let q = statics::balance(system, a, &q0, base, torque_scale(model)).map_err(|e| match e {
+        statics::BalanceError::FreeJoint(i) => SimError::FreeJointStatic { link: link(i) },
         statics::BalanceError::NoConvergence(r) => SimError::NoBalance { residual_n_m: r },
-        statics::BalanceError::Collapsed(i) => SimError::CylinderWithoutLength { link: model.machine.links[i].name.clone() },
-    })
+        statics::BalanceError::Collapsed(i) => SimError::CylinderWithoutLength { link: link(i) },
+    });
+    match q {
+        // On supports the usual reason: too few of them press to hold the machine up.
+        Err(SimError::NoBalance { residual_n_m }) if base > 0 => Err(SimError::Tips { residual_n_m }),
+        q => q,
+    }
 }
 
 /// One run in progress, for a machine of `N` coordinates whose dynamics `M` computes.
@@ -245,6 +296,11 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     /// The rates at `(t, y)`, reused as the next step's first stage.
     here: Option<Here<N, M::Kin>>,
     holds: Vec<Hold>,
+    /// Which of the undercarriage's supports press; changed only at located events.
+    modes: SupportModes,
+    /// How long each support has carried nothing, and when it last switched (so that it cannot switch back at the same instant).
+    lifted_s: [f64; SUPPORTS],
+    switched_at: [f64; SUPPORTS],
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
     /// The last gap to each obstacle computed exactly, and where the edge was then: the gap can
@@ -256,8 +312,8 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
 
 impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
     pub fn new(model: &'m Model) -> Result<Self, SimError> {
-        if model.n_links() != N {
-            return Err(SimError::LinkCount(model.n_links()));
+        if model.machine.tree.dof() != N {
+            return Err(SimError::LinkCount(model.machine.tree.dof()));
         }
         let system = system::<N, M>(model)?;
         let start = system.drive_state(0.0, None);
@@ -266,7 +322,16 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             Start::Static => balance(model, &system, &a0)?,
             Start::Rigid => a0,
         };
-        let qd0 = ad0 + Vector::<N>::from_fn(|i, _| model.initial_phidot.get(i).copied().unwrap_or(0.0));
+        let base = model.machine.base_dof();
+        let qd0 = ad0 + Vector::<N>::from_fn(|i, _| i.checked_sub(base).and_then(|l| model.initial_phidot.get(l)).copied().unwrap_or(0.0));
+        // The supports press where the law itself says so at the start.
+        let modes = match &system.supports {
+            Some(s) => {
+                let (states, ..) = s.forces(&system.mech, &system.mech.kinematics(&q0), &qd0, None);
+                states.map(|x| x.force_n > 0.0)
+            }
+            None => [false; SUPPORTS],
+        };
         let mut sim = Self {
             model,
             system,
@@ -276,6 +341,9 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             y: State { q: q0, qd: qd0, work: Work::default() },
             here: None,
             holds: Vec::new(),
+            modes,
+            lifted_s: [0.0; SUPPORTS],
+            switched_at: [f64::NEG_INFINITY; SUPPORTS],
             retired: vec![false; model.obstacles.len()],
             gaps: vec![GapRef { gap_m: f64::INFINITY, edge: EdgePlace::default() }; model.obstacles.len()],
             impact_loss_j: 0.0,
@@ -311,11 +379,11 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N, M::Kin>, SimError> {
-        self.system.derivative(drive, y, &self.holds).map_err(|e| self.dynamics_error(t, e))
+        self.system.derivative(drive, y, &self.holds, &self.modes).map_err(|e| self.dynamics_error(t, e))
     }
 
     fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &M::Kin) -> Result<Rates<N>, SimError> {
-        self.system.rates(drive, y, &self.holds, near).map_err(|e| self.dynamics_error(t, e))
+        self.system.rates(drive, y, &self.holds, &self.modes, near).map_err(|e| self.dynamics_error(t, e))
     }
 
     #[cold]
@@ -323,7 +391,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         match e {
             DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
             DynamicsError::CylinderCollapsed { link } => {
-                SimError::CylinderCollapsed { t_s: t, link: self.model.machine.links[link].name.clone() }
+                SimError::CylinderCollapsed { t_s: t, link: self.model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
             }
         }
     }
@@ -363,18 +431,27 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         if (y.q.sum() + y.qd.sum()).is_finite() && y.work.is_finite() {
             return Ok(());
         }
-        let links = &self.model.machine.links;
+        let names = self.model.machine.coordinate_names();
+        let base = self.model.machine.base_dof();
+        let what = |i: usize| {
+            if i < base { format!("the undercarriage's {}", names[i]) } else { format!("the joint angle q of link `{}`", names[i]) }
+        };
         let bad = |quantity: String, value: f64| Err(SimError::NonFinite { t_s: t, quantity, value });
         for i in 0..N {
             if !y.q[i].is_finite() {
-                return bad(format!("the joint angle q of link `{}`", links[i].name), y.q[i]);
+                return bad(what(i), y.q[i]);
             }
             if !y.qd[i].is_finite() {
-                return bad(format!("the joint rate q̇ of link `{}`", links[i].name), y.qd[i]);
+                return bad(format!("the rate of {}", what(i)), y.qd[i]);
             }
         }
         let w = &y.work;
-        for (name, v) in [("the damper loss", w.damper_j), ("the drive work", w.drive_j), ("the contact work", w.contact_j)] {
+        for (name, v) in [
+            ("the damper loss", w.damper_j),
+            ("the drive work", w.drive_j),
+            ("the contact work", w.contact_j),
+            ("the supports' loss", w.support_j),
+        ] {
             if !v.is_finite() {
                 return bad(name.to_string(), v);
             }
@@ -393,8 +470,12 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         for _ in 0..MAX_EVENTS_PER_STEP {
             self.refresh_holds()?;
             let trial = self.integrate(t_end)?;
-            if let Some((obstacle, tau)) = self.locate(&trial)? {
-                if self.strike(&trial, obstacle, tau, observer)? {
+            if let Some((found, tau)) = self.locate(&trial)? {
+                let done = match found {
+                    Found::Contact(obstacle) => self.strike(&trial, obstacle, tau, observer)?,
+                    Found::Support(k) => self.switch(&trial, k, tau, observer)?,
+                };
+                if done {
                     return Ok(());
                 }
                 continue;
@@ -416,15 +497,99 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok(Trial { t_end, h, here, next, end })
     }
 
-    /// Locate: the earliest obstacle the trial step passes into, and how far into the step.
-    fn locate(&mut self, trial: &Trial<N, M::Kin>) -> Result<Option<(usize, f64)>, SimError> {
-        self.first_crossing(&trial.here, &trial.next, &trial.end, trial.h)
+    /// Locate: the earliest event inside the trial step — an obstacle it passes into, or a
+    /// support that lifts off or touches down — and how far into the step.
+    fn locate(&mut self, trial: &Trial<N, M::Kin>) -> Result<Option<(Found, f64)>, SimError> {
+        let contact = self.first_crossing(&trial.here, &trial.next, &trial.end, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
+        let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
+        Ok(match (contact, support) {
+            (Some(c), Some(s)) => Some(if s.1 < c.1 { s } else { c }),
+            (c, s) => c.or(s),
+        })
+    }
+
+    /// The earliest support whose law changes branch inside the trial step, and when.
+    fn first_switch(&self, trial: &Trial<N, M::Kin>) -> Result<Option<(usize, f64)>, SimError> {
+        let Some(supports) = &self.system.supports else {
+            return Ok(None);
+        };
+        let c = supports.law.stiffness_n_per_m;
+        let mut best: Option<(usize, f64)> = None;
+        for k in 0..SUPPORTS {
+            let end = switch_signal(self.modes[k], &trial.end.supports[k], c);
+            if !(end < 0.0) {
+                continue;
+            }
+            let mech = &self.system.mech;
+            let signal = |y: &State<N>, kin: &M::Kin| {
+                let (states, ..) = supports.forces(mech, kin, &y.qd, Some(&self.modes));
+                switch_signal(self.modes[k], &states[k], c)
+            };
+            let start = signal(&self.y, &trial.here.kin);
+            let tau = if start > 0.0 {
+                let at = |s: f64| -> Result<f64, SimError> {
+                    let (y, _) = self.rk4(self.t, &self.y, &trial.here, s)?;
+                    Ok(signal(&y, &mech.kinematics(&y.q)))
+                };
+                // To a force of c × 1e-12 m: the instant to well under 1e-8 s at any rate the support moves with.
+                rootfind::illinois(at, (0.0, start), (trial.h, end), None, c * 1e-12)?
+            } else if self.switched_at[k] == self.t {
+                // It switched at this very instant and would switch straight back (a graze): keep its branch.
+                continue;
+            } else {
+                0.0
+            };
+            if best.is_none_or(|(_, b)| tau < b) {
+                best = Some((k, tau));
+            }
+        }
+        Ok(best)
+    }
+
+    /// Support `k` changes branch `tau` into the trial: steps there, switches it, and reports it
+    /// (and a tipping, if its pair is now off); `true` when that finished the step.
+    fn switch(&mut self, trial: &Trial<N, M::Kin>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
+        self.advance_lifted(tau);
+        self.t += tau;
+        self.here = None;
+        let was = self.modes;
+        self.modes[k] = !self.modes[k];
+        self.switched_at[k] = self.t;
+        let at = self.sample()?;
+        let kind = if self.modes[k] { SupportEventKind::TouchDown } else { SupportEventKind::LiftOff };
+        observer.support(&SupportEvent { t_s: self.t, kind, support: SUPPORT_NAMES[k] }, &at);
+        let off = |m: &SupportModes, pair: &[usize; 2]| pair.iter().all(|&i| !m[i]);
+        for (name, pair) in &TIPPING_PAIRS {
+            if off(&self.modes, pair) && !off(&was, pair) {
+                observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: name }, &at);
+            }
+        }
+        if tau < trial.h {
+            return Ok(false);
+        }
+        self.t = trial.t_end;
+        self.step += 1;
+        observer.sample(&self.sample()?);
+        Ok(true)
+    }
+
+    /// Time passes by `dt` with the supports' branches as they are.
+    fn advance_lifted(&mut self, dt: f64) {
+        if self.system.supports.is_some() {
+            for k in 0..SUPPORTS {
+                if !self.modes[k] {
+                    self.lifted_s[k] += dt;
+                }
+            }
+        }
     }
 
     /// Impact: steps to the contact `tau` into the trial and applies the impact map there;
     /// `true` when that finished the step (the contact fell on its end).
     fn strike(&mut self, trial: &Trial<N, M::Kin>, obstacle: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
+        self.advance_lifted(tau);
         self.t += tau;
         self.here = None;
         let before = self.sample()?;
@@ -442,6 +607,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// The trial step is taken: its end is now. Returns the right-hand side there.
     fn accept(&mut self, trial: Trial<N, M::Kin>) -> Derivative<N, M::Kin> {
+        self.advance_lifted(trial.h);
         self.t = trial.t_end;
         self.y = trial.next;
         self.here = Some(Here::of(&trial.end));
@@ -576,9 +742,10 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// The sample at `(t, y)` from the right-hand side `d` taken there.
     fn sample_of(&self, d: &Derivative<N, M::Kin>) -> Sample {
         let mech = &self.system.mech;
+        let base = self.model.machine.base_dof();
         let mut s = Sample {
             t_s: self.t,
-            n: N,
+            n: N - base,
             q: [0.0; MAX_LINKS],
             qd: [0.0; MAX_LINKS],
             a: [0.0; MAX_LINKS],
@@ -593,18 +760,26 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 impact_loss_j: self.impact_loss_j,
                 drive_work_j: self.y.work.drive_j,
                 contact_work_j: self.y.work.contact_j,
+                support_spring_j: d.support_energy_j,
+                support_loss_j: self.y.work.support_j,
             },
             contact_force_n: d.lambda.iter().sum(),
             holds: self.holds.len(),
             contact_point_m: self.holds.first().map_or([0.0; 3], |h| h.point),
             contact_normal: self.holds.first().map_or([0.0; 3], |h| h.normal),
+            base: (base == BASE_DOF).then(|| BaseSample {
+                q: std::array::from_fn(|i| self.y.q[i]),
+                qd: std::array::from_fn(|i| self.y.qd[i]),
+                supports: d.supports,
+                pressing: self.modes,
+            }),
         };
-        for i in 0..N {
-            s.q[i] = self.y.q[i];
-            s.qd[i] = self.y.qd[i];
-            s.a[i] = d.drive.a[i];
-            s.ad[i] = d.drive.ad[i];
-            s.cylinders[i] = d.cylinders[i];
+        for i in base..N {
+            s.q[i - base] = self.y.q[i];
+            s.qd[i - base] = self.y.qd[i];
+            s.a[i - base] = d.drive.a[i];
+            s.ad[i - base] = d.drive.ad[i];
+            s.cylinders[i - base] = d.cylinders[i];
         }
         s
     }
@@ -615,16 +790,34 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             inner: &'o mut dyn Observer,
             impacts: Vec<ImpactEvent>,
             releases: Vec<ReleaseEvent>,
+            support_events: Vec<SupportEvent>,
             min: Vec<f64>,
             max: Vec<f64>,
             force: Vec<f64>,
+            /// Per coordinate: min and max of the value, then of the rate.
+            range: [[f64; 4]; MAX_COORDINATES],
+            support_force: [f64; SUPPORTS],
             initial_total: f64,
             max_error: f64,
             scale: f64,
         }
         impl Observer for Collect<'_> {
             fn sample(&mut self, s: &Sample) {
+                let base = s.base.map_or(0, |_| BASE_DOF);
+                let mut widen = |j: usize, q: f64, qd: f64| {
+                    let r = &mut self.range[j];
+                    *r = [r[0].min(q), r[1].max(q), r[2].min(qd), r[3].max(qd)];
+                };
+                if let Some(b) = &s.base {
+                    for j in 0..BASE_DOF {
+                        widen(j, b.q[j], b.qd[j]);
+                    }
+                    for k in 0..SUPPORTS {
+                        self.support_force[k] = self.support_force[k].max(b.supports[k].force_n);
+                    }
+                }
                 for i in 0..s.n {
+                    widen(base + i, s.q[i], s.qd[i]);
                     self.min[i] = self.min[i].min(s.phidot(i));
                     self.max[i] = self.max[i].max(s.phidot(i));
                     self.force[i] = self.force[i].max(s.cylinders[i].force_n.abs());
@@ -641,15 +834,23 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 self.releases.push(e.clone());
                 self.inner.release(e);
             }
+            fn support(&mut self, e: &SupportEvent, at: &Sample) {
+                self.support_events.push(e.clone());
+                self.inner.support(e, at);
+            }
         }
         let initial = self.sample()?;
+        let links = self.model.n_links();
         let mut c = Collect {
             inner: observer,
             impacts: Vec::new(),
             releases: Vec::new(),
-            min: vec![f64::INFINITY; N],
-            max: vec![f64::NEG_INFINITY; N],
-            force: vec![0.0; N],
+            support_events: Vec::new(),
+            min: vec![f64::INFINITY; links],
+            max: vec![f64::NEG_INFINITY; links],
+            force: vec![0.0; links],
+            range: [[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; MAX_COORDINATES],
+            support_force: [0.0; SUPPORTS],
             initial_total: self.initial_total_j,
             max_error: 0.0,
             scale: 0.0,
@@ -658,7 +859,21 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         while !self.finished() {
             self.step(&mut c)?;
         }
+        let q0 = initial.coordinates();
+        let coordinates = (0..N)
+            .map(|j| {
+                let [min, max, rate_min, rate_max] = c.range[j];
+                CoordinateStats { start: q0[j], min, max, rate_min, rate_max }
+            })
+            .collect();
+        let supports = match self.system.supports {
+            Some(_) => (0..SUPPORTS).map(|k| SupportStats { force_max_n: c.support_force[k], time_lifted_s: self.lifted_s[k] }).collect(),
+            None => Vec::new(),
+        };
         Ok(RunOutput {
+            coordinates,
+            supports,
+            support_events: c.support_events,
             steps: self.step,
             impacts: c.impacts,
             releases: c.releases,

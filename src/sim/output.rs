@@ -1,7 +1,8 @@
 //! What a run reports: per-step samples, impact events, the energy ledger and the run's totals.
 
 use super::cylinder::CylinderState;
-use crate::model::MAX_LINKS;
+use super::dynamics::{SUPPORTS, SupportState};
+use crate::model::{BASE_DOF, MAX_LINKS, SUPPORT_NAMES};
 
 /// The energy ledger at one instant (MODEL.md §5). `total` must stay equal to its initial value.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -17,18 +18,66 @@ pub struct Ledger {
     pub drive_work_j: f64,
     /// Work of holding-contact forces since the start (zero but for constraint drift).
     pub contact_work_j: f64,
+    /// The undercarriage's supports: spring energy `Σ ½ c min(y, 0)²` now, and lost since the start.
+    pub support_spring_j: f64,
+    pub support_loss_j: f64,
 }
 
 impl Ledger {
-    /// Kinetic + gravity + spring + dissipated + lost − work put in.
+    /// Kinetic + gravity + springs + dissipated + lost − work put in.
     pub fn total_j(&self) -> f64 {
-        self.kinetic_j + self.gravity_j + self.spring_j + self.damper_loss_j + self.impact_loss_j - self.drive_work_j - self.contact_work_j
+        self.kinetic_j
+            + self.gravity_j
+            + self.spring_j
+            + self.support_spring_j
+            + self.damper_loss_j
+            + self.support_loss_j
+            + self.impact_loss_j
+            - self.drive_work_j
+            - self.contact_work_j
     }
 
     /// The energy in motion and in the springs, plus what has flowed: the scale the ledger's error is judged against.
     pub fn scale_j(&self) -> f64 {
-        self.kinetic_j + self.spring_j + self.damper_loss_j + self.impact_loss_j + self.drive_work_j.abs()
+        self.kinetic_j
+            + self.spring_j
+            + self.support_spring_j
+            + self.damper_loss_j
+            + self.support_loss_j
+            + self.impact_loss_j
+            + self.drive_work_j.abs()
     }
+}
+
+/// The undercarriage at one instant: its coordinates (heave m, roll rad, pitch rad) and supports.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct BaseSample {
+    pub q: [f64; BASE_DOF],
+    pub qd: [f64; BASE_DOF],
+    pub supports: [SupportState; SUPPORTS],
+    /// Whether each support presses (its law's pressing branch is in force).
+    pub pressing: [bool; SUPPORTS],
+}
+
+/// An event kind named by a word in summaries and recordings.
+macro_rules! named_kind {
+    ($(#[$m:meta])* pub enum $name:ident { $($(#[$vm:meta])* $variant:ident = $word:literal),+ $(,)? }) => {
+        $(#[$m])*
+        #[derive(Clone, Copy, Debug, PartialEq, Eq)]
+        pub enum $name {
+            $($(#[$vm])* $variant),+
+        }
+
+        impl $name {
+            pub const ALL: &'static [Self] = &[$(Self::$variant),+];
+
+            pub fn name(self) -> &'static str {
+                match self {
+                    $(Self::$variant => $word),+
+                }
+            }
+        }
+    };
 }
 
 /// The machine's state at one instant, for observers (recording, viewer, tests).
@@ -50,9 +99,21 @@ pub struct Sample {
     /// Where the first holding contact touches, and its normal (zero when none holds).
     pub contact_point_m: [f64; 3],
     pub contact_normal: [f64; 3],
+    /// The undercarriage, if the machine stands on one.
+    pub base: Option<BaseSample>,
 }
 
 impl Sample {
+    /// Every coordinate, in the tree's order: the undercarriage's, then the links' joint angles.
+    pub fn coordinates(&self) -> Vec<f64> {
+        self.base.iter().flat_map(|b| b.q).chain(self.q[..self.n].iter().copied()).collect()
+    }
+
+    /// Every coordinate's rate, in the same order.
+    pub fn coordinate_rates(&self) -> Vec<f64> {
+        self.base.iter().flat_map(|b| b.qd).chain(self.qd[..self.n].iter().copied()).collect()
+    }
+
     pub fn phi(&self, i: usize) -> f64 {
         self.q[i] - self.a[i]
     }
@@ -88,6 +149,8 @@ pub struct ImpactEvent {
     pub qd_before: Vec<f64>,
     #[serde(rename = "qd_after_rad_per_s")]
     pub qd_after: Vec<f64>,
+    /// Jump of every coordinate's rate, the undercarriage's first (MODEL.md §8).
+    pub coordinate_rate_jump: Vec<f64>,
     /// The contact holds from here on.
     pub holds: bool,
 }
@@ -120,6 +183,30 @@ pub struct ReleaseEvent {
     pub obstacle: usize,
 }
 
+named_kind! {
+    /// What happened to the undercarriage's supports.
+    pub enum SupportEventKind {
+        /// A support's force reached zero: it carries nothing from here on.
+        LiftOff = "lift_off",
+        /// A support's force became positive.
+        TouchDown = "touch_down",
+        /// Both supports of a side, or of the front or the rear, are off at once.
+        Tipping = "tipping",
+    }
+}
+
+/// A support's lift-off or touch-down, or the machine tipping, at the instant located inside its step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SupportEvent {
+    pub t_s: f64,
+    pub kind: SupportEventKind,
+    /// The support ([`SUPPORT_NAMES`]), or for tipping the pair that is off: `left`, `right`, `front`, `rear`.
+    pub support: &'static str,
+}
+
+/// The pairs of supports whose lifting together tips the machine, by the name of the pair.
+pub const TIPPING_PAIRS: [(&str, [usize; 2]); 4] = [("left", [0, 2]), ("right", [1, 3]), ("front", [0, 1]), ("rear", [2, 3])];
+
 /// Receives the run as it happens.
 pub trait Observer {
     /// The state after each step (and at the start).
@@ -127,6 +214,25 @@ pub trait Observer {
     /// An impact, with the state just before and just after it.
     fn impact(&mut self, _event: &ImpactEvent, _before: &Sample, _after: &Sample) {}
     fn release(&mut self, _event: &ReleaseEvent) {}
+    /// A support event, with the state at its instant.
+    fn support(&mut self, _event: &SupportEvent, _at: &Sample) {}
+}
+
+/// One coordinate over a run (MODEL.md §8): its value after the static start, its range and its rate's.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CoordinateStats {
+    pub start: f64,
+    pub min: f64,
+    pub max: f64,
+    pub rate_min: f64,
+    pub rate_max: f64,
+}
+
+/// One support over a run.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct SupportStats {
+    pub force_max_n: f64,
+    pub time_lifted_s: f64,
 }
 
 /// Observes nothing.
@@ -149,6 +255,11 @@ pub struct RunOutput {
     pub max_ledger_error_j: f64,
     /// Largest ledger scale over the run (see [`Ledger::scale_j`]).
     pub ledger_scale_j: f64,
+    /// Every coordinate, the undercarriage's first.
+    pub coordinates: Vec<CoordinateStats>,
+    /// Each support, in [`SUPPORT_NAMES`] order (empty without an undercarriage).
+    pub supports: Vec<SupportStats>,
+    pub support_events: Vec<SupportEvent>,
 }
 
 impl RunOutput {
@@ -198,6 +309,14 @@ pub struct StateRecord {
     /// The first hold's contact point and normal (empty when none holds).
     pub contact_point_m: Vec<f64>,
     pub contact_normal: Vec<f64>,
+    /// The undercarriage's heave (m), roll and pitch (rad), and their rates (empty without one).
+    pub base_q: Vec<f64>,
+    pub base_qd: Vec<f64>,
+    /// Each support's force and height, in [`SUPPORT_NAMES`] order (empty without an undercarriage).
+    pub support_force_n: Vec<f64>,
+    pub support_height_m: Vec<f64>,
+    pub support_spring_j: f64,
+    pub support_loss_j: f64,
 }
 
 impl StateRecord {
@@ -244,6 +363,18 @@ impl StateRecord {
         self.holds = s.holds as u32;
         put(&mut self.contact_point_m, &mut s.contact_point_m.iter().copied().filter(|_| holding));
         put(&mut self.contact_normal, &mut s.contact_normal.iter().copied().filter(|_| holding));
+        let base = s.base.iter();
+        put(&mut self.base_q, &mut base.clone().flat_map(|b| b.q));
+        put(&mut self.base_qd, &mut base.clone().flat_map(|b| b.qd));
+        put(&mut self.support_force_n, &mut base.clone().flat_map(|b| b.supports.map(|x| x.force_n)));
+        put(&mut self.support_height_m, &mut base.flat_map(|b| b.supports.map(|x| x.height_m)));
+        self.support_spring_j = s.ledger.support_spring_j;
+        self.support_loss_j = s.ledger.support_loss_j;
+    }
+
+    /// Every coordinate in the tree's order: the undercarriage's, then the links' joint angles.
+    pub fn coordinates(&self) -> Vec<f64> {
+        self.base_q.iter().chain(&self.q_rad).copied().collect()
     }
 
     /// K as (x, y, z): a recording made before the kinematic tree holds (x, y), read as z = 0.
@@ -256,11 +387,12 @@ impl StateRecord {
     }
 }
 
-/// An event as recorded: an impact or a release, with its obstacle's name.
+/// An event as recorded: an impact or a release, with its obstacle's name, or a support event.
 #[derive(Clone, Debug, PartialEq)]
 pub enum RecordedEvent {
     Impact { obstacle: String, event: ImpactEvent },
     Release { obstacle: String, event: ReleaseEvent },
+    Support(SupportEvent),
 }
 
 impl RecordedEvent {
@@ -268,19 +400,27 @@ impl RecordedEvent {
         match self {
             Self::Impact { event, .. } => event.t_s,
             Self::Release { event, .. } => event.t_s,
+            Self::Support(e) => e.t_s,
         }
     }
 
+    /// The obstacle's name; for a support event, the support's.
     pub fn obstacle(&self) -> &str {
         match self {
             Self::Impact { obstacle, .. } | Self::Release { obstacle, .. } => obstacle,
+            Self::Support(e) => e.support,
         }
     }
 
     pub fn impact(&self) -> Option<&ImpactEvent> {
         match self {
             Self::Impact { event, .. } => Some(event),
-            Self::Release { .. } => None,
+            Self::Release { .. } | Self::Support(_) => None,
         }
     }
+}
+
+/// A support's or pair's name as `&'static str`, from a recording's text; `None` if unknown.
+pub fn support_name(name: &str) -> Option<&'static str> {
+    SUPPORT_NAMES.iter().chain(TIPPING_PAIRS.iter().map(|(n, _)| n)).find(|n| **n == name).copied()
 }

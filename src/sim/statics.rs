@@ -9,7 +9,12 @@ use super::{Matrix, Vector};
 fn residual<const N: usize, M: Mechanism<N>>(system: &System<N, M>, q: &Vector<N>, drive: &DriveState<N>) -> Vector<N> {
     let zero = Vector::<N>::zeros();
     let kin = system.mech.kinematics(q);
-    system.actuator_forces(&kin, q, &zero, drive).1 - system.mech.bias(&kin, &zero)
+    let mut r = system.actuator_forces(&kin, q, &zero, drive).1 - system.mech.bias(&kin, &zero);
+    if let Some(s) = &system.supports {
+        // The supports' own law at rest: a lifted support carries nothing.
+        r += s.forces(&system.mech, &kin, &zero, None).1;
+    }
+    r
 }
 
 /// Why no balance was found.
@@ -23,11 +28,19 @@ pub enum BalanceError {
     Collapsed(usize),
 }
 
-/// Solves `Q_cyl(q; a) = g(q)` by Newton's method with a central-difference stiffness, starting
-/// at `q = a`; `scale_n_m` is the size of the torques in play (gravity's on the whole machine).
-pub fn balance<const N: usize, M: Mechanism<N>>(system: &System<N, M>, a: &Vector<N>, scale_n_m: f64) -> Result<Vector<N>, BalanceError> {
-    if let Some(i) = system.actuators.iter().position(Option::is_none) {
-        return Err(BalanceError::FreeJoint(i));
+/// Solves `Q_cyl(q; a) + Q_supports(q) = g(q)` by Newton's method with a central-difference
+/// stiffness, starting at `q0` (the links' at `a`); `scale_n_m` is the size of the torques in play
+/// (gravity's on the whole machine). The undercarriage's coordinates, `base` of them, are held by
+/// the supports, the links' by their actuators.
+pub fn balance<const N: usize, M: Mechanism<N>>(
+    system: &System<N, M>,
+    a: &Vector<N>,
+    q0: &Vector<N>,
+    base: usize,
+    scale_n_m: f64,
+) -> Result<Vector<N>, BalanceError> {
+    if let Some(i) = system.actuators.iter().skip(base).position(Option::is_none) {
+        return Err(BalanceError::FreeJoint(base + i));
     }
     let scale = scale_n_m.max(1.0);
     let drive = system.held_at(a);
@@ -40,7 +53,7 @@ pub fn balance<const N: usize, M: Mechanism<N>>(system: &System<N, M>, a: &Vecto
         }
     }
     let a = &drive;
-    let mut q = drive.a;
+    let mut q = *q0;
     let mut r = residual(system, &q, a);
     for _ in 0..60 {
         let h = 1e-7;
