@@ -21,6 +21,9 @@ pub struct Frame {
     pub penetration: Option<Penetration>,
     /// The undercarriage and platform, for a machine on one.
     pub base: Option<BaseFrame>,
+    /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
+    /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
+    pub plane: Isometry3<f64>,
 }
 
 /// The undercarriage, its platform and its supports at one instant (MODEL.md §8).
@@ -34,6 +37,8 @@ pub struct BaseFrame {
     pub spacing_m: [f64; 2],
     pub com_height_m: f64,
     pub stabilizers: bool,
+    /// Heave (m), roll and pitch (rad).
+    pub coordinates: [f64; 3],
     /// Each support, in [`crate::model::SUPPORT_NAMES`] order.
     pub supports: Vec<SupportFrame>,
 }
@@ -308,6 +313,7 @@ impl Frame {
                 spacing_m: b.undercarriage.support_spacing_m,
                 com_height_m: b.undercarriage.com_height_m,
                 stabilizers: b.undercarriage.supports == crate::model::SupportKind::Stabilizers,
+                coordinates: std::array::from_fn(|k| q[k]),
                 supports,
             }
         });
@@ -346,7 +352,8 @@ impl Frame {
             .filter(|(_, g)| *g < -1e-6)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base })
+        let plane = machine.base.as_ref().map_or_else(Isometry3::identity, |b| b.platform_frame());
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base, plane })
     }
 }
 

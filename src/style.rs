@@ -10,6 +10,16 @@ pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
 pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
 pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
 pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
+/// The undercarriage's body and counterweight, the platform's deck, the cab, the tyres.
+pub const CHASSIS: Rgba = [0.35, 0.36, 0.4, 1.0];
+pub const STEEL_DARK: Rgba = [0.8, 0.56, 0.1, 1.0];
+pub const CAB: Rgba = [0.45, 0.6, 0.72, 1.0];
+pub const TYRE: Rgba = [0.12, 0.12, 0.13, 1.0];
+/// The ground's section (earth below y = 0) and its surface line.
+pub const EARTH: Rgba = [0.76, 0.66, 0.5, 1.0];
+/// The ground in perspective: see-through, for a bucket working below it.
+pub const EARTH_SEE_THROUGH: Rgba = [0.76, 0.66, 0.5, 0.45];
+pub const GROUND_LINE: Rgba = [0.42, 0.3, 0.18, 1.0];
 
 /// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
 pub fn encode_srgb(c: f64) -> f64 {

@@ -72,7 +72,8 @@ fn every_impact_in_every_scene_obeys_newton_and_never_gains_energy() {
             let sets: Vec<&str> = sets.iter().map(String::as_str).collect();
             let model = load(&name, &sets);
             let out = run(&model);
-            assert!(!out.impacts.is_empty(), "{name}: every bundled scene has an impact");
+            // The second paper's kick strikes nothing; every scene with an obstacle strikes it.
+            assert!(!out.impacts.is_empty() || model.obstacles.is_empty(), "{name}: every bundled scene with an obstacle has an impact");
             for e in &out.impacts {
                 let vn = e.vn_before_m_per_s;
                 assert!(vn < 0.0, "{name}: approaching at impact");

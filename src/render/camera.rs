@@ -8,6 +8,7 @@ use parry3d_f64::glamx::glam::{Mat4, Vec3, Vec4};
 
 use crate::frame::Frame;
 use crate::model::View;
+use nalgebra::{Isometry3, Point3};
 
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
@@ -19,6 +20,20 @@ pub struct Camera {
     pub max: [f64; 2],
     /// Perspective (the orbit) rather than orthographic on the plane of motion.
     pub perspective: bool,
+    /// The plane of motion's frame in the world: `min` and `max` are in its `x–y`.
+    pub plane: Isometry3<f64>,
+}
+
+/// A world point in the plane of motion's coordinates.
+fn in_plane(frame: &Frame, p: [f64; 3]) -> [f64; 3] {
+    let q = frame.plane.inverse_transform_point(&Point3::from(p));
+    [q.x, q.y, q.z]
+}
+
+/// A point of the plane's coordinates in the world, for glam.
+fn world(plane: &Isometry3<f64>, p: [f64; 3]) -> Vec3 {
+    let w = plane * Point3::from(p);
+    Vec3::new(w.x as f32, w.y as f32, w.z as f32)
 }
 
 /// The orbit camera's vertical field of view.
@@ -36,8 +51,8 @@ fn side_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
 
 /// The contact close-up: 2.4 m round the contact point, or the edge when there is none.
 fn contact_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
-    let k = frame.edge.middle_m;
-    (frame.contact.map_or([k[0], k[1]], |c| [c.point_m[0], c.point_m[1]]), 2.4, 2.4)
+    let k = in_plane(frame, frame.contact.map_or(frame.edge.middle_m, |c| c.point_m));
+    ([k[0], k[1]], 2.4, 2.4)
 }
 
 /// The world rectangle (x, y) round the frame's bodies, cylinders and contact.
@@ -50,9 +65,25 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
             hi[k] = hi[k].max(p[k]);
         }
     };
-    take(crate::render::meshes::CHASSIS_MIN);
-    take(crate::render::meshes::CHASSIS_MAX);
-    let xy = |p: [f64; 3]| [p[0], p[1]];
+    let xy = |p: [f64; 3]| {
+        let q = in_plane(frame, p);
+        [q[0], q[1]]
+    };
+    match &frame.base {
+        None => {
+            take(crate::render::meshes::CHASSIS_MIN);
+            take(crate::render::meshes::CHASSIS_MAX);
+        }
+        // The whole undercarriage, wheels to platform roof, and the ground under it.
+        Some(b) => {
+            for s in &b.supports {
+                take(xy(s.point_m));
+            }
+            let o1 = b.undercarriage.translation.vector;
+            take(xy([o1.x, o1.y + 1.6, o1.z]));
+            take(xy([o1.x, 0.0, o1.z]));
+        }
+    }
     for l in &frame.links {
         take(xy(l.origin()));
         take(xy(l.tip()));
@@ -63,10 +94,10 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
     }
     take(xy(frame.edge.middle_m));
     if let Some(c) = frame.contact {
-        take([c.point_m[0], c.point_m[1]]);
+        take(xy(c.point_m));
         // And the tip of the contact's arrow.
         let len = crate::style::arrow_length(c.impulse_n_s, c.force_n);
-        take([c.point_m[0] + len * c.normal[0], c.point_m[1] + len * c.normal[1]]);
+        take(xy(std::array::from_fn(|k| c.point_m[k] + len * c.normal[k])));
     }
     (lo, hi)
 }
@@ -97,11 +128,11 @@ impl Camera {
         match view {
             View::Side | View::Contact => {
                 let (c, w, h) = if view == View::Side { side_framing(frame) } else { contact_framing(frame) };
-                Self::plane([c[0] + px, c[1] + py], w / zoom, h / zoom, width, height)
+                Self::plane([c[0] + px, c[1] + py], w / zoom, h / zoom, width, height, frame.plane)
             }
             View::Orbit { azimuth_deg, elevation_deg, distance_m } => {
                 let (lo, hi) = bounds(frame);
-                let target = Vec3::new((0.5 * (lo[0] + hi[0]) + px) as f32, (0.5 * (lo[1] + hi[1]) + py) as f32, pz as f32);
+                let target = world(&frame.plane, [0.5 * (lo[0] + hi[0]) + px, 0.5 * (lo[1] + hi[1]) + py, pz]);
                 let radius = (0.5 * ((hi[0] - lo[0]).powi(2) + (hi[1] - lo[1]).powi(2)).sqrt()) as f32 + 0.5;
                 let fov = FOV_DEG.to_radians();
                 let aspect = width.max(1) as f32 / height.max(1) as f32;
@@ -109,7 +140,10 @@ impl Camera {
                 let fit = radius / (0.5 * fov * aspect.min(1.0)).sin() / 0.78;
                 let dist = (distance_m.map_or(fit, |d| d as f32) / zoom as f32).max(0.5);
                 let (az, el) = (azimuth_deg.to_radians() as f32, elevation_deg.to_radians().clamp(-1.5, 1.5) as f32);
-                let dir = Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos());
+                // From the plane's +z towards its +x: the same view of the linkage whichever way the platform turns.
+                let (a, e) = (az as f64, el as f64);
+                let d = frame.plane.rotation * nalgebra::Vector3::new(e.cos() * a.sin(), e.sin(), e.cos() * a.cos());
+                let dir = Vec3::new(d.x as f32, d.y as f32, d.z as f32);
                 let view = look_at_mat4(target + dir * dist, target, Vec3::Y);
                 let proj = perspective(fov, aspect, 0.1, dist + 4.0 * radius + 20.0);
                 let below_caption = Mat4::from_translation(Vec3::new(0.0, -0.22, 0.0));
@@ -119,13 +153,14 @@ impl Camera {
                     min: [lo[0], lo[1]],
                     max: [hi[0], hi[1]],
                     perspective: true,
+                    plane: frame.plane,
                 }
             }
         }
     }
 
-    /// An orthographic view of the x–y plane centred at `c`, at least `w` × `h` metres.
-    fn plane(c: [f64; 2], w: f64, h: f64, width: u32, height: u32) -> Self {
+    /// An orthographic view of the plane of motion (`plane`'s x–y) centred at `c`, at least `w` × `h` metres.
+    fn plane(c: [f64; 2], w: f64, h: f64, width: u32, height: u32, plane: Isometry3<f64>) -> Self {
         let (mut w, mut h) = (w, h);
         let aspect = width.max(1) as f64 / height.max(1) as f64;
         if w / h > aspect {
@@ -135,11 +170,13 @@ impl Camera {
         }
         let min = [c[0] - 0.5 * w, c[1] - 0.5 * h];
         let max = [c[0] + 0.5 * w, c[1] + 0.5 * h];
-        let eye = Vec3::new(c[0] as f32, c[1] as f32, 50.0);
-        let view = look_at_mat4(eye, Vec3::new(c[0] as f32, c[1] as f32, 0.0), Vec3::Y);
+        let eye = world(&plane, [c[0], c[1], 50.0]);
+        let up = plane.rotation * nalgebra::Vector3::y();
+        let view = look_at_mat4(eye, world(&plane, [c[0], c[1], 0.0]), Vec3::new(up.x as f32, up.y as f32, up.z as f32));
         // Depth 0..1, as wgpu wants (the Direct3D convention).
         let proj = orthographic((-0.5 * w) as f32, (0.5 * w) as f32, (-0.5 * h) as f32, (0.5 * h) as f32, 1.0, 100.0);
-        Self { view_proj: proj * view, light: Vec3::new(0.35, 0.8, 0.5).normalize(), min, max, perspective: false }
+        let l = plane.rotation * nalgebra::Vector3::new(0.35, 0.8, 0.5).normalize();
+        Self { view_proj: proj * view, light: Vec3::new(l.x as f32, l.y as f32, l.z as f32), min, max, perspective: false, plane }
     }
 
     /// Where world point `p` lands in a `width × height` picture, in pixels from the top left.

@@ -208,11 +208,16 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     let mut m = Mesh::default();
     let width = model.machine.edge_width_m;
     let depth = (0.35 * width).clamp(0.15, 0.6);
-    // The chassis: a block round the boom foot pin, which the planar model holds fixed.
-    let (lo, hi) = (CHASSIS_MIN, CHASSIS_MAX);
-    let centre = p3([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.0]);
-    let half = Vec3::new((0.5 * (hi[0] - lo[0])) as f32, (0.5 * (hi[1] - lo[1])) as f32, (0.5 * depth + 0.1) as f32);
-    m.cuboid(centre, Quat::IDENTITY, half, [0.35, 0.36, 0.4, 1.0]);
+    match &frame.base {
+        // The chassis: a block round the boom foot pin, which the planar model holds fixed.
+        None => {
+            let (lo, hi) = (CHASSIS_MIN, CHASSIS_MAX);
+            let centre = p3([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), 0.0]);
+            let half = Vec3::new((0.5 * (hi[0] - lo[0])) as f32, (0.5 * (hi[1] - lo[1])) as f32, (0.5 * depth + 0.1) as f32);
+            m.cuboid(centre, Quat::IDENTITY, half, [0.35, 0.36, 0.4, 1.0]);
+        }
+        Some(b) => undercarriage(&mut m, b, layers),
+    }
     let n = frame.links.len();
     for (i, l) in frame.links.iter().enumerate() {
         let thick = 0.14 + 0.06 * (n - i) as f32;
@@ -255,6 +260,88 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         m.sphere(p, 0.07, CONTACT);
         m.arrow(p, dir, arrow_length(c.impulse_n_s, c.force_n) as f32, 0.035, CONTACT);
     }
+    m
+}
+
+/// Wheel radius and width drawn for tyres: the support point is the bottom of the wheel.
+const WHEEL_RADIUS_M: f64 = 0.5;
+const WHEEL_WIDTH_M: f64 = 0.45;
+/// Support-force arrows: 1 m per this many newtons.
+pub const SUPPORT_ARROW_N_PER_M: f64 = 1e5;
+
+/// The undercarriage on its wheels (or stabilizer pads), the platform with cab and
+/// counterweight, and each support's force as an upward arrow; a lifted support ringed in red.
+fn undercarriage(m: &mut Mesh, b: &crate::frame::BaseFrame, layers: &Layers) {
+    let u = &b.undercarriage;
+    let at = |pose: &nalgebra::Isometry3<f64>, p: [f64; 3]| {
+        let w = pose * nalgebra::Point3::from(p);
+        Vec3::new(w.x as f32, w.y as f32, w.z as f32)
+    };
+    let (ha, hb, h1) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1], b.com_height_m);
+    let body_y = -h1 + WHEEL_RADIUS_M + 0.05;
+    m.cuboid(
+        at(u, [0.0, body_y, 0.0]),
+        quat(u),
+        Vec3::new((ha + 0.6) as f32, 0.28, (hb - 0.5 * WHEEL_WIDTH_M - 0.05).max(0.3) as f32),
+        CHASSIS,
+    );
+    for (k, s) in b.supports.iter().enumerate() {
+        let side = if k % 2 == 0 { -1.0 } else { 1.0 };
+        let x = if k < 2 { ha } else { -ha };
+        if b.stabilizers {
+            // Pads let down beside the wheels, the wheels just clear of the ground.
+            let pad = at(u, [x, -h1 + 0.04, side * hb]);
+            m.cuboid(pad, quat(u), Vec3::new(0.3, 0.04, 0.3), STEEL);
+            m.cylinder(pad, at(u, [x, body_y, side * (hb - 0.3)]), 0.08, 0.08, STEEL);
+        }
+        let lift = if b.stabilizers { 0.12 } else { 0.0 };
+        let axle = [x, -h1 + WHEEL_RADIUS_M + lift, side * hb];
+        let half = 0.5 * WHEEL_WIDTH_M;
+        let (a, c) = (at(u, [axle[0], axle[1], axle[2] - half]), at(u, [axle[0], axle[1], axle[2] + half]));
+        m.cylinder(a, c, WHEEL_RADIUS_M as f32, WHEEL_RADIUS_M as f32, TYRE);
+        m.cylinder(a - (c - a) * 0.02, c + (c - a) * 0.02, 0.25, 0.25, PIN);
+        let p = p3(s.point_m);
+        if s.force_n > 0.0 {
+            if layers.contact {
+                m.arrow(
+                    p - Vec3::Y * (s.force_n / SUPPORT_ARROW_N_PER_M) as f32,
+                    Vec3::Y,
+                    (s.force_n / SUPPORT_ARROW_N_PER_M) as f32,
+                    0.03,
+                    CONTACT,
+                );
+            }
+        } else {
+            // Lifted: nothing carried here.
+            m.sphere(p, 0.12, [0.9, 0.05, 0.05, 1.0]);
+        }
+    }
+    let pf = &b.platform;
+    m.cuboid(at(pf, [-0.4, 0.45, 0.0]), quat(pf), Vec3::new(1.7, 0.3, 1.15), STEEL_DARK);
+    // Counterweight at the back, cab on the right of the boom.
+    m.cuboid(at(pf, [-2.0, 0.85, 0.0]), quat(pf), Vec3::new(0.35, 0.45, 1.1), CHASSIS);
+    m.cuboid(at(pf, [0.2, 1.35, 0.75]), quat(pf), Vec3::new(0.55, 0.6, 0.4), CAB);
+}
+
+/// The ground `y = 0` of a machine on an undercarriage: in the side views its section, earth
+/// below a line (the bucket may work under it, in a trench), on the plane `z` behind the
+/// machine; in perspective a plane under the wheels. `min`, `max` in the plane of motion.
+pub fn ground(plane: &nalgebra::Isometry3<f64>, min: [f64; 2], max: [f64; 2], z: f64, perspective: bool) -> Mesh {
+    let mut m = Mesh::default();
+    let w = |x: f64, y: f64, z: f64| {
+        let p = plane * nalgebra::Point3::new(x, y, z);
+        Vec3::new(p.x as f32, p.y as f32, p.z as f32)
+    };
+    let (x0, x1) = (min[0] - 2.0, max[0] + 2.0);
+    if perspective {
+        let (cx, hx) = (0.5 * (x0 + x1), 0.5 * (x1 - x0));
+        m.quad(w(cx, -0.002, 0.0), w(hx, 0.0, 0.0) - w(0.0, 0.0, 0.0), w(0.0, 0.0, 6.0) - w(0.0, 0.0, 0.0), EARTH_SEE_THROUGH);
+        return m;
+    }
+    let y0 = min[1].min(0.0) - 2.0;
+    let (cx, hx, cy, hy) = (0.5 * (x0 + x1), 0.5 * (x1 - x0), 0.5 * y0, -0.5 * y0);
+    m.quad(w(cx, cy, z), w(hx, 0.0, 0.0) - w(0.0, 0.0, 0.0), w(0.0, hy, 0.0) - w(0.0, 0.0, 0.0), EARTH);
+    m.quad(w(cx, 0.0, z + 0.01), w(hx, 0.0, 0.0) - w(0.0, 0.0, 0.0), w(0.0, 0.02, 0.0) - w(0.0, 0.0, 0.0), GROUND_LINE);
     m
 }
 
@@ -331,6 +418,18 @@ pub fn floor_grid(x_min: f64, x_max: f64, half_z: f64, y: f32, half_width: f32) 
 }
 
 impl Mesh {
+    /// Every vertex moved by `pose` (positions and normals).
+    pub fn transform(&mut self, pose: &nalgebra::Isometry3<f64>) {
+        for v in &mut self.vertices {
+            let [x, y, z] = v.position;
+            let p = pose * nalgebra::Point3::new(x as f64, y as f64, z as f64);
+            let [a, b, c] = v.normal;
+            let n = pose.rotation * nalgebra::Vector3::new(a as f64, b as f64, c as f64);
+            v.position = [p.x as f32, p.y as f32, p.z as f32];
+            v.normal = [n.x as f32, n.y as f32, n.z as f32];
+        }
+    }
+
     pub fn append(&mut self, other: &Mesh) {
         let base = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);

@@ -86,11 +86,18 @@ pub fn frame_mesh<'a>(model: &'a Model, frame: &Frame, camera: &Camera, layers: 
     let (lo, hi) = (camera.min, camera.max);
     // Lines about a pixel and a half wide in a 720-pixel picture of the side view, whatever it spans.
     let half_width = (0.0011 * (hi[1] - lo[1])).clamp(0.002, 0.05) as f32;
+    // On an undercarriage the machine has a ground, y = 0; the paper's planar model has none.
+    let floor = if frame.base.is_some() { -0.001 } else { (lo[1] - 0.5) as f32 };
     let mut mesh = match (layers.grid, camera.perspective) {
         (false, _) => Mesh::default(),
         (true, false) => meshes::backdrop_grid([lo[0] - 1.0, lo[1] - 1.0], [hi[0] + 1.0, hi[1] + 1.0], -3.0, half_width),
-        (true, true) => meshes::floor_grid(lo[0] - 2.0, hi[0] + 2.0, 3.0, (lo[1] - 0.5) as f32, 0.012),
+        (true, true) => meshes::floor_grid(lo[0] - 2.0, hi[0] + 2.0, 3.0, floor, 0.012),
     };
+    // Drawn in the plane of motion's frame: the platform's, for a machine that can turn.
+    mesh.transform(&camera.plane);
+    if frame.base.is_some() {
+        mesh.append(&meshes::ground(&camera.plane, lo, hi, -2.95, camera.perspective));
+    }
     mesh.append(&meshes::scene(model, frame, layers));
     FrameMesh { moving: mesh, obstacles: if layers.obstacles { &model.obstacles } else { &[] } }
 }
@@ -117,6 +124,16 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
             "contact: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
             c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
         ));
+    }
+    if let Some(b) = &frame.base {
+        let [heave, roll, pitch] = b.coordinates;
+        let forces: Vec<String> = crate::model::SUPPORT_NAMES
+            .iter()
+            .zip(&b.supports)
+            .map(|(n, s)| if s.force_n > 0.0 { format!("{n} {:.1}", s.force_n / 1e3) } else { format!("{n} LIFTED") })
+            .collect();
+        lines.push(format!("undercarriage: heave {:+.1} mm, roll {:+.2} mrad, pitch {:+.2} mrad", heave * 1e3, roll * 1e3, pitch * 1e3));
+        lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));
     }
     if let Some(p) = &frame.penetration {
         lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
