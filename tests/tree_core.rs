@@ -81,6 +81,10 @@ fn every_bundled_scene_gives_the_summary_it_gave_before_the_tree_on_both_cores()
     let mut compared = 0;
     for path in bundled_scenes() {
         let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
+        // A machine on an undercarriage came after the tree (and only the tree steps it): no summary from before.
+        if load(&format!("{stem}.toml"), &[]).machine.base.is_some() {
+            continue;
+        }
         let want = reference(&stem);
         for (core, sets) in [("planar", vec![]), ("tree", vec!["simulation.dynamics=tree"])] {
             let got = summary(&stem, &sets);

@@ -3,6 +3,7 @@
 use std::io::Write;
 
 use super::Recording;
+use crate::model::SUPPORT_NAMES;
 use crate::sim::StateRecord;
 
 /// Column names for a machine of `n` links.
@@ -41,6 +42,10 @@ pub fn header(n: usize) -> Vec<String> {
         ]
         .map(String::from),
     );
+    // The undercarriage (MODEL.md §8); empty on a fixed chassis.
+    h.extend(["heave_m", "roll_rad", "pitch_rad", "heave_rate_m_per_s", "roll_rate_rad_per_s", "pitch_rate_rad_per_s"].map(String::from));
+    h.extend(SUPPORT_NAMES.iter().map(|n| format!("{n}_force_n")));
+    h.extend(["support_spring_j", "support_loss_j"].map(String::from));
     h
 }
 
@@ -79,6 +84,12 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
         .map(f),
     );
     r.push(s.holds.to_string());
+    let base = !s.base_q.is_empty();
+    let cell = |v: &[f64], i: usize| v.get(i).map_or_else(String::new, |x| f(*x));
+    r.extend((0..3).map(|i| cell(&s.base_q, i)));
+    r.extend((0..3).map(|i| cell(&s.base_qd, i)));
+    r.extend((0..SUPPORT_NAMES.len()).map(|i| cell(&s.support_force_n, i)));
+    r.extend([s.support_spring_j, s.support_loss_j].map(|x| if base { f(x) } else { String::new() }));
     r
 }
 
