@@ -95,7 +95,8 @@ pub enum Command {
     Plot {
         #[arg(required = true)]
         recordings: Vec<PathBuf>,
-        /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension` or `energy`.
+        /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension`, `energy`, or on an undercarriage
+        /// `heave`, `roll-pitch`, `support-force`.
         #[arg(long, default_value = "phidot")]
         quantity: String,
         /// A link's name (`boom`, `arm`, `bucket`, …) or `all`.
@@ -117,8 +118,10 @@ pub enum Command {
         #[arg(short = 'o', long = "output", value_name = "PNG")]
         output: PathBuf,
     },
-    /// Run the paper's cases a, b, c at k = 0.6, 0.8, 1.0 and draw its Figures 4–12 (φ̇ of the
-    /// bucket, arm and boom after the impact) with an index comparing them with the paper.
+    /// Run the first paper's cases a, b, c at k = 0.6, 0.8, 1.0 and draw its Figures 4–12 (φ̇ of
+    /// the bucket, arm and boom after the impact), and the second paper's kick of the wheeled
+    /// machine as its Figures 4–21 (each coordinate, its rate and acceleration, damped and
+    /// undamped), with an index comparing them with the papers.
     PaperFigures {
         #[arg(long, value_name = "DIR", default_value = "figures")]
         out: PathBuf,

@@ -1,4 +1,4 @@
-//! `koparka paper-figures`: the paper's three cases at k = 0.6, 0.8, 1.0, recorded, drawn as its Figures 4–12, and an index that sets MODEL.md §7's findings beside what these runs show.
+//! `koparka paper-figures`: the first paper's three cases at k = 0.6, 0.8, 1.0 drawn as its Figures 4–12, the second paper's kick as its Figures 4–21, and an index that sets MODEL.md §7's and §8's findings beside what these runs show.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -11,6 +11,18 @@ use crate::sim::NoObserver;
 use crate::sim::{PHASE_POST_IMPACT, PHASE_PRE_IMPACT, StateRecord};
 
 /// The paper's scenes, compiled in so that the command works from any folder.
+/// The second paper's experiment (MODEL.md §8).
+const KICK: &str = include_str!("../scenes/vujic2017_kick.toml");
+/// Every damper of the kick's machine off: the tyres' and the three cylinders'.
+const UNDAMPED: [&str; 4] = [
+    "machine.undercarriage.tyres.damping_n_s_per_m=0",
+    "machine.links.0.cylinder.damping_n_s_per_m=0",
+    "machine.links.1.cylinder.damping_n_s_per_m=0",
+    "machine.links.2.cylinder.damping_n_s_per_m=0",
+];
+/// The kick recorded every 100 µs: 1000 points over the paper's 0.1 s.
+const KICK_INTERVAL: &str = "recording.interval_s=1e-4";
+
 const CASES: [(&str, &str); 3] = [
     ("a", include_str!("../scenes/krajewski2012_case_a.toml")),
     ("b", include_str!("../scenes/krajewski2012_case_b.toml")),
@@ -76,10 +88,33 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
         Ok(CaseRun { case, k, run: PlotRun::from_recording(&rec)?, recording: path, scene: scene_path, sets })
     };
     use rayon::prelude::*;
-    let runs: Vec<CaseRun> = jobs.par_iter().map(run_one).collect::<anyhow::Result<_>>()?;
+    let kick_one = |undamped: bool| -> anyhow::Result<(PlotRun, PathBuf, Vec<String>, f64)> {
+        let scene_path = PathBuf::from("scenes/vujic2017_kick.toml");
+        let mut sets = vec![KICK_INTERVAL.to_string()];
+        if undamped {
+            sets.extend(UNDAMPED.iter().map(|s| s.to_string()));
+        }
+        if let Some(d) = duration_s {
+            sets.push(format!("simulation.duration_s={}", d.min(1.0)));
+        }
+        let parsed: Vec<Override> = sets.iter().map(|s| s.parse::<Override>()).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
+        let model = scene::from_source(&Source::file(KICK, &scene_path), &parsed)?;
+        let name = if undamped { "vujic2017_kick_undamped.mcap" } else { "vujic2017_kick.mcap" };
+        let path = out.join("recordings").join(name);
+        let info = RecordInfo { scene_path, scene_text: KICK.to_string(), overrides: sets.clone() };
+        let output = crate::record::run_recorded(&model, &info, &path, &mut NoObserver, None)
+            .with_context(|| format!("running the kick ({name})"))?;
+        let rec = Recording::open(&path)?;
+        Ok((PlotRun::from_recording(&rec)?, path, sets, output.relative_ledger_error()))
+    };
+    let (runs, kicks) = rayon::join(
+        || jobs.par_iter().map(run_one).collect::<anyhow::Result<Vec<CaseRun>>>(),
+        || [false, true].par_iter().map(|&u| kick_one(u)).collect::<anyhow::Result<Vec<_>>>(),
+    );
+    let (runs, kicks) = (runs?, kicks?);
     let mut figures = Vec::new();
     let mut index = String::new();
-    let _ = writeln!(index, "# The paper's Figures 4–12, remade\n");
+    let _ = writeln!(index, "# Krajewski (2012)'s Figures 4–12, remade\n");
     let _ = writeln!(
         index,
         "Deflection rates φ̇ (MODEL.md §2) of the bucket, arm and boom after the impact, for restitution k = 0.6, 0.8 and 1.0, in Krajewski (2012)'s three cases (MODEL.md §7), drawn from the recordings in `recordings/` by `koparka paper-figures`. Time runs from the impact; the dashed line marks it.\n"
@@ -108,15 +143,126 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
         let _ = writeln!(index, "{}", findings_of_case(case, &runs));
     }
     let _ = writeln!(index, "## Against the paper\n\n{}", comparison(&runs));
+    let (section, kick_figures) = kick_figures(out, &kicks, size)?;
+    figures.extend(kick_figures);
+    let _ = writeln!(index, "{section}");
     let _ = writeln!(index, "## How these were made\n");
     for r in &runs {
         let rel = r.recording.strip_prefix(out).unwrap_or(&r.recording);
         let args: Vec<String> = r.sets.iter().map(|s| format!("--set {s}")).collect();
         let _ = writeln!(index, "- `{}`: `koparka run {} {}`", rel.display(), r.scene.display(), args.join(" "));
     }
+    for (_, path, sets, _) in &kicks {
+        let rel = path.strip_prefix(out).unwrap_or(path);
+        let args: Vec<String> = sets.iter().map(|s| format!("--set {s}")).collect();
+        let _ = writeln!(index, "- `{}`: `koparka run scenes/vujic2017_kick.toml {}`", rel.display(), args.join(" "));
+    }
     let index_path = out.join("index.md");
     crate::record::output::write_file(&index_path, &[], index.as_bytes())?;
-    Ok(Written { recordings: runs.into_iter().map(|r| r.recording).collect(), figures, index: index_path })
+    let mut recordings: Vec<PathBuf> = runs.into_iter().map(|r| r.recording).collect();
+    recordings.extend(kicks.into_iter().map(|k| k.1));
+    Ok(Written { recordings, figures, index: index_path })
+}
+
+/// One recorded state of the kick: `(t, q, q̇, q̈)`, every coordinate.
+type Row = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
+
+/// Vujić (2017)'s Figs. 4–21 from the kick, damped and undamped: each coordinate, its rate and
+/// its acceleration (from the equations of motion at each recorded state), over the paper's
+/// 0.1 s and over the whole run; and what the ledger says of the paper's growing motion.
+fn kick_figures(out: &Path, kicks: &[(PlotRun, PathBuf, Vec<String>, f64)], size: (u32, u32)) -> anyhow::Result<(String, Vec<PathBuf>)> {
+    let mut s = String::new();
+    let mut figures = Vec::new();
+    let _ = writeln!(s, "# Vujić et al. (2017)'s Figures 4–21, remade\n");
+    let _ = writeln!(
+        s,
+        "The second paper's experiment (MODEL.md §8, `scenes/vujic2017_kick.toml`): the wheeled machine on tyres at swing 90°, held at case a's impact working angles, kicked at the boom with a deflection rate of 0.5 rad/s after a static start on the tyres. Each figure draws one generalized coordinate — the undercarriage's heave, roll and pitch, then the links' joint angles — its rate, or its acceleration (the equations of motion evaluated at each recorded state), for the machine as it is (damped) and with every damper set to zero (undamped). First over the paper's 0.1 s, then over the whole run.\n"
+    );
+    let names = kicks.first().map(|k| k.0.model.machine.coordinate_names()).unwrap_or_default();
+    let units = |j: usize| if j == 0 { ("mm", 1e3) } else { ("mrad", 1e3) };
+    // (t, q, q̇, q̈) per recorded state of each run, every coordinate.
+    let mut series: Vec<Vec<Row>> = Vec::new();
+    for (run, ..) in kicks {
+        let mut rows = Vec::with_capacity(run.states.len());
+        for st in run.states.iter().filter(|st| st.phase == crate::sim::PHASE_STEP) {
+            let (q, qd) = (st.coordinates(), st.coordinate_rates());
+            let qdd = crate::sim::accelerations(&run.model, st.t_s, &q, &qd)?;
+            rows.push((st.t_s, q, qd, qdd));
+        }
+        series.push(rows);
+    }
+    let label = ["damped", "undamped"];
+    for (span, window) in [("0.1 s", Some((0.0, 0.1))), ("the whole run", None)] {
+        let _ = writeln!(s, "## Over {span}\n");
+        let mut fig = 4;
+        for (j, name) in names.iter().enumerate() {
+            let (unit, scale) = units(j);
+            for (what, y_label) in [
+                ("value", format!("{name} [{unit}]")),
+                ("rate", format!("{name} rate [{unit}/s]")),
+                ("acceleration", format!("{name} acceleration [{unit}/s²]")),
+            ] {
+                let pick = |row: &Row| match what {
+                    "value" => row.1[j],
+                    "rate" => row.2[j],
+                    _ => row.3[j],
+                };
+                let figure = plot::Figure {
+                    title: format!("Vujić 2017, Fig. {fig} — {name}, {what}, over {span}"),
+                    x_label: "time after the kick t [s]".into(),
+                    y_label,
+                    series: series
+                        .iter()
+                        .zip(label)
+                        .map(|(rows, l)| plot::Series {
+                            label: l.to_string(),
+                            points: rows.iter().filter(|r| window.is_none_or(|(_, b)| r.0 <= b)).map(|r| [r.0, pick(r) * scale]).collect(),
+                            impacts_s: Vec::new(),
+                        })
+                        .collect(),
+                    x_range: window,
+                };
+                let drawn = plot::draw(&figure, size.0, size.1)?;
+                let tag = if window.is_some() { "0.1s" } else { "full" };
+                let file = format!("vujic_fig{fig:02}_{name}_{what}_{tag}.png");
+                plot::save(&drawn, &out.join(&file), &[])?;
+                let _ = writeln!(s, "### Fig. {fig} — {name}, {what}\n\n![Fig. {fig}]({file})\n");
+                figures.push(out.join(file));
+                fig += 1;
+            }
+        }
+    }
+    let _ = writeln!(s, "## Does the motion grow?\n");
+    let energy = |r: &PlotRun, at: f64| {
+        r.states.iter().rfind(|st| st.t_s <= at + 1e-12).map(|st| st.kinetic_j + st.spring_j + st.support_spring_j + st.gravity_j)
+    };
+    if let [(damped, _, _, e_d), (undamped, _, _, e_u)] = kicks {
+        let end = damped.states.last().map_or(0.0, |st| st.t_s);
+        let first = energy(damped, 0.0).unwrap_or(0.0);
+        let amplitude = |r: &PlotRun, from: f64, to: f64| {
+            r.states.iter().filter(|st| st.t_s >= from && st.t_s <= to).map(|st| st.kinetic_j).fold(0.0, f64::max)
+        };
+        let _ = writeln!(
+            s,
+            "The paper reports amplitudes that grow within 0.1 s and calls the system unstable. A passive machine cannot gain energy, and the energy ledger (MODEL.md §5) shows which it is here:\n"
+        );
+        let _ = writeln!(
+            s,
+            "- *Damped*: the machine's energy (kinetic + gravity + springs, tyres' included) falls by {:.1} J in the first 0.1 s and by {:.1} J over the {end} s run: the cylinders' dampers take {:.1} J and the tyres {:.1} J. The largest kinetic energy in the first 0.1 s is {:.1} J, in the last tenth of the run {:.1} J. The ledger's total stays within {e_d:.1e} of the energy in play.",
+            first - energy(damped, 0.1).unwrap_or(f64::NAN),
+            first - energy(damped, end).unwrap_or(f64::NAN),
+            damped.states.last().map_or(0.0, |st| st.damper_loss_j),
+            damped.states.last().map_or(0.0, |st| st.support_loss_j),
+            amplitude(damped, 0.0, 0.1),
+            amplitude(damped, 0.9 * end, end)
+        );
+        let _ = writeln!(
+            s,
+            "- *Undamped* (every damper set to zero): nothing is lost and nothing can grow; the ledger's total stays constant to {e_u:.1e} relative over the run (the aim: within 1e-8). What looks like growth in a coordinate is energy moving between the undercarriage and the linkage, and the wheels lifting and landing, not energy gained.",
+        );
+        let _ = undamped;
+    }
+    Ok((s, figures))
 }
 
 /// φ̇ of link `j` just before and just after the first impact.

@@ -217,13 +217,9 @@ fn plot(
     output: &Path,
 ) -> Result<()> {
     use koparka::series::Quantity;
-    let quantity = match quantity {
-        "phidot" => Quantity::PhiDot,
-        "phi" => Quantity::Phi,
-        "cylinder-force" => Quantity::CylinderForce,
-        "cylinder-extension" => Quantity::CylinderExtension,
-        "energy" => Quantity::Energy,
-        q => anyhow::bail!("--quantity {q}: give phidot, phi, cylinder-force, cylinder-extension or energy"),
+    let Some(&quantity) = Quantity::ALL.iter().find(|q| q.name() == quantity) else {
+        let names: Vec<&str> = Quantity::ALL.iter().map(|q| q.name()).collect();
+        anyhow::bail!("--quantity {quantity}: give one of {}", names.join(", "));
     };
     if window.is_some_and(|w| !(w.is_finite() && w > 0.0)) {
         anyhow::bail!("--window is a positive number of seconds");

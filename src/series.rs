@@ -16,11 +16,44 @@ pub enum Quantity {
     CylinderExtension,
     /// The energy ledger's terms (MODEL.md §5), each as its change since the first state, J.
     Energy,
+    /// The undercarriage's heave (MODEL.md §8), mm.
+    Heave,
+    /// The undercarriage's roll and pitch, mrad.
+    RollPitch,
+    /// Each support's force, kN.
+    SupportForce,
 }
 
 impl Quantity {
-    pub const ALL: [Quantity; 5] =
-        [Quantity::PhiDot, Quantity::Phi, Quantity::CylinderForce, Quantity::CylinderExtension, Quantity::Energy];
+    pub const ALL: [Quantity; 8] = [
+        Quantity::PhiDot,
+        Quantity::Phi,
+        Quantity::CylinderForce,
+        Quantity::CylinderExtension,
+        Quantity::Energy,
+        Quantity::Heave,
+        Quantity::RollPitch,
+        Quantity::SupportForce,
+    ];
+
+    /// As `koparka plot --quantity` names it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Quantity::PhiDot => "phidot",
+            Quantity::Phi => "phi",
+            Quantity::CylinderForce => "cylinder-force",
+            Quantity::CylinderExtension => "cylinder-extension",
+            Quantity::Energy => "energy",
+            Quantity::Heave => "heave",
+            Quantity::RollPitch => "roll-pitch",
+            Quantity::SupportForce => "support-force",
+        }
+    }
+
+    /// Whether a machine without an undercarriage has it.
+    pub fn applies_without_base(self) -> bool {
+        !matches!(self, Quantity::Heave | Quantity::RollPitch | Quantity::SupportForce)
+    }
 
     /// The axis label, with its unit.
     pub fn label(self) -> &'static str {
@@ -30,6 +63,9 @@ impl Quantity {
             Quantity::CylinderForce => "cylinder force [kN]",
             Quantity::CylinderExtension => "cylinder extension [mm]",
             Quantity::Energy => "energy change since the start [J]",
+            Quantity::Heave => "undercarriage heave [mm]",
+            Quantity::RollPitch => "undercarriage roll and pitch [mrad]",
+            Quantity::SupportForce => "support force [kN]",
         }
     }
 }
@@ -59,9 +95,24 @@ pub fn curves(model: &Model, states: &[StateRecord], quantity: Quantity, max_poi
         Quantity::Phi => per_link(|s| &s.phi_rad, 1e3),
         Quantity::CylinderForce => per_link(|s| &s.cylinder_force_n, 1e-3),
         Quantity::CylinderExtension => per_link(|s| &s.cylinder_extension_m, 1e3),
+        Quantity::Heave | Quantity::RollPitch | Quantity::SupportForce => {
+            type Field = fn(&StateRecord) -> &Vec<f64>;
+            let (names, field, scale): (&[&str], Field, f64) = match quantity {
+                Quantity::Heave => (&["heave"], |s| &s.base_q, 1e3),
+                Quantity::RollPitch => (&["", "roll", "pitch"], |s| &s.base_q, 1e3),
+                _ => (&crate::model::SUPPORT_NAMES, |s| &s.support_force_n, 1e-3),
+            };
+            names
+                .iter()
+                .enumerate()
+                .filter(|(_, n)| !n.is_empty())
+                .map(|(i, n)| Curve { name: n.to_string(), points: thin(states, max_points, |s| field(s).get(i).map(|v| v * scale)) })
+                .filter(|c| !c.points.is_empty())
+                .collect()
+        }
         Quantity::Energy => {
             type Term = (&'static str, fn(&StateRecord) -> f64);
-            let terms: [Term; 8] = [
+            let terms: [Term; 10] = [
                 ("kinetic", |s| s.kinetic_j),
                 ("gravity", |s| s.gravity_j),
                 ("springs", |s| s.spring_j),
@@ -69,6 +120,8 @@ pub fn curves(model: &Model, states: &[StateRecord], quantity: Quantity, max_poi
                 ("impact losses", |s| s.impact_loss_j),
                 ("drive work", |s| s.drive_work_j),
                 ("contact work", |s| s.contact_work_j),
+                ("support springs", |s| s.support_spring_j),
+                ("support losses", |s| s.support_loss_j),
                 ("ledger error", |s| s.ledger_error_j),
             ];
             let Some(first) = states.first() else {

@@ -104,7 +104,7 @@ fn undamped_the_ledger_closes_through_lift_off_and_touch_down() {
     assert!(ev.0.iter().any(|(e, _)| e.kind == SupportEventKind::LiftOff), "wheels lift in the run");
     assert!(ev.0.iter().any(|(e, _)| e.kind == SupportEventKind::TouchDown), "and come down again");
     assert!(out.relative_ledger_error() < 1e-8, "ledger error {:e} relative", out.relative_ledger_error());
-    assert_eq!(out.last.ledger.support_loss_j.abs() < 1e-6, true, "nothing lost without dampers: {}", out.last.ledger.support_loss_j);
+    assert!(out.last.ledger.support_loss_j.abs() < 1e-6, "nothing lost without dampers: {}", out.last.ledger.support_loss_j);
     // Damped, the supports lose energy, and the ledger still closes.
     let damped = run(&load(KICK, &["simulation.duration_s=0.5"]));
     assert!(damped.last.ledger.support_loss_j > 1.0);

@@ -132,6 +132,51 @@ pub fn scene(model: &Model) -> SceneUpdate {
         }
         entities.push(e);
     }
+    if let Some(b) = &model.machine.base {
+        // The undercarriage in its own frame (origin O1), its wheels at the supports; the
+        // platform's deck, counterweight and cab in the platform's.
+        let u = &b.undercarriage;
+        let mut e = entity(0.0, &model.machine.tree.bodies()[crate::model::CHASSIS_BODY].name, "undercarriage");
+        let grey = color(0.35, 0.36, 0.4, 1.0);
+        let (ha, hb, h1) = (0.5 * u.support_spacing_m[0], 0.5 * u.support_spacing_m[1], u.com_height_m);
+        e.cubes.push(CubePrimitive {
+            pose: pose(v3(0.0, -h1 + 0.55, 0.0), about_z(0.0)),
+            size: Some(v3(2.0 * ha + 1.2, 0.56, 2.0 * hb - 0.6)),
+            color: grey,
+        });
+        for p in b.support_points() {
+            // A wheel: a short cylinder about z (Foxglove's cylinders stand along their z).
+            e.cylinders.push(foxglove::schemas::CylinderPrimitive {
+                pose: pose(v3(p[0], p[1] + 0.5, p[2]), about_z(0.0)),
+                size: Some(v3(1.0, 1.0, 0.45)),
+                bottom_scale: 1.0,
+                top_scale: 1.0,
+                color: color(0.12, 0.12, 0.13, 1.0),
+            });
+        }
+        entities.push(e);
+        let mut e = entity(0.0, PLATFORM, "platform");
+        e.cubes.push(CubePrimitive {
+            pose: pose(v3(-0.4, 0.45, 0.0), about_z(0.0)),
+            size: Some(v3(3.4, 0.6, 2.3)),
+            color: color(0.8, 0.56, 0.1, 1.0),
+        });
+        e.cubes.push(CubePrimitive { pose: pose(v3(-2.0, 0.85, 0.0), about_z(0.0)), size: Some(v3(0.7, 0.9, 2.2)), color: grey });
+        e.cubes.push(CubePrimitive {
+            pose: pose(v3(0.2, 1.35, 0.75), about_z(0.0)),
+            size: Some(v3(1.1, 1.2, 0.8)),
+            color: color(0.45, 0.6, 0.72, 1.0),
+        });
+        entities.push(e);
+        // The ground, y = 0.
+        let mut e = entity(0.0, WORLD, "ground");
+        e.cubes.push(CubePrimitive {
+            pose: pose(v3(0.0, -0.01, 0.0), about_z(0.0)),
+            size: Some(v3(30.0, 0.02, 30.0)),
+            color: color(0.76, 0.66, 0.5, 0.5),
+        });
+        entities.push(e);
+    }
     for (i, o) in model.obstacles.iter().enumerate() {
         let mut e = entity(0.0, WORLD, &format!("obstacle/{i}/{}", o.name));
         let p = o.pose.translation;

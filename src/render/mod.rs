@@ -130,7 +130,11 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         let forces: Vec<String> = crate::model::SUPPORT_NAMES
             .iter()
             .zip(&b.supports)
-            .map(|(n, s)| if s.force_n > 0.0 { format!("{n} {:.1}", s.force_n / 1e3) } else { format!("{n} LIFTED") })
+            .map(|(n, s)| {
+                // front_left → FL: four of them must fit on one line.
+                let short: String = n.split('_').filter_map(|w| w.chars().next()).collect::<String>().to_uppercase();
+                if s.force_n > 0.0 { format!("{short} {:.1}", s.force_n / 1e3) } else { format!("{short} lifted") }
+            })
             .collect();
         lines.push(format!("undercarriage: heave {:+.1} mm, roll {:+.2} mrad, pitch {:+.2} mrad", heave * 1e3, roll * 1e3, pitch * 1e3));
         lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));

@@ -90,7 +90,7 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     if let Some(i) = file.recording.interval_s {
         c.positive(&root("recording").key("interval_s"), i);
     }
-    let pictures = pictures(&mut c, &file.picture, sim_settings.duration_s);
+    let pictures = pictures(&mut c, &file.picture, sim_settings.duration_s, file.machine.undercarriage.is_some());
     c.done()?;
     let n = machine.links.len();
     let phidot = match &file.pose.phidot_rad_per_s {
@@ -136,12 +136,14 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     Ok(model)
 }
 
-/// The scene's pictures, or a side view and a contact close-up at the first impact.
-fn pictures(c: &mut Check, list: &[PictureSection], duration: f64) -> Vec<Picture> {
+/// The scene's pictures, or a side view and a contact close-up at the first impact, and for a
+/// machine on an undercarriage an orbit too (its roll and pitch are out of the side view's plane).
+fn pictures(c: &mut Check, list: &[PictureSection], duration: f64, undercarriage: bool) -> Vec<Picture> {
     if list.is_empty() {
-        return ["side", "contact"]
-            .iter()
-            .zip([View::Side, View::Contact])
+        let orbit = undercarriage.then_some(("orbit", View::ORBIT));
+        return [("side", View::Side), ("contact", View::Contact)]
+            .into_iter()
+            .chain(orbit)
             .map(|(name, camera)| Picture { name: name.to_string(), at: PictureTime::Impact, camera, width: 1280, height: 720 })
             .collect();
     }

@@ -229,6 +229,23 @@ pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
     dispatch!(model, go(model, a))
 }
 
+/// Every coordinate's acceleration at time `t` in the state `(q, q̇)` (every coordinate's, the
+/// undercarriage's first), from the equations of motion: no holding contact, each support
+/// pressing where its law says. What a figure of a recording's accelerations draws.
+pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec<f64>, SimError> {
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec<f64>, SimError> {
+        let system = system::<N, M>(model)?;
+        let y = State { q: joints::<N>(q)?, qd: joints::<N>(qd)?, work: Work::default() };
+        let modes = match &system.supports {
+            Some(s) => s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0),
+            None => [false; SUPPORTS],
+        };
+        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes).map_err(|_| SimError::MassMatrix { t_s: t })?;
+        Ok(d.rates.qdd.as_slice().to_vec())
+    }
+    dispatch!(model, go(model, t, q, qd))
+}
+
 /// The links' values `v` with the undercarriage's coordinates (zero) before them: a full coordinate vector.
 pub fn with_base(model: &Model, v: &[f64]) -> Vec<f64> {
     std::iter::repeat_n(0.0, model.machine.base_dof()).chain(v.iter().copied()).collect()

@@ -377,6 +377,11 @@ impl StateRecord {
         self.base_q.iter().chain(&self.q_rad).copied().collect()
     }
 
+    /// Every coordinate's rate, in the same order.
+    pub fn coordinate_rates(&self) -> Vec<f64> {
+        self.base_qd.iter().chain(&self.qd_rad_per_s).copied().collect()
+    }
+
     /// K as (x, y, z): a recording made before the kinematic tree holds (x, y), read as z = 0.
     pub fn edge(&self) -> Option<[f64; 3]> {
         match self.edge_m[..] {

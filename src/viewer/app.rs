@@ -125,6 +125,17 @@ impl App {
         match result {
             Ok((run, warning)) => {
                 self.edits = Some(Edits::of(&run.model));
+                // A machine on an undercarriage: its heave, roll, pitch and support forces are plotted too.
+                let base = [Quantity::Heave, Quantity::RollPitch, Quantity::SupportForce];
+                if run.model.machine.base.is_some() {
+                    for q in base {
+                        if !self.plots.contains(&q) {
+                            self.plots.push(q);
+                        }
+                    }
+                } else {
+                    self.plots.retain(|q| q.applies_without_base());
+                }
                 self.runs = vec![run];
                 self.active = 0;
                 self.timeline = Timeline::default();

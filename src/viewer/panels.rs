@@ -239,7 +239,9 @@ impl App {
     pub(super) fn plots_ui(&mut self, ui: &mut Ui) {
         ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut self.align_on_impact, "time from impact");
-            for q in Quantity::ALL {
+            let base = self.runs.get(self.active).is_some_and(|r| r.model.machine.base.is_some());
+            // The undercarriage's plots only for a machine that has one.
+            for q in Quantity::ALL.into_iter().filter(|q| base || q.applies_without_base()) {
                 let mut on = self.plots.contains(&q);
                 if ui.checkbox(&mut on, short_name(q)).changed() {
                     if on {
@@ -329,6 +331,9 @@ fn short_name(q: Quantity) -> &'static str {
         Quantity::CylinderForce => "forces",
         Quantity::CylinderExtension => "extensions",
         Quantity::Energy => "energy",
+        Quantity::Heave => "heave",
+        Quantity::RollPitch => "roll, pitch",
+        Quantity::SupportForce => "supports",
     }
 }
 

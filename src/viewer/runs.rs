@@ -49,8 +49,8 @@ pub struct Run {
 }
 
 enum Live {
-    State(StateRecord),
-    Event(RecordedEvent),
+    State(Box<StateRecord>),
+    Event(Box<RecordedEvent>),
     Finished(Result<(), String>),
     Loaded(Result<Box<Recording>, String>),
 }
@@ -66,11 +66,11 @@ struct Forward {
 
 impl Tap for Forward {
     fn state(&mut self, s: &StateRecord) {
-        let _ = self.tx.send(Live::State(s.clone()));
+        let _ = self.tx.send(Live::State(Box::new(s.clone())));
         (self.wake)();
     }
     fn event(&mut self, e: &RecordedEvent) {
-        let _ = self.tx.send(Live::Event(e.clone()));
+        let _ = self.tx.send(Live::Event(Box::new(e.clone())));
         (self.wake)();
     }
 }
@@ -223,13 +223,14 @@ impl Run {
             match m {
                 Live::State(s) => {
                     self.times.push(s.t_s);
-                    self.states.push(s);
+                    self.states.push(*s);
                 }
-                Live::Event(RecordedEvent::Impact { event, .. }) => {
-                    self.impacts_s.push(event.t_s);
-                    self.impacts.push(event);
+                Live::Event(e) => {
+                    if let RecordedEvent::Impact { event, .. } = *e {
+                        self.impacts_s.push(event.t_s);
+                        self.impacts.push(event);
+                    }
                 }
-                Live::Event(_) => {}
                 Live::Finished(r) => {
                     self.status = match r {
                         Ok(()) => Status::Done,
