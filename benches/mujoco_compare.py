@@ -8,7 +8,9 @@ by its linearized spring and damper K L'(a)², C L'(a)² at the impact pose (MOD
 as a user starts it (`koparka run`, recording and pictures included) for 0.1 s and for 2 s; the
 marginal rate is the extra steps over the extra wall time, so that process start and the two
 pictures, which do not grow with the run, are left out. It also runs `cargo bench --bench step`
-for the pure stepping rate, unless --no-step-bench. Then, unless --no-growth, the growth table:
+for the pure stepping rate, unless --no-step-bench, with the six-coordinate machine of MODEL.md §8
+beside MuJoCo's RK4 on the same tree (its springs the cylinders' linearized ones, its supports
+MuJoCo contacts; tests/six_coordinates.rs writes that tree). Then, unless --no-growth, the growth table:
 wall time and peak memory (GNU time's maximum RSS) of `koparka run` for 0.1, 1, 10 and 100 s.
 
 Usage: python3 benches/mujoco_compare.py [--koparka target/release/koparka] [--no-step-bench] [--no-growth]
@@ -110,9 +112,21 @@ def koparka_marginal(koparka, out, runs=3):
 
 
 def step_bench():
+    """koparka's pure stepping rates: case a on the planar path, and the six-coordinate machine."""
     o = subprocess.run(["cargo", "bench", "--bench", "step"], cwd=ROOT, check=True, capture_output=True, text=True).stdout
-    m = re.search(r"case a \(strikes = first\).*?([0-9.]+) M steps/s", o)
-    return float(m.group(1)) * 1e6 if m else None
+    rate = lambda pattern: (lambda m: float(m.group(1)) * 1e6 if m else None)(re.search(pattern + r".*?([0-9.]+) M steps/s", o))
+    return rate(r"case a \(strikes = first\)"), rate(r"six coordinates")
+
+
+def six_coordinate_mujoco_rate():
+    """MuJoCo's RK4 on the six-coordinate tree (MODEL.md §8) with the same springs and supports, from
+    the JSON tests/six_coordinates.rs writes (run `cargo test --test six_coordinates` first)."""
+    tree = os.path.join(ROOT, "target", "tmp", "six_coordinates_rate.json")
+    if not os.path.exists(tree):
+        return None
+    o = subprocess.run([sys.executable, os.path.join(ROOT, "tests", "mujoco_tree.py"), "rate", tree], check=True, capture_output=True, text=True).stdout
+    m = re.search(r"mujoco_rk4_steps_per_s\s+([0-9.e+]+)", o)
+    return float(m.group(1)) if m else None
 
 
 def growth(koparka, out):
@@ -142,9 +156,14 @@ def main():
         print(f"koparka run, case a as a user starts it:     0.1 s in {short:.3f} s, 2 s in {long:.3f} s wall (best of 3)")
         print(f"  marginal rate, recording and pictures included: {rate / 1e3:8.1f} k steps/s = {rate / mj:5.2f} x MuJoCo")
         if not args.no_step_bench:
-            s = step_bench()
+            s, six = step_bench()
             if s:
                 print(f"koparka stepping alone (cargo bench --bench step): {s / 1e3:8.1f} k steps/s = {s / mj:5.2f} x MuJoCo")
+            mj6 = six_coordinate_mujoco_rate()
+            if six and mj6:
+                print(f"six-coordinate machine (MODEL.md §8): MuJoCo RK4 {mj6 / 1e3:8.1f} k steps/s, koparka {six / 1e3:8.1f} k steps/s = {six / mj6:5.2f} x MuJoCo")
+            elif six:
+                print("six-coordinate machine: run `cargo test --test six_coordinates` first for MuJoCo's side")
         if not args.no_growth:
             print("growth of `koparka run` case a:   simulated s   wall s   peak RSS MiB   recording MB")
             for d, secs, mib, mb in growth(args.koparka, out):

@@ -40,6 +40,8 @@ fn main() {
     measure("case a, tree core", &case_a, &["simulation.dynamics=tree"], budget);
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
+    // MODEL.md §8's machine: heave, roll, pitch and the three links on the general core, the supports pressing.
+    measure("six coordinates (vujic2017_kick, 0.1 s)", &scenes.join("vujic2017_kick.toml"), &["simulation.duration_s=0.1"], budget);
     let mut all: Vec<_> = std::fs::read_dir(&scenes)
         .expect("scenes/")
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -49,6 +51,9 @@ fn main() {
     for path in all {
         let stem = path.file_stem().unwrap_or_default().to_string_lossy().into_owned();
         measure(&stem, &path, &[], budget / 2);
-        measure(&format!("{stem}, tree core"), &path, &["simulation.dynamics=tree"], budget / 2);
+        // A machine on an undercarriage is stepped by the tree core anyway.
+        if !std::fs::read_to_string(&path).unwrap_or_default().contains("[machine.undercarriage]") {
+            measure(&format!("{stem}, tree core"), &path, &["simulation.dynamics=tree"], budget / 2);
+        }
     }
 }

@@ -252,6 +252,7 @@ fn mass_matrix_bias_and_jacobians_agree_with_mujoco() {
     });
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("six_coordinates.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+    write_rate_tree(&model, doc, &q_static);
     let has_mujoco = std::process::Command::new("python3").args(["-c", "import mujoco"]).output().is_ok_and(|o| o.status.success());
     if !has_mujoco {
         assert!(std::env::var_os("CI").is_none(), "CI installs PyPI mujoco for this check (.ci/run)");
@@ -263,4 +264,37 @@ fn mass_matrix_bias_and_jacobians_agree_with_mujoco() {
     let text = String::from_utf8_lossy(&out.stdout).to_string() + &String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "MuJoCo disagrees:\n{text}");
     assert!(text.contains("24"), "every state checked:\n{text}");
+}
+
+/// The same tree for MuJoCo's step rate (`benches/mujoco_compare.py`): each cylinder as its
+/// linearized spring and damper about its joint, `K L'(a)²`, `C L'(a)²` at the working angles
+/// (MODEL.md §8), and the four supports; from the static start.
+fn write_rate_tree(model: &koparka::model::Model, mut doc: serde_json::Value, q_static: &[f64]) {
+    let a = model.working_angles(0.0);
+    let base = model.machine.base_dof();
+    for (i, link) in model.machine.links.iter().enumerate() {
+        let Some(c) = link.cylinder else { continue };
+        let length = |x: f64| {
+            let mut q = a.clone();
+            q[i] = x;
+            sim::cylinder_lengths(model, &q).unwrap()[i].unwrap()
+        };
+        let h = 1e-6;
+        let d1 = (length(a[i] + h) - length(a[i] - h)) / (2.0 * h);
+        doc["bodies"][base + i]["spring"] = serde_json::json!({
+            "stiffness": c.stiffness_n_per_m * d1 * d1,
+            "damping": c.damping_n_s_per_m * d1 * d1,
+            "reference": a[i],
+        });
+    }
+    let b = model.machine.base.as_ref().unwrap();
+    let law = b.law();
+    doc["supports"] = b
+        .support_points()
+        .iter()
+        .map(|p| serde_json::json!({"body": CHASSIS_BODY, "point_m": p, "stiffness": law.stiffness_n_per_m, "damping": law.damping_n_s_per_m}))
+        .collect();
+    doc["states"] = serde_json::json!([{"q": q_static, "qdot": [0.0, 0.0, 0.0, 0.5, 0.0, 0.0]}]);
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("six_coordinates_rate.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
 }
