@@ -88,6 +88,10 @@ pub fn run_recorded(
             self.a.release(e);
             self.b.release(e);
         }
+        fn support(&mut self, e: &sim::SupportEvent, at: &sim::Sample) {
+            self.a.support(e, at);
+            self.b.support(e, at);
+        }
     }
     let result = sim::run(model, &mut Both { a: &mut rec, b: extra });
     let outcome = match &result {
@@ -178,6 +182,11 @@ pub fn describe(rec: &Recording) -> String {
     for (i, e) in impacts.iter().enumerate() {
         if let Some(impact) = e.impact() {
             let _ = writeln!(s, "    {} {}", i + 1, impact.describe(e.obstacle()));
+        }
+    }
+    for e in &rec.events {
+        if let RecordedEvent::Support(e) = e {
+            let _ = writeln!(s, "  {} of {} at t = {:.9} s", e.kind.name().replace('_', "-"), e.support, e.t_s);
         }
     }
     if let Some(m) = rec.metadata.get(METADATA_RUN) {

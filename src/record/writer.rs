@@ -15,7 +15,8 @@ use super::foxglove as fx;
 use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, StateMsg, descriptor_set};
 use crate::model::Model;
 use crate::sim::{
-    ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
+    ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord, SupportEvent,
+    SupportEventKind,
 };
 
 /// States are recorded this often unless the scene says otherwise: 10 kHz draws the paper's
@@ -305,5 +306,16 @@ impl<W: Write + Seek> Observer for Recorder<'_, W> {
         self.event(RecordedEvent::Release { obstacle: name.clone(), event: e.clone() });
         self.write(self.ch.contacts, e.t_s, &fx::contact_gone(e.t_s));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
+    }
+
+    /// A support event, with the state at its instant (where a support's force reaches zero, or starts).
+    fn support(&mut self, e: &SupportEvent, at: &Sample) {
+        if e.kind != SupportEventKind::Tipping {
+            self.state(at, PHASE_STEP);
+        }
+        self.event(RecordedEvent::Support(e.clone()));
+        let text = format!("{} of {} at t = {:.9} s", e.kind.name().replace('_', "-"), e.support, e.t_s);
+        let level = if e.kind == SupportEventKind::Tipping { Level::Warning } else { Level::Info };
+        self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, level, text));
     }
 }
