@@ -66,6 +66,8 @@ pub struct SupportSummary {
     pub name: String,
     pub force_max_n: f64,
     pub time_lifted_s: f64,
+    /// It carries nothing after the static start: the machine stands on the others.
+    pub lifted_at_start: bool,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -140,7 +142,13 @@ impl Summary {
             supports: SUPPORT_NAMES
                 .iter()
                 .zip(&out.supports)
-                .map(|(n, s)| SupportSummary { name: n.to_string(), force_max_n: s.force_max_n, time_lifted_s: s.time_lifted_s })
+                .enumerate()
+                .map(|(k, (n, s))| SupportSummary {
+                    name: n.to_string(),
+                    force_max_n: s.force_max_n,
+                    time_lifted_s: s.time_lifted_s,
+                    lifted_at_start: out.initial.base.is_some_and(|b| !b.pressing[k]),
+                })
                 .collect(),
             support_events: out
                 .support_events
@@ -233,6 +241,10 @@ impl Summary {
                     c.rate_min * scale,
                     c.rate_max * scale
                 );
+            }
+            let off: Vec<&str> = self.supports.iter().filter(|s| s.lifted_at_start).map(|s| s.name.as_str()).collect();
+            if !off.is_empty() {
+                let _ = writeln!(s, "    LIFTED at the start (the machine stands on the others): {}", off.join(", "));
             }
             for sup in &self.supports {
                 let lifted = if sup.time_lifted_s > 0.0 { format!(", lifted {:.6} s", sup.time_lifted_s) } else { String::new() };

@@ -47,6 +47,9 @@ fn the_static_start_carries_the_weight_sinks_and_rolls_towards_the_boom() {
             assert!(pitch < -1e-3, "pitch {pitch}");
             assert!(roll.abs() < 1e-12, "no roll ({roll})");
         }
+        // Every support presses at these working angles, and the summary says none is lifted.
+        let summary = koparka::summary::Summary::new(KICK, &model, &out);
+        assert!(summary.supports.iter().all(|s| !s.lifted_at_start), "{:?}", summary.supports);
         // The static start is at rest: nothing moves in the first millisecond but round-off.
         let c = &out.coordinates;
         assert!(c.iter().all(|c| c.rate_max - c.rate_min < 1e-6), "{c:?}");
@@ -127,6 +130,24 @@ fn a_strike_off_the_edges_centre_pitches_the_machine_and_a_head_on_one_does_not(
     let (off, _, pitch_jump) = pitch_range("wheeled_off_centre_boulder.toml");
     assert!(off > 1e-4, "off-centre: it pitches ({off} rad)");
     assert!(pitch_jump.abs() > 1e-3, "{pitch_jump}");
+}
+
+#[test]
+fn a_support_lifted_at_the_start_is_named() {
+    // The platform turned to 135°, the linkage out over the rear left wheel: the front right one
+    // carries nothing at rest, and the machine stands on the other three.
+    let sets = ["pose.phidot_rad_per_s=[0.0, 0.0, 0.0]", "simulation.duration_s=0.001", "machine.platform.swing_deg=135"];
+    let model = load(KICK, &sets);
+    let out = run(&model);
+    let summary = koparka::summary::Summary::new(KICK, &model, &out);
+    let lifted: Vec<&str> = summary.supports.iter().filter(|s| s.lifted_at_start).map(|s| s.name.as_str()).collect();
+    assert_eq!(lifted, ["front_right"], "{:?}", supports(&out.initial));
+    assert!(summary.to_text(&model).contains("LIFTED at the start (the machine stands on the others): front_right"));
+    let f = supports(&out.initial);
+    assert_eq!(f[1], 0.0);
+    assert!(out.initial.base.unwrap().supports[1].height_m >= 0.0, "a lifted support is off the ground");
+    let total: f64 = f.iter().sum();
+    assert!((total - weight(&model)).abs() < 1e-9 * weight(&model), "the other three carry it all");
 }
 
 #[test]
