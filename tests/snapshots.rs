@@ -77,3 +77,22 @@ fn rock_push_holding_orbit_view() {
     let orbit = View::ORBIT;
     check("rock_push_holding_orbit", &draw("rock_push_all.toml", PictureTime::Seconds(0.08), orbit));
 }
+
+#[test]
+fn trench_wall_at_impact_contact_close_up_shows_the_wall_in_section() {
+    // The wall is a mesh seen edge-on: its faces draw no area, only its section shows it — a band
+    // on the ground's side of the near wall (x from 2.9 to 3.05 m, y from −4.6 to −2 m), none in the trench.
+    let model = load("trench_wall_mesh.toml", &[]);
+    let m = koparka::render::meshes::sections(&model.obstacles, &nalgebra::Isometry3::identity(), [-2.0, -6.0], [10.0, 2.0]);
+    let on_wall = |v: &[f32; 3]| (2.5..3.1).contains(&v[0]) && (-4.65..-1.95).contains(&v[1]);
+    assert!(m.vertices.iter().filter(|v| on_wall(&v.position)).count() >= 6, "the near wall's section");
+    assert!(m.vertices.iter().all(|v| v.position[2].abs() < 0.01), "drawn in the plane of motion");
+    // Inside the trench (x 3.3–5.8 m, y −4.5 to −2.1 m) is the free side: nothing drawn there.
+    assert!(!m.vertices.iter().any(|v| (3.3..5.8).contains(&v.position[0]) && (-4.5..-2.1).contains(&v.position[1])));
+    check("trench_wall_impact_contact", &draw("trench_wall_mesh.toml", PictureTime::Impact, View::Contact));
+}
+
+#[test]
+fn wheeled_machine_at_impact_side_view() {
+    check("wheeled_case_a_boulder_impact_side", &draw("wheeled_case_a_boulder.toml", PictureTime::Impact, View::Side));
+}

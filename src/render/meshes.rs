@@ -385,6 +385,172 @@ fn obstacle(m: &mut Mesh, o: &Obstacle) {
     }
 }
 
+/// Each obstacle cut by the plane of motion (`plane`'s z = 0), the way a section drawing shows
+/// it: the cut filled on the solid side with an outline, the free side clear, so that a face seen
+/// edge-on — a half-space, a mesh's walls — is a visible line with its solid behind it. Convex
+/// shapes (cuboid, ball, convex) fill their whole section; a half-space shades a band behind its
+/// face across the view's rectangle (`min`, `max`, in the plane); a mesh, open or closed, a band
+/// behind each cut face, on the side its orientation says is inside. Built in the plane's
+/// coordinates and carried into the world.
+pub fn sections(obstacles: &[Obstacle], plane: &nalgebra::Isometry3<f64>, min: [f64; 2], max: [f64; 2]) -> Mesh {
+    let mut m = Mesh::default();
+    let span = (max[0] - min[0]).max(max[1] - min[1]);
+    // About two pixels of a 720-pixel picture for the outline, twenty for a mesh's band.
+    let line = (0.0015 * span).clamp(0.004, 0.05);
+    let band = (0.03 * span).clamp(0.05, 0.4);
+    for o in obstacles {
+        // The shape's frame in the plane's: its points are carried by this into plane coordinates.
+        let to_plane = plane.inverse() * iso_of(&o.pose);
+        let pt = |v: [f64; 3]| to_plane * nalgebra::Point3::new(v[0], v[1], v[2]);
+        let shape = o.shape.as_ref();
+        if let Some(h) = shape.as_halfspace() {
+            let n = to_plane.rotation * nalgebra::Vector3::new(h.normal.x, h.normal.y, h.normal.z);
+            let o2 = to_plane.translation.vector;
+            let n2 = [n.x, n.y];
+            let len = (n2[0] * n2[0] + n2[1] * n2[1]).sqrt();
+            // A face parallel to the plane has no line in it.
+            if len < 1e-9 {
+                continue;
+            }
+            let (lo, hi) = ([min[0] - 1.0, min[1] - 1.0], [max[0] + 1.0, max[1] + 1.0]);
+            let rect = [[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]];
+            // Solid where n·(x − o) < 0, with the plane's z = 0 put into the face's equation.
+            let c = n.x * o2.x + n.y * o2.y + n.z * o2.z;
+            let inside = |p: [f64; 2]| n.x * p[0] + n.y * p[1] - c;
+            // A band behind the face, as for a mesh: the paper's head-on face is a wall the
+            // machine itself stands inside, and filling all of it would bury the machine.
+            let behind = |p: [f64; 2]| -inside(p) - band * len;
+            let poly = clip(&clip(&rect, inside), behind);
+            fill(&mut m, &poly, SECTION);
+            if poly.len() >= 2 {
+                // The face's line: where the clipped polygon's boundary has n·(x − o) = 0.
+                let on: Vec<[f64; 2]> = poly.iter().copied().filter(|p| inside(*p).abs() < 1e-9 * (1.0 + span)).collect();
+                if let [a, b, ..] = on[..] {
+                    segment(&mut m, a, b, line, SECTION_LINE);
+                }
+            }
+            continue;
+        }
+        if let Some(b) = shape.as_ball() {
+            let c = pt([0.0; 3]);
+            let r2 = b.radius * b.radius - c.z * c.z;
+            if r2 <= 0.0 {
+                continue;
+            }
+            let r = r2.sqrt();
+            let poly: Vec<[f64; 2]> =
+                (0..64).map(|k| std::f64::consts::TAU * k as f64 / 64.0).map(|a| [c.x + r * a.cos(), c.y + r * a.sin()]).collect();
+            fill(&mut m, &poly, SECTION);
+            outline(&mut m, &poly, line);
+            continue;
+        }
+        let (vertices, triangles, convex) = if let Some(b) = shape.as_cuboid() {
+            let h = b.half_extents;
+            let v: Vec<[f64; 3]> = (0..8)
+                .map(|k| [if k & 1 == 0 { -h.x } else { h.x }, if k & 2 == 0 { -h.y } else { h.y }, if k & 4 == 0 { -h.z } else { h.z }])
+                .collect();
+            let e = [[0, 1], [2, 3], [4, 5], [6, 7], [0, 2], [1, 3], [4, 6], [5, 7], [0, 4], [1, 5], [2, 6], [3, 7]];
+            // Edges as degenerate triangles: only their crossings are needed for a convex section.
+            (v, e.iter().map(|[a, b]| [*a as u32, *b as u32, *b as u32]).collect::<Vec<_>>(), true)
+        } else if let Some((v, t)) = crate::geometry::triangles(shape) {
+            (v, t, shape.as_convex_polyhedron().is_some())
+        } else {
+            continue;
+        };
+        let vs: Vec<nalgebra::Point3<f64>> = vertices.iter().map(|v| pt(*v)).collect();
+        let mut crossings: Vec<[f64; 2]> = Vec::new();
+        for t in &triangles {
+            let [a, b, c] = t.map(|k| vs[k as usize]);
+            let mut ends: Vec<[f64; 2]> = Vec::new();
+            for (p, q) in [(a, b), (b, c), (c, a)] {
+                if (p.z > 0.0) != (q.z > 0.0) {
+                    let s = p.z / (p.z - q.z);
+                    ends.push([p.x + s * (q.x - p.x), p.y + s * (q.y - p.y)]);
+                }
+            }
+            if convex {
+                crossings.extend(ends);
+                continue;
+            }
+            if let [e0, e1] = ends[..] {
+                // The solid side: against the face's outward normal, in the plane.
+                let n = (b - a).cross(&(c - a));
+                let n2 = nalgebra::Vector2::new(n.x, n.y);
+                if n2.norm() < 1e-12 {
+                    continue;
+                }
+                let inward = -n2.normalize() * band;
+                let (p0, p1) = ([e0[0] + inward.x, e0[1] + inward.y], [e1[0] + inward.x, e1[1] + inward.y]);
+                fill(&mut m, &[e0, e1, p1, p0], SECTION);
+                segment(&mut m, e0, e1, line, SECTION_LINE);
+            }
+        }
+        if convex && crossings.len() >= 3 {
+            let (cx, cy) = crossings.iter().fold((0.0, 0.0), |(x, y), p| (x + p[0], y + p[1]));
+            let centre = [cx / crossings.len() as f64, cy / crossings.len() as f64];
+            crossings.sort_by(|p, q| (p[1] - centre[1]).atan2(p[0] - centre[0]).total_cmp(&(q[1] - centre[1]).atan2(q[0] - centre[0])));
+            crossings.dedup_by(|p, q| (p[0] - q[0]).abs() < 1e-12 && (p[1] - q[1]).abs() < 1e-12);
+            fill(&mut m, &crossings, SECTION);
+            outline(&mut m, &crossings, line);
+        }
+    }
+    m.transform(plane);
+    m
+}
+
+/// The pose of an obstacle (parry's) as nalgebra's.
+fn iso_of(p: &parry3d_f64::math::Pose) -> nalgebra::Isometry3<f64> {
+    let (t, r) = (p.translation, p.rotation);
+    nalgebra::Isometry3::from_parts(
+        nalgebra::Translation3::new(t.x, t.y, t.z),
+        nalgebra::UnitQuaternion::new_normalize(nalgebra::Quaternion::new(r.w, r.x, r.y, r.z)),
+    )
+}
+
+/// The part of convex polygon `poly` where `f ≤ 0` (Sutherland–Hodgman against one line, `f` linear).
+fn clip(poly: &[[f64; 2]], f: impl Fn([f64; 2]) -> f64) -> Vec<[f64; 2]> {
+    let mut out = Vec::new();
+    for k in 0..poly.len() {
+        let (p, q) = (poly[k], poly[(k + 1) % poly.len()]);
+        let (fp, fq) = (f(p), f(q));
+        if fp <= 0.0 {
+            out.push(p);
+        }
+        if (fp <= 0.0) != (fq <= 0.0) {
+            let s = fp / (fp - fq);
+            out.push([p[0] + s * (q[0] - p[0]), p[1] + s * (q[1] - p[1])]);
+        }
+    }
+    out
+}
+
+/// A convex polygon (plane coordinates, z = 0) filled as a fan.
+fn fill(m: &mut Mesh, poly: &[[f64; 2]], color: Rgba) {
+    let v = |p: [f64; 2]| Vec3::new(p[0] as f32, p[1] as f32, 0.0);
+    for k in 1..poly.len().saturating_sub(1) {
+        m.triangle(v(poly[0]), v(poly[k]), v(poly[k + 1]), color);
+    }
+}
+
+/// A closed polygon's outline.
+fn outline(m: &mut Mesh, poly: &[[f64; 2]], width: f64) {
+    for k in 0..poly.len() {
+        segment(m, poly[k], poly[(k + 1) % poly.len()], width, SECTION_LINE);
+    }
+}
+
+/// A line from `a` to `b` as a flat strip `width` wide, a hair in front of the fill.
+fn segment(m: &mut Mesh, a: [f64; 2], b: [f64; 2], width: f64, color: Rgba) {
+    let d = nalgebra::Vector2::new(b[0] - a[0], b[1] - a[1]);
+    if d.norm() < 1e-12 {
+        return;
+    }
+    let n = nalgebra::Vector2::new(-d.y, d.x).normalize() * (0.5 * width);
+    let v = |p: [f64; 2], s: f64| Vec3::new((p[0] + s * n.x) as f32, (p[1] + s * n.y) as f32, 0.002);
+    m.triangle(v(a, 1.0), v(b, 1.0), v(b, -1.0), color);
+    m.triangle(v(a, 1.0), v(b, -1.0), v(a, -1.0), color);
+}
+
 /// Grid lines 1 m apart, drawn as flat strips `2 · half_width` wide: for the side views a
 /// backdrop in the plane z = `z` behind the machine, from `min` to `max` (world x, y).
 pub fn backdrop_grid(min: [f64; 2], max: [f64; 2], z: f32, half_width: f32) -> Mesh {

@@ -99,6 +99,11 @@ pub fn frame_mesh<'a>(model: &'a Model, frame: &Frame, camera: &Camera, layers: 
         mesh.append(&meshes::ground(&camera.plane, lo, hi, -2.95, camera.perspective));
     }
     mesh.append(&meshes::scene(model, frame, layers));
+    // The side views cut every obstacle by the plane of motion: a face seen edge-on draws no
+    // area of its own.
+    if layers.obstacles && !camera.perspective {
+        mesh.append(&meshes::sections(&model.obstacles, &camera.plane, lo, hi));
+    }
     FrameMesh { moving: mesh, obstacles: if layers.obstacles { &model.obstacles } else { &[] } }
 }
 
