@@ -92,6 +92,7 @@ impl<const N: usize> Mechanism<N> for Chain<N> {
 #[derive(Clone, Copy, Debug)]
 pub struct TreeKin<const N: usize> {
     pub tree: TreeKinematics<N>,
+    q: [f64; N],
     sc: [(f64, f64); N],
 }
 
@@ -107,8 +108,10 @@ pub struct General<const N: usize> {
 impl<const N: usize> Mechanism<N> for General<N> {
     type Kin = TreeKin<N>;
 
-    fn kinematics_near(&self, q: &Vector<N>, _: Option<&Self::Kin>) -> Self::Kin {
-        TreeKin { tree: self.dynamics.kinematics(q), sc: std::array::from_fn(|i| q[i].sin_cos()) }
+    /// The inner stages of a step take their trigonometry from its start, as the planar chain does.
+    fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
+        let sc: [(f64, f64); N] = std::array::from_fn(|i| super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i]))));
+        TreeKin { tree: self.dynamics.kinematics_trig(q, &sc), q: std::array::from_fn(|i| q[i]), sc }
     }
     fn joint_sin_cos(&self, k: &Self::Kin, i: usize) -> (f64, f64) {
         k.sc[i]

@@ -143,6 +143,12 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// Poses from the tree's forward kinematics, then the world-frame axes, mass centres, motion subspaces and inertias.
     pub fn kinematics(&self, q: &Vector<N>) -> TreeKinematics<N> {
+        let sc: [(f64, f64); N] = std::array::from_fn(|i| q[i].sin_cos());
+        self.kinematics_trig(q, &sc)
+    }
+
+    /// [`Self::kinematics`] with each joint's `(sin q_i, cos q_i)` given (used by revolute joints).
+    pub fn kinematics_trig(&self, q: &Vector<N>, sc: &[(f64, f64); N]) -> TreeKinematics<N> {
         let mut k = TreeKinematics {
             pose: [Isometry3::identity(); N],
             axis: [Vector3::zeros(); N],
@@ -150,7 +156,7 @@ impl<const N: usize> TreeDynamics<N> {
             s: [Motion::ZERO; N],
             inertia: [Inertia { m: 0.0, h: Vector3::zeros(), i_o: Matrix3::zeros() }; N],
         };
-        self.tree.poses_into(q.as_slice(), &mut k.pose);
+        self.tree.poses_into_trig(q.as_slice(), sc, &mut k.pose);
         for i in 0..N {
             let r = k.pose[i].rotation.to_rotation_matrix().into_inner();
             let p = k.pose[i].translation.vector;
@@ -426,7 +432,10 @@ mod tests {
         let d = dynamics::<6>(&tree);
         let q = Vector::<6>::new(-0.05, 0.1, -0.2, 0.4, -1.5, 0.3);
         let k = d.kinematics(&q);
-        assert_eq!(k.pose.to_vec(), tree.poses(q.as_slice()).unwrap());
+        // The same forward kinematics, its revolute rotations from sin and cos rather than half-angles: equal to round-off.
+        for (a, b) in k.pose.iter().zip(tree.poses(q.as_slice()).unwrap()) {
+            assert!((a.to_homogeneous() - b.to_homogeneous()).abs().max() < 1e-14);
+        }
         // ψ = 90°: the linkage's hinges lie along the undercarriage's longitudinal axis, whatever the coordinates.
         let longitudinal = k.pose[2].rotation * Vector3::x();
         assert!((longitudinal - Vector3::x()).norm() > 0.1);
