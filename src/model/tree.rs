@@ -409,7 +409,7 @@ mod tests {
     #[test]
     fn rotations_from_sine_and_cosine_are_the_axis_angle_ones() {
         let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
-        for q in [-7.0, -3.1, -2.0, -0.4, 0.0, 1e-9, 0.7, 2.5, 3.14159, 4.0, 12.0] {
+        for q in [-7.0, -3.1, -2.0, -0.4, 0.0, 1e-9, 0.7, 2.5, std::f64::consts::PI - 1e-6, 4.0, 12.0] {
             let a = UnitQuaternion::from_axis_angle(&axis, q).to_rotation_matrix();
             let b = rotation_from_trig(&axis, (f64::sin(q), f64::cos(q))).to_rotation_matrix();
             assert!((a.matrix() - b.matrix()).abs().max() < 1e-15, "q = {q}");
