@@ -21,6 +21,8 @@ pub struct Frame {
     pub penetration: Option<Penetration>,
     /// The undercarriage and platform, for a machine on one.
     pub base: Option<BaseFrame>,
+    /// Each obstacle within 1 m of the edge and not touching it: the gap before contact.
+    pub gaps: Vec<GapFrame>,
     /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
     /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
     pub plane: Isometry3<f64>,
@@ -50,6 +52,19 @@ pub struct SupportFrame {
     /// Its upward force; 0 when lifted.
     pub force_n: f64,
 }
+
+/// The shortest way from the edge to one obstacle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GapFrame {
+    pub obstacle: String,
+    /// The closest point of the edge's axis, and of the obstacle's surface (world).
+    pub from_m: [f64; 3],
+    pub to_m: [f64; 3],
+    pub gap_m: f64,
+}
+
+/// Gaps this small are a contact, not a gap to draw.
+const TOUCHING_M: f64 = 1e-6;
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Penetration {
@@ -104,6 +119,8 @@ pub struct ContactFrame {
     pub impulse_n_s: f64,
     /// The holding force (0 at an impact).
     pub force_n: f64,
+    /// The obstacle touched (its index in the model), when known (an impact's).
+    pub obstacle: Option<usize>,
 }
 
 /// Keeps a trail to at most this many points, evenly thinned.
@@ -331,20 +348,39 @@ impl Frame {
             })
             .collect();
         let contact = match impact {
-            Some(e) if s.phase == PHASE_POST_IMPACT => {
-                Some(ContactFrame { point_m: e.point_m, normal: e.normal, impulse_n_s: e.impulse_n_s, force_n: 0.0 })
-            }
+            Some(e) if s.phase == PHASE_POST_IMPACT => Some(ContactFrame {
+                point_m: e.point_m,
+                normal: e.normal,
+                impulse_n_s: e.impulse_n_s,
+                force_n: 0.0,
+                obstacle: Some(e.obstacle),
+            }),
             _ if s.holds > 0 && s.contact_point_m.len() == 3 && s.contact_normal.len() == 3 => Some(ContactFrame {
                 point_m: [s.contact_point_m[0], s.contact_point_m[1], s.contact_point_m[2]],
                 normal: [s.contact_normal[0], s.contact_normal[1], s.contact_normal[2]],
                 impulse_n_s: 0.0,
                 force_n: s.contact_force_n,
+                obstacle: None,
             }),
             _ => None,
         };
         // The edge where the tree puts it: the recorded K is the same point, to round-off.
         let edge_place = EdgePlace::of_pose(&machine.edge_pose(&poses));
         let edge = crate::collision::Edge::new(machine);
+        let gaps = model
+            .obstacles
+            .iter()
+            .filter_map(|o| {
+                // Within the collision layer's 1 m prediction distance, or nothing.
+                let c = edge.contact(&edge_place, o).ok()??;
+                (c.gap_m > TOUCHING_M).then(|| GapFrame {
+                    obstacle: o.name.clone(),
+                    from_m: std::array::from_fn(|k| c.point[k] + c.gap_m * c.normal[k]),
+                    to_m: c.point,
+                    gap_m: c.gap_m,
+                })
+            })
+            .collect();
         let penetration = model
             .obstacles
             .iter()
@@ -353,7 +389,7 @@ impl Frame {
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
         let plane = machine.base.as_ref().map_or_else(Isometry3::identity, |b| b.platform_frame());
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base, plane })
+        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base, plane, gaps })
     }
 }
 

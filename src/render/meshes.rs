@@ -254,6 +254,13 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         m.sphere(a, 0.08, PIN);
         m.sphere(b, 0.07, PIN);
     }
+    // The gap before contact: a thin line from the edge's axis to each obstacle within 1 m.
+    if layers.contact {
+        for g in &frame.gaps {
+            m.cylinder(p3(g.from_m), p3(g.to_m), 0.01, 0.01, GAP_LINE);
+            m.sphere(p3(g.to_m), 0.025, GAP_LINE);
+        }
+    }
     if let Some(c) = frame.contact.filter(|_| layers.contact) {
         let p = Vec3::new(c.point_m[0] as f32, c.point_m[1] as f32, c.point_m[2] as f32);
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);

@@ -54,6 +54,17 @@ impl Renderer {
         let mesh = frame_mesh(model, frame, &camera, &Layers::default());
         let mut img = self.draw(&mesh, &camera, width, height)?;
         if width >= 160 && height >= 90 {
+            // Each gap line labelled with its length, beside its middle.
+            for g in &frame.gaps {
+                let mid: [f64; 3] = std::array::from_fn(|k| 0.5 * (g.from_m[k] + g.to_m[k]));
+                let [x, y] =
+                    camera.project(parry3d_f64::glamx::glam::Vec3::new(mid[0] as f32, mid[1] as f32, mid[2] as f32), width, height);
+                let label = format!("{:.1} mm", g.gap_m * 1e3);
+                let size = 15.0;
+                let w = text::width(&label, size);
+                text::panel(&mut img, x + 6.0, y - 0.5 * size - 3.0, w + 8.0, size + 6.0, [255, 255, 255], 0.8);
+                text::draw(&mut img, x + 10.0, y - 0.5 * size, size, &label, [26, 89, 217]);
+            }
             text::caption(&mut img, &caption(model, frame, first_impact_s));
             let mm = crate::style::EXTENSION_SCALE_M * 1e3;
             text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), crate::style::diverging);
@@ -125,8 +136,9 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         } else {
             format!("holding force {:.1} kN", c.force_n / 1e3)
         };
+        let on = c.obstacle.and_then(|i| model.obstacles.get(i)).map_or_else(String::new, |o| format!(" on `{}` (gap 0)", o.name));
         lines.push(format!(
-            "contact: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
+            "contact{on}: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
             c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
         ));
     }
@@ -143,6 +155,11 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
             .collect();
         lines.push(format!("undercarriage: heave {:+.1} mm, roll {:+.2} mrad, pitch {:+.2} mrad", heave * 1e3, roll * 1e3, pitch * 1e3));
         lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));
+    }
+    // Which obstacle is touched, and every other's gap at this instant.
+    let gaps: Vec<String> = frame.gaps.iter().map(|g| format!("`{}` {:.1} mm", g.obstacle, g.gap_m * 1e3)).collect();
+    if !gaps.is_empty() {
+        lines.push(format!("gap to {} (blue line)", gaps.join(", ")));
     }
     if let Some(p) = &frame.penetration {
         lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
