@@ -201,3 +201,29 @@ fn the_obstacles_kept_on_the_device_draw_what_one_mesh_drew_and_follow_a_moved_o
     assert!(bare != moved);
     assert_eq!(renderer.obstacle_triangles(), triangles);
 }
+
+#[test]
+fn the_gap_before_contact_is_the_distance_to_each_obstacle_within_a_metre() {
+    let model = load("krajewski2012_case_a.toml", &[]);
+    let (_, samples) = run_samples(&model);
+    let dt = model.sim.dt_s;
+    let frame_at = |t: f64| {
+        let s = samples.iter().find(|s| s.t_s >= t - 0.5 * dt).unwrap();
+        Frame::from_state(&model, &StateRecord::from_sample(s, koparka::sim::PHASE_STEP, dt, 0.0), None).unwrap()
+    };
+    // 2.7 ms before the impact at 3.7 m/s: about 10 mm.
+    let before = frame_at(0.006);
+    let [g] = &before.gaps[..] else { panic!("one obstacle, one gap: {:?}", before.gaps) };
+    assert_eq!(g.obstacle, "face");
+    assert!((0.005..0.015).contains(&g.gap_m), "{}", g.gap_m);
+    let length = (0..3).map(|k| (g.from_m[k] - g.to_m[k]).powi(2)).sum::<f64>().sqrt();
+    assert!((length - g.gap_m).abs() < 1e-12, "the line is the gap");
+    let cap = render::caption(&model, &before, None).join("\n");
+    assert!(cap.contains("gap to `face` 10."), "{cap}");
+    // At the start, 8.7 ms before the impact at 3.7 m/s, the face is some 32 mm away: within the metre, drawn too.
+    assert_eq!(frame_at(0.0).gaps.len(), 1);
+    // Just after the impact it touches: no gap to draw, the caption names what it touches.
+    let (model, frame) = impact_frame();
+    assert!(frame.gaps.is_empty(), "{:?}", frame.gaps);
+    assert!(render::caption(&model, &frame, None).join("\n").contains("contact on `face` (gap 0)"));
+}
