@@ -96,7 +96,7 @@ pub enum Command {
         #[arg(required = true)]
         recordings: Vec<PathBuf>,
         /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension`, `energy`, or on an undercarriage
-        /// `heave`, `roll-pitch`, `support-force`.
+        /// `heave`, `roll-pitch`, `support-force`; `gap` (to each obstacle within 1 m).
         #[arg(long, default_value = "phidot")]
         quantity: String,
         /// A link's name (`boom`, `arm`, `bucket`, …) or `all`.

@@ -22,10 +22,12 @@ pub enum Quantity {
     RollPitch,
     /// Each support's force, kN.
     SupportForce,
+    /// The gap from the edge to each obstacle within 1 m, mm: zero at a contact.
+    Gap,
 }
 
 impl Quantity {
-    pub const ALL: [Quantity; 8] = [
+    pub const ALL: [Quantity; 9] = [
         Quantity::PhiDot,
         Quantity::Phi,
         Quantity::CylinderForce,
@@ -34,6 +36,7 @@ impl Quantity {
         Quantity::Heave,
         Quantity::RollPitch,
         Quantity::SupportForce,
+        Quantity::Gap,
     ];
 
     /// As `koparka plot --quantity` names it.
@@ -47,6 +50,7 @@ impl Quantity {
             Quantity::Heave => "heave",
             Quantity::RollPitch => "roll-pitch",
             Quantity::SupportForce => "support-force",
+            Quantity::Gap => "gap",
         }
     }
 
@@ -66,6 +70,7 @@ impl Quantity {
             Quantity::Heave => "undercarriage heave [mm]",
             Quantity::RollPitch => "undercarriage roll and pitch [mrad]",
             Quantity::SupportForce => "support force [kN]",
+            Quantity::Gap => "gap to each obstacle within 1 m [mm]",
         }
     }
 }
@@ -95,6 +100,17 @@ pub fn curves(model: &Model, states: &[StateRecord], quantity: Quantity, max_poi
         Quantity::Phi => per_link(|s| &s.phi_rad, 1e3),
         Quantity::CylinderForce => per_link(|s| &s.cylinder_force_n, 1e-3),
         Quantity::CylinderExtension => per_link(|s| &s.cylinder_extension_m, 1e3),
+        Quantity::Gap => model
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| Curve {
+                name: o.name.clone(),
+                // Farther than the metre the recorder measures to: no point.
+                points: thin(states, max_points, |s| s.obstacle_gap_m.get(i).filter(|g| g.is_finite()).map(|g| g * 1e3)),
+            })
+            .filter(|c| !c.points.is_empty())
+            .collect(),
         Quantity::Heave | Quantity::RollPitch | Quantity::SupportForce => {
             type Field = fn(&StateRecord) -> &Vec<f64>;
             let (names, field, scale): (&[&str], Field, f64) = match quantity {

@@ -59,6 +59,7 @@ mirror!(
     support_height_m,
     support_spring_j,
     support_loss_j,
+    obstacle_gap_m,
 );
 
 impl From<&RecordedEvent> for EventMsg {

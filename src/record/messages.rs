@@ -52,7 +52,7 @@ mod tests {
         let set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
         let [file] = &set.file[..] else { panic!("one file, no imports: {} files", set.file.len()) };
         assert_eq!((file.package(), file.syntax()), ("koparka", "proto3"));
-        for (schema, len) in [(STATE_SCHEMA, 32), (EVENT_SCHEMA, 21)] {
+        for (schema, len) in [(STATE_SCHEMA, 33), (EVENT_SCHEMA, 21)] {
             let name = schema.strip_prefix("koparka.").unwrap();
             let msg = file.message_type.iter().find(|m| m.name() == name).unwrap_or_else(|| panic!("{schema} missing"));
             let mut numbers: Vec<i32> = msg.field.iter().map(|f| f.number()).collect();

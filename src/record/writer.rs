@@ -94,6 +94,7 @@ pub struct Recorder<'m, W: Write + Seek> {
     /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
     visual_interval_s: f64,
     next_visual_s: f64,
+    edge: crate::collision::Edge,
 }
 
 fn schema_of<T: Encode>() -> foxglove::Schema {
@@ -160,6 +161,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             record: StateRecord::default(),
             visual_interval_s: interval_s.max(DISPLAY_INTERVAL_S),
             next_visual_s: 0.0,
+            edge: crate::collision::Edge::new(&model.machine),
         };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
         Ok(rec)
@@ -203,6 +205,13 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         // One record, reused: its vectors move into the message to be encoded and back.
         let mut record = std::mem::take(&mut self.record);
         record.set_from_sample(s, phase, self.model.sim.dt_s, initial);
+        // Each obstacle's gap at the recording's rate (the viewer plots it), from the same
+        // collision layer the run used.
+        let place = crate::collision::EdgePlace { middle_m: s.edge_m, axis: s.edge_axis };
+        record.obstacle_gap_m.clear();
+        record
+            .obstacle_gap_m
+            .extend(self.model.obstacles.iter().map(|o| self.edge.contact(&place, o).ok().flatten().map_or(f64::INFINITY, |c| c.gap_m)));
         let holding = s.holds > 0;
         if let Some(t) = self.tap.as_deref_mut() {
             t.state(&record);

@@ -769,6 +769,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             ad: [0.0; MAX_LINKS],
             cylinders: Default::default(),
             edge_m: mech.edge_point(&d.kin),
+            edge_axis: mech.edge_axis(&d.kin),
             ledger: Ledger {
                 kinetic_j: d.kinetic_j,
                 gravity_j: mech.gravity_energy(&d.kin),

@@ -90,8 +90,9 @@ pub struct Sample {
     pub a: [f64; MAX_LINKS],
     pub ad: [f64; MAX_LINKS],
     pub cylinders: [CylinderState; MAX_LINKS],
-    /// Middle of the cutting edge, K (world).
+    /// Middle of the cutting edge, K (world), and the unit direction of its axis.
     pub edge_m: [f64; 3],
+    pub edge_axis: [f64; 3],
     pub ledger: Ledger,
     /// Total normal force of the holding contacts.
     pub contact_force_n: f64,
@@ -317,6 +318,9 @@ pub struct StateRecord {
     pub support_height_m: Vec<f64>,
     pub support_spring_j: f64,
     pub support_loss_j: f64,
+    /// The gap from the edge's axis to each obstacle, in the scene's order; `+∞` for one farther
+    /// than 1 m (the collision layer's prediction distance). Empty when not taken.
+    pub obstacle_gap_m: Vec<f64>,
 }
 
 impl StateRecord {

@@ -77,7 +77,7 @@ impl App {
             layers: Layers::default(),
             edits: None,
             align_on_impact: false,
-            plots: vec![Quantity::PhiDot, Quantity::CylinderForce, Quantity::CylinderExtension, Quantity::Energy],
+            plots: vec![Quantity::PhiDot, Quantity::CylinderForce, Quantity::CylinderExtension, Quantity::Energy, Quantity::Gap],
             options,
             message: None,
             recent,

@@ -334,6 +334,7 @@ fn short_name(q: Quantity) -> &'static str {
         Quantity::Heave => "heave",
         Quantity::RollPitch => "roll, pitch",
         Quantity::SupportForce => "supports",
+        Quantity::Gap => "gap",
     }
 }
 
