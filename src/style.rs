@@ -15,6 +15,8 @@ pub const CHASSIS: Rgba = [0.35, 0.36, 0.4, 1.0];
 pub const STEEL_DARK: Rgba = [0.8, 0.56, 0.1, 1.0];
 pub const CAB: Rgba = [0.45, 0.6, 0.72, 1.0];
 pub const TYRE: Rgba = [0.12, 0.12, 0.13, 1.0];
+/// The contact frame's two tangent directions.
+pub const TANGENT: Rgba = [0.15, 0.15, 0.17, 1.0];
 /// The gap before contact: its line and label.
 pub const GAP_LINE: Rgba = [0.1, 0.35, 0.85, 1.0];
 /// An obstacle's section in the side views: its cut solid, and the cut's outline.

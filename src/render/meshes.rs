@@ -266,6 +266,17 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         let dir = Vec3::new(c.normal[0] as f32, c.normal[1] as f32, c.normal[2] as f32);
         m.sphere(p, 0.07, CONTACT);
         m.arrow(p, dir, arrow_length(c.impulse_n_s, c.force_n) as f32, 0.035, CONTACT);
+        // The contact's frame, as MuJoCo draws one: the normal and two tangents, the first along
+        // the edge's axis where it lies in the tangent plane.
+        let axis = Vec3::new(frame.edge.axis[0] as f32, frame.edge.axis[1] as f32, frame.edge.axis[2] as f32);
+        let t1 = {
+            let along = axis - dir * axis.dot(dir);
+            if along.length() > 1e-3 { along.normalize() } else { dir.any_orthonormal_vector() }
+        };
+        let t2 = dir.cross(t1);
+        for t in [t1, t2] {
+            m.arrow(p, t, 0.25, 0.012, TANGENT);
+        }
     }
     m
 }
