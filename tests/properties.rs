@@ -111,6 +111,21 @@ proptest! {
     }
 
     #[test]
+    fn any_set_line_on_the_wheeled_machine_is_an_error_or_a_run(key in prop::sample::select(vec![
+        "machine.undercarriage.mass_kg", "machine.undercarriage.inertia_kg_m2", "machine.undercarriage.inertia_kg_m2[1]",
+        "machine.undercarriage.com_height_m", "machine.undercarriage.support_spacing_m[0]", "machine.undercarriage.supports",
+        "machine.undercarriage.tyres.stiffness_n_per_m", "machine.undercarriage.tyres.damping_n_s_per_m", "machine.undercarriage.stabilizers",
+        "machine.platform.swing_rad", "machine.platform.mass_kg", "machine.platform.com_m[1]", "machine.platform.boom_pin_m",
+        "machine.platform.inertia_kg_m2[2]", "machine.links[0].inertia_3d_kg_m2", "machine.undercarriage", "machine.platform",
+    ]), value in values()) {
+        let path = scenes_dir().join("wheeled_case_a_boulder.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        if let Ok(o) = format!("{key}={value}").parse::<Override>() {
+            load_and_run(&text, &path, &[o]);
+        }
+    }
+
+    #[test]
     fn random_bytes_as_a_mesh_file_are_an_error_or_a_mesh(bytes in prop::collection::vec(any::<u8>(), 0..2048), stl in any::<bool>(), text_like in any::<bool>()) {
         let dir = tempdir("prop-mesh");
         let name = if stl { "m.stl" } else { "m.obj" };
