@@ -220,6 +220,8 @@ pub struct Machine {
     /// The wheeled undercarriage and turned platform the linkage stands on (MODEL.md §8); `None`:
     /// the paper's fixed chassis.
     pub base: Option<Base>,
+    /// Teeth drawn on the bucket's edge (`[machine.bucket] teeth`); drawn only.
+    pub bucket_teeth: u32,
     /// The kinematic tree the links make: every pose in the program comes from its forward kinematics.
     pub tree: Tree,
 }
@@ -367,7 +369,7 @@ impl Machine {
             bodies.push(body);
         }
         let tree = Tree::new(bodies)?;
-        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, base, tree })
+        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, base, tree, bucket_teeth: 0 })
     }
 
     /// Coordinates before the links' (the undercarriage's heave, roll and pitch; none on a fixed chassis).

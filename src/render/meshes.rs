@@ -220,11 +220,16 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     }
     let n = frame.links.len();
     for (i, l) in frame.links.iter().enumerate() {
-        let thick = 0.14 + 0.06 * (n - i) as f32;
+        let thick = 0.14 + 0.06 * (n - i) as f64;
         let z_half = if i + 1 == n { 0.5 * width } else { 0.5 * depth };
-        // Each body where the tree's forward kinematics puts it: a box along its link line, the pin along its z.
-        let mid = l.point([0.5 * l.length_m, 0.0, 0.0]);
-        m.cuboid(p3(mid), quat(&l.pose), Vec3::new(0.5 * l.length_m as f32, 0.5 * thick, z_half as f32), STEEL);
+        // Each body where the tree's forward kinematics puts it, the pin along its z: the last a
+        // bucket's shell from its pin to the edge, the others box sections tapering outwards.
+        if i + 1 == n && n > 1 {
+            let side = model.machine.links.get(i).map_or(1.0, |k| if k.com_angle_rad < 0.0 { -1.0 } else { 1.0 });
+            bucket(&mut m, l, side, z_half, model.machine.bucket_teeth);
+        } else {
+            tapered(&mut m, l, thick, 0.65 * thick, z_half, 0.8 * z_half);
+        }
         m.cylinder(p3(l.point([0.0, 0.0, -z_half - 0.06])), p3(l.point([0.0, 0.0, z_half + 0.06])), 0.07, 0.07, PIN);
     }
     // Where the edge has been: a thin dark line.
@@ -279,6 +284,70 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         }
     }
     m
+}
+
+/// A link as a box section from its proximal pin (`h0` deep, `z0` half-wide) to its distal one
+/// (`h1`, `z1`): a real boom or arm tapers towards its tip.
+fn tapered(m: &mut Mesh, l: &crate::frame::LinkFrame, h0: f64, h1: f64, z0: f64, z1: f64) {
+    let len = l.length_m;
+    let corner = |end: usize, sy: f64, sz: f64| {
+        let (x, h, z) = if end == 0 { (0.0, h0, z0) } else { (len, h1, z1) };
+        p3(l.point([x, 0.5 * h * sy, z * sz]))
+    };
+    let quad = |m: &mut Mesh, a: Vec3, b: Vec3, c: Vec3, d: Vec3| {
+        m.triangle(a, b, c, STEEL);
+        m.triangle(a, c, d, STEEL);
+    };
+    for (sy, sz, ty, tz) in [(1.0, 1.0, 1.0, -1.0), (1.0, -1.0, -1.0, -1.0), (-1.0, -1.0, -1.0, 1.0), (-1.0, 1.0, 1.0, 1.0)] {
+        quad(m, corner(0, sy, sz), corner(1, sy, sz), corner(1, ty, tz), corner(0, ty, tz));
+    }
+    for end in [0, 1] {
+        quad(m, corner(end, 1.0, 1.0), corner(end, 1.0, -1.0), corner(end, -1.0, -1.0), corner(end, -1.0, 1.0));
+    }
+}
+
+/// The bucket drawn from its link: a curved back plate from the pin to the cutting edge,
+/// bulging to the side its centre of mass lies on (`side`, ±1 along the link's y), side plates
+/// closing it, a wear strip along the edge and `teeth` teeth on it. Drawn only: the contact
+/// feature stays the cutting edge (MODEL.md §6).
+fn bucket(m: &mut Mesh, l: &crate::frame::LinkFrame, side: f64, z_half: f64, teeth: u32) {
+    let len = l.length_m;
+    let depth = 0.5 * len;
+    const SEGMENTS: usize = 20;
+    // The back plate's profile in the link's x–y plane: from the pin, round, to the edge K.
+    let profile: Vec<[f64; 2]> = (0..=SEGMENTS)
+        .map(|k| {
+            let t = k as f64 / SEGMENTS as f64;
+            [len * t, side * depth * (std::f64::consts::PI * t).sin() * (1.0 - 0.35 * t)]
+        })
+        .collect();
+    let at = |p: [f64; 2], z: f64| p3(l.point([p[0], p[1], z]));
+    for w in profile.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        m.triangle(at(a, -z_half), at(b, -z_half), at(b, z_half), BUCKET);
+        m.triangle(at(a, -z_half), at(b, z_half), at(a, z_half), BUCKET);
+        // Side plates: the region between the profile and the chord from pin to edge.
+        for z in [-z_half, z_half] {
+            m.triangle(at([0.0, 0.0], z), at(a, z), at(b, z), BUCKET_SIDE);
+        }
+    }
+    // The wear strip along the edge, just behind K on the mouth's side.
+    let strip = p3(l.point([len - 0.05, 0.0, 0.0]));
+    m.cuboid(strip, quat(&l.pose), Vec3::new(0.06, 0.035, z_half as f32), PIN);
+    // Teeth: wedges ahead of the edge, evenly across it.
+    for k in 0..teeth {
+        let z = -z_half + (k as f64 + 0.5) * 2.0 * z_half / teeth as f64;
+        let w = (0.3 * z_half / teeth as f64).max(0.015);
+        let base = [len, 0.0];
+        let tip = p3(l.point([len + 0.14, -side * 0.02, z]));
+        let (a, b) = (at(base, z - w), at(base, z + w));
+        let (c, d) = (p3(l.point([len - 0.02, side * 0.04, z])), p3(l.point([len - 0.02, -side * 0.04, z])));
+        m.triangle(a, b, tip, PIN);
+        m.triangle(c, a, tip, PIN);
+        m.triangle(b, c, tip, PIN);
+        m.triangle(d, a, tip, PIN);
+        m.triangle(b, d, tip, PIN);
+    }
 }
 
 /// Wheel radius and width drawn for tyres: the support point is the bottom of the wheel.

@@ -334,12 +334,34 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
     if !c.problems.is_empty() {
         // The links stay for the checks that follow (the drive names them); the build stops
         // before anything uses the tree, which values already refused cannot make.
-        return Machine { links, cylinder_law: law, edge_width_m: width, edge_radius_m: radius, base, tree: Default::default() };
+        return Machine {
+            links,
+            cylinder_law: law,
+            edge_width_m: width,
+            edge_radius_m: radius,
+            base,
+            tree: Default::default(),
+            bucket_teeth: 0,
+        };
     }
-    Machine::new(links, law, width, radius, base.clone()).unwrap_or_else(|e| {
+    let teeth = m.bucket.as_ref().map_or(0, |b| b.teeth);
+    if teeth > 40 {
+        c.push(&at.key("bucket").key("teeth"), format!("{teeth} teeth: a bucket has at most 40"));
+    }
+    let mut machine = Machine::new(links, law, width, radius, base.clone()).unwrap_or_else(|e| {
         c.push(&links_at, e.to_string());
-        Machine { links: Vec::new(), cylinder_law: law, edge_width_m: width, edge_radius_m: radius, base, tree: Default::default() }
-    })
+        Machine {
+            links: Vec::new(),
+            cylinder_law: law,
+            edge_width_m: width,
+            edge_radius_m: radius,
+            base,
+            tree: Default::default(),
+            bucket_teeth: 0,
+        }
+    });
+    machine.bucket_teeth = teeth;
+    machine
 }
 
 /// Principal moments of inertia `[x, y, z]`: each positive, and each no more than the other two

@@ -100,6 +100,15 @@ pub struct MachineSection {
     /// The wheeled undercarriage (MODEL.md §8); without it the chassis is fixed.
     pub undercarriage: Option<UndercarriageSection>,
     pub platform: Option<PlatformSection>,
+    pub bucket: Option<BucketSection>,
+}
+
+/// How the bucket is drawn (its contact is the cutting edge whatever this says).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BucketSection {
+    #[serde(default)]
+    pub teeth: u32,
 }
 
 #[derive(Debug, Deserialize)]
