@@ -73,6 +73,16 @@ pub struct EdgeContact {
     pub normal: [f64; 3],
 }
 
+/// How deep the convex hull of `points` (world) lies inside `obstacle`, where it does: for a
+/// drawn body the model does not collide (only the cutting edge does). A mesh counts where the
+/// hull crosses its surface.
+pub fn overlap_depth(points: &[[f64; 3]], obstacle: &Obstacle) -> Option<f64> {
+    let pts: Vec<Vector> = points.iter().map(|p| Vector::new(p[0], p[1], p[2])).collect();
+    let hull = parry3d_f64::shape::ConvexPolyhedron::from_convex_hull(&pts)?;
+    let c = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &Pose::IDENTITY, &hull, 0.0).ok()??;
+    (c.dist < 0.0).then_some(-c.dist)
+}
+
 /// The cutting edge: a capsule of the bucket's width whose axis passes through K.
 #[derive(Clone, Copy, Debug)]
 pub struct Edge {

@@ -23,6 +23,8 @@ pub struct Frame {
     pub base: Option<BaseFrame>,
     /// Each obstacle within 1 m of the edge and not touching it: the gap before contact.
     pub gaps: Vec<GapFrame>,
+    /// Each link whose drawn body lies inside an obstacle (by more than 1 cm).
+    pub overlaps: Vec<Overlap>,
     /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
     /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
     pub plane: Isometry3<f64>,
@@ -53,6 +55,82 @@ pub struct SupportFrame {
     pub force_n: f64,
 }
 
+/// How a link's body is drawn: what the pictures show and what is tested against the
+/// obstacles for overlaps the model does not see (only the cutting edge collides).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LinkBody {
+    /// A box section from the proximal pin (`h0` deep, `z0` half-wide) tapering to the distal one (`h1`, `z1`).
+    Tapered { h0: f64, h1: f64, z0: f64, z1: f64 },
+    /// The bucket's shell, bulging to `side` (±1 along the link's y), `z_half` half-wide.
+    Bucket { side: f64, z_half: f64 },
+}
+
+/// Segments of the bucket's back-plate profile.
+pub const BUCKET_SEGMENTS: usize = 20;
+
+impl LinkBody {
+    /// Link `i`'s body: the last of several is the bucket, on the side of its centre of mass.
+    pub fn of(model: &Model, i: usize) -> Self {
+        let machine = &model.machine;
+        let n = machine.links.len();
+        let width = machine.edge_width_m;
+        let depth = (0.35 * width).clamp(0.15, 0.6);
+        if i + 1 == n && n > 1 {
+            let side = if machine.links[i].com_angle_rad < 0.0 { -1.0 } else { 1.0 };
+            return LinkBody::Bucket { side, z_half: 0.5 * width };
+        }
+        let thick = 0.14 + 0.06 * (n - i) as f64;
+        let z = if i + 1 == n { 0.5 * width } else { 0.5 * depth };
+        LinkBody::Tapered { h0: thick, h1: 0.65 * thick, z0: z, z1: 0.8 * z }
+    }
+
+    /// Its half-width along the pin.
+    pub fn half_width(&self) -> f64 {
+        match *self {
+            LinkBody::Tapered { z0, .. } => z0,
+            LinkBody::Bucket { z_half, .. } => z_half,
+        }
+    }
+
+    /// The corners of its hull in the link's frame.
+    pub fn points(&self, length_m: f64) -> Vec<[f64; 3]> {
+        match *self {
+            LinkBody::Tapered { h0, h1, z0, z1 } => {
+                let mut v = Vec::with_capacity(8);
+                for (x, h, z) in [(0.0, h0, z0), (length_m, h1, z1)] {
+                    for (sy, sz) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+                        v.push([x, 0.5 * h * sy, z * sz]);
+                    }
+                }
+                v
+            }
+            LinkBody::Bucket { side, z_half } => {
+                bucket_profile(length_m, side).iter().flat_map(|p| [[p[0], p[1], -z_half], [p[0], p[1], z_half]]).collect()
+            }
+        }
+    }
+}
+
+/// The bucket's back plate in its link's x–y plane: from the pin, round, to the edge K, bulging
+/// half the link's length to `side`.
+pub fn bucket_profile(length_m: f64, side: f64) -> Vec<[f64; 2]> {
+    let depth = 0.5 * length_m;
+    (0..=BUCKET_SEGMENTS)
+        .map(|k| {
+            let t = k as f64 / BUCKET_SEGMENTS as f64;
+            [length_m * t, side * depth * (std::f64::consts::PI * t).sin() * (1.0 - 0.35 * t)]
+        })
+        .collect()
+}
+
+/// A link's drawn body inside an obstacle: what the model does not see.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Overlap {
+    pub link: String,
+    pub obstacle: String,
+    pub depth_m: f64,
+}
+
 /// The shortest way from the edge to one obstacle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GapFrame {
@@ -62,6 +140,10 @@ pub struct GapFrame {
     pub to_m: [f64; 3],
     pub gap_m: f64,
 }
+
+/// A drawn body this far inside an obstacle is marked (the bucket's lip is always a hair inside
+/// where the edge touches).
+const OVERLAP_SHOWN_M: f64 = 0.01;
 
 /// Gaps this small are a contact, not a gap to draw.
 const TOUCHING_M: f64 = 1e-6;
@@ -388,8 +470,37 @@ impl Frame {
             .filter(|(_, g)| *g < -1e-6)
             .min_by(|a, b| a.1.total_cmp(&b.1))
             .map(|(o, g)| Penetration { obstacle: o.name.clone(), depth_m: -g });
+        let overlaps = frames
+            .iter()
+            .enumerate()
+            .flat_map(|(i, l)| {
+                let hull: Vec<[f64; 3]> = LinkBody::of(model, i).points(l.length_m).into_iter().map(|p| l.point(p)).collect();
+                let carries_edge = i + 1 == frames.len();
+                model.obstacles.iter().filter_map(move |o| {
+                    // A half-space is the paper's idealised face, endless behind: the links far
+                    // from the edge are "inside" it only through that idealisation.
+                    if o.shape.as_halfspace().is_some() && !carries_edge {
+                        return None;
+                    }
+                    let depth = crate::collision::overlap_depth(&hull, o)?;
+                    (depth > OVERLAP_SHOWN_M).then(|| Overlap { link: l.name.clone(), obstacle: o.name.clone(), depth_m: depth })
+                })
+            })
+            .collect();
         let plane = machine.base.as_ref().map_or_else(Isometry3::identity, |b| b.platform_frame());
-        Ok(Self { t_s: s.t_s, links: frames, cylinders, edge: edge_place, contact, trail_m: Vec::new(), penetration, base, plane, gaps })
+        Ok(Self {
+            t_s: s.t_s,
+            links: frames,
+            cylinders,
+            edge: edge_place,
+            contact,
+            trail_m: Vec::new(),
+            penetration,
+            base,
+            plane,
+            gaps,
+            overlaps,
+        })
     }
 }
 

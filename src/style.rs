@@ -18,6 +18,8 @@ pub const TYRE: Rgba = [0.12, 0.12, 0.13, 1.0];
 /// The bucket's shell: its back plate and its side plates.
 pub const BUCKET: Rgba = [0.86, 0.6, 0.1, 1.0];
 pub const BUCKET_SIDE: Rgba = [0.74, 0.5, 0.08, 1.0];
+/// A drawn body inside an obstacle: its outline.
+pub const OVERLAP: Rgba = [0.9, 0.08, 0.08, 1.0];
 /// The contact frame's two tangent directions.
 pub const TANGENT: Rgba = [0.15, 0.15, 0.17, 1.0];
 /// The gap before contact: its line and label.

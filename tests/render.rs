@@ -227,3 +227,25 @@ fn the_gap_before_contact_is_the_distance_to_each_obstacle_within_a_metre() {
     assert!(frame.gaps.is_empty(), "{:?}", frame.gaps);
     assert!(render::caption(&model, &frame, None).join("\n").contains("contact on `face` (gap 0)"));
 }
+
+#[test]
+fn a_drawn_body_inside_an_obstacle_is_marked_and_named() {
+    // rock_push_all holding at 0.08 s: the edge holds against the rock's corner while the drawn
+    // bucket passes into the rock, which the model does not see.
+    let model = load("rock_push_all.toml", &[]);
+    let (_, samples) = run_samples(&model);
+    let s = samples.iter().find(|s| s.t_s >= 0.08 - 5e-6).unwrap();
+    let frame = Frame::from_state(&model, &StateRecord::from_sample(s, koparka::sim::PHASE_STEP, model.sim.dt_s, 0.0), None).unwrap();
+    let [o] = &frame.overlaps[..] else { panic!("{:?}", frame.overlaps) };
+    assert_eq!((o.link.as_str(), o.obstacle.as_str()), ("bucket", "rock"));
+    assert!(o.depth_m > 0.01 && o.depth_m < 0.5, "{}", o.depth_m);
+    let cap = render::caption(&model, &frame, None).join("\n");
+    assert!(cap.contains("UNMODELLED OVERLAP (red): the bucket drawn") && cap.contains("inside `rock`"), "{cap}");
+    // Its outline is drawn in red.
+    let camera = Camera::new(koparka::model::View::Side, &frame, 640, 360);
+    let mesh = render::frame_mesh(&model, &frame, &camera, &meshes::Layers::default()).moving;
+    assert!(mesh.vertices.iter().any(|v| v.color == style::OVERLAP), "the overlap's outline");
+    // Case a's face is the paper's endless half-space: only the bucket, which carries the edge, is tested against it.
+    let (_, frame) = impact_frame();
+    assert!(frame.overlaps.iter().all(|o| o.link == "bucket"), "{:?}", frame.overlaps);
+}

@@ -218,17 +218,32 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         }
         Some(b) => undercarriage(&mut m, b, layers),
     }
-    let n = frame.links.len();
     for (i, l) in frame.links.iter().enumerate() {
-        let thick = 0.14 + 0.06 * (n - i) as f64;
-        let z_half = if i + 1 == n { 0.5 * width } else { 0.5 * depth };
         // Each body where the tree's forward kinematics puts it, the pin along its z: the last a
         // bucket's shell from its pin to the edge, the others box sections tapering outwards.
-        if i + 1 == n && n > 1 {
-            let side = model.machine.links.get(i).map_or(1.0, |k| if k.com_angle_rad < 0.0 { -1.0 } else { 1.0 });
-            bucket(&mut m, l, side, z_half, model.machine.bucket_teeth);
-        } else {
-            tapered(&mut m, l, thick, 0.65 * thick, z_half, 0.8 * z_half);
+        let body = crate::frame::LinkBody::of(model, i);
+        let z_half = body.half_width();
+        match body {
+            crate::frame::LinkBody::Bucket { side, z_half } => bucket(&mut m, l, side, z_half, model.machine.bucket_teeth),
+            crate::frame::LinkBody::Tapered { h0, h1, z0, z1 } => tapered(&mut m, l, h0, h1, z0, z1),
+        }
+        // A body inside an obstacle, which the model does not see (only the edge collides): its
+        // hull's edges in red.
+        if frame.overlaps.iter().any(|o| o.link == l.name) {
+            let v: Vec<Vec3> = body.points(l.length_m).into_iter().map(|p| p3(l.point(p))).collect();
+            for a in 0..v.len() {
+                for b in a + 1..v.len() {
+                    // The hull's outline: each box edge, or the bucket's profile and its ends across.
+                    let (pa, pb) = (body.points(l.length_m)[a], body.points(l.length_m)[b]);
+                    let box_edge =
+                        matches!(body, crate::frame::LinkBody::Tapered { .. }) && (0..3).filter(|&k| pa[k] != pb[k]).count() == 1;
+                    let shell_edge = matches!(body, crate::frame::LinkBody::Bucket { .. })
+                        && (b == a + 2 || (b == a + 1 && a % 2 == 0 && (a == 0 || b + 1 == v.len())));
+                    if box_edge || shell_edge {
+                        m.cylinder(v[a], v[b], 0.02, 0.02, OVERLAP);
+                    }
+                }
+            }
         }
         m.cylinder(p3(l.point([0.0, 0.0, -z_half - 0.06])), p3(l.point([0.0, 0.0, z_half + 0.06])), 0.07, 0.07, PIN);
     }
@@ -312,15 +327,7 @@ fn tapered(m: &mut Mesh, l: &crate::frame::LinkFrame, h0: f64, h1: f64, z0: f64,
 /// feature stays the cutting edge (MODEL.md §6).
 fn bucket(m: &mut Mesh, l: &crate::frame::LinkFrame, side: f64, z_half: f64, teeth: u32) {
     let len = l.length_m;
-    let depth = 0.5 * len;
-    const SEGMENTS: usize = 20;
-    // The back plate's profile in the link's x–y plane: from the pin, round, to the edge K.
-    let profile: Vec<[f64; 2]> = (0..=SEGMENTS)
-        .map(|k| {
-            let t = k as f64 / SEGMENTS as f64;
-            [len * t, side * depth * (std::f64::consts::PI * t).sin() * (1.0 - 0.35 * t)]
-        })
-        .collect();
+    let profile = crate::frame::bucket_profile(len, side);
     let at = |p: [f64; 2], z: f64| p3(l.point([p[0], p[1], z]));
     for w in profile.windows(2) {
         let (a, b) = (w[0], w[1]);

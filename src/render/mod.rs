@@ -161,6 +161,14 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     if !gaps.is_empty() {
         lines.push(format!("gap to {} (blue line)", gaps.join(", ")));
     }
+    for o in &frame.overlaps {
+        lines.push(format!(
+            "UNMODELLED OVERLAP (red): the {} drawn {:.0} mm inside `{}` — only the cutting edge collides",
+            o.link,
+            o.depth_m * 1e3,
+            o.obstacle
+        ));
+    }
     if let Some(p) = &frame.penetration {
         lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
     }
