@@ -135,6 +135,30 @@ pub enum Command {
         #[arg(long, default_value = "1200x750", value_parser = parse_size)]
         size: (u32, u32),
     },
+    /// Run a sweep: many runs of base scenes under `--set` overrides on every core, results as
+    /// CSV and JSON, maps and an index, expectations checked on every run; resumes after a stop.
+    /// `koparka sweep merge DIR` joins a sharded sweep's results.
+    #[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+    Sweep {
+        #[command(subcommand)]
+        action: Option<SweepAction>,
+        /// The sweep file (TOML).
+        #[arg(required = true, value_name = "SWEEP")]
+        sweep: Option<PathBuf>,
+        /// Where the results go (default: recordings/<sweep's stem>).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+        /// Runs at once (default: every core).
+        #[arg(long, value_name = "N")]
+        jobs: Option<usize>,
+        /// Run only every N-th run from I (I from 0), writing results-I-of-N.csv; `env` takes I and N
+        /// from a Kubernetes Indexed Job (JOB_COMPLETION_INDEX, with --shards N) or a Slurm array.
+        #[arg(long, value_name = "I/N|env")]
+        shard: Option<String>,
+        /// With --shard env: the number of shards (a Kubernetes Indexed Job's completions).
+        #[arg(long, value_name = "N")]
+        shards: Option<usize>,
+    },
     /// Export a recording's /state time series.
     Export {
         recording: PathBuf,
@@ -142,6 +166,13 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         csv: PathBuf,
     },
+}
+
+#[derive(Debug, Subcommand)]
+pub enum SweepAction {
+    /// Check that the shards' results in DIR are of one sweep, join them into the results.csv an
+    /// unsharded run writes (with its JSON, maps and index), and name any runs still missing.
+    Merge { dir: PathBuf },
 }
 
 fn parse_override(s: &str) -> Result<Override, String> {

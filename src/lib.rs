@@ -21,4 +21,5 @@ pub mod series;
 pub mod sim;
 pub mod style;
 pub mod summary;
+pub mod sweep;
 pub mod viewer;

@@ -13,11 +13,21 @@ use koparka::record::{self, RecordInfo, Recording};
 use koparka::render::{self, Renderer};
 use koparka::scene::{self, Override};
 use koparka::summary::Summary;
+use koparka::summary::expect::BrokenExpectations;
 
 fn main() -> ExitCode {
     private_runtime_dir();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
+        // Broken expectations have been said one per line; the status is what CI acts on.
+        Err(e) if e.downcast_ref::<BrokenExpectations>().is_some() => {
+            eprintln!("error: {e}");
+            ExitCode::from(3)
+        }
+        Err(e) if e.downcast_ref::<koparka::sweep::Stopped>().is_some() => {
+            eprintln!("{e}");
+            ExitCode::from(130)
+        }
         Err(e) => {
             let mut said = e.to_string();
             eprintln!("error: {said}");
@@ -70,6 +80,29 @@ fn run(cli: Cli) -> Result<()> {
             println!("{} ({} recordings in {})", w.index.display(), w.recordings.len(), out.join("recordings").display());
             Ok(())
         }
+        Command::Sweep { action: Some(koparka::cli::SweepAction::Merge { dir }), .. } => {
+            let w = koparka::sweep::merge(&dir)?;
+            print_written(&w);
+            Ok(())
+        }
+        Command::Sweep { action: None, sweep, out, jobs, shard, shards } => {
+            let sweep = sweep.context("give the sweep file: koparka sweep SWEEP.toml")?;
+            let shard = match shard {
+                Some(arg) => Some(koparka::sweep::Shard::parse(&arg, shards, &|k| std::env::var(k).ok())?),
+                None if shards.is_some() => anyhow::bail!("--shards N goes with --shard env"),
+                None => None,
+            };
+            let jobs = match jobs {
+                Some(0) => anyhow::bail!("--jobs 0: give the number of runs at once, 1 or more"),
+                Some(n) => n,
+                None => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            };
+            let out = out.unwrap_or_else(|| koparka::sweep::default_out(&sweep));
+            koparka::sweep::catch_stop_signals();
+            let w = koparka::sweep::run(&sweep, &koparka::sweep::Options { out, jobs, shard })?;
+            print_written(&w);
+            Ok(())
+        }
         Command::View { input, overrides, out, screenshot, at, size, camera, verbose } => {
             let at: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
             if size.0 == 0 || size.1 == 0 || size.0 > render::MAX_SIDE || size.1 > render::MAX_SIDE {
@@ -89,9 +122,20 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
+fn print_written(w: &koparka::sweep::Written) {
+    for f in &w.files {
+        println!("{}", f.display());
+    }
+    let resumed = if w.resumed > 0 { format!(" ({} from the journal)", w.resumed) } else { String::new() };
+    println!("{} runs{resumed}, {} could not be set up or failed", w.rows, w.failed);
+}
+
 fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Option<&Path>) -> Result<()> {
     let scene_text = scene::read(path)?;
-    let model = scene::from_source(&scene::Source::file(&scene_text, path), overrides)?;
+    let source = scene::Source::file(&scene_text, path);
+    let parsed = scene::Parsed::new(&source)?;
+    let model = parsed.model(overrides)?;
+    let expect = parsed.expectations(overrides)?;
     // Every output checked before the run, so that a bad one does not cost the run.
     record::output::out_dir(out)?;
     let recording = out.join(format!("{}.mcap", model.name));
@@ -131,6 +175,13 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     if let Some(file) = summary_path {
         record::output::write_file(file, &[path, &recording], (summary.to_json() + "\n").as_bytes())
             .with_context(|| format!("writing the summary to {}", file.display()))?;
+    }
+    let broken: Vec<_> = expect.iter().filter_map(|x| x.broken_by(&summary)).collect();
+    for b in &broken {
+        eprintln!("expectation broken: {}: {b}", path.display());
+    }
+    if !broken.is_empty() {
+        return Err(BrokenExpectations { count: broken.len(), what: path.display().to_string() }.into());
     }
     Ok(())
 }

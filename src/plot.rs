@@ -72,7 +72,8 @@ pub fn colour(i: usize) -> RGBColor {
     C[i % C.len()]
 }
 
-fn register_font() {
+/// Makes the bundled font the figures' `sans-serif` (once).
+pub fn register_font() {
     static ONCE: Once = Once::new();
     // The font is compiled in: no lookup of system fonts, which a bare machine may not have.
     ONCE.call_once(|| {

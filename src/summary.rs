@@ -1,5 +1,7 @@
 //! The run summary: impacts, peak deflection rates and the energy ledger, as readable text and as JSON.
 
+pub mod expect;
+
 use std::fmt::Write as _;
 
 use serde::Serialize;

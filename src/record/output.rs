@@ -169,6 +169,14 @@ impl Drop for Output {
     }
 }
 
+/// Opens `target`, an existing regular file that [`check_target`] accepts, to append to: for a
+/// journal, which grows a line at a time as work finishes and which a rename could not keep.
+/// Start it with [`write_file`], so that it too never lands on what it must not.
+pub fn append_file(target: &Path, inputs: &[&Path]) -> Result<File, OutputError> {
+    check_target(target, inputs)?;
+    OpenOptions::new().append(true).open(target).map_err(|e| OutputError::Io { path: target.to_path_buf(), source: e })
+}
+
 /// Writes `bytes` to `target` through an [`Output`].
 pub fn write_file(target: &Path, inputs: &[&Path], bytes: &[u8]) -> Result<PathBuf, OutputError> {
     let mut out = Output::create(target, inputs)?;

@@ -17,6 +17,7 @@ use toml::{Table, Value};
 
 use crate::model::input::{self, Limit};
 use crate::model::{Model, SceneFileData};
+use crate::summary::expect::Expect;
 
 /// A `--set KEY=VALUE` override: VALUE is read as TOML, a bare word as a string.
 #[derive(Clone, Debug, PartialEq)]
@@ -34,6 +35,14 @@ impl FromStr for Override {
         };
         let key = KeyPath::parse(key.trim())?;
         Ok(Self { arg: arg.to_string(), key, value: keys::parse_override_value(value.trim()) })
+    }
+}
+
+impl Override {
+    /// Whether `s` written bare after `KEY=` reads back as the string `s` (not a number, a
+    /// boolean or an array).
+    pub fn bare_string(s: &str) -> bool {
+        s.trim() == s && keys::parse_override_value(s) == Value::String(s.to_string())
     }
 }
 
@@ -151,34 +160,123 @@ pub fn read(path: &Path) -> Result<String, SceneError> {
 
 /// Checks and builds a scene from its text.
 pub fn from_source(src: &Source<'_>, overrides: &[Override]) -> Result<Model, SceneError> {
-    let file_name = src.path.display().to_string();
-    let invalid = |problems: Vec<Problem>| SceneError::Invalid { file: file_name.clone(), problems };
-    let mut table: Table = toml::from_str(src.text).map_err(|e| {
-        invalid(vec![Problem {
-            line_col: e.span().map(|s| keys::line_col(src.text, s.start)),
-            key: String::new(),
-            message: e.message().trim().to_string(),
-            set_by: None,
-        }])
-    })?;
-    let locate = |key: &KeyPath, message: String| -> Problem {
-        let set_by = overrides.iter().rev().find(|o| o.key.covers(key)).map(|o| o.arg.clone());
-        let line_col = match set_by {
-            Some(_) => None,
-            None => keys::locate(src.text, key).map(|s| keys::line_col(src.text, s.start)),
-        };
-        Problem { line_col, key: key.to_string(), message, set_by }
-    };
-    keys::degrees_to_radians(&mut table, &KeyPath::default()).map_err(|(k, m)| invalid(vec![locate(&k, m)]))?;
-    for o in overrides {
-        apply_override(&mut table, o)?;
+    Parsed::new(src)?.model(overrides)
+}
+
+/// A scene's text read as TOML once, with its degrees converted: the models of many runs that
+/// differ only in their overrides (a sweep's) are built from it without reading the text again.
+pub struct Parsed<'a> {
+    src: &'a Source<'a>,
+    table: Table,
+}
+
+impl<'a> Parsed<'a> {
+    pub fn new(src: &'a Source<'a>) -> Result<Self, SceneError> {
+        let mut table: Table = toml::from_str(src.text).map_err(|e| {
+            invalid(src, vec![Problem {
+                line_col: e.span().map(|s| keys::line_col(src.text, s.start)),
+                key: String::new(),
+                message: e.message().trim().to_string(),
+                set_by: None,
+            }])
+        })?;
+        keys::degrees_to_radians(&mut table, &KeyPath::default()).map_err(|(k, m)| invalid(src, vec![locate(src, &[], &k, m)]))?;
+        Ok(Self { src, table })
     }
-    let parsed: file::SceneFile = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
-        let key = serde_path(e.path());
-        invalid(vec![locate(&key, serde_message(e.inner().message()))])
+
+    /// The model with `overrides` applied, checked as a scene file is.
+    pub fn model(&self, overrides: &[Override]) -> Result<Model, SceneError> {
+        let parsed = self.scene_file(overrides)?;
+        let src = self.src;
+        let name = src.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
+        build::build(parsed, name, &src.files)
+            .map_err(|problems| invalid(src, problems.into_iter().map(|(k, m)| locate(src, overrides, &k, m)).collect()))
+    }
+
+    /// Whether `overrides` name keys the scene has, with values of the right types: the file's
+    /// structure checked without building the machine (no inverse kinematics, no balance).
+    pub fn check_keys(&self, overrides: &[Override]) -> Result<(), SceneError> {
+        self.scene_file(overrides).map(drop)
+    }
+
+    fn scene_file(&self, overrides: &[Override]) -> Result<file::SceneFile, SceneError> {
+        let src = self.src;
+        let mut table = self.table.clone();
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        // Expectations are about a run's summary, not the machine: checked here, kept out of the model.
+        let links = link_names(&table);
+        expectations_in(src, &mut table, overrides, &links)?;
+        serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
+            let key = serde_path(e.path());
+            invalid(src, vec![locate(src, overrides, &key, serde_message(e.inner().message()))])
+        })
+    }
+
+    /// The scene's `[[expect]]` entries, with `overrides` applied, each quantity checked against
+    /// what a summary of this machine holds.
+    pub fn expectations(&self, overrides: &[Override]) -> Result<Vec<Expect>, SceneError> {
+        let mut table = self.table.clone();
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let links = link_names(&table);
+        expectations_in(self.src, &mut table, overrides, &links)
+    }
+
+    /// The links' names as the file gives them (`machine.links[*].name`), without building the machine.
+    pub fn link_names(&self) -> Vec<String> {
+        link_names(&self.table)
+    }
+}
+
+/// Where the value at a dotted `key` (`axis[1].steps`) lies in a TOML `text`, as one-based line
+/// and column, for messages about TOML files other than scenes (sweeps).
+pub fn key_place(text: &str, key: &str) -> Option<(usize, usize)> {
+    let path = KeyPath::parse(key).ok()?;
+    keys::locate(text, &path).map(|s| keys::line_col(text, s.start))
+}
+
+/// The one-based line and column of a byte offset in `text`.
+pub fn offset_place(text: &str, offset: usize) -> (usize, usize) {
+    keys::line_col(text, offset)
+}
+
+fn invalid(src: &Source<'_>, problems: Vec<Problem>) -> SceneError {
+    SceneError::Invalid { file: src.path.display().to_string(), problems }
+}
+
+fn locate(src: &Source<'_>, overrides: &[Override], key: &KeyPath, message: String) -> Problem {
+    let set_by = overrides.iter().rev().find(|o| o.key.covers(key)).map(|o| o.arg.clone());
+    let line_col = match set_by {
+        Some(_) => None,
+        None => keys::locate(src.text, key).map(|s| keys::line_col(src.text, s.start)),
+    };
+    Problem { line_col, key: key.to_string(), message, set_by }
+}
+
+fn link_names(table: &Table) -> Vec<String> {
+    let links = table.get("machine").and_then(|m| m.get("links")).and_then(Value::as_array);
+    links.map_or_else(Vec::new, |l| l.iter().map(|l| l.get("name").and_then(Value::as_str).unwrap_or("").to_string()).collect())
+}
+
+/// Takes `expect` out of `table` and reads it, each problem at its place in the file.
+fn expectations_in(src: &Source<'_>, table: &mut Table, overrides: &[Override], links: &[String]) -> Result<Vec<Expect>, SceneError> {
+    let Some(value) = table.remove("expect") else {
+        return Ok(Vec::new());
+    };
+    let at = KeyPath::default().key("expect");
+    let list: Vec<Expect> = serde_path_to_error::deserialize(value).map_err(|e| {
+        let key = KeyPath(at.0.iter().cloned().chain(serde_path(e.path()).0).collect());
+        invalid(src, vec![locate(src, overrides, &key, serde_message(e.inner().message()))])
     })?;
-    let name = src.path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene").to_string();
-    build::build(parsed, name, &src.files).map_err(|problems| invalid(problems.into_iter().map(|(k, m)| locate(&k, m)).collect()))
+    let problems: Vec<Problem> = list
+        .iter()
+        .enumerate()
+        .filter_map(|(i, x)| x.check(links).err().map(|(field, m)| locate(src, overrides, &at.index(i).key(field), m)))
+        .collect();
+    if problems.is_empty() { Ok(list) } else { Err(invalid(src, problems)) }
 }
 
 fn apply_override(table: &mut Table, o: &Override) -> Result<(), SceneError> {
