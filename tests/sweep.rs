@@ -114,7 +114,8 @@ fn the_worst_run_is_remade_by_the_command_the_index_gives() {
     sweep(&file, &dir.join("out"), "2");
     let index = String::from_utf8(read(&dir.join("out/index.md"))).unwrap();
     let line = index.lines().find(|l| l.starts_with("koparka run ")).expect("the remake line");
-    let run: usize = index.split("Run ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).expect("the worst run's number");
+    let run: usize =
+        index.split("Run ").nth(1).and_then(|r| r.split(' ').next()).and_then(|n| n.parse().ok()).expect("the worst run's number");
     let json = dir.join("remade.json");
     let o = Command::new("sh")
         .arg("-c")
@@ -256,7 +257,10 @@ fn shard_env_reads_the_schedulers_index() {
     let dir = fresh("env");
     let file = small_sweep(&dir, "");
     let out = dir.join("out");
-    let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1", "--shard", "env", "--shards", "8"], &[("JOB_COMPLETION_INDEX", "3")]);
+    let o = koparka_env(
+        &["sweep", s(&file), "--out", s(&out), "--jobs", "1", "--shard", "env", "--shards", "8"],
+        &[("JOB_COMPLETION_INDEX", "3")],
+    );
     assert!(o.status.success(), "{}", text(&o));
     let rows = koparka::sweep::results::read_csv(&String::from_utf8(read(&out.join("results-3-of-8.csv"))).unwrap());
     assert_eq!(rows.iter().skip(1).map(|r| r[0].as_str()).collect::<Vec<_>>(), ["3", "11"]);
@@ -269,14 +273,17 @@ fn shard_env_reads_the_schedulers_index() {
 #[test]
 fn broken_expectations_exit_3_naming_run_value_and_bound() {
     let dir = fresh("expect");
-    let file = small_sweep(&dir, "\n[[expect]]\nquantity = \"cylinder_force_max_n.bucket\"\nbelow = 6.0e5\n\n[[expect]]\nquantity = \"impacts[0].impulse_n_s\"\nbetween = [1000, 5000]\n");
+    let file = small_sweep(
+        &dir,
+        "\n[[expect]]\nquantity = \"cylinder_force_max_n.bucket\"\nbelow = 6.0e5\n\n[[expect]]\nquantity = \"impacts[0].impulse_n_s\"\nbetween = [1000, 5000]\n",
+    );
     let o = koparka(&["sweep", s(&file), "--out", s(&dir.join("out")), "--jobs", "2"]);
     assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let err = String::from_utf8_lossy(&o.stderr);
     let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("expectation broken: run ")).collect();
     assert!(!lines.is_empty(), "{err}");
     assert!(lines.iter().all(|l| l.contains("cylinder_force_max_n.bucket = ") && l.ends_with("expected below 6e5")), "{err}");
-    assert!(lines[0].contains("(pose.impact.edge_m[0]=") , "the run's values: {}", lines[0]);
+    assert!(lines[0].contains("(pose.impact.edge_m[0]="), "the run's values: {}", lines[0]);
     assert!(err.contains("expectations broken in"), "{err}");
     // The results are written all the same.
     assert!(dir.join("out/results.csv").exists());
@@ -319,7 +326,9 @@ fn every_number_in_a_summary_is_a_quantity_an_expectation_may_name() {
     let mut leaves = Vec::new();
     fn walk(v: &serde_json::Value, path: String, out: &mut Vec<(String, f64)>) {
         match v {
-            serde_json::Value::Object(m) => m.iter().for_each(|(k, v)| walk(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }, out)),
+            serde_json::Value::Object(m) => {
+                m.iter().for_each(|(k, v)| walk(v, if path.is_empty() { k.clone() } else { format!("{path}.{k}") }, out))
+            }
             serde_json::Value::Array(a) => a.iter().enumerate().for_each(|(i, v)| walk(v, format!("{path}[{i}]"), out)),
             serde_json::Value::Number(n) => out.push((path, n.as_f64().unwrap())),
             _ => {}
@@ -339,11 +348,22 @@ fn bad_sweep_files_are_refused_with_the_place_and_the_fix() {
     let scene = scenes_dir().join("krajewski2012_case_a.toml");
     let head = format!("scene = \"{}\"\n", scene.display());
     let cases: Vec<(String, &str)> = vec![
-        (format!("{head}[[axis]]\nkey = \"contact.restitution\"\nvalues = []\n"), "bad.toml:3:10: `axis[0].values`: is empty: give at least one value"),
-        (format!("{head}[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\n"), "`axis[0]`: give `values = [...]`, or `from`, `to` and `steps`"),
+        (
+            format!("{head}[[axis]]\nkey = \"contact.restitution\"\nvalues = []\n"),
+            "bad.toml:4:10: `axis[0].values`: is empty: give at least one value",
+        ),
+        (
+            format!("{head}[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\n"),
+            "`axis[0]`: give `values = [...]`, or `from`, `to` and `steps`",
+        ),
         (format!("{head}[[axis]]\nkey = \"contact.restitution\"\nvalues = [\"high\"]\n"), "`axis[0].values[0]`"),
         (format!("{head}[[axis]]\nkey = \"machine.links[7].mass_kg\"\nvalues = [1]\n"), "index 7 is past the end"),
-        (format!("{head}combine = \"zip\"\n[[axis]]\nkey = \"contact.restitution\"\nvalues = [0.1, 0.2]\n[[axis]]\nkey = \"simulation.dt_s\"\nvalues = [1e-5]\n"), "zipped axes must have as many values each; these have `contact.restitution` 2, `simulation.dt_s` 1"),
+        (
+            format!(
+                "{head}combine = \"zip\"\n[[axis]]\nkey = \"contact.restitution\"\nvalues = [0.1, 0.2]\n[[axis]]\nkey = \"simulation.dt_s\"\nvalues = [1e-5]\n"
+            ),
+            "zipped axes must have as many values each; these have `contact.restitution` 2, `simulation.dt_s` 1",
+        ),
         (format!("{head}[[axes]]\nkey = \"x\"\n"), "bad.toml:2:1: `axes`: unknown field `axes`"),
         (format!("{head}[[expect]]\nquantity = \"impulse\"\nbelow = 1\n"), "`expect[0].quantity`: `impulse` is not a summary quantity"),
         ("scenes = [\"nowhere.toml\"]\n".to_string(), "bad.toml:1:11: `scenes[0]`: cannot read scene file"),

@@ -173,12 +173,15 @@ pub struct Parsed<'a> {
 impl<'a> Parsed<'a> {
     pub fn new(src: &'a Source<'a>) -> Result<Self, SceneError> {
         let mut table: Table = toml::from_str(src.text).map_err(|e| {
-            invalid(src, vec![Problem {
-                line_col: e.span().map(|s| keys::line_col(src.text, s.start)),
-                key: String::new(),
-                message: e.message().trim().to_string(),
-                set_by: None,
-            }])
+            invalid(
+                src,
+                vec![Problem {
+                    line_col: e.span().map(|s| keys::line_col(src.text, s.start)),
+                    key: String::new(),
+                    message: e.message().trim().to_string(),
+                    set_by: None,
+                }],
+            )
         })?;
         keys::degrees_to_radians(&mut table, &KeyPath::default()).map_err(|(k, m)| invalid(src, vec![locate(src, &[], &k, m)]))?;
         Ok(Self { src, table })

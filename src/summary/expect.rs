@@ -105,7 +105,9 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
             Step::Index(i) if *i < links.len() => Ok(Step::Index(*i)),
             Step::Key(name) => match links.iter().position(|l| l == name) {
                 Some(i) => Ok(Step::Index(i)),
-                None => Err(format!("`{quantity}`: `{name}` is not a link of this machine; give one of {}, or its index", links.join(", "))),
+                None => {
+                    Err(format!("`{quantity}`: `{name}` is not a link of this machine; give one of {}, or its index", links.join(", ")))
+                }
             },
             Step::Index(i) => Err(format!("`{quantity}`: link index {i} is past the machine's {} links", links.len())),
         }
@@ -137,7 +139,9 @@ impl Expect {
             (None, None, Some([a, b])) if a.is_finite() && b.is_finite() && a <= b => Ok(()),
             (None, None, Some(_)) => Err(("between", "`between = [LOW, HIGH]` needs two finite numbers, LOW ≤ HIGH".into())),
             (None, None, None) => Err(("quantity", format!("`{}` has no bound: {fix}", self.quantity))),
-            (Some(_), None, None) | (None, Some(_), None) => Err(("quantity", format!("`{}`: the bound must be a finite number", self.quantity))),
+            (Some(_), None, None) | (None, Some(_), None) => {
+                Err(("quantity", format!("`{}`: the bound must be a finite number", self.quantity)))
+            }
             _ => Err(("quantity", format!("`{}` has more than one bound: {fix} (both ends: `between`)", self.quantity))),
         }
     }

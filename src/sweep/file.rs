@@ -145,7 +145,8 @@ impl Plan {
 
     fn from_text(path: &Path, text: String) -> Result<Self, SceneError> {
         let file_name = path.display().to_string();
-        let at = |key: &str, message: String| Problem { line_col: scene::key_place(&text, key), key: key.to_string(), message, set_by: None };
+        let at =
+            |key: &str, message: String| Problem { line_col: scene::key_place(&text, key), key: key.to_string(), message, set_by: None };
         let invalid = |problems: Vec<Problem>| SceneError::Invalid { file: file_name.clone(), problems };
         let table: toml::Table = toml::from_str(&text).map_err(|e| {
             invalid(vec![Problem {
@@ -173,8 +174,9 @@ impl Plan {
                 return Err(invalid(vec![Problem {
                     line_col: None,
                     key: String::new(),
-                    message: "names no base scene: give `scene = \"FILE\"` (a path from the sweep file's folder) or `scenes = [\"FILE\", …]`"
-                        .into(),
+                    message:
+                        "names no base scene: give `scene = \"FILE\"` (a path from the sweep file's folder) or `scenes = [\"FILE\", …]`"
+                            .into(),
                     set_by: None,
                 }]));
             }
@@ -343,17 +345,18 @@ fn axis(a: &AxisSection) -> Result<Vec<AxisValue>, (String, String)> {
                 return Err((".from".into(), "`from` and `to` must be finite numbers".into()));
             }
             if !(1..=MAX_RUNS as i64).contains(&steps) || (steps == 1 && from != to) {
-                return Err((".steps".into(), format!("is {steps}: give the number of values from `from` to `to`, both included (2 or more)")));
+                return Err((
+                    ".steps".into(),
+                    format!("is {steps}: give the number of values from `from` to `to`, both included (2 or more)"),
+                ));
             }
             let n = steps as usize;
-            (0..n)
-                .map(|i| Value::Float(if i + 1 == n { to } else { from + (to - from) * i as f64 / (n - 1).max(1) as f64 }))
-                .collect()
+            (0..n).map(|i| Value::Float(if i + 1 == n { to } else { from + (to - from) * i as f64 / (n - 1).max(1) as f64 })).collect()
         }
         _ => {
             return Err((
                 String::new(),
-                "give `values = [...]`, or `from`, `to` and `steps` (steps values, both ends included), not both".into(),
+                "give `values = [...]`, or all of `from`, `to` and `steps` (steps values, both ends included), and not both".into(),
             ));
         }
     };
@@ -415,10 +418,11 @@ mod tests {
 
     #[test]
     fn problems_name_their_place_and_the_fix() {
-        let e = plan("scene = \"../scenes/krajewski2012_case_a.toml\"\n[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\nsteps = 0\n")
-            .err()
-            .unwrap()
-            .to_string();
+        let e =
+            plan("scene = \"../scenes/krajewski2012_case_a.toml\"\n[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\nsteps = 0\n")
+                .err()
+                .unwrap()
+                .to_string();
         assert!(e.contains("test.toml:6:9: `axis[0].steps`: is 0"), "{e}");
         let e = plan("scene = \"../scenes/krajewski2012_case_a.toml\"\n[[axis]]\nkey = \"contact.restitutio\"\nvalues = [0.5]\n")
             .err()

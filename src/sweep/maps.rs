@@ -142,7 +142,8 @@ pub fn worst(plan: &Plan, rows: &[Row]) -> Option<usize> {
 
 /// Dark blue through green to yellow, for `t` in [0, 1] (viridis's look, from five of its colours).
 fn sequential(t: f64) -> RGBColor {
-    const C: [(f64, f64, f64); 5] = [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
+    const C: [(f64, f64, f64); 5] =
+        [(68.0, 1.0, 84.0), (59.0, 82.0, 139.0), (33.0, 145.0, 140.0), (94.0, 201.0, 98.0), (253.0, 231.0, 37.0)];
     let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * (C.len() - 1) as f64;
     let i = (t.floor() as usize).min(C.len() - 2);
     let f = t - i as f64;
@@ -194,7 +195,7 @@ fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, p
         let mut chart = ChartBuilder::on(&left)
             .caption(&title, ("sans-serif", 24))
             .margin(18)
-            .x_label_area_size(60)
+            .x_label_area_size(75)
             .y_label_area_size(90)
             .build_cartesian_2d(ex[0]..ex[ex.len() - 1], ey[0]..ey[ey.len() - 1])
             .map_err(draw_err)?;
@@ -220,26 +221,28 @@ fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, p
             let inside = |p: &(f64, f64)| p.0 >= ex[0] && p.0 <= ex[ex.len() - 1] && p.1 >= ey[0] && p.1 <= ey[ey.len() - 1];
             chart.draw_series(LineSeries::new(l.points.clone(), line)).map_err(draw_err)?;
             chart.draw_series(l.points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, WHITE.filled()))).map_err(draw_err)?;
-            chart.draw_series(l.points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, BLACK.stroke_width(2)))).map_err(draw_err)?;
+            chart
+                .draw_series(l.points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, BLACK.stroke_width(2))))
+                .map_err(draw_err)?;
         }
         let note = if linkage.is_some() {
             format!("white: no strike or not set up; the linkage at run {}'s pose", linkage.map_or(0, |l| l.run))
         } else {
             "white: no strike, or the run failed".to_string()
         };
-        left.draw(&Text::new(note, (110, h as i32 - 24), ("sans-serif", 15).into_font().color(&RGBColor(90, 90, 90)))).map_err(draw_err)?;
+        left.draw(&Text::new(note, (110, h as i32 - 22), ("sans-serif", 15).into_font().color(&RGBColor(90, 90, 90)))).map_err(draw_err)?;
         // The colour bar, in the quantity's unit.
         let mut bar = ChartBuilder::on(&right)
             .margin_top(70)
             .margin_bottom(78)
             .margin_right(18)
-            .y_label_area_size(110)
+            .y_label_area_size(95)
             .build_cartesian_2d(0.0..1.0, lo..hi)
             .map_err(draw_err)?;
         bar.configure_mesh()
             .disable_mesh()
             .disable_x_axis()
-            .y_desc(format!("[{}]", q.unit))
+            .y_desc(format!("{} [{}]", if q.unit == "kN" { "peak force" } else { "impulse" }, q.unit))
             .label_style(("sans-serif", 15))
             .axis_desc_style(("sans-serif", 17))
             .draw()
@@ -334,7 +337,9 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
             Some(false) => RGBColor(230, 159, 0),
             None => RGBColor(190, 190, 190),
         };
-        for (state, label) in [(Some(true), "edge of a run that struck"), (Some(false), "no strike"), (None, "not set up (unreachable) or failed")] {
+        for (state, label) in
+            [(Some(true), "edge of a run that struck"), (Some(false), "no strike"), (None, "not set up (unreachable) or failed")]
+        {
             let pts: Vec<(f64, f64)> = l.edges.iter().filter(|e| e.2 == state).map(|e| (e.0, e.1)).collect();
             if pts.is_empty() {
                 continue;
@@ -407,9 +412,11 @@ pub fn index(plan: &Plan, rows: &[Row], maps: &[Map]) -> String {
             let _ = writeln!(s, "### {}\n\n![{}]({name})\n", m.caption, m.caption);
         }
     } else {
-        let _ = writeln!(s, "No maps: they are drawn for two numeric axes (heatmaps) or one (line plots, a curve per value of the others).\n");
+        let _ =
+            writeln!(s, "No maps: they are drawn for two numeric axes (heatmaps) or one (line plots, a curve per value of the others).\n");
     }
-    let _ = writeln!(s, "## Extremes\n\nOver the runs that struck.\n\n| quantity | largest | run | smallest | run |\n|---|---|---|---|---|");
+    let _ =
+        writeln!(s, "## Extremes\n\nOver the runs that struck.\n\n| quantity | largest | run | smallest | run |\n|---|---|---|---|---|");
     let extreme_cols: Vec<usize> = (2 + plan.axes.len()..cols.len().saturating_sub(1)).collect();
     for &c in &extreme_cols {
         let vals: Vec<(usize, f64)> = rows.iter().filter_map(|r| Some((r.run, value(plan, r, c)?))).collect();

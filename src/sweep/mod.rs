@@ -54,7 +54,9 @@ impl Shard {
         let shard = if arg == "env" {
             if let Some(i) = num("JOB_COMPLETION_INDEX")? {
                 let Some(n) = shards else {
-                    bail!("--shard env: JOB_COMPLETION_INDEX={i} is set (a Kubernetes Indexed Job); give --shards N, the job's completions");
+                    bail!(
+                        "--shard env: JOB_COMPLETION_INDEX={i} is set (a Kubernetes Indexed Job); give --shards N, the job's completions"
+                    );
                 };
                 Self { index: i, count: n }
             } else if let (Some(id), Some(count)) = (num("SLURM_ARRAY_TASK_ID")?, num("SLURM_ARRAY_TASK_COUNT")?) {
@@ -185,7 +187,11 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
 
 /// The files a sweep (or one shard) writes into its folder.
 fn outputs(stem: &str, shard: bool) -> Vec<String> {
-    if shard { vec![format!("{stem}.csv"), format!("{stem}.json")] } else { vec!["results.csv".into(), "results.json".into(), "index.md".into()] }
+    if shard {
+        vec![format!("{stem}.csv"), format!("{stem}.json")]
+    } else {
+        vec!["results.csv".into(), "results.json".into(), "index.md".into()]
+    }
 }
 
 /// What every run needs, shared by the threads.
@@ -350,12 +356,22 @@ pub fn merge(dir: &Path) -> Result<Written> {
             );
         }
         if s.shard[1] != count {
-            bail!("{} is shard {} of {}, {} of {}: merge shards of one split only", p.display(), s.shard[0], s.shard[1], first_path.display(), count);
+            bail!(
+                "{} is shard {} of {}, {} of {}: merge shards of one split only",
+                p.display(),
+                s.shard[0],
+                s.shard[1],
+                first_path.display(),
+                count
+            );
         }
     }
     let sweep = PathBuf::from(&meta.sweep);
     let plan = Plan::load(&sweep).with_context(|| {
-        format!("the shards were made from the sweep file {}; run the merge from the folder they were run in, with that file there", sweep.display())
+        format!(
+            "the shards were made from the sweep file {}; run the merge from the folder they were run in, with that file there",
+            sweep.display()
+        )
     })?;
     if plan.sha256 != meta.sweep_sha256 {
         bail!(
@@ -370,10 +386,8 @@ pub fn merge(dir: &Path) -> Result<Written> {
     rows.dedup_by_key(|r| r.run);
     if rows.len() < plan.runs {
         let missing: Vec<usize> = (0..plan.runs).filter(|r| rows.binary_search_by_key(r, |x| x.run).is_err()).collect();
-        let shards_missing: Vec<String> = (0..count)
-            .filter(|i| missing.iter().any(|r| r % count == *i))
-            .map(|i| format!("results-{i}-of-{count}"))
-            .collect();
+        let shards_missing: Vec<String> =
+            (0..count).filter(|i| missing.iter().any(|r| r % count == *i)).map(|i| format!("results-{i}-of-{count}")).collect();
         bail!(
             "{} of {} runs are missing: {} (from {}); run those shards, then merge again",
             missing.len(),

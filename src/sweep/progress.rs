@@ -75,7 +75,7 @@ impl Progress {
         let mut err = std::io::stderr().lock();
         if self.terminal {
             let width = 30;
-            let filled = if self.total > 0 { done * width / self.total } else { width };
+            let filled = (done * width).checked_div(self.total).unwrap_or(width).min(width);
             let bar: String = "#".repeat(filled) + &"-".repeat(width - filled);
             let _ = write!(err, "\r[{bar}] {done}/{} runs, {rate:.1} runs/s, {left}   ", self.total);
             if last {

@@ -56,11 +56,9 @@ pub fn cells(plan: &Plan, run: usize, outcome: &Result<Summary, String>) -> Vec<
             c.push(of(|e| e.energy_lost_j));
             let get = |v: &[f64], i: usize| v.get(i).map_or(String::new(), |x| number(*x));
             c.extend((0..n).map(|i| get(&s.cylinder_force_max_n, i)));
-            c.extend((0..n).map(|i| {
-                match (s.phidot_min_rad_per_s.get(i), s.phidot_max_rad_per_s.get(i)) {
-                    (Some(a), Some(b)) => number(a.abs().max(b.abs())),
-                    _ => String::new(),
-                }
+            c.extend((0..n).map(|i| match (s.phidot_min_rad_per_s.get(i), s.phidot_max_rad_per_s.get(i)) {
+                (Some(a), Some(b)) => number(a.abs().max(b.abs())),
+                _ => String::new(),
             }));
             c.push(number(s.energy.max_ledger_error_relative));
             c.push(String::new());
@@ -129,7 +127,11 @@ pub fn meta(plan: &Plan) -> Meta {
         sets: plan.sets.iter().map(|o| o.arg.clone()).collect(),
         record: plan.record,
         combine: plan.combine,
-        axes: plan.axes.iter().map(|a| AxisMeta { key: a.key.clone(), values: a.values.iter().map(|v| v.text.clone()).collect() }).collect(),
+        axes: plan
+            .axes
+            .iter()
+            .map(|a| AxisMeta { key: a.key.clone(), values: a.values.iter().map(|v| v.text.clone()).collect() })
+            .collect(),
         runs: plan.runs,
     }
 }
