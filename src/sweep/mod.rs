@@ -129,7 +129,9 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
     if resumed > 0 {
         eprintln!("resuming from {}: {resumed} of {} runs already done", journal_path.display(), mine.len());
     }
-    let todo: Vec<usize> = mine.iter().copied().filter(|r| !rows.iter().any(|x| x.run == *r)).collect();
+    let mut done = vec![false; plan.runs];
+    rows.iter().for_each(|r| done[r.run] = true);
+    let todo: Vec<usize> = mine.iter().copied().filter(|&r| !done[r]).collect();
     let runs_dir = opt.out.join("runs");
     if plan.record != Record::None {
         record::output::out_dir(&runs_dir)?;

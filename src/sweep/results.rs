@@ -205,6 +205,8 @@ impl Journal {
     /// it. A journal of another sweep file is refused, not overwritten: its rows are someone's work.
     pub fn open(path: &Path, plan: &Plan, shard: Option<[usize; 2]>, inputs: &[&Path]) -> anyhow::Result<(Self, Vec<Row>)> {
         use anyhow::Context;
+        // Refused before it is read: a FIFO or a device in its place would never end.
+        crate::record::output::check_target(path, inputs)?;
         let head = JournalHead { sweep_sha256: plan.sha256.clone(), shard };
         let mut rows = Vec::new();
         let mut fresh = true;
@@ -242,7 +244,6 @@ impl Journal {
                 for line in lines.filter(|l| !l.is_empty()) {
                     if let Ok(row) = serde_json::from_slice::<Row>(line)
                         && row.run < plan.runs
-                        && !rows.iter().any(|r: &Row| r.run == row.run)
                     {
                         rows.push(row);
                     }
@@ -252,6 +253,8 @@ impl Journal {
         if fresh {
             crate::record::output::write_file(path, inputs, format!("{}\n", serde_json::to_string(&head)?).as_bytes())?;
         }
+        rows.sort_by_key(|r| r.run);
+        rows.dedup_by_key(|r| r.run);
         let file = crate::record::output::append_file(path, inputs)?;
         let mut j = Self { path: path.to_path_buf(), file };
         if !fresh {
