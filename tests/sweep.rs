@@ -319,10 +319,19 @@ fn the_bundled_scene_with_expectations_meets_them() {
 
 #[test]
 fn every_number_in_a_summary_is_a_quantity_an_expectation_may_name() {
-    let model = common::load("krajewski2012_case_a.toml", &["simulation.duration_s=0.02", "contact.strikes=all"]);
-    let out = common::run(&model);
-    let summary = koparka::summary::Summary::new("case a", &model, &out);
-    let json = serde_json::to_value(&summary).unwrap();
+    for (scene, sets) in [
+        ("krajewski2012_case_a.toml", &["simulation.duration_s=0.02", "contact.strikes=all"][..]),
+        ("wheeled_case_a_boulder.toml", &["simulation.duration_s=0.02"][..]),
+    ] {
+        let model = common::load(scene, sets);
+        let out = common::run(&model);
+        let summary = koparka::summary::Summary::new(scene, &model, &out);
+        every_number_is_named(&summary);
+    }
+}
+
+fn every_number_is_named(summary: &koparka::summary::Summary) {
+    let json = serde_json::to_value(summary).unwrap();
     let mut leaves = Vec::new();
     fn walk(v: &serde_json::Value, path: String, out: &mut Vec<(String, f64)>) {
         match v {
@@ -337,9 +346,16 @@ fn every_number_in_a_summary_is_a_quantity_an_expectation_may_name() {
     walk(&json, String::new(), &mut leaves);
     assert!(leaves.len() > 40, "{leaves:?}");
     for (path, v) in leaves {
-        assert_eq!(koparka::summary::expect::value_of(&path, &summary), Ok(v), "`{path}` is a summary number an expectation cannot name");
+        assert_eq!(koparka::summary::expect::value_of(&path, summary), Ok(v), "`{path}` is a summary number an expectation cannot name");
     }
-    assert_eq!(koparka::summary::expect::value_of("cylinder_force_max_n.bucket", &summary), Ok(summary.cylinder_force_max_n[2]));
+    assert_eq!(koparka::summary::expect::value_of("cylinder_force_max_n.bucket", summary), Ok(summary.cylinder_force_max_n[2]));
+    let bucket = summary.coordinates.iter().find(|c| c.name == "bucket").unwrap();
+    assert_eq!(koparka::summary::expect::value_of("coordinates.bucket.max", summary), Ok(bucket.max));
+    let at = summary.coordinates.iter().position(|c| c.name == "bucket").unwrap();
+    assert_eq!(
+        koparka::summary::expect::value_of("impacts[0].coordinate_rate_jump.bucket", summary),
+        Ok(summary.impacts[0].event.coordinate_rate_jump[at])
+    );
 }
 
 #[test]
@@ -354,7 +370,7 @@ fn bad_sweep_files_are_refused_with_the_place_and_the_fix() {
         ),
         (
             format!("{head}[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\n"),
-            "`axis[0]`: give `values = [...]`, or `from`, `to` and `steps`",
+            "`axis[0]`: give `values = [...]`, or all of `from`, `to` and `steps`",
         ),
         (format!("{head}[[axis]]\nkey = \"contact.restitution\"\nvalues = [\"high\"]\n"), "`axis[0].values[0]`"),
         (format!("{head}[[axis]]\nkey = \"machine.links[7].mass_kg\"\nvalues = [1]\n"), "index 7 is past the end"),

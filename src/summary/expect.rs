@@ -6,6 +6,7 @@ use serde::Deserialize;
 use serde_json::Value;
 
 use super::Summary;
+use crate::model::{BASE_COORDINATES, SUPPORT_NAMES};
 
 /// One `[[expect]]` entry: `quantity` a path into the summary JSON, and one bound.
 #[derive(Clone, Debug, Deserialize, PartialEq)]
@@ -36,8 +37,12 @@ const IMPACT: [&str; 11] = [
 ];
 const IMPACT_VECTOR: [&str; 2] = ["point_m", "normal"];
 const IMPACT_PER_LINK: [&str; 3] = ["qd_before_rad_per_s", "qd_after_rad_per_s", "phidot_jump_rad_per_s"];
+const IMPACT_PER_COORDINATE: [&str; 1] = ["coordinate_rate_jump"];
 const RELEASE: [&str; 1] = ["t_s"];
-const ENERGY: [&str; 11] = [
+const COORDINATE: [&str; 5] = ["start", "min", "max", "rate_min", "rate_max"];
+const SUPPORT: [&str; 2] = ["force_max_n", "time_lifted_s"];
+const SUPPORT_EVENT: [&str; 1] = ["t_s"];
+const ENERGY: [&str; 13] = [
     "initial_j",
     "final_j",
     "max_ledger_error_j",
@@ -49,6 +54,8 @@ const ENERGY: [&str; 11] = [
     "impact_loss_j",
     "drive_work_j",
     "contact_work_j",
+    "support_spring_final_j",
+    "support_loss_j",
 ];
 
 /// Every quantity an expectation may name, as a message lists them.
@@ -58,9 +65,18 @@ pub fn valid_quantities() -> String {
     v.extend(IMPACT.iter().map(|s| format!("impacts[<i>].{s}")));
     v.extend(IMPACT_VECTOR.iter().map(|s| format!("impacts[<i>].{s}[0|1|2]")));
     v.extend(IMPACT_PER_LINK.iter().map(|s| format!("impacts[<i>].{s}.<link>")));
+    v.extend(IMPACT_PER_COORDINATE.iter().map(|s| format!("impacts[<i>].{s}.<coordinate>")));
     v.extend(RELEASE.iter().map(|s| format!("releases[<i>].{s}")));
+    v.extend(COORDINATE.iter().map(|s| format!("coordinates.<coordinate>.{s}")));
+    v.extend(SUPPORT.iter().map(|s| format!("supports.<support>.{s}")));
+    v.extend(SUPPORT_EVENT.iter().map(|s| format!("support_events[<i>].{s}")));
     v.extend(ENERGY.iter().map(|s| format!("energy.{s}")));
-    format!("{} (<link> a link's name or index, <i> an impact's or release's index from 0)", v.join(", "))
+    format!(
+        "{} (<link> a link's name or index; <coordinate> {} or a link's name, or an index; <support> {} or an index; <i> an index from 0)",
+        v.join(", "),
+        BASE_COORDINATES.join(", "),
+        SUPPORT_NAMES.join(", ")
+    )
 }
 
 /// One step of a quantity's path.
@@ -68,6 +84,8 @@ pub fn valid_quantities() -> String {
 enum Step {
     Key(String),
     Index(usize),
+    /// The element of an array of objects whose `name` this is (`coordinates.pitch`).
+    Named(String),
 }
 
 /// `impacts[0].phidot_jump_rad_per_s.bucket` → its steps; `None` if it is not a path.
@@ -103,7 +121,7 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
     let link = |step: &Step| -> Result<Step, String> {
         match step {
             Step::Index(i) if *i < links.len() => Ok(Step::Index(*i)),
-            Step::Key(name) => match links.iter().position(|l| l == name) {
+            Step::Key(name) | Step::Named(name) => match links.iter().position(|l| l == name) {
                 Some(i) => Ok(Step::Index(i)),
                 None => {
                     Err(format!("`{quantity}`: `{name}` is not a link of this machine; give one of {}, or its index", links.join(", ")))
@@ -112,6 +130,17 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
             Step::Index(i) => Err(format!("`{quantity}`: link index {i} is past the machine's {} links", links.len())),
         }
     };
+    // An element of an array of named objects, by index or by one of `names`.
+    let named = |step: &Step, names: &[String], what: &str| -> Result<Step, String> {
+        match step {
+            Step::Index(i) => Ok(Step::Index(*i)),
+            Step::Key(n) if names.contains(n) => Ok(Step::Named(n.clone())),
+            Step::Key(n) => Err(format!("`{quantity}`: `{n}` is not a {what}; give one of {}, or an index", names.join(", "))),
+            Step::Named(n) => Ok(Step::Named(n.clone())),
+        }
+    };
+    let coordinates: Vec<String> = BASE_COORDINATES.iter().map(|s| s.to_string()).chain(links.iter().cloned()).collect();
+    let supports: Vec<String> = SUPPORT_NAMES.iter().map(|s| s.to_string()).collect();
     let key = |s: &Step, list: &[&str]| matches!(s, Step::Key(k) if list.contains(&k.as_str()));
     let index = |s: &Step| matches!(s, Step::Index(_));
     let three = |s: &Step| matches!(s, Step::Index(i) if *i < 3);
@@ -123,7 +152,15 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
         [Step::Key(k), i, f, l] if k == "impacts" && index(i) && key(f, &IMPACT_PER_LINK) => {
             Ok(vec![s[0].clone(), i.clone(), f.clone(), link(l)?])
         }
+        [Step::Key(k), i, f, c] if k == "impacts" && index(i) && key(f, &IMPACT_PER_COORDINATE) => {
+            Ok(vec![s[0].clone(), i.clone(), f.clone(), named(c, &coordinates, "coordinate")?])
+        }
         [Step::Key(k), i, f] if k == "releases" && index(i) && key(f, &RELEASE) => Ok(s),
+        [Step::Key(k), c, f] if k == "coordinates" && key(f, &COORDINATE) => {
+            Ok(vec![s[0].clone(), named(c, &coordinates, "coordinate")?, f.clone()])
+        }
+        [Step::Key(k), c, f] if k == "supports" && key(f, &SUPPORT) => Ok(vec![s[0].clone(), named(c, &supports, "support")?, f.clone()]),
+        [Step::Key(k), i, f] if k == "support_events" && index(i) && key(f, &SUPPORT_EVENT) => Ok(s),
         [Step::Key(k), f] if k == "energy" && key(f, &ENERGY) => Ok(s),
         _ => Err(bad()),
     }
@@ -181,12 +218,16 @@ pub fn value_of(quantity: &str, summary: &Summary) -> Result<f64, String> {
         let next = match (step, node) {
             (Step::Key(k), Value::Object(m)) => m.get(k),
             (Step::Index(i), Value::Array(a)) => a.get(*i),
+            // Named objects by their name; an array of numbers per coordinate by the coordinate's place.
+            (Step::Named(n), Value::Array(a)) if a.first().is_some_and(Value::is_object) => {
+                a.iter().find(|o| o.get("name").and_then(Value::as_str) == Some(n))
+            }
+            (Step::Named(n), Value::Array(a)) => summary.coordinates.iter().position(|c| &c.name == n).and_then(|i| a.get(i)),
             _ => None,
         };
         node = next.ok_or_else(|| match (&path[..], depth) {
-            ([Step::Key(k), Step::Index(i), ..], 1) if k == "impacts" || k == "releases" => {
-                format!("the run has no {k}[{i}] ({} {k})", node.as_array().map_or(0, Vec::len))
-            }
+            ([Step::Key(k), Step::Index(i), ..], 1) => format!("the run has no {k}[{i}] ({} {k})", node.as_array().map_or(0, Vec::len)),
+            ([Step::Key(k), Step::Named(n), ..], 1) => format!("the run's {k} have no `{n}`"),
             _ => format!("the run's summary has no `{quantity}`"),
         })?;
     }
@@ -243,6 +284,11 @@ mod tests {
         assert!(e.contains("valid ones are") && e.contains("cylinder_force_max_n.<link>"), "{e}");
         assert!(resolve("impacts[x].t_s", &links()).is_err());
         assert!(resolve("impacts[0].point_m[3]", &links()).is_err());
+        assert!(resolve("coordinates.pitch.max", &links()).is_ok());
+        assert!(resolve("coordinates.bucket.rate_max", &links()).is_ok());
+        assert!(resolve("supports.front_left.force_max_n", &links()).is_ok());
+        assert!(resolve("supports[3].time_lifted_s", &links()).is_ok());
+        assert!(resolve("supports.middle.force_max_n", &links()).unwrap_err().contains("front_left"));
     }
 
     #[test]
