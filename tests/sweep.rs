@@ -47,6 +47,12 @@ fn small_sweep(dir: &Path, extra: &str) -> PathBuf {
     path
 }
 
+/// The same double but for the last bit: serde_json reads the summary's numbers back to within an
+/// ulp (its exact parser is a feature the program does not need), the CSV's cells exactly.
+fn same(a: f64, b: f64) -> bool {
+    (a - b).abs() <= 4.0 * f64::EPSILON * b.abs()
+}
+
 fn read(p: &Path) -> Vec<u8> {
     std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
@@ -129,15 +135,16 @@ fn the_worst_run_is_remade_by_the_command_the_index_gives() {
     let row = &rows[run + 1];
     for (i, col) in [(8, 0), (9, 1), (10, 2)] {
         let remade = summary["cylinder_force_max_n"][col].as_f64().unwrap();
-        assert_eq!(row[i].parse::<f64>().unwrap(), remade, "column {i} of run {run} against the remade run");
+        assert!(same(row[i].parse::<f64>().unwrap(), remade), "column {i} of run {run} against the remade run: {} {remade}", row[i]);
     }
 }
 
 #[test]
 fn a_stopped_sweep_keeps_its_rows_and_the_rerun_finishes_it_identically() {
     let dir = fresh("resume");
-    let file = small_sweep(&dir, "");
-    sweep(&file, &dir.join("whole"), "2");
+    let file = small_sweep(&dir, "[[expect]]\nquantity = \"cylinder_force_max_n.bucket\"\nbelow = 6.5e5\n");
+    let o = koparka(&["sweep", s(&file), "--out", s(&dir.join("whole")), "--jobs", "2"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let out = dir.join("stopped");
     // Stopped after five rows, as Ctrl-C stops it (the same flag).
     let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"], &[("KOPARKA_SWEEP_STOP_AFTER", "5")]);
@@ -149,7 +156,7 @@ fn a_stopped_sweep_keeps_its_rows_and_the_rerun_finishes_it_identically() {
     // A kill in the middle of a line leaves it cut: that run is done again.
     std::fs::write(out.join("results.journal"), format!("{journal}{{\"run\": 7, \"cel")).unwrap();
     let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "2"]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(3), "the journal's broken expectations count too: {}", text(&o));
     assert!(text(&o).contains("5 of 16 runs already done"), "{}", text(&o));
     assert_eq!(read(&out.join("results.csv")), read(&dir.join("whole/results.csv")));
     assert_eq!(read(&out.join("results.json")), read(&dir.join("whole/results.json")));
@@ -198,8 +205,10 @@ fn ctrl_c_stops_a_sweep_cleanly() {
 #[test]
 fn four_shards_at_once_merge_into_the_unsharded_results() {
     let dir = fresh("shards");
-    let file = small_sweep(&dir, "");
-    sweep(&file, &dir.join("whole"), "1");
+    // An expectation some runs break: what they broke merges as exactly as their rows.
+    let file = small_sweep(&dir, "[[expect]]\nquantity = \"cylinder_force_max_n.bucket\"\nbelow = 6.5e5\n");
+    let o = koparka(&["sweep", s(&file), "--out", s(&dir.join("whole")), "--jobs", "1"]);
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
     let out = dir.join("sharded");
     std::fs::create_dir(&out).unwrap();
     let children: Vec<_> = (0..4)
@@ -212,7 +221,7 @@ fn four_shards_at_once_merge_into_the_unsharded_results() {
         .collect();
     for c in children {
         let o = c.wait_with_output().unwrap();
-        assert!(o.status.success(), "{}", text(&o));
+        assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));
     }
     for i in 0..4 {
         let rows = koparka::sweep::results::read_csv(&String::from_utf8(read(&out.join(format!("results-{i}-of-4.csv")))).unwrap());
@@ -220,8 +229,10 @@ fn four_shards_at_once_merge_into_the_unsharded_results() {
         assert!(rows[1..].iter().all(|r| r[0].parse::<usize>().unwrap() % 4 == i));
     }
     let o = koparka(&["sweep", "merge", s(&out)]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(o.status.code(), Some(3), "{}", text(&o));
+    assert!(text(&o).contains("expectation broken: run "), "{}", text(&o));
     assert_eq!(read(&out.join("results.csv")), read(&dir.join("whole/results.csv")), "merged byte for byte");
+    assert!(String::from_utf8(read(&out.join("results.json"))).unwrap().contains("\"broken\": [\n    [\n"), "some runs broke it");
     assert_eq!(read(&out.join("results.json")), read(&dir.join("whole/results.json")));
     // A shard missing: the merge names its runs and writes nothing.
     let part = dir.join("part");
@@ -236,7 +247,7 @@ fn four_shards_at_once_merge_into_the_unsharded_results() {
     // Shards of another sweep file are refused.
     let other = small_sweep(&fresh("shards-other"), "# another\n");
     let o = koparka(&["sweep", s(&other), "--out", s(&part), "--jobs", "1", "--shard", "2/4"]);
-    assert!(o.status.success(), "{}", text(&o));
+    assert!(matches!(o.status.code(), Some(0 | 3)), "{}", text(&o));
     let o = koparka(&["sweep", "merge", s(&part)]);
     assert!(text(&o).contains("is of another sweep file"), "{}", text(&o));
 }
@@ -394,4 +405,36 @@ fn bad_sweep_files_are_refused_with_the_place_and_the_fix() {
         assert!(text(&o).contains(want), "for\n{text_in}\nwanted `{want}` in\n{}", text(&o));
     }
     assert!(!dir.join("out/results.csv").exists());
+}
+
+#[test]
+fn runs_record_their_summary_or_everything_when_asked() {
+    let dir = fresh("record");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    for mode in ["summary", "full"] {
+        let file = dir.join(format!("{mode}.toml"));
+        std::fs::write(
+            &file,
+            format!(
+                "scene = \"{}\"\nrecord = \"{mode}\"\ncombine = \"zip\"\nset = [\"simulation.duration_s=0.02\"]\n[[axis]]\nkey = \"contact.restitution\"\nvalues = [0.5, 1.0]\n[[axis]]\nkey = \"contact.strikes\"\nvalues = [\"first\", \"all\"]\n",
+                scene.display()
+            ),
+        )
+        .unwrap();
+        let out = dir.join(mode);
+        sweep(&file, &out, "2");
+        let rows = koparka::sweep::results::read_csv(&String::from_utf8(read(&out.join("results.csv"))).unwrap());
+        assert_eq!(rows.len(), 3, "zipped: two runs");
+        assert_eq!(rows[2][1..3], ["1.0", "all"]);
+        for run in 0..2 {
+            let summary: serde_json::Value = serde_json::from_slice(&read(&out.join(format!("runs/run-{run}.json")))).unwrap();
+            let impulse = summary["impacts"][0]["impulse_n_s"].as_f64().unwrap();
+            assert!(same(rows[run + 1][6].parse::<f64>().unwrap(), impulse), "the row is the run's summary");
+            assert_eq!(out.join(format!("runs/run-{run}.mcap")).exists(), mode == "full");
+        }
+    }
+    // The recording is the run `koparka run` makes: its overrides replay it.
+    let rec = koparka::record::Recording::open(&dir.join("full/runs/run-1.mcap")).unwrap();
+    assert!(rec.complete);
+    assert_eq!(rec.overrides(), ["simulation.duration_s=0.02", "contact.restitution=1.0", "contact.strikes=all"]);
 }

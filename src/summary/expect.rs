@@ -205,7 +205,12 @@ impl Expect {
             (_, _, Some([a, b])) => a <= value && value <= b,
             _ => false,
         };
-        (!holds).then(|| Broken { quantity: self.quantity.clone(), value: Some(value), bound: self.bound(), why: String::new() })
+        (!holds).then(|| Broken {
+            quantity: self.quantity.clone(),
+            value: Some(format!("{value:?}")),
+            bound: self.bound(),
+            why: String::new(),
+        })
     }
 }
 
@@ -247,8 +252,9 @@ pub struct BrokenExpectations {
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Broken {
     pub quantity: String,
-    /// The run's value; `None` when it has none.
-    pub value: Option<f64>,
+    /// The run's value, as text that reads back to the same double (a sweep's journal and shard
+    /// files carry it, and must say it as the run did); `None` when it has none.
+    pub value: Option<String>,
     pub bound: String,
     /// Why there is no value.
     pub why: String,
@@ -256,8 +262,8 @@ pub struct Broken {
 
 impl fmt::Display for Broken {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.value {
-            Some(v) => write!(f, "{} = {v:e}, expected {}", self.quantity, self.bound),
+        match &self.value {
+            Some(v) => write!(f, "{} = {v}, expected {}", self.quantity, self.bound),
             None => write!(f, "{}: {}, expected {}", self.quantity, self.why, self.bound),
         }
     }

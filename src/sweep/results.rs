@@ -137,7 +137,7 @@ pub fn meta(plan: &Plan) -> Meta {
 }
 
 /// A cell as JSON: a number where the column holds numbers, `true`/`false`, `null` where empty.
-fn json_cell(plan: &Plan, column: usize, cell: &str) -> Value {
+fn json_cell(plan: &Plan, columns: usize, column: usize, cell: &str) -> Value {
     let axes = plan.axes.len();
     if cell.is_empty() {
         return Value::Null;
@@ -155,7 +155,8 @@ fn json_cell(plan: &Plan, column: usize, cell: &str) -> Value {
         "true" => Value::Bool(true),
         "false" => Value::Bool(false),
         _ => match cell.parse::<f64>() {
-            Ok(x) if column + 1 < columns(plan).len() => serde_json::Number::from_f64(x).map_or(Value::String(cell.into()), Value::Number),
+            // The last column is the error: text even when it reads as a number.
+            Ok(x) if column + 1 < columns => serde_json::Number::from_f64(x).map_or(Value::String(cell.into()), Value::Number),
             _ => Value::String(cell.into()),
         },
     }
@@ -171,7 +172,8 @@ pub fn json(plan: &Plan, rows: &[Row]) -> String {
         rows: Vec<Vec<Value>>,
         broken: Vec<(usize, &'a Broken)>,
     }
-    let rows_json = rows.iter().map(|r| r.cells.iter().enumerate().map(|(i, c)| json_cell(plan, i, c)).collect()).collect();
+    let n = columns(plan).len();
+    let rows_json = rows.iter().map(|r| r.cells.iter().enumerate().map(|(i, c)| json_cell(plan, n, i, c)).collect()).collect();
     let broken = rows.iter().flat_map(|r| r.broken.iter().map(move |b| (r.run, b))).collect();
     let r = Results { meta: meta(plan), columns: columns(plan), rows: rows_json, broken };
     serde_json::to_string_pretty(&r).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}")) + "\n"
