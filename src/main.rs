@@ -312,6 +312,17 @@ fn export(path: &Path, csv: &Path) -> Result<()> {
 fn check(paths: &[std::path::PathBuf]) -> Result<()> {
     let mut failed = 0;
     for path in paths {
+        // A sweep file is checked as a sweep: its scenes, every axis value against them, its expectations.
+        if koparka::sweep::file::is_sweep(path) {
+            match koparka::sweep::Plan::load(path) {
+                Ok(plan) => println!("{}: ok — sweep `{}` of {} runs over {} axes", path.display(), plan.title, plan.runs, plan.axes.len()),
+                Err(e) => {
+                    eprintln!("{e}");
+                    failed += 1;
+                }
+            }
+            continue;
+        }
         match scene::load(path, &[]) {
             Ok(model) => {
                 println!("{}: ok — {} ({} links, {} obstacles)", path.display(), model.title, model.n_links(), model.obstacles.len())
@@ -323,7 +334,7 @@ fn check(paths: &[std::path::PathBuf]) -> Result<()> {
         }
     }
     if failed > 0 {
-        anyhow::bail!("{failed} of {} scene files have problems", paths.len());
+        anyhow::bail!("{failed} of {} files have problems", paths.len());
     }
     Ok(())
 }

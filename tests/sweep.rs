@@ -326,6 +326,15 @@ fn the_bundled_scene_with_expectations_meets_them() {
     let o = koparka(&["run", "scenes/krajewski2012_case_b.toml", "--out", s(&dir)]);
     assert!(o.status.success(), "{}", text(&o));
     assert!(koparka(&["check", "scenes/krajewski2012_case_b.toml"]).status.success());
+    // The bundled sweeps check as sweeps.
+    let o = koparka(&["check", "sweeps/case_a_workspace.toml", "sweeps/restitution.toml"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("sweeps/case_a_workspace.toml: ok — sweep `Case a over the workspace` of 1024 runs over 2 axes"),
+        "{}",
+        text(&o)
+    );
+    assert!(text(&o).contains("of 33 runs over 2 axes"), "{}", text(&o));
 }
 
 #[test]

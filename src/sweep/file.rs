@@ -128,6 +128,14 @@ pub struct RunPoint {
     pub at: Vec<usize>,
 }
 
+/// Whether the TOML file at `path` is a sweep (it names base scenes and describes no machine),
+/// for `koparka check`, which takes scenes and sweeps alike.
+pub fn is_sweep(path: &Path) -> bool {
+    let Ok(bytes) = input::read(path, &SWEEP_LIMIT) else { return false };
+    let Ok(table) = std::str::from_utf8(&bytes).map(toml::from_str::<toml::Table>) else { return false };
+    table.is_ok_and(|t| (t.contains_key("scene") || t.contains_key("scenes")) && !t.contains_key("machine"))
+}
+
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }
