@@ -191,7 +191,7 @@ impl Plan {
         };
         let mut scenes = Vec::new();
         for (key, name) in &names {
-            let p = dir.join(name);
+            let p = tidy(&dir.join(name));
             match scene::read(&p) {
                 Ok(t) => scenes.push(SceneEntry { name: name.clone(), sha256: sha256_hex(t.as_bytes()), path: p, text: t }),
                 Err(e) => problems.push(at(key, format!("{e}: give a scene file's path from the sweep file's folder"))),
@@ -392,6 +392,23 @@ pub fn value_text(v: &Value) -> String {
         Value::String(s) if scene::Override::bare_string(s) => s.clone(),
         other => other.to_string(),
     }
+}
+
+/// `sweeps/../scenes/a.toml` as `scenes/a.toml`, for messages and the remake command, when the
+/// two name the same file (a folder that is a link would make them differ; then it is kept).
+fn tidy(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other),
+        }
+    }
+    if crate::record::output::same_file(&out, path) { out } else { path.to_path_buf() }
 }
 
 /// Runs `0..runs` that shard `index` of `count` does: every `count`-th from `index`.

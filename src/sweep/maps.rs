@@ -230,7 +230,7 @@ fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, p
         } else {
             "white: no strike, or the run failed".to_string()
         };
-        left.draw(&Text::new(note, (110, h as i32 - 22), ("sans-serif", 15).into_font().color(&RGBColor(90, 90, 90)))).map_err(draw_err)?;
+        left.draw(&Text::new(note, (610, h as i32 - 22), ("sans-serif", 15).into_font().color(&RGBColor(90, 90, 90)))).map_err(draw_err)?;
         // The colour bar, in the quantity's unit.
         let mut bar = ChartBuilder::on(&right)
             .margin_top(70)
