@@ -37,6 +37,18 @@ fn main() {
         koparka::sim::run(&model, &mut koparka::sim::NoObserver).unwrap_or_else(|e| panic!("{e}"));
     }
     let stepping = n as f64 / t.elapsed().as_secs_f64();
+    // And what setting one up costs: the model from the scene parsed once, with a pose's overrides.
+    let text = std::fs::read_to_string(root.join("scenes/krajewski2012_case_a.toml")).expect("case a");
+    let path = root.join("scenes/krajewski2012_case_a.toml");
+    let source = koparka::scene::Source::file(&text, &path);
+    let parsed = koparka::scene::Parsed::new(&source).unwrap_or_else(|e| panic!("{e}"));
+    let mut with = sets.clone();
+    with.push("pose.impact.edge_m[0]=1.5".parse().expect("override"));
+    let t = Instant::now();
+    for _ in 0..n {
+        parsed.model(&with).unwrap_or_else(|e| panic!("{e}"));
+    }
+    println!("  setting up a run (its model from the scene parsed once): {:.0} µs", t.elapsed().as_secs_f64() / n as f64 * 1e6);
     let set_up = (rows - failed) as f64 / rows as f64;
     println!(
         "  stepping alone, one core: {stepping:>8.1} runs/s of case a's pose; the sweep's runs that were set up go at {:.0} % of that",

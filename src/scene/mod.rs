@@ -220,6 +220,10 @@ impl<'a> Parsed<'a> {
     /// The scene's `[[expect]]` entries, with `overrides` applied, each quantity checked against
     /// what a summary of this machine holds.
     pub fn expectations(&self, overrides: &[Override]) -> Result<Vec<Expect>, SceneError> {
+        // Most scenes have none: then a run's setup does not copy the scene again to find out.
+        if !self.table.contains_key("expect") && !overrides.iter().any(|o| o.key.0.first() == Some(&keys::Seg::Key("expect".into()))) {
+            return Ok(Vec::new());
+        }
         let mut table = self.table.clone();
         for o in overrides {
             apply_override(&mut table, o)?;
