@@ -5,7 +5,8 @@
 //! map and the energy ledger) and reports samples and events to an observer; [`summary`] turns a
 //! finished run into the printed and JSON summary; [`record`] writes every run to MCAP and reads
 //! it back as [`frame::Frame`]s, the renderer's view of one instant, which [`render`] draws
-//! off-screen with wgpu to PNG.
+//! off-screen with wgpu to PNG. [`sweep`] runs one scene's model under many overrides on every
+//! core into a results table and maps, checking [`summary::expect`]ations on every run.
 
 pub mod cli;
 pub mod collision;
