@@ -335,6 +335,16 @@ fn the_bundled_scene_with_expectations_meets_them() {
         text(&o)
     );
     assert!(text(&o).contains("of 33 runs over 2 axes"), "{}", text(&o));
+    // And run as CI runs them: every expectation holds (the scene's on every run of the sweep too).
+    for (sweep_file, rows) in [("sweeps/restitution.toml", 33), ("sweeps/case_a_workspace.toml", 1024)] {
+        let out = dir.join(sweep_file.trim_start_matches("sweeps/"));
+        let o = koparka(&["sweep", sweep_file, "--out", s(&out), "--jobs", "2"]);
+        assert!(o.status.success(), "{sweep_file}: {}", text(&o));
+        let csv = koparka::sweep::results::read_csv(&String::from_utf8(read(&out.join("results.csv"))).unwrap());
+        assert_eq!(csv.len(), 1 + rows);
+        let struck = csv.iter().filter(|r| r[3] == "true").count(); // after the run and the two axes
+        assert!(struck >= 33.min(rows), "{sweep_file}: {struck} struck");
+    }
 }
 
 #[test]
