@@ -70,7 +70,7 @@ fn any_number_of_jobs_gives_the_same_files_and_failed_runs_are_rows() {
     let file = small_sweep(&dir, "");
     sweep(&file, &dir.join("one"), "1");
     sweep(&file, &dir.join("two"), "2");
-    for f in ["results.csv", "results.json", "index.md"] {
+    for f in ["results.csv", "results.json", "index.md", "map_bucket_force_max_n.png", "pose_map.png"] {
         assert_eq!(read(&dir.join("one").join(f)), read(&dir.join("two").join(f)), "{f} differs between --jobs 1 and 2");
     }
     let csv = String::from_utf8(read(&dir.join("one/results.csv"))).unwrap();
