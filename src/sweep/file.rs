@@ -72,6 +72,8 @@ pub enum Combine {
 /// One base scene: its path as the sweep names it, where it is, its text and its hash.
 pub struct SceneEntry {
     pub name: String,
+    /// Its title up to the first colon (`Krajewski 2012, case a`), for legends; its name if it has none.
+    pub short_title: String,
     pub path: PathBuf,
     pub text: String,
     pub sha256: String,
@@ -193,7 +195,12 @@ impl Plan {
         for (key, name) in &names {
             let p = tidy(&dir.join(name));
             match scene::read(&p) {
-                Ok(t) => scenes.push(SceneEntry { name: name.clone(), sha256: sha256_hex(t.as_bytes()), path: p, text: t }),
+                Ok(t) => {
+                    let title = toml::from_str::<toml::Table>(&t).ok().and_then(|t| t.get("title")?.as_str().map(str::to_string));
+                    let short = title.as_deref().and_then(|t| t.split(':').next()).map(str::trim).filter(|t| !t.is_empty());
+                    let short_title = short.map_or_else(|| name.clone(), str::to_string);
+                    scenes.push(SceneEntry { name: name.clone(), short_title, sha256: sha256_hex(t.as_bytes()), path: p, text: t })
+                }
                 Err(e) => problems.push(at(key, format!("{e}: give a scene file's path from the sweep file's folder"))),
             }
         }

@@ -265,13 +265,15 @@ fn line_plot(plan: &Plan, rows: &[Row], q: &Quantity, along: usize, path: &Path,
     let mut series: Vec<crate::plot::Series> = Vec::new();
     for r in rows {
         let p = plan.point(r.run);
-        let label: Vec<String> = plan
-            .axes
-            .iter()
-            .enumerate()
-            .filter(|(i, _)| *i != along)
-            .map(|(i, a)| format!("{} = {}", a.key, a.values[p.at[i]].text))
-            .collect();
+        let label: Vec<String> =
+            plan.axes
+                .iter()
+                .enumerate()
+                .filter(|(i, _)| *i != along)
+                .map(|(i, a)| {
+                    if a.is_scene() { plan.scenes[p.at[i]].short_title.clone() } else { format!("{} = {}", a.key, a.values[p.at[i]].text) }
+                })
+                .collect();
         let label = if label.is_empty() { q.words.clone() } else { label.join(", ") };
         let Some(x) = plan.axes[along].values[p.at[along]].number else { continue };
         let y = value(plan, r, q.column).map_or(f64::NAN, |v| v * q.scale);
