@@ -457,3 +457,23 @@ fn runs_record_their_summary_or_everything_when_asked() {
     assert!(rec.complete);
     assert_eq!(rec.overrides(), ["simulation.duration_s=0.02", "contact.restitution=1.0", "contact.strikes=all"]);
 }
+
+#[test]
+fn a_scene_with_a_mesh_sweeps_reading_its_mesh_once() {
+    let dir = fresh("mesh");
+    for f in ["trench_wall_mesh.toml", "trench.obj"] {
+        std::fs::copy(scenes_dir().join(f), dir.join(f)).unwrap();
+    }
+    let file = dir.join("mesh.toml");
+    std::fs::write(
+        &file,
+        "scene = \"trench_wall_mesh.toml\"\nset = [\"simulation.duration_s=0.05\"]\n[[axis]]\nkey = \"contact.restitution\"\nvalues = [0.3, 0.6]\n",
+    )
+    .unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&dir.join("out")), "--jobs", "2", "--set-never-taken"]);
+    assert_eq!(o.status.code(), Some(2), "an unknown option is a command-line error");
+    sweep(&file, &dir.join("out"), "2");
+    let rows = koparka::sweep::results::read_csv(&String::from_utf8(read(&dir.join("out/results.csv"))).unwrap());
+    assert_eq!(rows.len(), 3);
+    assert!(rows[1..].iter().all(|r| r.last().unwrap().is_empty()), "every run set up from the mesh read once: {rows:?}");
+}

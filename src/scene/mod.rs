@@ -85,6 +85,9 @@ pub enum Files<'a> {
     Dir(PathBuf),
     /// Files carried with it, by name (a recording's attachments).
     Given(&'a [SceneFileData]),
+    /// Files read from the folder before, by name, and the folder for any other: a sweep's runs
+    /// share their meshes instead of each reading them again.
+    Read(PathBuf, &'a [SceneFileData]),
 }
 
 impl Files<'_> {
@@ -96,6 +99,10 @@ impl Files<'_> {
                 .find(|f| f.name == name)
                 .map(|f| f.data.clone())
                 .ok_or_else(|| format!("the file `{name}` the scene names was not recorded with it")),
+            Files::Read(dir, files) => match files.iter().find(|f| f.name == name) {
+                Some(f) => Ok(f.data.clone()),
+                None => read_beside(dir, name),
+            },
         }
     }
 }

@@ -136,7 +136,22 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
     if plan.record != Record::None {
         record::output::out_dir(&runs_dir)?;
     }
-    let sources: Vec<Source> = plan.scenes.iter().map(|s| Source::file(&s.text, &s.path)).collect();
+    // Each base scene's mesh files read once, by building it with the sweep's own overrides: every
+    // run takes them from there (one that names another file reads that from the folder).
+    let read: Vec<Vec<crate::model::SceneFileData>> = plan
+        .scenes
+        .iter()
+        .map(|s| scene::from_source(&Source::file(&s.text, &s.path), &plan.sets).map_or_else(|_| Vec::new(), |m| m.scene_files))
+        .collect();
+    let sources: Vec<Source> = plan
+        .scenes
+        .iter()
+        .zip(&read)
+        .map(|(s, files)| {
+            let dir = s.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+            Source { text: &s.text, path: &s.path, files: scene::Files::Read(dir, files) }
+        })
+        .collect();
     let parsed: Vec<scene::Parsed> = sources.iter().map(scene::Parsed::new).collect::<Result<_, _>>()?;
     let ctx = RunContext { plan: &plan, parsed: &parsed, runs_dir: &runs_dir, digits: plan.runs.saturating_sub(1).to_string().len() };
     let progress = progress::Progress::new(mine.len(), resumed);
