@@ -96,3 +96,20 @@ fn trench_wall_at_impact_contact_close_up_shows_the_wall_in_section() {
 fn wheeled_machine_at_impact_side_view() {
     check("wheeled_case_a_boulder_impact_side", &draw("wheeled_case_a_boulder.toml", PictureTime::Impact, View::Side));
 }
+
+#[test]
+fn trench_wall_at_impact_side_view() {
+    check("trench_wall_impact_side", &draw("trench_wall_mesh.toml", PictureTime::Impact, View::Side));
+}
+
+#[test]
+fn boulder_off_centre_at_impact_side_and_contact() {
+    check("boulder_off_centre_impact_side", &draw("boulder_off_centre.toml", PictureTime::Impact, View::Side));
+    check("boulder_off_centre_impact_contact", &draw("boulder_off_centre.toml", PictureTime::Impact, View::Contact));
+}
+
+#[test]
+fn case_a_before_impact_shows_the_gap() {
+    // 2.7 ms before the impact: the blue gap line and its label, about 10 mm.
+    check("case_a_gap_contact", &draw("krajewski2012_case_a.toml", PictureTime::Seconds(0.006), View::Contact));
+}
