@@ -49,10 +49,22 @@ fn side_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
     ([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1])], hi[0] - lo[0] + 2.0 * margin, hi[1] - lo[1] + 2.0 * margin)
 }
 
-/// The contact close-up: 2.4 m round the contact point, or the edge when there is none.
+/// The contact close-up: 2.4 m round the contact point; before contact round the edge and the
+/// nearest obstacle's closest point, wide enough for the gap between them too.
 fn contact_framing(frame: &Frame) -> ([f64; 2], f64, f64) {
-    let k = in_plane(frame, frame.contact.map_or(frame.edge.middle_m, |c| c.point_m));
-    ([k[0], k[1]], 2.4, 2.4)
+    if let Some(c) = frame.contact {
+        let k = in_plane(frame, c.point_m);
+        return ([k[0], k[1]], 2.4, 2.4);
+    }
+    let k = in_plane(frame, frame.edge.middle_m);
+    match frame.gaps.iter().min_by(|a, b| a.gap_m.total_cmp(&b.gap_m)) {
+        Some(g) => {
+            let p = in_plane(frame, g.to_m);
+            let span = (1.6 * (p[0] - k[0]).hypot(p[1] - k[1])).max(2.4);
+            ([0.5 * (k[0] + p[0]), 0.5 * (k[1] + p[1])], span, span)
+        }
+        None => ([k[0], k[1]], 2.4, 2.4),
+    }
 }
 
 /// The world rectangle (x, y) round the frame's bodies, cylinders and contact.
