@@ -61,6 +61,9 @@ pub enum Command {
         /// Print the graphics adapter used.
         #[arg(long)]
         verbose: bool,
+        /// Obstacle meshes as wireframes with their face normals, faces wound against a neighbour in red.
+        #[arg(long)]
+        wireframe: bool,
     },
     /// Open a window on a scene (simulated live, recorded like `run`) or a recording: timeline,
     /// 3D view, plots, edit and run again. With --screenshot it draws one instant, saves the

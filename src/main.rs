@@ -65,7 +65,9 @@ fn run(cli: Cli) -> Result<()> {
         Command::Check { scenes } => check(&scenes),
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
-        Command::Render { input, at, size, camera, output, verbose } => render(&input, &at, size, &camera, &output, verbose),
+        Command::Render { input, at, size, camera, output, verbose, wireframe } => {
+            render(&input, &at, size, &camera, &output, verbose, wireframe)
+        }
         Command::Plot { recordings, quantity, joint, from_impact, window, title, size, output } => {
             plot(&recordings, &quantity, &joint, from_impact, window, title, size, &output)
         }
@@ -200,7 +202,8 @@ fn camera_arg(s: &str) -> Result<View> {
     s.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))
 }
 
-fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, output: &Path, verbose: bool) -> Result<()> {
+fn render(input: &Path, at: &str, size: (u32, u32), camera: &str, output: &Path, verbose: bool, wireframe: bool) -> Result<()> {
+    let (width, height) = size;
     let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
     let view = camera_arg(camera)?;
     // Refused before the work: writing the picture over what it is drawn from would destroy it.
@@ -211,7 +214,8 @@ fn render(input: &Path, at: &str, (width, height): (u32, u32), camera: &str, out
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
     }
-    let picture = renderer.picture(&model, &frame, view, first_impact, width, height)?;
+    let layers = koparka::render::meshes::Layers { wireframe, ..Default::default() };
+    let picture = renderer.picture_with(&model, &frame, view, first_impact, size, &layers)?;
     render::save_png(&picture, output, &[input])?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
@@ -244,7 +248,7 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
         PictureTime::Impact => PictureTime::Impact,
         PictureTime::Seconds(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
     };
-    let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1 };
+    let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1, wireframe: false };
     let mut shots = Snapshots::new(&model, vec![one]);
     koparka::sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;

@@ -87,6 +87,8 @@ pub struct Picture {
     pub camera: View,
     pub width: u32,
     pub height: u32,
+    /// Obstacle meshes drawn as wireframes with their face normals.
+    pub wireframe: bool,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -18,6 +18,9 @@ pub const TYRE: Rgba = [0.12, 0.12, 0.13, 1.0];
 /// The bucket's shell: its back plate and its side plates.
 pub const BUCKET: Rgba = [0.86, 0.6, 0.1, 1.0];
 pub const BUCKET_SIDE: Rgba = [0.74, 0.5, 0.08, 1.0];
+/// Obstacle meshes as wireframes: edges and face normals; a face wound against its neighbours.
+pub const WIRE: Rgba = [0.1, 0.1, 0.12, 1.0];
+pub const MISORIENTED: Rgba = [0.95, 0.1, 0.1, 0.6];
 /// A drawn body inside an obstacle: its outline.
 pub const OVERLAP: Rgba = [0.9, 0.08, 0.08, 1.0];
 /// The contact frame's two tangent directions.

@@ -249,3 +249,25 @@ fn a_drawn_body_inside_an_obstacle_is_marked_and_named() {
     let (_, frame) = impact_frame();
     assert!(frame.overlaps.iter().all(|o| o.link == "bucket"), "{:?}", frame.overlaps);
 }
+
+#[test]
+fn the_wireframe_shows_each_face_normal_and_flags_a_face_turned_over() {
+    let model = load("trench_wall_mesh.toml", &[]);
+    let clean = meshes::wireframe(&model.obstacles);
+    assert!(clean.triangles() > 100, "edges and normals drawn");
+    assert!(!clean.vertices.iter().any(|v| v.color == style::MISORIENTED), "the trench is wound consistently");
+    // The same trench with one of its near wall's triangles turned over (the scene itself would be
+    // refused: the edge starts inside such a mesh). Only that face is flagged.
+    let mut model = model;
+    let (vertices, mut triangles) = koparka::geometry::triangles(model.obstacles[0].shape.as_ref()).unwrap();
+    triangles[2] = [triangles[2][0], triangles[2][2], triangles[2][1]];
+    let v: Vec<parry3d_f64::glamx::DVec3> = vertices.iter().map(|p| parry3d_f64::glamx::DVec3::from_array(*p)).collect();
+    model.obstacles[0].shape = parry3d_f64::shape::SharedShape::trimesh(v, triangles).unwrap();
+    let m = meshes::wireframe(&model.obstacles);
+    let red = m.vertices.iter().filter(|v| v.color == style::MISORIENTED).count();
+    assert_eq!(red, 3, "one face filled red");
+    let tris = [[0, 1, 3], [0, 3, 2], [3, 5, 2], [2, 5, 4], [4, 5, 7], [4, 7, 6]];
+    let mut turned = tris;
+    turned[2] = [3, 2, 5];
+    assert_eq!(koparka::geometry::misoriented(&turned).iter().filter(|b| **b).count(), 1);
+}

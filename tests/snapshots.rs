@@ -22,7 +22,7 @@ fn golden_dir() -> PathBuf {
 
 fn draw(scene: &str, at: PictureTime, camera: View) -> RgbaImage {
     let model = load(scene, &[]);
-    let mut shots = Snapshots::new(&model, vec![Picture { name: "x".into(), at, camera, width: 640, height: 360 }]);
+    let mut shots = Snapshots::new(&model, vec![Picture { name: "x".into(), at, camera, width: 640, height: 360, wireframe: false }]);
     koparka::sim::run(&model, &mut shots).unwrap();
     let first = shots.first_impact_s;
     let m = shots.into_moments().pop().unwrap();

@@ -188,11 +188,13 @@ pub struct Layers {
     pub contact: bool,
     pub cylinder_colours: bool,
     pub obstacles: bool,
+    /// Obstacle meshes as wireframes with their face normals, faces wound against a neighbour in red.
+    pub wireframe: bool,
 }
 
 impl Default for Layers {
     fn default() -> Self {
-        Self { grid: true, trail: true, contact: true, cylinder_colours: true, obstacles: true }
+        Self { grid: true, trail: true, contact: true, cylinder_colours: true, obstacles: true, wireframe: false }
     }
 }
 
@@ -643,6 +645,48 @@ fn segment(m: &mut Mesh, a: [f64; 2], b: [f64; 2], width: f64, color: Rgba) {
     let v = |p: [f64; 2], s: f64| Vec3::new((p[0] + s * n.x) as f32, (p[1] + s * n.y) as f32, 0.002);
     m.triangle(v(a, 1.0), v(b, 1.0), v(b, -1.0), color);
     m.triangle(v(a, 1.0), v(b, -1.0), v(a, -1.0), color);
+}
+
+/// The obstacles' meshes (convex shapes and triangle meshes) as wireframes: every edge, each
+/// face's normal as a short arrow from its middle (the side the mesh calls outside), and each
+/// face wound against a neighbour filled in red — a mesh that would give a wrong inside.
+pub fn wireframe(obstacles: &[Obstacle]) -> Mesh {
+    let mut m = Mesh::default();
+    for o in obstacles {
+        let Some((vertices, triangles)) = crate::geometry::triangles(o.shape.as_ref()) else {
+            continue;
+        };
+        let pose = iso_of(&o.pose);
+        let w: Vec<Vec3> = vertices
+            .iter()
+            .map(|v| {
+                p3({
+                    let p = pose * nalgebra::Point3::new(v[0], v[1], v[2]);
+                    [p.x, p.y, p.z]
+                })
+            })
+            .collect();
+        let bad = crate::geometry::misoriented(&triangles);
+        // Lines and arrows a fraction of the mesh's size, so that a small rock and a trench both read.
+        let (lo, hi) = w.iter().fold((Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)), |(a, b), p| (a.min(*p), b.max(*p)));
+        let size = (hi - lo).length().max(0.1);
+        let (line, arrow) = (0.002 * size, 0.05 * size);
+        let mut drawn = std::collections::HashSet::new();
+        for (t, tri) in triangles.iter().enumerate() {
+            let [a, b, c] = tri.map(|k| w[k as usize]);
+            for (i, j) in [(tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])] {
+                if drawn.insert((i.min(j), i.max(j))) {
+                    m.cylinder(w[i as usize], w[j as usize], line, line, WIRE);
+                }
+            }
+            let n = (b - a).cross(c - a).normalize_or_zero();
+            m.arrow((a + b + c) / 3.0, n, arrow, 0.4 * line.max(0.002), if bad[t] { OVERLAP } else { WIRE });
+            if bad[t] {
+                m.triangle(a, b, c, MISORIENTED);
+            }
+        }
+    }
+    m
 }
 
 /// Grid lines 1 m apart, drawn as flat strips `2 · half_width` wide: for the side views a

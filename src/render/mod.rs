@@ -40,7 +40,8 @@ pub enum RenderError {
 }
 
 impl Renderer {
-    /// One frame seen by `view`, with its caption and the cylinders' colour legend drawn in.
+    /// One frame seen by `view` with every layer but the wireframe, with its caption and the
+    /// cylinders' colour legend drawn in.
     pub fn picture(
         &mut self,
         model: &Model,
@@ -50,8 +51,21 @@ impl Renderer {
         width: u32,
         height: u32,
     ) -> Result<RgbaImage, RenderError> {
+        self.picture_with(model, frame, view, first_impact_s, (width, height), &Layers::default())
+    }
+
+    /// [`Self::picture`] with the layers given (the wireframe of `[[picture]] wireframe`, `--wireframe`).
+    pub fn picture_with(
+        &mut self,
+        model: &Model,
+        frame: &Frame,
+        view: View,
+        first_impact_s: Option<f64>,
+        (width, height): (u32, u32),
+        layers: &Layers,
+    ) -> Result<RgbaImage, RenderError> {
         let camera = Camera::new(view, frame, width, height);
-        let mesh = frame_mesh(model, frame, &camera, &Layers::default());
+        let mesh = frame_mesh(model, frame, &camera, layers);
         let mut img = self.draw(&mesh, &camera, width, height)?;
         if width >= 160 && height >= 90 {
             // Each gap line labelled with its length, beside its middle.
@@ -114,6 +128,9 @@ pub fn frame_mesh<'a>(model: &'a Model, frame: &Frame, camera: &Camera, layers: 
     // area of its own.
     if layers.obstacles && !camera.perspective {
         mesh.append(&meshes::sections(&model.obstacles, &camera.plane, lo, hi));
+    }
+    if layers.wireframe {
+        mesh.append(&meshes::wireframe(&model.obstacles));
     }
     FrameMesh { moving: mesh, obstacles: if layers.obstacles { &model.obstacles } else { &[] } }
 }

@@ -14,7 +14,8 @@ pub fn render_all(renderer: &mut Renderer, model: &Model, shots: Snapshots, dir:
     for m in moments {
         let frame = m.frame(model)?;
         let p = &m.picture;
-        let img = renderer.picture(model, &frame, p.camera, first, p.width, p.height)?;
+        let layers = super::meshes::Layers { wireframe: p.wireframe, ..Default::default() };
+        let img = renderer.picture_with(model, &frame, p.camera, first, (p.width, p.height), &layers)?;
         let path = dir.join(format!("{}-{}.png", model.name, p.name));
         save_png(&img, &path, &[])?;
         written.push(path);

@@ -144,7 +144,14 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64, undercarriage
         return [("side", View::Side), ("contact", View::Contact)]
             .into_iter()
             .chain(orbit)
-            .map(|(name, camera)| Picture { name: name.to_string(), at: PictureTime::Impact, camera, width: 1280, height: 720 })
+            .map(|(name, camera)| Picture {
+                name: name.to_string(),
+                at: PictureTime::Impact,
+                camera,
+                width: 1280,
+                height: 720,
+                wireframe: false,
+            })
             .collect();
     }
     let mut names = HashSet::new();
@@ -197,7 +204,7 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64, undercarriage
             if !(1..=8192).contains(&width) || !(1..=8192).contains(&height) {
                 c.push(&at.key("size"), format!("a picture is 1 to 8192 pixels a side, not {width}×{height}"));
             }
-            Picture { name: p.name.clone(), at: time, camera, width, height }
+            Picture { name: p.name.clone(), at: time, camera, width, height, wireframe: p.wireframe }
         })
         .collect()
 }

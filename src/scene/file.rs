@@ -38,6 +38,8 @@ pub struct PictureSection {
     pub azimuth_rad: Option<f64>,
     pub elevation_rad: Option<f64>,
     pub distance_m: Option<f64>,
+    #[serde(default)]
+    pub wireframe: bool,
 }
 
 /// `"impact"` or a time in seconds.

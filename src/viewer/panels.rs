@@ -56,6 +56,7 @@ impl App {
             ui.checkbox(&mut self.layers.cylinder_colours, "cylinder colours");
             ui.checkbox(&mut self.layers.obstacles, "obstacles");
             ui.checkbox(&mut self.layers.grid, "grid");
+            ui.checkbox(&mut self.layers.wireframe, "wireframe");
             ui.separator();
             if ui.button("Screenshot").on_hover_text("F12 or P: the window as PNG, next to the recordings").clicked() {
                 self.screenshot_to = Some(self.next_screenshot_path());
