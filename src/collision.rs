@@ -83,6 +83,17 @@ pub fn overlap_depth(points: &[[f64; 3]], obstacle: &Obstacle) -> Option<f64> {
     (c.dist < 0.0).then_some(-c.dist)
 }
 
+/// The triangle of a mesh obstacle nearest to `point` (world): the face a contact there touches,
+/// its corners in the world. `None` for other shapes.
+pub fn touched_face(obstacle: &Obstacle, point: [f64; 3]) -> Option<[[f64; 3]; 3]> {
+    use parry3d_f64::query::PointQueryWithLocation;
+    let mesh = obstacle.shape.as_trimesh()?;
+    let local = obstacle.pose.inverse_transform_point(Vector::new(point[0], point[1], point[2]));
+    let (_, (face, _)) = mesh.project_local_point_and_get_location(local, false);
+    let t = mesh.triangle(face);
+    Some([t.a, t.b, t.c].map(|v| obstacle.pose.transform_point(v).to_array()))
+}
+
 /// The cutting edge: a capsule of the bucket's width whose axis passes through K.
 #[derive(Clone, Copy, Debug)]
 pub struct Edge {

@@ -63,6 +63,8 @@ pub enum LinkBody {
     Tapered { h0: f64, h1: f64, z0: f64, z1: f64 },
     /// The bucket's shell, bulging to `side` (±1 along the link's y), `z_half` half-wide.
     Bucket { side: f64, z_half: f64 },
+    /// The bucket as the scene's mesh (`Machine::bucket_mesh`), `z_half` the edge's half-width.
+    BucketMesh { z_half: f64 },
 }
 
 /// Segments of the bucket's back-plate profile.
@@ -75,6 +77,9 @@ impl LinkBody {
         let n = machine.links.len();
         let width = machine.edge_width_m;
         let depth = (0.35 * width).clamp(0.15, 0.6);
+        if i + 1 == n && machine.bucket_mesh.is_some() {
+            return LinkBody::BucketMesh { z_half: 0.5 * width };
+        }
         if i + 1 == n && n > 1 {
             let side = if machine.links[i].com_angle_rad < 0.0 { -1.0 } else { 1.0 };
             return LinkBody::Bucket { side, z_half: 0.5 * width };
@@ -88,12 +93,12 @@ impl LinkBody {
     pub fn half_width(&self) -> f64 {
         match *self {
             LinkBody::Tapered { z0, .. } => z0,
-            LinkBody::Bucket { z_half, .. } => z_half,
+            LinkBody::Bucket { z_half, .. } | LinkBody::BucketMesh { z_half } => z_half,
         }
     }
 
     /// The corners of its hull in the link's frame.
-    pub fn points(&self, length_m: f64) -> Vec<[f64; 3]> {
+    pub fn points(&self, model: &Model, length_m: f64) -> Vec<[f64; 3]> {
         match *self {
             LinkBody::Tapered { h0, h1, z0, z1 } => {
                 let mut v = Vec::with_capacity(8);
@@ -107,6 +112,7 @@ impl LinkBody {
             LinkBody::Bucket { side, z_half } => {
                 bucket_profile(length_m, side).iter().flat_map(|p| [[p[0], p[1], -z_half], [p[0], p[1], z_half]]).collect()
             }
+            LinkBody::BucketMesh { .. } => model.machine.bucket_mesh.as_ref().map_or_else(Vec::new, |(v, _)| v.clone()),
         }
     }
 }
@@ -203,6 +209,8 @@ pub struct ContactFrame {
     pub force_n: f64,
     /// The obstacle touched (its index in the model), when known (an impact's).
     pub obstacle: Option<usize>,
+    /// For a mesh, the triangle touched (world corners).
+    pub face: Option<[[f64; 3]; 3]>,
 }
 
 /// Keeps a trail to at most this many points, evenly thinned.
@@ -436,6 +444,7 @@ impl Frame {
                 impulse_n_s: e.impulse_n_s,
                 force_n: 0.0,
                 obstacle: Some(e.obstacle),
+                face: model.obstacles.get(e.obstacle).and_then(|o| crate::collision::touched_face(o, e.point_m)),
             }),
             _ if s.holds > 0 && s.contact_point_m.len() == 3 && s.contact_normal.len() == 3 => Some(ContactFrame {
                 point_m: [s.contact_point_m[0], s.contact_point_m[1], s.contact_point_m[2]],
@@ -443,6 +452,7 @@ impl Frame {
                 impulse_n_s: 0.0,
                 force_n: s.contact_force_n,
                 obstacle: None,
+                face: None,
             }),
             _ => None,
         };
@@ -474,7 +484,7 @@ impl Frame {
             .iter()
             .enumerate()
             .flat_map(|(i, l)| {
-                let hull: Vec<[f64; 3]> = LinkBody::of(model, i).points(l.length_m).into_iter().map(|p| l.point(p)).collect();
+                let hull: Vec<[f64; 3]> = LinkBody::of(model, i).points(model, l.length_m).into_iter().map(|p| l.point(p)).collect();
                 let carries_edge = i + 1 == frames.len();
                 model.obstacles.iter().filter_map(move |o| {
                     // A half-space is the paper's idealised face, endless behind: the links far

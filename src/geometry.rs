@@ -2,8 +2,7 @@
 
 use parry3d_f64::shape::Shape;
 
-/// Vertices and the triangles that index them.
-pub type Triangles = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+pub use crate::model::Triangles;
 
 /// Each triangle whose winding disagrees with most of its neighbours': consistently wound
 /// neighbours run their shared edge in opposite directions, so a shared edge run the same way

@@ -40,6 +40,9 @@ macro_rules! named {
     };
 }
 
+/// Vertices and the triangles that index them.
+pub type Triangles = (Vec<[f64; 3]>, Vec<[u32; 3]>);
+
 /// The most links a machine may have.
 pub const MAX_LINKS: usize = 4;
 
@@ -224,6 +227,8 @@ pub struct Machine {
     pub base: Option<Base>,
     /// Teeth drawn on the bucket's edge (`[machine.bucket] teeth`); drawn only.
     pub bucket_teeth: u32,
+    /// A mesh drawn as the bucket (`[machine.bucket] mesh`), vertices in its link's frame; drawn only.
+    pub bucket_mesh: Option<Triangles>,
     /// The kinematic tree the links make: every pose in the program comes from its forward kinematics.
     pub tree: Tree,
 }
@@ -371,7 +376,7 @@ impl Machine {
             bodies.push(body);
         }
         let tree = Tree::new(bodies)?;
-        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, base, tree, bucket_teeth: 0 })
+        Ok(Self { links, cylinder_law, edge_width_m, edge_radius_m, base, tree, bucket_teeth: 0, bucket_mesh: None })
     }
 
     /// Coordinates before the links' (the undercarriage's heave, roll and pitch; none on a fixed chassis).

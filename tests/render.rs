@@ -271,3 +271,54 @@ fn the_wireframe_shows_each_face_normal_and_flags_a_face_turned_over() {
     turned[2] = [3, 2, 5];
     assert_eq!(koparka::geometry::misoriented(&turned).iter().filter(|b| **b).count(), 1);
 }
+
+#[test]
+fn a_mesh_contact_outlines_the_face_touched() {
+    // The trench's first strike is on its near wall: the face outlined is a triangle of it.
+    let model = load("trench_wall_mesh.toml", &[]);
+    let mut shots = koparka::frame::Snapshots::new(
+        &model,
+        vec![koparka::model::Picture {
+            name: "x".into(),
+            at: koparka::model::PictureTime::Impact,
+            camera: koparka::model::View::Contact,
+            width: 64,
+            height: 36,
+            wireframe: false,
+        }],
+    );
+    koparka::sim::run(&model, &mut shots).unwrap();
+    let frame = shots.into_moments().pop().unwrap().frame(&model).unwrap();
+    let face = frame.contact.and_then(|c| c.face).expect("a mesh contact has its face");
+    assert!(face.iter().all(|v| (2.89..3.06).contains(&v[0]) && (-4.61..-1.99).contains(&v[1])), "the near wall: {face:?}");
+}
+
+#[test]
+fn a_bucket_mesh_is_drawn_in_place_of_the_shell_and_carried_with_the_recording() {
+    let dir = common::tempdir("bucket-mesh");
+    // A wedge from the pin to the edge, in the bucket's frame (x to K at 1.6 m, z along the pin).
+    std::fs::write(
+        dir.join("bucket.obj"),
+        "v 0 0 -0.5\nv 0 0 0.5\nv 1.6 0 -0.5\nv 1.6 0 0.5\nv 0.8 0.6 -0.5\nv 0.8 0.6 0.5\nf 1 3 5\nf 2 6 4\nf 1 2 4 3\nf 3 4 6 5\nf 5 6 2 1\n",
+    )
+    .unwrap();
+    let scene = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml"))
+        .unwrap()
+        .replace("[[machine.links]]\nname = \"boom\"", "[machine.bucket]\nmesh = \"bucket.obj\"\n\n[[machine.links]]\nname = \"boom\"");
+    std::fs::write(dir.join("a.toml"), &scene).unwrap();
+    let model = koparka::scene::load(&dir.join("a.toml"), &[]).unwrap();
+    let (v, t) = model.machine.bucket_mesh.as_ref().expect("the mesh read");
+    assert_eq!((v.len(), t.len()), (6, 8));
+    assert!(model.scene_files.iter().any(|f| f.name == "bucket.obj"), "attached to the recording");
+    let (_, frame) = impact_frame();
+    let camera = Camera::new(koparka::model::View::Side, &frame, 640, 360);
+    let shell = render::frame_mesh(&load("krajewski2012_case_a.toml", &[]), &frame, &camera, &meshes::Layers::default()).moving;
+    let meshed = render::frame_mesh(&model, &frame, &camera, &meshes::Layers::default()).moving;
+    let bucket = |m: &Mesh| m.vertices.iter().filter(|v| v.color == style::BUCKET).count();
+    assert_eq!(bucket(&meshed), 8 * 3, "the mesh's triangles, not the shell's");
+    assert!(bucket(&shell) > bucket(&meshed));
+    // A mesh file that is not there is named at its key.
+    std::fs::write(dir.join("b.toml"), scene.replace("bucket.obj", "nope.obj")).unwrap();
+    let e = koparka::scene::load(&dir.join("b.toml"), &[]).unwrap_err().to_string();
+    assert!(e.contains("machine.bucket.mesh") && e.contains("nope.obj"), "{e}");
+}

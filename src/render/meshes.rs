@@ -227,16 +227,31 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         let z_half = body.half_width();
         match body {
             crate::frame::LinkBody::Bucket { side, z_half } => bucket(&mut m, l, side, z_half, model.machine.bucket_teeth),
+            crate::frame::LinkBody::BucketMesh { .. } => {
+                if let Some((v, t)) = &model.machine.bucket_mesh {
+                    for tri in t {
+                        let [a, b, c] = tri.map(|k| p3(l.point(v[k as usize])));
+                        m.triangle(a, b, c, BUCKET);
+                    }
+                }
+            }
             crate::frame::LinkBody::Tapered { h0, h1, z0, z1 } => tapered(&mut m, l, h0, h1, z0, z1),
         }
         // A body inside an obstacle, which the model does not see (only the edge collides): its
         // hull's edges in red.
-        if frame.overlaps.iter().any(|o| o.link == l.name) {
-            let v: Vec<Vec3> = body.points(l.length_m).into_iter().map(|p| p3(l.point(p))).collect();
+        let overlapping = frame.overlaps.iter().any(|o| o.link == l.name);
+        if let (true, crate::frame::LinkBody::BucketMesh { .. }, Some((v, t))) = (overlapping, body, &model.machine.bucket_mesh) {
+            for tri in t {
+                for k in 0..3 {
+                    m.cylinder(p3(l.point(v[tri[k] as usize])), p3(l.point(v[tri[(k + 1) % 3] as usize])), 0.01, 0.01, OVERLAP);
+                }
+            }
+        } else if overlapping {
+            let v: Vec<Vec3> = body.points(model, l.length_m).into_iter().map(|p| p3(l.point(p))).collect();
             for a in 0..v.len() {
                 for b in a + 1..v.len() {
                     // The hull's outline: each box edge, or the bucket's profile and its ends across.
-                    let (pa, pb) = (body.points(l.length_m)[a], body.points(l.length_m)[b]);
+                    let (pa, pb) = (body.points(model, l.length_m)[a], body.points(model, l.length_m)[b]);
                     let box_edge =
                         matches!(body, crate::frame::LinkBody::Tapered { .. }) && (0..3).filter(|&k| pa[k] != pb[k]).count() == 1;
                     let shell_edge = matches!(body, crate::frame::LinkBody::Bucket { .. })
@@ -298,6 +313,12 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         let t2 = dir.cross(t1);
         for t in [t1, t2] {
             m.arrow(p, t, 0.25, 0.012, TANGENT);
+        }
+        // A mesh's face touched: its outline.
+        if let Some(face) = c.face {
+            for k in 0..3 {
+                m.cylinder(p3(face[k]), p3(face[(k + 1) % 3]), 0.015, 0.015, CONTACT);
+            }
         }
     }
     m

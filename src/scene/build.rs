@@ -128,6 +128,7 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     check_cylinder_lengths(&mut c, &model);
     c.done()?;
     let mut read = Vec::new();
+    model.machine.bucket_mesh = bucket_mesh(&mut c, &file.machine, files, &mut read);
     model.obstacles = obstacles(&mut c, &file.obstacle, &model, files, &mut read);
     model.scene_files = read;
     c.done()?;
@@ -349,6 +350,7 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
             base,
             tree: Default::default(),
             bucket_teeth: 0,
+            bucket_mesh: None,
         };
     }
     let teeth = m.bucket.as_ref().map_or(0, |b| b.teeth);
@@ -365,6 +367,7 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
             base,
             tree: Default::default(),
             bucket_teeth: 0,
+            bucket_mesh: None,
         }
     });
     machine.bucket_teeth = teeth;
@@ -680,7 +683,7 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, files: &Files<'_>, re
         ShapeName::Convex => {
             let points = match (&o.points_m, &o.file) {
                 (Some(p), None) => p.clone(),
-                (None, Some(f)) => mesh_file(c, at, files, f, read)?.vertices,
+                (None, Some(f)) => mesh_file(c, &at.key("file"), files, f, read)?.vertices,
                 _ => {
                     c.push(at, "a convex shape needs `points_m` (a list of [x, y, z]) or `file` (OBJ or STL), one of them");
                     return None;
@@ -701,7 +704,7 @@ fn shape(c: &mut Check, o: &ObstacleSection, at: &KeyPath, files: &Files<'_>, re
         ShapeName::Mesh => {
             let m = match (&o.vertices_m, &o.triangles, &o.file) {
                 (Some(v), Some(t), None) => mesh::Mesh { vertices: v.clone(), triangles: t.clone() },
-                (None, None, Some(f)) => mesh_file(c, at, files, f, read)?,
+                (None, None, Some(f)) => mesh_file(c, &at.key("file"), files, f, read)?,
                 _ => {
                     c.push(at, "a mesh needs `vertices_m` and `triangles` together, or `file` (OBJ or STL), one of them");
                     return None;
@@ -745,11 +748,30 @@ fn scale(c: &mut Check, o: &ObstacleSection, at: &KeyPath) -> f64 {
     o.scale.map_or(1.0, |s| c.positive(&at.key("scale"), s))
 }
 
+/// The bucket's drawn mesh, read like an obstacle's (bounded, beside the scene) and carried
+/// with the recording; checked to index its own vertices and be finite.
+fn bucket_mesh(c: &mut Check, m: &MachineSection, files: &Files<'_>, read: &mut Vec<SceneFileData>) -> Option<Triangles> {
+    let b = m.bucket.as_ref()?;
+    let at = root("machine").key("bucket");
+    let scale = b.scale.map_or(1.0, |s| c.positive(&at.key("scale"), s));
+    if b.scale.is_some() && b.mesh.is_none() {
+        c.push(&at.key("scale"), "scale is for the bucket's mesh: give mesh = \"FILE\" too");
+    }
+    let name = b.mesh.as_ref()?;
+    let mesh = mesh_file(c, &at.key("mesh"), files, name, read)?;
+    let n = mesh.vertices.len();
+    if mesh.triangles.iter().flatten().any(|&i| i as usize >= n) || mesh.vertices.iter().flatten().any(|x| !x.is_finite()) {
+        c.push(&at.key("mesh"), format!("{name}: a triangle names a vertex past the last, or a vertex is not finite"));
+        return None;
+    }
+    Some((mesh.vertices.iter().map(|v| v.map(|x| x * scale)).collect(), mesh.triangles))
+}
+
 fn mesh_file(c: &mut Check, at: &KeyPath, files: &Files<'_>, name: &str, read: &mut Vec<SceneFileData>) -> Option<mesh::Mesh> {
     // The extension first, so that a file of the wrong kind is not read at all.
-    mesh::format(Path::new(name)).map_err(|e| c.push(&at.key("file"), format!("{name}: {e}"))).ok()?;
-    let bytes = files.read(name).map_err(|e| c.push(&at.key("file"), e)).ok()?;
-    let parsed = mesh::parse(Path::new(name), &bytes).map_err(|e| c.push(&at.key("file"), e)).ok();
+    mesh::format(Path::new(name)).map_err(|e| c.push(at, format!("{name}: {e}"))).ok()?;
+    let bytes = files.read(name).map_err(|e| c.push(at, e)).ok()?;
+    let parsed = mesh::parse(Path::new(name), &bytes).map_err(|e| c.push(at, e)).ok();
     if !read.iter().any(|f| f.name == name) {
         read.push(SceneFileData { name: name.to_string(), data: bytes });
     }

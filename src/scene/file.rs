@@ -111,6 +111,10 @@ pub struct MachineSection {
 pub struct BucketSection {
     #[serde(default)]
     pub teeth: u32,
+    /// An OBJ or STL file beside the scene, in the bucket link's frame (origin at its pin, x
+    /// along the link line to the edge, z along the pin), drawn in place of the shell.
+    pub mesh: Option<String>,
+    pub scale: Option<f64>,
 }
 
 #[derive(Debug, Deserialize)]
