@@ -314,3 +314,16 @@ fn a_cut_recording_is_read_whole_as_far_as_it_goes_instead() {
     assert!(run.states.len() > 1);
     assert!(warning.is_some_and(|w| w.contains("incomplete")));
 }
+
+#[test]
+fn the_gap_plot_reaches_zero_at_the_impact_on_a_recording() {
+    // The committed example, as the viewer opens it: its gap to the face closes to the impact.
+    let (run, _) = Run::open(&example(), koparka::viewer::runs::PREVIEW_ABOVE_BYTES, || {}).unwrap();
+    let curves = koparka::series::curves(&run.model, &run.states, koparka::series::Quantity::Gap, 100_000);
+    let [face] = &curves[..] else { panic!("one obstacle within the metre: {curves:?}") };
+    assert_eq!(face.name, "face");
+    let t_impact = run.impacts[0].t_s;
+    let at_impact = face.points.iter().find(|p| (p[0] - t_impact).abs() < 1e-12).expect("a point at the impact");
+    assert!(at_impact[1].abs() < 1e-6, "the gap is zero at the impact: {} mm", at_impact[1]);
+    assert!(face.points[0][1] > 20.0, "and some 32 mm at the start: {} mm", face.points[0][1]);
+}
