@@ -339,19 +339,21 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
         .collect();
     let law = m.cylinder_law;
     let base = base(c, m);
+    // A machine whose tree was not made (its values refused): the build stops before using it.
+    let unbuilt = |links, base| Machine {
+        links,
+        cylinder_law: law,
+        edge_width_m: width,
+        edge_radius_m: radius,
+        base,
+        tree: Default::default(),
+        bucket_teeth: 0,
+        bucket_mesh: None,
+    };
     if !c.problems.is_empty() {
         // The links stay for the checks that follow (the drive names them); the build stops
         // before anything uses the tree, which values already refused cannot make.
-        return Machine {
-            links,
-            cylinder_law: law,
-            edge_width_m: width,
-            edge_radius_m: radius,
-            base,
-            tree: Default::default(),
-            bucket_teeth: 0,
-            bucket_mesh: None,
-        };
+        return unbuilt(links, base);
     }
     let teeth = m.bucket.as_ref().map_or(0, |b| b.teeth);
     if teeth > 40 {
@@ -359,16 +361,7 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
     }
     let mut machine = Machine::new(links, law, width, radius, base.clone()).unwrap_or_else(|e| {
         c.push(&links_at, e.to_string());
-        Machine {
-            links: Vec::new(),
-            cylinder_law: law,
-            edge_width_m: width,
-            edge_radius_m: radius,
-            base,
-            tree: Default::default(),
-            bucket_teeth: 0,
-            bucket_mesh: None,
-        }
+        unbuilt(Vec::new(), base)
     });
     machine.bucket_teeth = teeth;
     machine

@@ -566,10 +566,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// Support `k` changes branch `tau` into the trial: steps there, switches it, and reports it
     /// (and a tipping, if its pair is now off); `true` when that finished the step.
     fn switch(&mut self, trial: &Trial<N, M::Kin>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
-        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
-        self.advance_lifted(tau);
-        self.t += tau;
-        self.here = None;
+        self.step_into(trial, tau)?;
         let was = self.modes;
         self.modes[k] = !self.modes[k];
         self.switched_at[k] = self.t;
@@ -582,6 +579,21 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: name }, &at);
             }
         }
+        self.end_split(trial, tau, observer)
+    }
+
+    /// Steps `tau` into the trial, to an event located there.
+    fn step_into(&mut self, trial: &Trial<N, M::Kin>, tau: f64) -> Result<(), SimError> {
+        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
+        self.advance_lifted(tau);
+        self.t += tau;
+        self.here = None;
+        Ok(())
+    }
+
+    /// After an event `tau` into the trial: `true`, with the step done and its sample emitted,
+    /// when the event fell on the step's end; else `false`, the rest of the step still to go.
+    fn end_split(&mut self, trial: &Trial<N, M::Kin>, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         if tau < trial.h {
             return Ok(false);
         }
@@ -605,21 +617,12 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// Impact: steps to the contact `tau` into the trial and applies the impact map there;
     /// `true` when that finished the step (the contact fell on its end).
     fn strike(&mut self, trial: &Trial<N, M::Kin>, obstacle: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
-        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
-        self.advance_lifted(tau);
-        self.t += tau;
-        self.here = None;
+        self.step_into(trial, tau)?;
         let before = self.sample()?;
         if let Some(event) = self.impact(obstacle)? {
             observer.impact(&event, &before, &self.sample()?);
         }
-        if tau < trial.h {
-            return Ok(false);
-        }
-        self.t = trial.t_end;
-        self.step += 1;
-        observer.sample(&self.sample()?);
-        Ok(true)
+        self.end_split(trial, tau, observer)
     }
 
     /// The trial step is taken: its end is now. Returns the right-hand side there.
