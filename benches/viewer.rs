@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use egui::{Event, Key, Modifiers, RawInput};
+use egui::Key;
 use koparka::model::View;
 use koparka::record::Recording;
 use koparka::render::camera::Camera;
@@ -32,18 +32,7 @@ fn main() {
     let mut panels = Vec::with_capacity(FRAMES);
     for k in 0..FRAMES + 10 {
         let keys: &[Key] = if k == 0 { &[Key::Space] } else { &[] };
-        let events = keys
-            .iter()
-            .flat_map(|&key| {
-                [true, false].map(|pressed| Event::Key { key, physical_key: None, pressed, repeat: false, modifiers: Modifiers::NONE })
-            })
-            .collect();
-        let input = RawInput {
-            screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(WINDOW.0, WINDOW.1))),
-            time: Some(k as f64 / 60.0),
-            events,
-            ..Default::default()
-        };
+        let input = koparka::viewer::input::headless(WINDOW, k as f64 / 60.0, keys);
         let t = Instant::now();
         let mut o = ctx.run_ui(input, |ui| app.ui(ui));
         o.textures_delta.clear();

@@ -236,7 +236,7 @@ fn kick_figures(out: &Path, kicks: &[(PlotRun, PathBuf, Vec<String>, f64)], size
     let energy = |r: &PlotRun, at: f64| {
         r.states.iter().rfind(|st| st.t_s <= at + 1e-12).map(|st| st.kinetic_j + st.spring_j + st.support_spring_j + st.gravity_j)
     };
-    if let [(damped, _, _, e_d), (undamped, _, _, e_u)] = kicks {
+    if let [(damped, _, _, e_d), (_, _, _, e_u)] = kicks {
         let end = damped.states.last().map_or(0.0, |st| st.t_s);
         let first = energy(damped, 0.0).unwrap_or(0.0);
         let amplitude = |r: &PlotRun, from: f64, to: f64| {
@@ -260,7 +260,6 @@ fn kick_figures(out: &Path, kicks: &[(PlotRun, PathBuf, Vec<String>, f64)], size
             s,
             "- *Undamped* (every damper set to zero): nothing is lost and nothing can grow; the ledger's total stays constant to {e_u:.1e} relative over the run (the aim: within 1e-8). What looks like growth in a coordinate is energy moving between the undercarriage and the linkage, and the wheels lifting and landing, not energy gained.",
         );
-        let _ = undamped;
     }
     Ok((s, figures))
 }

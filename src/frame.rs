@@ -67,6 +67,11 @@ pub enum LinkBody {
     BucketMesh { z_half: f64 },
 }
 
+/// How deep the links but the last are drawn along their pins, for an edge `width_m` wide.
+pub fn link_depth(width_m: f64) -> f64 {
+    (0.35 * width_m).clamp(0.15, 0.6)
+}
+
 /// Segments of the bucket's back-plate profile.
 pub const BUCKET_SEGMENTS: usize = 20;
 
@@ -76,7 +81,7 @@ impl LinkBody {
         let machine = &model.machine;
         let n = machine.links.len();
         let width = machine.edge_width_m;
-        let depth = (0.35 * width).clamp(0.15, 0.6);
+        let depth = link_depth(width);
         if i + 1 == n && machine.bucket_mesh.is_some() {
             return LinkBody::BucketMesh { z_half: 0.5 * width };
         }

@@ -226,9 +226,9 @@ impl Summary {
                 s,
                 "  on {} ({} kg undercarriage, {} kg platform at swing {}°): over the run, from the static start",
                 u.supports.name(),
-                units_compact(u.mass_kg),
-                units_compact(p.mass_kg),
-                units_compact(p.swing_rad.to_degrees())
+                crate::model::units::number(u.mass_kg),
+                crate::model::units::number(p.mass_kg),
+                crate::model::units::number(p.swing_rad.to_degrees())
             );
             for c in self.coordinates.iter().take(BASE_COORDINATES.len()) {
                 // Millimetres and milliradians: the undercarriage moves little.
@@ -289,9 +289,4 @@ impl Summary {
         }
         s
     }
-}
-
-/// A number as a person writes it: no trailing zeros.
-fn units_compact(x: f64) -> String {
-    crate::model::units::number(x)
 }

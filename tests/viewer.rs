@@ -4,7 +4,7 @@ mod common;
 
 use std::path::{Path, PathBuf};
 
-use egui::{Event, Key, Modifiers, RawInput};
+use egui::Key;
 use koparka::model::View;
 use koparka::model::{PictureTime, Strikes};
 use koparka::viewer::app::{App, Options};
@@ -159,19 +159,7 @@ fn app(out: &Path) -> App {
 
 /// One frame of the UI at `time` with these keys pressed.
 fn frame(ctx: &egui::Context, app: &mut App, time: f64, keys: &[Key]) {
-    let events = keys
-        .iter()
-        .flat_map(|&key| {
-            [true, false].map(|pressed| Event::Key { key, physical_key: None, pressed, repeat: false, modifiers: Modifiers::NONE })
-        })
-        .collect();
-    let input = RawInput {
-        screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(1600.0, 900.0))),
-        time: Some(time),
-        events,
-        ..Default::default()
-    };
-    let mut out = ctx.run_ui(input, |ui| app.ui(ui));
+    let mut out = ctx.run_ui(koparka::viewer::input::headless((1600.0, 900.0), time, keys), |ui| app.ui(ui));
     out.textures_delta.clear();
 }
 

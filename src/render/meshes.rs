@@ -209,7 +209,7 @@ const BARREL_PLAIN: Rgba = [0.62, 0.64, 0.7, 1.0];
 pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
     let mut m = Mesh::default();
     let width = model.machine.edge_width_m;
-    let depth = (0.35 * width).clamp(0.15, 0.6);
+    let depth = crate::frame::link_depth(width);
     match &frame.base {
         // The chassis: a block round the boom foot pin, which the planar model holds fixed.
         None => {

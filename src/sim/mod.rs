@@ -240,7 +240,12 @@ pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec
             Some(s) => s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0),
             None => [false; SUPPORTS],
         };
-        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes).map_err(|_| SimError::MassMatrix { t_s: t })?;
+        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes).map_err(|e| match e {
+            DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
+            DynamicsError::CylinderCollapsed { link } => {
+                SimError::CylinderCollapsed { t_s: t, link: model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
+            }
+        })?;
         Ok(d.rates.qdd.as_slice().to_vec())
     }
     dispatch!(model, go(model, t, q, qd))

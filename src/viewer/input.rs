@@ -8,6 +8,29 @@ use crate::frame::Frame;
 use crate::model::View;
 use crate::render::camera::{Adjust, Camera};
 
+/// One frame's input for a window of `size` points at `time` seconds with `keys` pressed and
+/// released: how the tests and the viewer's bench drive the UI without a window.
+pub fn headless(size: (f32, f32), time: f64, keys: &[Key]) -> egui::RawInput {
+    let events = keys
+        .iter()
+        .flat_map(|&key| {
+            [true, false].map(|pressed| egui::Event::Key {
+                key,
+                physical_key: None,
+                pressed,
+                repeat: false,
+                modifiers: egui::Modifiers::NONE,
+            })
+        })
+        .collect();
+    egui::RawInput {
+        screen_rect: Some(egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(size.0, size.1))),
+        time: Some(time),
+        events,
+        ..Default::default()
+    }
+}
+
 impl App {
     pub(super) fn keys(&mut self, ctx: &egui::Context) {
         if ctx.egui_wants_keyboard_input() {

@@ -11,7 +11,7 @@
 pub mod app;
 mod browser;
 pub mod edits;
-mod input;
+pub mod input;
 mod panels;
 mod recent;
 pub mod runs;
