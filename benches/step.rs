@@ -6,8 +6,13 @@ use std::time::{Duration, Instant};
 use koparka::scene::{self, Override};
 use koparka::sim::{self, NoObserver};
 
-/// Runs the scene repeatedly for at least `budget`, returning the best steps per second of any run.
+/// Runs the scene repeatedly for at least `budget`, returning the best steps per second of any
+/// run; skipped unless its label contains one of the words given after `--` (all run without).
 fn measure(label: &str, scene_path: &Path, sets: &[&str], budget: Duration) {
+    let words: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with("--")).collect();
+    if !words.is_empty() && !words.iter().any(|w| label.contains(w.as_str())) {
+        return;
+    }
     let overrides: Vec<Override> = sets.iter().map(|s| s.parse().expect("override")).collect();
     let model = scene::load(scene_path, &overrides).unwrap_or_else(|e| panic!("{e}"));
     let mut best = f64::INFINITY;
@@ -31,12 +36,13 @@ fn measure(label: &str, scene_path: &Path, sets: &[&str], budget: Duration) {
 }
 
 fn main() {
-    // `cargo bench` passes `--bench`; nothing else is taken.
+    // `cargo bench` passes `--bench`; other words choose the measurements (`cargo bench --bench step -- "case a"`).
     let scenes = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
     let case_a = scenes.join("krajewski2012_case_a.toml");
     let budget = Duration::from_secs(2);
     println!("koparka step benchmark: RK4, dt = 1e-5 s, every step's sample and ledger; the planar fast path unless it says `tree`");
     measure("case a (strikes = first)", &case_a, &[], budget);
+    measure("case a, 2 s (200 000 steps)", &case_a, &["simulation.duration_s=2"], budget);
     measure("case a, tree core", &case_a, &["simulation.dynamics=tree"], budget);
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);

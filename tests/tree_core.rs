@@ -21,9 +21,11 @@ fn summary(stem: &str, sets: &[&str]) -> Value {
 }
 
 /// Walks two summaries side by side, checking every number; returns how many were compared.
-/// Numbers agree to 1e-9 relative or 1e-12 absolute; the ledger's own error and the holding
-/// contact's drift work, which are round-off, to 1e-9 of the energy in play; the located gap,
-/// a tolerance's leftover, only in staying below the 1e-9 m it is located to.
+/// Numbers agree to 1e-9 relative or 1e-12 absolute; any other energy also to 1e-12 of the energy
+/// in play (a bounce's loss shrinks fourfold each time, and the seventh's is round-off of the
+/// first's); the ledger's own error and the holding contact's drift work, which are round-off,
+/// to 1e-9 of the energy in play; the located gap, a tolerance's leftover, only in staying below
+/// the 1e-9 m it is located to.
 fn compare(path: &str, got: &Value, want: &Value, energy_scale: f64, problems: &mut Vec<String>) -> usize {
     match (got, want) {
         (Value::Object(g), Value::Object(w)) => {
@@ -51,6 +53,8 @@ fn compare(path: &str, got: &Value, want: &Value, energy_scale: f64, problems: &
                 g.abs() < 1e-9 && w.abs() < 1e-9
             } else if path.contains("max_ledger_error") || path.ends_with("contact_work_j") {
                 (g - w).abs() <= 1e-9 * energy_scale
+            } else if path.ends_with("_j") {
+                (g - w).abs() <= 1e-9 * w.abs() || (g - w).abs() <= 1e-12 * energy_scale
             } else {
                 (g - w).abs() <= 1e-9 * w.abs() || (g - w).abs() <= 1e-12
             };

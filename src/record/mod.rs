@@ -11,6 +11,7 @@ mod writer;
 use std::path::{Path, PathBuf};
 
 pub use reader::{AttachmentInfo, ChannelInfo, Recording, preview, seek_state};
+use writer::{BATCHES_IN_FLIGHT, Feed};
 pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, Tap, output_interval};
 
 use crate::frame::Frame;
@@ -93,7 +94,25 @@ pub fn run_recorded(
             self.b.support(e, at);
         }
     }
-    let result = sim::run(model, &mut Both { a: &mut rec, b: extra });
+    // The run steps on this thread; the recorder encodes, compresses and writes on its own, fed
+    // in batches through a bounded channel: the two go on side by side, in the same order as one.
+    let (result, rec) = std::thread::scope(|scope| -> Result<_, RecordError> {
+        let (to_writer, batches) = std::sync::mpsc::sync_channel(BATCHES_IN_FLIGHT);
+        let (back, spare) = std::sync::mpsc::channel();
+        let writer = std::thread::Builder::new()
+            .name("koparka-record".into())
+            .spawn_scoped(scope, move || {
+                rec.drain(batches, back);
+                rec
+            })
+            .map_err(write_err)?;
+        let mut feed = Feed::new(model, to_writer, spare);
+        let result = sim::run(model, &mut Both { a: &mut feed, b: extra });
+        feed.flush();
+        drop(feed);
+        let rec = writer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+        Ok((result, rec))
+    })?;
     let outcome = match &result {
         Ok(_) => "complete".to_string(),
         Err(e) => format!("failed: {e}"),

@@ -1,8 +1,9 @@
-//! The recorder: an observer of a run that writes it to MCAP as it goes, in zstd chunks written out as they fill.
+//! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in zstd chunks written out as they fill, on a thread of its own.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
+use std::sync::mpsc::{Receiver, Sender, SyncSender};
 
 use foxglove::Encode;
 use foxglove::schemas::log::Level;
@@ -70,10 +71,93 @@ struct Channels {
 }
 
 /// What a recorder writes, handed on as it is written: the viewer follows a live run this way,
-/// so what it shows is exactly what the file holds.
-pub trait Tap {
+/// so what it shows is exactly what the file holds. Called on the recorder's thread.
+pub trait Tap: Send {
     fn state(&mut self, s: &StateRecord);
     fn event(&mut self, e: &RecordedEvent);
+}
+
+/// One thing for the recorder to write, as the run handed it over.
+pub enum Note {
+    /// A state to record, in its phase.
+    State(Sample, u32),
+    Impact(Box<(ImpactEvent, Sample, Sample)>),
+    Release(ReleaseEvent),
+    Support(Box<(SupportEvent, Sample)>),
+}
+
+/// Notes go to the recorder's thread this many at a time, and at most this many batches wait:
+/// one hand-over per 256 recorded states, and the run's memory stays flat however long it is.
+const BATCH: usize = 256;
+pub const BATCHES_IN_FLIGHT: usize = 4;
+
+/// The run's side of the recorder: an observer on the simulation's thread that picks the states
+/// to record (one per interval, the last, every event's) and hands them over in batches, so that
+/// encoding, compression and writing go on beside the stepping rather than inside it.
+pub struct Feed {
+    interval_s: f64,
+    next_output_s: f64,
+    dt_s: f64,
+    duration_s: f64,
+    batch: Vec<Note>,
+    to_writer: SyncSender<Vec<Note>>,
+    /// Batches the recorder is done with, to be filled again (nothing is allocated per batch).
+    spare: Receiver<Vec<Note>>,
+}
+
+impl Feed {
+    pub fn new(model: &Model, to_writer: SyncSender<Vec<Note>>, spare: Receiver<Vec<Note>>) -> Self {
+        Self {
+            interval_s: output_interval(model),
+            next_output_s: 0.0,
+            dt_s: model.sim.dt_s,
+            duration_s: model.sim.duration_s,
+            batch: Vec::with_capacity(BATCH),
+            to_writer,
+            spare,
+        }
+    }
+
+    fn push(&mut self, note: Note) {
+        self.batch.push(note);
+        if self.batch.len() >= BATCH {
+            self.flush();
+        }
+    }
+
+    /// Hands over what is waiting. A recorder that is gone (it only goes at the end) drops it.
+    pub fn flush(&mut self) {
+        if self.batch.is_empty() {
+            return;
+        }
+        let next = self.spare.try_recv().unwrap_or_else(|_| Vec::with_capacity(BATCH));
+        let _ = self.to_writer.send(std::mem::replace(&mut self.batch, next));
+    }
+}
+
+impl Observer for Feed {
+    fn sample(&mut self, s: &Sample) {
+        let half = 0.5 * self.dt_s;
+        let end = s.t_s >= self.duration_s - half;
+        if s.t_s + half >= self.next_output_s || end {
+            self.push(Note::State(*s, PHASE_STEP));
+            while self.next_output_s <= s.t_s + half {
+                self.next_output_s += self.interval_s;
+            }
+        }
+    }
+
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.push(Note::Impact(Box::new((e.clone(), *before, *after))));
+    }
+
+    fn release(&mut self, e: &ReleaseEvent) {
+        self.push(Note::Release(e.clone()));
+    }
+
+    fn support(&mut self, e: &SupportEvent, at: &Sample) {
+        self.push(Note::Support(Box::new((e.clone(), *at))));
+    }
 }
 
 pub struct Recorder<'m, W: Write + Seek> {
@@ -82,8 +166,6 @@ pub struct Recorder<'m, W: Write + Seek> {
     out: Writer<W>,
     ch: Channels,
     sequence: u32,
-    interval_s: f64,
-    next_output_s: f64,
     initial_total_j: Option<f64>,
     /// The first write error; later writes are skipped and `finish` reports it.
     error: Option<RecordError>,
@@ -153,8 +235,6 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             out,
             ch,
             sequence: 0,
-            interval_s,
-            next_output_s: 0.0,
             initial_total_j: None,
             error: None,
             buf: Vec::new(),
@@ -289,14 +369,24 @@ fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<S
     m
 }
 
-impl<W: Write + Seek> Observer for Recorder<'_, W> {
-    fn sample(&mut self, s: &Sample) {
-        let end = s.t_s >= self.model.sim.duration_s - 0.5 * self.model.sim.dt_s;
-        if s.t_s + 0.5 * self.model.sim.dt_s >= self.next_output_s || end {
-            self.state(s, PHASE_STEP);
-            while self.next_output_s <= s.t_s + 0.5 * self.model.sim.dt_s {
-                self.next_output_s += self.interval_s;
+impl<W: Write + Seek> Recorder<'_, W> {
+    /// Writes what the run handed over.
+    pub fn note(&mut self, note: Note) {
+        match note {
+            Note::State(s, phase) => self.state(&s, phase),
+            Note::Impact(b) => self.impact(&b.0, &b.1, &b.2),
+            Note::Release(e) => self.release(&e),
+            Note::Support(b) => self.support(&b.0, &b.1),
+        }
+    }
+
+    /// Writes every batch the run hands over until it is done, handing each back to be filled again.
+    pub fn drain(&mut self, batches: Receiver<Vec<Note>>, back: Sender<Vec<Note>>) {
+        for mut batch in batches {
+            for note in batch.drain(..) {
+                self.note(note);
             }
+            let _ = back.send(batch);
         }
     }
 

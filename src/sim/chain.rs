@@ -26,14 +26,23 @@ const NEAR_RAD: f64 = 1e-2;
 /// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
 /// there (the next terms are below 1e-21 relative) and several times cheaper than libm's sincos,
 /// which was a quarter of a step's work. The inner stages of a step are that close to its start.
+/// The coefficients are constants (Horner's form): divisions by 6, 20, 42, … in the loop were
+/// seven real divisions a call, a sixth of a step.
 #[inline]
 pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
+    const S3: f64 = -1.0 / 6.0;
+    const S5: f64 = 1.0 / 120.0;
+    const S7: f64 = -1.0 / 5040.0;
+    const C2: f64 = -1.0 / 2.0;
+    const C4: f64 = 1.0 / 24.0;
+    const C6: f64 = -1.0 / 720.0;
+    const C8: f64 = 1.0 / 40320.0;
     if let Some((x0, (s0, c0))) = near {
         let d = x - x0;
         if d.abs() < NEAR_RAD {
             let d2 = d * d;
-            let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-            let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)));
+            let sd = d + d * d2 * (S3 + d2 * (S5 + d2 * S7));
+            let cd = 1.0 + d2 * (C2 + d2 * (C4 + d2 * (C6 + d2 * C8)));
             return (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
         }
     }

@@ -84,10 +84,14 @@ impl CylinderGeom {
         let rb: [f64; 3] = std::array::from_fn(|i| c * u[i] + s * v[i]);
         let rbp: [f64; 3] = std::array::from_fn(|i| c * v[i] - s * u[i]);
         let r: [f64; 3] = std::array::from_fn(|i| (self.p[i] + rb[i]) - self.a[i]);
-        let l = dot(r, r).sqrt();
-        let d1 = dot(r, rbp) / l;
+        let l2 = dot(r, r);
+        let l = l2.sqrt();
+        // 1/L as L · (1/L²): the square root and the division go on side by side rather than one
+        // after the other, and they are the longest chain in a cylinder's force.
+        let inv = l * (1.0 / l2);
+        let d1 = dot(r, rbp) * inv;
         // r'' = −R(q)·b's part across the axis, which is `rb` itself.
-        let d2 = (dot(rbp, rbp) - dot(r, rb) - d1 * d1) / l;
+        let d2 = (dot(rbp, rbp) - dot(r, rb) - d1 * d1) * inv;
         Length { l, d1, d2 }
     }
 

@@ -348,8 +348,9 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
 
     /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive`, and
     /// the generalized force they put on the joints together; a free hinge gives all zero, a
-    /// torsion spring its torque, energy and powers (no length or force).
-    #[inline]
+    /// torsion spring its torque, energy and powers (no length or force). Inlined into every
+    /// evaluation: an inner stage uses three of its outputs, and the rest is then never computed.
+    #[inline(always)]
     pub fn actuator_forces(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> ([CylinderState; N], Vector<N>) {
         // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
         let mut out = [CylinderState::default(); N];
@@ -403,15 +404,17 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         (out, force)
     }
 
-    /// The full right-hand side, with the forces, kinematics and energies an observer reads.
+    /// The full right-hand side, with the forces, kinematics and energies an observer reads; the
+    /// trigonometry from the nearby configuration `near` where it can (exact to round-off either way).
     pub fn derivative(
         &self,
         drive: &DriveState<N>,
         y: &State<N>,
         holds: &[Hold],
         modes: &SupportModes,
+        near: Option<&M::Kin>,
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
-        self.evaluate(drive, y, holds, modes, None)
+        self.evaluate(drive, y, holds, modes, near)
     }
 
     /// The rates alone, for the inner stages of a step, with the trigonometry taken from the

@@ -1,14 +1,18 @@
-//! Cholesky factor `M = L Lᵀ` of a small symmetric positive definite matrix, unrolled for N ≤ 4.
+//! Solves with a small symmetric positive definite matrix: its inverse by cofactors for 3×3, a Cholesky factor `M = L Lᵀ` otherwise.
 //!
 //! nalgebra's generic `Cholesky` costs about 85 ns to factor and solve a 3×3 here, as much as the
-//! rest of the right-hand side; this fixed-size one takes a fraction of that. The mass matrix is
-//! factored once per evaluation and never inverted.
+//! rest of the right-hand side; this fixed-size one takes a fraction of that. For the paper's
+//! three links the inverse by cofactors is cheaper still: one division and no square root, where
+//! Cholesky's three square roots and three divisions, one after another, were the longest chain
+//! of dependent operations in a step. A mass matrix is within a few thousand of the identity in
+//! condition, so either is exact to round-off here.
 
 use super::{Matrix, Vector};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Factor<const N: usize> {
-    /// Lower triangle of L, row-major; the diagonal holds 1 / L_ii.
+    /// For N = 3, the inverse, whole. Otherwise the lower triangle of L, row-major; the diagonal
+    /// holds 1 / L_ii.
     l: [[f64; N]; N],
 }
 
@@ -16,6 +20,9 @@ impl<const N: usize> Factor<N> {
     /// `None` unless `m` is symmetric positive definite (to round-off) and finite.
     #[inline]
     pub fn new(m: &Matrix<N>) -> Option<Self> {
+        if N == 3 {
+            return Self::inverse3(m);
+        }
         let mut l = [[0.0; N]; N];
         for j in 0..N {
             let mut d = m[(j, j)];
@@ -38,10 +45,36 @@ impl<const N: usize> Factor<N> {
         Some(Self { l })
     }
 
-    /// `M⁻¹ b` by forward and back substitution.
+    /// The 3×3 inverse by cofactors, from the lower triangle; positive definite by Sylvester's
+    /// criterion (every leading minor positive), which also refuses NaN.
+    #[inline]
+    fn inverse3(m: &Matrix<N>) -> Option<Self> {
+        let (a, b, c) = (m[(0, 0)], m[(1, 0)], m[(2, 0)]);
+        let (d, e, f) = (m[(1, 1)], m[(2, 1)], m[(2, 2)]);
+        let (c00, c01, c02) = (d * f - e * e, c * e - b * f, b * e - c * d);
+        let det = a * c00 + b * c01 + c * c02;
+        if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0 && det.is_finite()) {
+            return None;
+        }
+        let inv = 1.0 / det;
+        let (c11, c12, c22) = (a * f - c * c, b * c - a * e, a * d - b * b);
+        let mut l = [[0.0; N]; N];
+        let rows = [[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]];
+        for i in 0..3 {
+            for j in 0..3 {
+                l[i][j] = rows[i][j] * inv;
+            }
+        }
+        Some(Self { l })
+    }
+
+    /// `M⁻¹ b`: by the inverse for 3×3, else by forward and back substitution.
     #[inline]
     pub fn solve(&self, b: &Vector<N>) -> Vector<N> {
         let l = &self.l;
+        if N == 3 {
+            return Vector::<N>::from_fn(|i, _| l[i][0] * b[0] + l[i][1] * b[1] + l[i][2] * b[2]);
+        }
         let mut y = [0.0; N];
         for i in 0..N {
             let mut s = b[i];
@@ -77,9 +110,24 @@ mod tests {
     }
 
     #[test]
+    fn solves_3x3_by_its_inverse_like_nalgebra() {
+        let a = Matrix::<3>::from_fn(|i, j| ((i * 5 + j * 7) % 4) as f64 - 1.5);
+        let m = a * a.transpose() + Matrix::<3>::identity() * 0.25;
+        let b = Vector::<3>::new(2.0, -1.0, 0.75);
+        let ours = Factor::new(&m).unwrap().solve(&b);
+        let theirs = m.cholesky().unwrap().solve(&b);
+        assert!((ours - theirs).norm() < 1e-12 * theirs.norm());
+        assert!((m * ours - b).norm() < 1e-12);
+    }
+
+    #[test]
     fn rejects_indefinite_and_non_finite() {
         let m = Matrix::<2>::new(1.0, 2.0, 2.0, 1.0);
         assert!(Factor::new(&m).is_none());
         assert!(Factor::new(&Matrix::<2>::new(f64::NAN, 0.0, 0.0, 1.0)).is_none());
+        // 3×3: indefinite in the second minor, in the determinant alone, and NaN.
+        assert!(Factor::new(&Matrix::<3>::new(1.0, 2.0, 0.0, 2.0, 1.0, 0.0, 0.0, 0.0, 1.0)).is_none());
+        assert!(Factor::new(&Matrix::<3>::new(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, -1.0)).is_none());
+        assert!(Factor::new(&Matrix::<3>::new(1.0, 0.0, 0.0, 0.0, f64::NAN, 0.0, 0.0, 0.0, 1.0)).is_none());
     }
 }

@@ -38,6 +38,11 @@ pub const GAP_TOL_M: f64 = 1e-10;
 /// Most impacts allowed inside one step before the run is called chattering.
 const MAX_EVENTS_PER_STEP: usize = 32;
 
+/// How often (in steps) the trigonometry at a step's end is computed exactly rather than by the
+/// series from the last exact one: at 1e-5 s and ten radians a second the angles move 6.4 mrad in
+/// that many steps, inside the series' reach; a faster joint falls back to libm by itself.
+const ANCHOR_STEPS: u64 = 64;
+
 #[derive(Clone, Debug, thiserror::Error, PartialEq)]
 pub enum SimError {
     #[error("the state became non-finite at t = {t_s:.9} s: {quantity} is {value}; try a smaller simulation.dt_s")]
@@ -240,7 +245,7 @@ pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec
             Some(s) => s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0),
             None => [false; SUPPORTS],
         };
-        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes).map_err(|e| match e {
+        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes, None).map_err(|e| match e {
             DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
             DynamicsError::CylinderCollapsed { link } => {
                 SimError::CylinderCollapsed { t_s: t, link: model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
@@ -317,6 +322,10 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     y: State<N>,
     /// The rates at `(t, y)`, reused as the next step's first stage.
     here: Option<Here<N, M::Kin>>,
+    /// Kinematics and drive with their trigonometry computed exactly, at most [`ANCHOR_STEPS`]
+    /// steps ago: each step's end takes its sines and cosines from these by the short series
+    /// ([`chain::sin_cos_near`]), never from a chain of earlier series, so nothing accumulates.
+    anchor: Option<(M::Kin, DriveState<N>)>,
     holds: Vec<Hold>,
     /// Which of the undercarriage's supports press; changed only at located events.
     modes: SupportModes,
@@ -362,6 +371,7 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             step: 0,
             y: State { q: q0, qd: qd0, work: Work::default() },
             here: None,
+            anchor: None,
             holds: Vec::new(),
             modes,
             lifted_s: [0.0; SUPPORTS],
@@ -400,8 +410,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         EdgePlace { middle_m: self.system.mech.edge_point(k), axis: self.system.mech.edge_axis(k) }
     }
 
-    fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>) -> Result<Derivative<N, M::Kin>, SimError> {
-        self.system.derivative(drive, y, &self.holds, &self.modes).map_err(|e| self.dynamics_error(t, e))
+    fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: Option<&M::Kin>) -> Result<Derivative<N, M::Kin>, SimError> {
+        self.system.derivative(drive, y, &self.holds, &self.modes, near).map_err(|e| self.dynamics_error(t, e))
     }
 
     fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &M::Kin) -> Result<Rates<N>, SimError> {
@@ -422,7 +432,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         match self.here {
             Some(h) => Ok(h),
             None => {
-                let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y)?;
+                let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
                 let h = Here::of(&d);
                 self.here = Some(h);
                 Ok(h)
@@ -431,10 +441,17 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// One classical RK4 step of size `h` from `(t, y)`, whose right-hand side is `here`; returns
-    /// the new state and the drive at its end (computed afresh, as the next step's reference).
-    fn rk4(&self, t: f64, y: &State<N>, here: &Here<N, M::Kin>, h: f64) -> Result<(State<N>, DriveState<N>), SimError> {
+    /// the new state and the drive at its end, its trigonometry from `near` where it can.
+    fn rk4(
+        &self,
+        t: f64,
+        y: &State<N>,
+        here: &Here<N, M::Kin>,
+        h: f64,
+        near: Option<&DriveState<N>>,
+    ) -> Result<(State<N>, DriveState<N>), SimError> {
         let mid = self.system.drive_state(t + 0.5 * h, Some(&here.drive));
-        let end = self.system.drive_state(t + h, None);
+        let end = self.system.drive_state(t + h, near);
         let (k1, near) = (&here.rates, &here.kin);
         let k2 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1), near)?;
         let k3 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2), near)?;
@@ -510,12 +527,17 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Err(SimError::Chattering { t_s: t_end })
     }
 
-    /// Integrate: one RK4 step from now to `t_end`, not yet taken.
+    /// Integrate: one RK4 step from now to `t_end`, not yet taken. Its end takes its trigonometry
+    /// from the anchor, refreshed exactly every [`ANCHOR_STEPS`] steps.
     fn integrate(&mut self, t_end: f64) -> Result<Trial<N, M::Kin>, SimError> {
         let h = t_end - self.t;
         let here = self.derivative_here()?;
-        let (next, drive_end) = self.rk4(self.t, &self.y, &here, h)?;
-        let end = self.rhs(t_end, &drive_end, &next)?;
+        let anchor = self.anchor.as_ref().filter(|_| !self.step.is_multiple_of(ANCHOR_STEPS));
+        let (next, drive_end) = self.rk4(self.t, &self.y, &here, h, anchor.map(|a| &a.1))?;
+        let end = self.rhs(t_end, &drive_end, &next, anchor.map(|a| &a.0))?;
+        if anchor.is_none() {
+            self.anchor = Some((end.kin, end.drive));
+        }
         Ok(Trial { t_end, h, here, next, end })
     }
 
@@ -550,7 +572,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             let start = signal(&self.y, &trial.here.kin);
             let tau = if start > 0.0 {
                 let at = |s: f64| -> Result<f64, SimError> {
-                    let (y, _) = self.rk4(self.t, &self.y, &trial.here, s)?;
+                    let (y, _) = self.rk4(self.t, &self.y, &trial.here, s, Some(&trial.here.drive))?;
                     Ok(signal(&y, &mech.kinematics(&y.q)))
                 };
                 // To a force of c × 1e-12 m: the instant to well under 1e-8 s at any rate the support moves with.
@@ -589,7 +611,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Steps `tau` into the trial, to an event located there.
     fn step_into(&mut self, trial: &Trial<N, M::Kin>, tau: f64) -> Result<(), SimError> {
-        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau)?.0 } else { self.y };
+        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau, Some(&trial.here.drive))?.0 } else { self.y };
         self.advance_lifted(tau);
         self.t += tau;
         self.here = None;
@@ -704,7 +726,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         };
         let guess = rootfind::illinois(dense_gap, (0.0, g0), (h, g1), None, 0.1 * GAP_TOL_M)?;
         let true_gap = |s: f64| -> Result<f64, SimError> {
-            let (y, _) = self.rk4(self.t, &self.y, here, s)?;
+            let (y, _) = self.rk4(self.t, &self.y, here, s, Some(&here.drive))?;
             Ok(self.edge.gap(&self.place(&mech.kinematics(&y.q)), obstacle)?)
         };
         rootfind::illinois(true_gap, (0.0, g0), (h, g1), Some(guess), GAP_TOL_M)
@@ -760,7 +782,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// The state now, with its energy ledger.
     pub fn sample(&mut self) -> Result<Sample, SimError> {
-        let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y)?;
+        let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
         Ok(self.sample_of(&d))
     }
 
