@@ -78,6 +78,8 @@ pub trait Tap: Send {
 }
 
 /// One thing for the recorder to write, as the run handed it over.
+// The large variant is the common one, a state; boxing it would allocate for every state.
+#[allow(clippy::large_enum_variant)]
 pub enum Note {
     /// A state to record, in its phase.
     State(Sample, u32),
