@@ -13,8 +13,14 @@ beside MuJoCo's RK4 on the same tree (its springs the cylinders' linearized ones
 MuJoCo contacts; tests/six_coordinates.rs writes that tree). Then, unless --no-growth, the growth table:
 wall time and peak memory (GNU time's maximum RSS) of `koparka run` for 0.1, 1, 10 and 100 s.
 
-Usage: python3 benches/mujoco_compare.py [--koparka target/release/koparka] [--no-step-bench] [--no-growth]
+The machines this runs on are shared and their speed drifts, so every comparison is made in
+rounds, MuJoCo and koparka one after the other in each, and the median of the rounds' ratios is
+printed with the rounds' spread.
+
+Usage: python3 benches/mujoco_compare.py [--koparka target/release/koparka] [--rounds 5] [--no-step-bench] [--no-growth]
 """
+
+import statistics
 
 import argparse
 import math
@@ -79,7 +85,7 @@ def mjcf(scene, a):
     )
 
 
-def mujoco_rate(xml, a, steps=200_000):
+def mujoco_rate(xml, a, steps=200_000, repeats=3):
     import mujoco
     import numpy as np
     from mujoco import rollout
@@ -92,7 +98,7 @@ def mujoco_rate(xml, a, steps=200_000):
     state = np.empty(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, data, state, spec)
     best = math.inf
-    for _ in range(3):
+    for _ in range(repeats):
         t = time.perf_counter()
         rollout.rollout(model, data, state[None, :], nstep=steps)
         best = min(best, time.perf_counter() - t)
@@ -105,7 +111,7 @@ def wall(cmd):
     return time.perf_counter() - t
 
 
-def koparka_marginal(koparka, out, runs=3):
+def koparka_marginal(koparka, out, runs=2):
     short = min(wall([koparka, "run", SCENE, "--out", out]) for _ in range(runs))
     long = min(wall([koparka, "run", SCENE, "--out", out, "--set", "simulation.duration_s=2"]) for _ in range(runs))
     return (200_000 - 10_000) / (long - short), short, long
@@ -113,7 +119,8 @@ def koparka_marginal(koparka, out, runs=3):
 
 def step_bench():
     """koparka's pure stepping rates: case a on the planar path, and the six-coordinate machine."""
-    o = subprocess.run(["cargo", "bench", "--bench", "step"], cwd=ROOT, check=True, capture_output=True, text=True).stdout
+    words = ["case a (strikes", "six coordinates"]
+    o = subprocess.run(["cargo", "bench", "--bench", "step", "--", *words], cwd=ROOT, check=True, capture_output=True, text=True).stdout
     rate = lambda pattern: (lambda m: float(m.group(1)) * 1e6 if m else None)(re.search(pattern + r".*?([0-9.]+) M steps/s", o))
     return rate(r"case a \(strikes = first\)"), rate(r"six coordinates")
 
@@ -143,6 +150,7 @@ def growth(koparka, out):
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--koparka", default=os.path.join(ROOT, "target", "release", "koparka"))
+    p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--no-step-bench", action="store_true")
     p.add_argument("--no-growth", action="store_true")
     args = p.parse_args()
@@ -150,15 +158,27 @@ def main():
         scene = tomllib.load(f)
     with tempfile.TemporaryDirectory() as out:
         a = impact_working_angles(args.koparka, out)
-        mj = mujoco_rate(mjcf(scene, a), a)
-        rate, short, long = koparka_marginal(args.koparka, out)
-        print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {mj / 1e3:8.1f} k steps/s")
-        print(f"koparka run, case a as a user starts it:     0.1 s in {short:.3f} s, 2 s in {long:.3f} s wall (best of 3)")
-        print(f"  marginal rate, recording and pictures included: {rate / 1e3:8.1f} k steps/s = {rate / mj:5.2f} x MuJoCo")
+        xml = mjcf(scene, a)
+        rounds = []
+        for _ in range(args.rounds):
+            mj = mujoco_rate(xml, a, repeats=1)
+            rate, short, long = koparka_marginal(args.koparka, out)
+            rounds.append((mj, rate, short, long))
+        med = lambda i: statistics.median(r[i] for r in rounds)
+        ratios = [r[1] / r[0] for r in rounds]
+        print(f"{args.rounds} rounds, each MuJoCo then koparka; medians, and the rounds' range of the ratio")
+        print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {med(0) / 1e3:8.1f} k steps/s")
+        print(f"koparka run, case a as a user starts it:     0.1 s in {med(2):.3f} s, 2 s in {med(3):.3f} s wall")
+        print(
+            f"  marginal rate, recording and pictures included: {med(1) / 1e3:8.1f} k steps/s = "
+            f"{statistics.median(ratios):5.2f} x MuJoCo ({min(ratios):.2f}-{max(ratios):.2f})"
+        )
         if not args.no_step_bench:
+            before = mujoco_rate(xml, a)
             s, six = step_bench()
+            mj = 0.5 * (before + mujoco_rate(xml, a))
             if s:
-                print(f"koparka stepping alone (cargo bench --bench step): {s / 1e3:8.1f} k steps/s = {s / mj:5.2f} x MuJoCo")
+                print(f"koparka stepping alone (cargo bench --bench step): {s / 1e3:8.1f} k steps/s = {s / mj:5.2f} x MuJoCo (MuJoCo {mj / 1e3:.1f} k around it)")
             mj6 = six_coordinate_mujoco_rate()
             if six and mj6:
                 print(f"six-coordinate machine (MODEL.md §8): MuJoCo RK4 {mj6 / 1e3:8.1f} k steps/s, koparka {six / 1e3:8.1f} k steps/s = {six / mj6:5.2f} x MuJoCo")

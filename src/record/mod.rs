@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 pub use reader::{AttachmentInfo, ChannelInfo, Recording, preview, seek_state};
 use writer::{BATCHES_IN_FLIGHT, Feed};
-pub use writer::{MAX_SAMPLES, RecordInfo, Recorder, Tap, output_interval};
+pub use writer::{MAX_SAMPLES, Note, RecordInfo, Recorder, Tap, output_interval};
 
 use crate::frame::Frame;
 use crate::model::{Model, SceneFileData};
