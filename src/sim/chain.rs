@@ -100,6 +100,9 @@ impl<const N: usize> Chain<N> {
     }
 
     /// [`Self::kinematics`], taking the trigonometry from a nearby configuration where it can.
+    /// This, the mass matrix and the bias are inlined into each evaluation of the right-hand side:
+    /// called, their results went through memory and the stages waited on the calls.
+    #[inline(always)]
     pub fn kinematics_near(&self, q: &Vector<N>, near: Option<&Kinematics<N>>) -> Kinematics<N> {
         let mut k = Kinematics {
             theta: [0.0; N],
@@ -150,6 +153,7 @@ impl<const N: usize> Chain<N> {
     }
 
     /// Mass matrix: `M_jk = Σ_{i ≥ max(j,k)} m_i (c_i − J_j)·(c_i − J_k) + B_i`.
+    #[inline(always)]
     pub fn mass_matrix(&self, k: &Kinematics<N>) -> Matrix<N> {
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
         let mut m = [[0.0; N]; N];
@@ -168,6 +172,7 @@ impl<const N: usize> Chain<N> {
     }
 
     /// Coriolis, centrifugal and gravity terms `h(q, q̇)`.
+    #[inline(always)]
     pub fn bias(&self, k: &Kinematics<N>, qd: &Vector<N>) -> Vector<N> {
         let mut h = [0.0; N];
         // Velocity-product acceleration of each centre of mass, plus gravity's "acceleration".

@@ -40,7 +40,7 @@ pub trait Mechanism<const N: usize> {
 impl<const N: usize> Mechanism<N> for Chain<N> {
     type Kin = super::chain::Kinematics<N>;
 
-    #[inline]
+    #[inline(always)]
     fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
         Chain::kinematics_near(self, q, near)
     }
@@ -56,11 +56,11 @@ impl<const N: usize> Mechanism<N> for Chain<N> {
     fn edge_axis(&self, _: &Self::Kin) -> [f64; 3] {
         [0.0, 0.0, 1.0]
     }
-    #[inline]
+    #[inline(always)]
     fn mass_matrix(&self, k: &Self::Kin) -> Matrix<N> {
         Chain::mass_matrix(self, k)
     }
-    #[inline]
+    #[inline(always)]
     fn bias(&self, k: &Self::Kin, qd: &Vector<N>) -> Vector<N> {
         Chain::bias(self, k, qd)
     }

@@ -519,9 +519,9 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 }
                 continue;
             }
-            let end = self.accept(trial);
-            self.release_pulling(&end, observer)?;
-            self.emit(&end, observer);
+            self.accept(&trial);
+            self.release_pulling(&trial.end, observer)?;
+            self.emit(&trial.end, observer);
             return Ok(());
         }
         Err(SimError::Chattering { t_s: t_end })
@@ -652,13 +652,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         self.end_split(trial, tau, observer)
     }
 
-    /// The trial step is taken: its end is now. Returns the right-hand side there.
-    fn accept(&mut self, trial: Trial<N, M::Kin>) -> Derivative<N, M::Kin> {
+    /// The trial step is taken: its end is now (taken by reference: a step's trial is a
+    /// kilobyte and a half, and moving it was a tenth of the step).
+    fn accept(&mut self, trial: &Trial<N, M::Kin>) {
         self.advance_lifted(trial.h);
         self.t = trial.t_end;
         self.y = trial.next;
         self.here = Some(Here::of(&trial.end));
-        trial.end
     }
 
     /// Emit: the step is done; its sample (from the right-hand side `end` at its end) goes to the observer.
