@@ -28,7 +28,7 @@ fn measure(label: &str, scene_path: &Path, sets: &[&str], budget: Duration) {
     }
     let rate = steps as f64 / best;
     println!(
-        "{label:<44} {steps:>7} steps in {:>8.3} ms (best of {runs}): {:>6.2} M steps/s, real-time factor {:>6.1}",
+        "{label:<44} {steps:>7} steps in {:>8.3} ms (best of {runs}): {:>6.3} M steps/s, real-time factor {:>6.1}",
         best * 1e3,
         rate / 1e6,
         model.sim.duration_s / best

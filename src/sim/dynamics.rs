@@ -216,6 +216,10 @@ pub struct DriveState<const N: usize> {
     pub sc: [(f64, f64); N],
     /// Each cylinder's rest length `L(a)` and its derivatives.
     pub rest: [Length; N],
+    /// For a cylinder across several joints: its rest length `L(a)` and the rate the drive moves
+    /// it at, `∇L(a)·ȧ` (taken here once per drive state, not in every evaluation: it needs the
+    /// whole tree's kinematics at the working angles).
+    pub span_rest: [(f64, f64); N],
 }
 
 /// What holds a joint at its working angle.
@@ -336,11 +340,18 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
     }
 
     fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
-        let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N] };
+        let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N], span_rest: [(0.0, 0.0); N] };
+        let mut rest: Option<M::Kin> = None;
         for i in 0..N {
             d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
-            if let Some(c) = self.actuators[i].as_ref().and_then(Actuator::cylinder) {
-                d.rest[i] = c.length_trig(d.sc[i].0, d.sc[i].1);
+            match &self.actuators[i] {
+                Some(Actuator::Cylinder { geom, .. }) => d.rest[i] = geom.length_trig(d.sc[i].0, d.sc[i].1),
+                Some(Actuator::Spanning(span)) => {
+                    let rest = rest.get_or_insert_with(|| self.mech.kinematics(&a));
+                    let (l0, g0) = span.length(&self.mech, rest);
+                    d.span_rest[i] = (l0, g0.dot(&ad));
+                }
+                Some(Actuator::Torsion { .. }) | None => {}
             }
         }
         d
@@ -355,8 +366,6 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
         let mut out = [CylinderState::default(); N];
         let mut force = Vector::<N>::zeros();
-        // Kinematics at the working angles, only for cylinders across several joints.
-        let mut rest: Option<M::Kin> = None;
         for i in 0..N {
             match &self.actuators[i] {
                 Some(Actuator::Cylinder { geom, law }) => {
@@ -381,9 +390,8 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
                 }
                 Some(Actuator::Spanning(span)) => {
                     let (l, g) = span.length(&self.mech, k);
-                    let rest = rest.get_or_insert_with(|| self.mech.kinematics(&drive.a));
-                    let (l0, g0) = span.length(&self.mech, rest);
-                    let (delta, rest_rate) = (l - l0, g0.dot(&drive.ad));
+                    let (l0, rest_rate) = drive.span_rest[i];
+                    let delta = l - l0;
                     let delta_rate = g.dot(qd) - rest_rate;
                     let f = span.stiffness * delta + span.damping * delta_rate;
                     force -= g * f;
