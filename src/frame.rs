@@ -378,7 +378,11 @@ impl Observer for Snapshots {
                 self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
             }
         }
-        self.last = Some(*s);
+        // The last state stands in for a picture not caught; once every one is, it is not kept
+        // (a sample is most of a kilobyte, and this runs every step).
+        if self.caught.iter().any(Option::is_none) {
+            self.last = Some(*s);
+        }
     }
 
     fn impact(&mut self, e: &ImpactEvent, _before: &Sample, after: &Sample) {

@@ -410,6 +410,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         EdgePlace { middle_m: self.system.mech.edge_point(k), axis: self.system.mech.edge_axis(k) }
     }
 
+    /// Inlined, so that the derivative is built where the trial holds it rather than copied there.
+    #[inline(always)]
     fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: Option<&M::Kin>) -> Result<Derivative<N, M::Kin>, SimError> {
         self.system.derivative(drive, y, &self.holds, &self.modes, near).map_err(|e| self.dynamics_error(t, e))
     }
