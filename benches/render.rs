@@ -14,11 +14,15 @@ fn main() {
     let rec = Recording::open(&path).unwrap_or_else(|e| panic!("{e}"));
     let model = rec.model().unwrap_or_else(|e| panic!("{e}"));
     let all: Vec<_> = rec.frames(&model).collect::<Result<_, _>>().unwrap_or_else(|e| panic!("{e}"));
+    let t = Instant::now();
     let mut renderer = Renderer::new().unwrap_or_else(|e| panic!("{e}"));
+    let setup = t.elapsed().as_secs_f64();
     let (w, h) = (1280, 720);
     // Warm up the pipelines and the rasteriser's caches; this also puts the obstacles on the
     // device, where they stay for every frame after it.
+    let t = Instant::now();
     let _ = renderer.picture(&model, &all[0], View::Side, None, w, h);
+    let first = t.elapsed().as_secs_f64();
     let n = 60.min(all.len());
     let frames: Vec<_> = all.iter().step_by(all.len() / n).take(n).collect();
 
@@ -77,6 +81,7 @@ fn main() {
 
     let tris = scenes.iter().map(|(m, _)| m.moving.triangles() + renderer.obstacle_triangles()).sum::<usize>() / n;
     println!("koparka render benchmark: {n} side views of case a at {w}×{h} on {} (~{tris} triangles each)", renderer.adapter);
+    println!("  the device set up (once a process): {:.0} ms; the first picture, its pipelines built: {:.0} ms", 1e3 * setup, 1e3 * first);
     let line = |what: &str, s: f64| println!("  {what:<28} {:>7.1} frames/s ({:.1} ms each)", n as f64 / s, 1e3 * s / n as f64);
     line("meshes:", build);
     line("draw + read back:", draw);
