@@ -1,4 +1,4 @@
-//! Equations of motion `M q̈ + h = Q_cyl + Q_contact`, solved through a Cholesky factor, with holding contacts as unilateral constraints.
+//! Equations of motion `M q̈ + h = Q_cyl + Q_contact`, solved through a factor of the mass matrix, with holding contacts as unilateral constraints.
 
 use super::chain::sin_cos_near;
 use super::cylinder::{CylinderGeom, CylinderState, Length};

@@ -1,4 +1,4 @@
-//! Solves with a small symmetric positive definite matrix: its inverse by cofactors for 3×3, a Cholesky factor `M = L Lᵀ` otherwise.
+//! Solves with a small symmetric positive definite matrix: its inverse by cofactors for 3×3, a factor `M = L D Lᵀ` otherwise.
 //!
 //! nalgebra's generic `Cholesky` costs about 85 ns to factor and solve a 3×3 here, as much as the
 //! rest of the right-hand side; this fixed-size one takes a fraction of that. For the paper's
@@ -11,8 +11,8 @@ use super::{Matrix, Vector};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Factor<const N: usize> {
-    /// For N = 3, the inverse, whole. Otherwise the lower triangle of L, row-major; the diagonal
-    /// holds 1 / L_ii.
+    /// For N = 3, the inverse, whole. Otherwise the strictly lower triangle of the unit lower
+    /// triangular L, row-major, with 1 / D_i on the diagonal.
     l: [[f64; N]; N],
 }
 
@@ -23,22 +23,26 @@ impl<const N: usize> Factor<N> {
         if N == 3 {
             return Self::inverse3(m);
         }
+        // LDLᵀ: one division a column and no square root, which Cholesky's `L Lᵀ` puts on the
+        // chain from each column to the next. `w[i][k]` is `L_ik D_k`.
         let mut l = [[0.0; N]; N];
+        let mut w = [[0.0; N]; N];
         for j in 0..N {
             let mut d = m[(j, j)];
             for k in 0..j {
-                d -= l[j][k] * l[j][k];
+                d -= w[j][k] * l[j][k];
             }
             if !(d > 0.0) {
                 return None;
             }
-            let inv = 1.0 / d.sqrt();
+            let inv = 1.0 / d;
             l[j][j] = inv;
             for i in j + 1..N {
                 let mut s = m[(i, j)];
                 for k in 0..j {
-                    s -= l[i][k] * l[j][k];
+                    s -= w[i][k] * l[j][k];
                 }
+                w[i][j] = s;
                 l[i][j] = s * inv;
             }
         }
@@ -75,20 +79,21 @@ impl<const N: usize> Factor<N> {
         if N == 3 {
             return Vector::<N>::from_fn(|i, _| l[i][0] * b[0] + l[i][1] * b[1] + l[i][2] * b[2]);
         }
+        // L y = b, then Lᵀ x = D⁻¹ y (L has a unit diagonal; the stored diagonal is D⁻¹).
         let mut y = [0.0; N];
         for i in 0..N {
             let mut s = b[i];
             for k in 0..i {
                 s -= l[i][k] * y[k];
             }
-            y[i] = s * l[i][i];
+            y[i] = s;
         }
         for i in (0..N).rev() {
-            let mut s = y[i];
+            let mut s = y[i] * l[i][i];
             for k in i + 1..N {
                 s -= l[k][i] * y[k];
             }
-            y[i] = s * l[i][i];
+            y[i] = s;
         }
         Vector::<N>::from_column_slice(&y)
     }
@@ -107,6 +112,21 @@ mod tests {
         let theirs = m.cholesky().unwrap().solve(&b);
         assert!((ours - theirs).norm() < 1e-12 * theirs.norm());
         assert!((m * ours - b).norm() < 1e-12);
+    }
+
+    #[test]
+    fn solves_6x6_and_7x7_like_nalgebra() {
+        fn check<const N: usize>() {
+            let a = Matrix::<N>::from_fn(|i, j| ((i * 7 + j * 3 + i * j) % 9) as f64 - 4.0);
+            let m = a * a.transpose() + Matrix::<N>::identity() * 0.1;
+            let b = Vector::<N>::from_fn(|i, _| (i as f64 * 0.7).sin());
+            let ours = Factor::new(&m).unwrap().solve(&b);
+            let theirs = m.cholesky().unwrap().solve(&b);
+            assert!((ours - theirs).norm() < 1e-10 * theirs.norm(), "{N}: {ours} against {theirs}");
+            assert!((m * ours - b).norm() < 1e-10 * b.norm());
+        }
+        check::<6>();
+        check::<7>();
     }
 
     #[test]
