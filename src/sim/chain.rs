@@ -26,8 +26,8 @@ const NEAR_RAD: f64 = 1e-2;
 /// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
 /// there (the next terms are below 1e-21 relative) and several times cheaper than libm's sincos,
 /// which was a quarter of a step's work. The inner stages of a step are that close to its start.
-/// The coefficients are constants (Horner's form): divisions by 6, 20, 42, … in the loop were
-/// seven real divisions a call, a sixth of a step.
+/// The coefficients are constants in Horner's form, multiplications where `d² / 6` and the like
+/// were divisions.
 #[inline]
 pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
     const S3: f64 = -1.0 / 6.0;

@@ -266,15 +266,6 @@ impl Span {
     }
 }
 
-impl Actuator {
-    pub fn cylinder(&self) -> Option<&CylinderGeom> {
-        match self {
-            Actuator::Cylinder { geom, .. } => Some(geom),
-            Actuator::Torsion { .. } | Actuator::Spanning(_) => None,
-        }
-    }
-}
-
 /// Each coordinate's actuator: a link's across its own joint, placed from the tree (`None` for a
 /// free hinge and for the undercarriage's coordinates, which the supports hold).
 pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {

@@ -4,8 +4,9 @@
 //! rest of the right-hand side; this fixed-size one takes a fraction of that. For the paper's
 //! three links the inverse by cofactors is cheaper still: one division and no square root, where
 //! Cholesky's three square roots and three divisions, one after another, were the longest chain
-//! of dependent operations in a step. A mass matrix is within a few thousand of the identity in
-//! condition, so either is exact to round-off here.
+//! of dependent operations in a step. Both agree with nalgebra's Cholesky to round-off on the
+//! tests below, and every bundled scene gives the summary it gave with Cholesky
+//! (`tests/tree_core.rs`).
 
 use super::{Matrix, Vector};
 

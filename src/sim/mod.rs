@@ -96,7 +96,8 @@ struct Trial<const N: usize, K> {
 #[derive(Clone, Copy, Debug)]
 struct Here<const N: usize, K> {
     rates: Rates<N>,
-    /// Exact kinematics and drive, for the inner stages to take their trigonometry from.
+    /// Kinematics and drive at the step's start (trigonometry exact to round-off), for the inner
+    /// stages to take their trigonometry from.
     kin: K,
     drive: DriveState<N>,
 }
