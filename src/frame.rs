@@ -314,6 +314,11 @@ impl Trail {
 pub struct Snapshots {
     pictures: Vec<Picture>,
     dt_s: f64,
+    duration_s: f64,
+    /// The trail takes the edge at the recording's interval, as a picture made from the
+    /// recording does: a point every step was a hundred times more than a picture draws.
+    trail_interval_s: f64,
+    next_trail_s: f64,
     initial_total_j: Option<f64>,
     caught: Vec<Option<Caught>>,
     last: Option<Sample>,
@@ -327,6 +332,9 @@ impl Snapshots {
         Self {
             pictures,
             dt_s: model.sim.dt_s,
+            duration_s: model.sim.duration_s,
+            trail_interval_s: model.output_interval_s(),
+            next_trail_s: 0.0,
             initial_total_j: None,
             caught: vec![None; n],
             last: None,
@@ -367,10 +375,30 @@ impl Moment {
     }
 }
 
+impl Snapshots {
+    fn uncaught(&self) -> bool {
+        self.caught.iter().any(Option::is_none)
+    }
+}
+
 impl Observer for Snapshots {
+    /// The trail's next point, a picture's moment, and the run's end while a picture is uncaught.
+    fn wants(&self, t_s: f64) -> bool {
+        let half = 0.5 * self.dt_s;
+        let picture =
+            self.pictures.iter().zip(&self.caught).any(|(p, c)| c.is_none() && matches!(p.at, PictureTime::Seconds(t) if t_s + half >= t));
+        t_s + half >= self.next_trail_s || picture || (t_s >= self.duration_s - half && self.uncaught())
+    }
+
     fn sample(&mut self, s: &Sample) {
+        if !self.wants(s.t_s) {
+            return;
+        }
         self.initial_total_j.get_or_insert(s.ledger.total_j());
         self.trail.push(s.edge_m);
+        while self.next_trail_s <= s.t_s + 0.5 * self.dt_s {
+            self.next_trail_s += self.trail_interval_s;
+        }
         for i in 0..self.pictures.len() {
             if let (None, PictureTime::Seconds(t)) = (&self.caught[i], self.pictures[i].at)
                 && s.t_s + 0.5 * self.dt_s >= t
@@ -380,7 +408,7 @@ impl Observer for Snapshots {
         }
         // The last state stands in for a picture not caught; once every one is, it is not kept
         // (a sample is most of a kilobyte, and this runs every step).
-        if self.caught.iter().any(Option::is_none) {
+        if self.uncaught() {
             self.last = Some(*s);
         }
     }

@@ -562,6 +562,7 @@ impl DriveProfile {
     }
 
     /// Rate at time `t`.
+    #[inline]
     pub fn rate(&self, t: f64) -> f64 {
         let k = &self.keyframes;
         match k.len() {
@@ -592,6 +593,7 @@ impl DriveProfile {
     }
 
     /// Working angle at time `t`: the exact integral of the piecewise-linear rate from 0.
+    #[inline]
     pub fn angle(&self, t: f64) -> f64 {
         match self.keyframes[..] {
             // The common case, a constant rate, without the general integral's bookkeeping.
@@ -681,7 +683,27 @@ impl Model {
     pub fn steps(&self) -> u64 {
         (self.sim.duration_s / self.sim.dt_s - 1e-9).ceil().max(0.0) as u64
     }
+
+    /// The interval at which a run's states are recorded and its pictures' trail taken: the
+    /// scene's, or [`DEFAULT_INTERVAL_S`], made coarser (a whole number of steps) if that would
+    /// exceed [`MAX_SAMPLES`].
+    pub fn output_interval_s(&self) -> f64 {
+        let dt = self.sim.dt_s;
+        let wanted = self.recording_interval_s.unwrap_or(DEFAULT_INTERVAL_S).max(dt);
+        let floor = self.sim.duration_s / MAX_SAMPLES;
+        let interval = wanted.max(floor);
+        (interval / dt).round().max(1.0) * dt
+    }
 }
+
+/// States are recorded this often unless the scene says otherwise: 10 kHz draws the paper's
+/// 30 ms transients with 300 points and replays smoothly, at a tenth of the bytes and time of
+/// every step at the default 1e-5 s; the states just before and after every impact are always
+/// recorded, and the summary's extremes and ledger are taken on every step whatever this is.
+pub const DEFAULT_INTERVAL_S: f64 = 1e-4;
+
+/// At most this many samples are recorded; a finer step is recorded at a coarser interval.
+pub const MAX_SAMPLES: f64 = 200_000.0;
 
 #[cfg(test)]
 mod tests {

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 
 pub use reader::{AttachmentInfo, ChannelInfo, Recording, preview, seek_state};
 use writer::{BATCHES_IN_FLIGHT, Feed};
-pub use writer::{MAX_SAMPLES, Note, RecordInfo, Recorder, Tap, output_interval};
+pub use writer::{Note, RecordInfo, Recorder, Tap};
 
 use crate::frame::Frame;
 use crate::model::{Model, SceneFileData};
@@ -77,6 +77,9 @@ pub fn run_recorded(
         b: &'b mut dyn Observer,
     }
     impl Observer for Both<'_, '_> {
+        fn wants(&self, t_s: f64) -> bool {
+            self.a.wants(t_s) || self.b.wants(t_s)
+        }
         fn sample(&mut self, s: &sim::Sample) {
             self.a.sample(s);
             self.b.sample(s);

@@ -20,12 +20,6 @@ use crate::sim::{
     SupportEventKind,
 };
 
-/// States are recorded this often unless the scene says otherwise: 10 kHz draws the paper's
-/// 30 ms transients with 300 points and replays smoothly, at a tenth of the bytes and time of
-/// every step at the default 1e-5 s; the states just before and after every impact are always
-/// recorded, and the summary's extremes and ledger are taken on every step whatever this is.
-pub const DEFAULT_INTERVAL_S: f64 = 1e-4;
-
 /// `/tf` and the cylinders are written at most this often (1 kHz; every recorded state when the
 /// states are sparser), and always at the states around an impact: far past any screen's rate,
 /// and a tenth of the bytes of every state at the default interval.
@@ -38,9 +32,6 @@ const IMPACT_MARKER_S: f64 = 0.005;
 /// Chunks are written when they reach this size, so a killed run loses at most one chunk.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
-/// At most this many samples are recorded; a finer step is recorded at a coarser interval.
-pub const MAX_SAMPLES: f64 = 200_000.0;
-
 /// What the recording says about how it was made.
 #[derive(Clone, Debug)]
 pub struct RecordInfo {
@@ -49,16 +40,6 @@ pub struct RecordInfo {
     pub scene_text: String,
     /// The `--set` arguments, in order.
     pub overrides: Vec<String>,
-}
-
-/// The interval at which a run of `model` is recorded: its scene's, or every step, made coarser
-/// (a whole number of steps) if that would exceed [`MAX_SAMPLES`].
-pub fn output_interval(model: &Model) -> f64 {
-    let dt = model.sim.dt_s;
-    let wanted = model.recording_interval_s.unwrap_or(DEFAULT_INTERVAL_S).max(dt);
-    let floor = model.sim.duration_s / MAX_SAMPLES;
-    let interval = wanted.max(floor);
-    (interval / dt).round().max(1.0) * dt
 }
 
 struct Channels {
@@ -110,7 +91,7 @@ pub struct Feed {
 impl Feed {
     pub fn new(model: &Model, to_writer: SyncSender<Vec<Note>>, spare: Receiver<Vec<Note>>) -> Self {
         Self {
-            interval_s: output_interval(model),
+            interval_s: model.output_interval_s(),
             next_output_s: 0.0,
             dt_s: model.sim.dt_s,
             duration_s: model.sim.duration_s,
@@ -138,10 +119,14 @@ impl Feed {
 }
 
 impl Observer for Feed {
-    fn sample(&mut self, s: &Sample) {
+    fn wants(&self, t_s: f64) -> bool {
         let half = 0.5 * self.dt_s;
-        let end = s.t_s >= self.duration_s - half;
-        if s.t_s + half >= self.next_output_s || end {
+        t_s + half >= self.next_output_s || t_s >= self.duration_s - half
+    }
+
+    fn sample(&mut self, s: &Sample) {
+        if self.wants(s.t_s) {
+            let half = 0.5 * self.dt_s;
             self.push(Note::State(*s, PHASE_STEP));
             while self.next_output_s <= s.t_s + half {
                 self.next_output_s += self.interval_s;
@@ -218,7 +203,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
                 data: Cow::Borrowed(&f.data),
             })?;
         }
-        let interval_s = output_interval(model);
+        let interval_s = model.output_interval_s();
         out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
         // Schemas and channels after the attachments and metadata: they open the first chunk,
         // which then also holds the first messages (written before, they made a chunk of their own

@@ -16,6 +16,9 @@ pub struct CylinderGeom {
     a: [f64; 3],
     u: [f64; 3],
     v: [f64; 3],
+    /// Every point and direction in the `x–y` plane (the paper's machine): the `z` terms, all
+    /// zero, are left out, which changes no bit of the sums and spares a third of them.
+    planar: bool,
     pub stiffness: f64,
     pub damping: f64,
 }
@@ -66,8 +69,10 @@ impl CylinderGeom {
             std::array::from_fn(|i| m[(i, 0)] * p[0] + m[(i, 1)] * p[1] + m[(i, 2)] * p[2])
         };
         let along = rot(along);
-        let p = std::array::from_fn(|i| translation[i] + along[i]);
-        Self { p, a, u: rot(perp), v: rot(cross), stiffness: c.stiffness_n_per_m, damping: c.damping_n_s_per_m }
+        let p: [f64; 3] = std::array::from_fn(|i| translation[i] + along[i]);
+        let (u, v) = (rot(perp), rot(cross));
+        let planar = [p, a, u, v].iter().all(|x| x[2] == 0.0);
+        Self { p, a, u, v, planar, stiffness: c.stiffness_n_per_m, damping: c.damping_n_s_per_m }
     }
 
     /// Length at joint angle `q`.
@@ -79,19 +84,32 @@ impl CylinderGeom {
     /// [`Self::length`] from `sin q` and `cos q`.
     #[inline]
     pub fn length_trig(&self, s: f64, c: f64) -> Length {
+        if self.planar { self.length_in::<2>(s, c, true) } else { self.length_in::<3>(s, c, true) }
+    }
+
+    /// [`Self::length_trig`] without `L''` (zero), which only the linearized law reads.
+    #[inline]
+    pub fn length_d1(&self, s: f64, c: f64) -> Length {
+        if self.planar { self.length_in::<2>(s, c, false) } else { self.length_in::<3>(s, c, false) }
+    }
+
+    /// The length from the first `D` components (2 when the rest are zero).
+    #[inline(always)]
+    fn length_in<const D: usize>(&self, s: f64, c: f64, second: bool) -> Length {
+        let dot = |a: &[f64; D], b: &[f64; D]| (0..D).map(|i| a[i] * b[i]).sum::<f64>();
         let (u, v) = (self.u, self.v);
         // The turning part R(q)·b and its derivative ω × R(q)·b, in the parent's frame.
-        let rb: [f64; 3] = std::array::from_fn(|i| c * u[i] + s * v[i]);
-        let rbp: [f64; 3] = std::array::from_fn(|i| c * v[i] - s * u[i]);
-        let r: [f64; 3] = std::array::from_fn(|i| (self.p[i] + rb[i]) - self.a[i]);
-        let l2 = dot(r, r);
+        let rb: [f64; D] = std::array::from_fn(|i| c * u[i] + s * v[i]);
+        let rbp: [f64; D] = std::array::from_fn(|i| c * v[i] - s * u[i]);
+        let r: [f64; D] = std::array::from_fn(|i| (self.p[i] + rb[i]) - self.a[i]);
+        let l2 = dot(&r, &r);
         let l = l2.sqrt();
         // 1/L as L · (1/L²): the square root and the division go on side by side rather than one
         // after the other, and they are the longest chain in a cylinder's force.
         let inv = l * (1.0 / l2);
-        let d1 = dot(r, rbp) * inv;
+        let d1 = dot(&r, &rbp) * inv;
         // r'' = −R(q)·b's part across the axis, which is `rb` itself.
-        let d2 = (dot(rbp, rbp) - dot(r, rb) - d1 * d1) * inv;
+        let d2 = if second { (dot(&rbp, &rbp) - dot(&r, &rb) - d1 * d1) * inv } else { 0.0 };
         Length { l, d1, d2 }
     }
 

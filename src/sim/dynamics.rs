@@ -330,13 +330,16 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         self.drive_at(*a, Vector::<N>::zeros(), None)
     }
 
+    #[inline]
     fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
         let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N], span_rest: [(0.0, 0.0); N] };
         let mut rest: Option<M::Kin> = None;
         for i in 0..N {
             d.sc[i] = sin_cos_near(a[i], near.map(|n| (n.a[i], n.sc[i])));
             match &self.actuators[i] {
-                Some(Actuator::Cylinder { geom, .. }) => d.rest[i] = geom.length_trig(d.sc[i].0, d.sc[i].1),
+                // L''(a) only where the linearized law's stiffness reads it.
+                Some(Actuator::Cylinder { geom, law: CylinderLaw::Linearized }) => d.rest[i] = geom.length_trig(d.sc[i].0, d.sc[i].1),
+                Some(Actuator::Cylinder { geom, law: CylinderLaw::Exact }) => d.rest[i] = geom.length_d1(d.sc[i].0, d.sc[i].1),
                 Some(Actuator::Spanning(span)) => {
                     let rest = rest.get_or_insert_with(|| self.mech.kinematics(&a));
                     let (l0, g0) = span.length(&self.mech, rest);
@@ -361,7 +364,8 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
             match &self.actuators[i] {
                 Some(Actuator::Cylinder { geom, law }) => {
                     let (s, co) = self.mech.joint_sin_cos(k, i);
-                    let now = geom.length_trig(s, co);
+                    // L''(q) is read by neither law.
+                    let now = geom.length_d1(s, co);
                     out[i] = geom.state(*law, now, drive.rest[i], q[i], qd[i], drive.a[i], drive.ad[i]);
                     force[i] += out[i].torque_n_m;
                 }

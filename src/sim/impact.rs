@@ -70,7 +70,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         if holds_next {
             self.holds.push(hold);
         }
-        self.here = None;
+        self.here_valid = false;
         self.refresh_gaps(&edge)?;
         Ok(event)
     }

@@ -83,29 +83,13 @@ pub enum SimError {
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
 
-/// A step integrated but not yet taken: where it starts and ends, and the right-hand side at both.
-struct Trial<const N: usize, K> {
+/// A step integrated but not yet taken: where it ends. The right-hand side at its start is the
+/// simulation's `here`, at its end the simulation's `end`.
+#[derive(Clone, Copy, Debug)]
+struct Trial<const N: usize> {
     t_end: f64,
     h: f64,
-    here: Here<N, K>,
     next: State<N>,
-    end: Derivative<N, K>,
-}
-
-/// What the next step needs of the right-hand side at its start.
-#[derive(Clone, Copy, Debug)]
-struct Here<const N: usize, K> {
-    rates: Rates<N>,
-    /// Kinematics and drive at the step's start (trigonometry exact to round-off), for the inner
-    /// stages to take their trigonometry from.
-    kin: K,
-    drive: DriveState<N>,
-}
-
-impl<const N: usize, K: Copy> Here<N, K> {
-    fn of(d: &Derivative<N, K>) -> Self {
-        Self { rates: d.rates, kin: d.kin, drive: d.drive }
-    }
 }
 
 /// What happens inside a step.
@@ -140,6 +124,17 @@ impl GapRef {
 }
 
 /// A slice of one value per joint as a vector, checked: slices come from files too.
+/// What went wrong in the right-hand side at `t`, in the model's words.
+#[cold]
+fn dynamics_error(model: &Model, t: f64, e: DynamicsError) -> SimError {
+    match e {
+        DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
+        DynamicsError::CylinderCollapsed { link } => {
+            SimError::CylinderCollapsed { t_s: t, link: model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
+        }
+    }
+}
+
 fn joints<const N: usize>(v: &[f64]) -> Result<Vector<N>, SimError> {
     if v.len() == N { Ok(Vector::<N>::from_column_slice(v)) } else { Err(SimError::JointCount { expected: N, got: v.len() }) }
 }
@@ -246,12 +241,7 @@ pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec
             Some(s) => s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0),
             None => [false; SUPPORTS],
         };
-        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes, None).map_err(|e| match e {
-            DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
-            DynamicsError::CylinderCollapsed { link } => {
-                SimError::CylinderCollapsed { t_s: t, link: model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
-            }
-        })?;
+        let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes, None).map_err(|e| dynamics_error(model, t, e))?;
         Ok(d.rates.qdd.as_slice().to_vec())
     }
     dispatch!(model, go(model, t, q, qd))
@@ -321,8 +311,15 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     t: f64,
     step: u64,
     y: State<N>,
-    /// The rates at `(t, y)`, reused as the next step's first stage.
-    here: Option<Here<N, M::Kin>>,
+    /// The right-hand side at `(t, y)` while `here_valid`: the next step's first stage, and the
+    /// kinematics and drive its inner stages take their trigonometry from. `end` is the trial
+    /// step's end, evaluated in place; taking the step swaps the two boxes (pointers) where it
+    /// copied a kilobyte, which was a tenth of a step.
+    here: Box<Derivative<N, M::Kin>>,
+    here_valid: bool,
+    end: Box<Derivative<N, M::Kin>>,
+    /// [`Model::steps`], taken once.
+    steps: u64,
     /// Kinematics and drive with their trigonometry computed exactly, at most [`ANCHOR_STEPS`]
     /// steps ago: each step's end takes its sines and cosines from these by the short series
     /// ([`chain::sin_cos_near`]), never from a chain of earlier series, so nothing accumulates.
@@ -340,6 +337,78 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     gaps: Vec<GapRef>,
     impact_loss_j: f64,
     initial_total_j: f64,
+    /// The run's extremes and the ledger's worst error so far, from every step's end.
+    extremes: Extremes,
+}
+
+/// The run's extremes and its ledger's worst error, taken at every step's end (and the start),
+/// straight from the right-hand side there: the summary's numbers cover every step, though the
+/// observers are handed only the samples they want.
+#[derive(Clone, Debug)]
+struct Extremes {
+    /// Per coordinate: min and max of the value, then of the rate.
+    range: [[f64; 4]; MAX_COORDINATES],
+    /// Per link: min and max of the deflection rate, and the largest cylinder force's magnitude.
+    phidot: [(f64, f64); MAX_LINKS],
+    force: [f64; MAX_LINKS],
+    support_force: [f64; SUPPORTS],
+    max_error_j: f64,
+    scale_j: f64,
+}
+
+impl Extremes {
+    /// Widens them by the state `y`, `d` the right-hand side there and `ledger` its ledger;
+    /// the first `base` coordinates are the undercarriage's.
+    /// Plain comparisons rather than `f64::min`/`max`, whose NaN handling tripled the work: the
+    /// state is finite (every step checks it), and the ledger's terms are sums of its parts.
+    #[inline]
+    fn widen<const N: usize, K>(
+        &mut self,
+        y: &State<N>,
+        d: &Derivative<N, K>,
+        ledger: &Ledger,
+        initial_total_j: f64,
+        base: usize,
+        supports: bool,
+    ) {
+        let lower = |m: &mut f64, x: f64| *m = if x < *m { x } else { *m };
+        let upper = |m: &mut f64, x: f64| *m = if x > *m { x } else { *m };
+        for j in 0..N {
+            let (q, qd) = (y.q[j], y.qd[j]);
+            let r = &mut self.range[j];
+            lower(&mut r[0], q);
+            upper(&mut r[1], q);
+            lower(&mut r[2], qd);
+            upper(&mut r[3], qd);
+        }
+        for i in base..N {
+            let phidot = y.qd[i] - d.drive.ad[i];
+            let p = &mut self.phidot[i - base];
+            lower(&mut p.0, phidot);
+            upper(&mut p.1, phidot);
+            upper(&mut self.force[i - base], d.cylinders[i].force_n.abs());
+        }
+        if supports {
+            for k in 0..SUPPORTS {
+                upper(&mut self.support_force[k], d.supports[k].force_n);
+            }
+        }
+        upper(&mut self.max_error_j, (ledger.total_j() - initial_total_j).abs());
+        upper(&mut self.scale_j, ledger.scale_j());
+    }
+}
+
+impl Default for Extremes {
+    fn default() -> Self {
+        Self {
+            range: [[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; MAX_COORDINATES],
+            phidot: [(f64::INFINITY, f64::NEG_INFINITY); MAX_LINKS],
+            force: [0.0; MAX_LINKS],
+            support_force: [0.0; SUPPORTS],
+            max_error_j: 0.0,
+            scale_j: 0.0,
+        }
+    }
 }
 
 impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
@@ -364,14 +433,19 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             }
             None => [false; SUPPORTS],
         };
+        let y = State { q: q0, qd: qd0, work: Work::default() };
+        let here = Box::new(system.derivative(&start, &y, &[], &modes, None).map_err(|e| dynamics_error(model, 0.0, e))?);
         let mut sim = Self {
             model,
             system,
             edge: Edge::new(&model.machine),
             t: 0.0,
             step: 0,
-            y: State { q: q0, qd: qd0, work: Work::default() },
-            here: None,
+            y,
+            end: here.clone(),
+            here,
+            here_valid: true,
+            steps: model.steps(),
             anchor: None,
             holds: Vec::new(),
             modes,
@@ -381,9 +455,9 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             gaps: vec![GapRef { gap_m: f64::INFINITY, edge: EdgePlace::default() }; model.obstacles.len()],
             impact_loss_j: 0.0,
             initial_total_j: 0.0,
+            extremes: Extremes::default(),
         };
-        let kin0 = sim.derivative_here()?.kin;
-        let edge0 = sim.place(&kin0);
+        let edge0 = sim.place(&sim.here.kin);
         for (i, o) in model.obstacles.iter().enumerate() {
             // At any distance: an edge that starts deep inside a large obstacle is as wrong as one just inside.
             let gap = sim.edge.signed_gap(&edge0, o)?;
@@ -392,7 +466,7 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             }
             sim.gaps[i] = GapRef { gap_m: sim.edge.gap(&edge0, o)?, edge: edge0 };
         }
-        sim.initial_total_j = sim.sample()?.ledger.total_j();
+        sim.initial_total_j = sim.ledger_of(&sim.here).total_j();
         Ok(sim)
     }
 }
@@ -403,7 +477,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     pub fn finished(&self) -> bool {
-        self.step >= self.model.steps()
+        self.step >= self.steps
     }
 
     /// Where the cutting edge is at configuration `k`.
@@ -414,33 +488,20 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// Inlined, so that the derivative is built where the trial holds it rather than copied there.
     #[inline(always)]
     fn rhs(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: Option<&M::Kin>) -> Result<Derivative<N, M::Kin>, SimError> {
-        self.system.derivative(drive, y, &self.holds, &self.modes, near).map_err(|e| self.dynamics_error(t, e))
+        self.system.derivative(drive, y, &self.holds, &self.modes, near).map_err(|e| dynamics_error(self.model, t, e))
     }
 
     fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &M::Kin) -> Result<Rates<N>, SimError> {
-        self.system.rates(drive, y, &self.holds, &self.modes, near).map_err(|e| self.dynamics_error(t, e))
+        self.system.rates(drive, y, &self.holds, &self.modes, near).map_err(|e| dynamics_error(self.model, t, e))
     }
 
-    #[cold]
-    fn dynamics_error(&self, t: f64, e: DynamicsError) -> SimError {
-        match e {
-            DynamicsError::MassMatrix => SimError::MassMatrix { t_s: t },
-            DynamicsError::CylinderCollapsed { link } => {
-                SimError::CylinderCollapsed { t_s: t, link: self.model.machine.coordinate_names().get(link).cloned().unwrap_or_default() }
-            }
+    /// Makes `here` the right-hand side at `(t, y)` if it is not already.
+    fn ensure_here(&mut self) -> Result<(), SimError> {
+        if !self.here_valid {
+            *self.here = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
+            self.here_valid = true;
         }
-    }
-
-    fn derivative_here(&mut self) -> Result<Here<N, M::Kin>, SimError> {
-        match self.here {
-            Some(h) => Ok(h),
-            None => {
-                let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
-                let h = Here::of(&d);
-                self.here = Some(h);
-                Ok(h)
-            }
-        }
+        Ok(())
     }
 
     /// One classical RK4 step of size `h` from `(t, y)`, whose right-hand side is `here`; returns
@@ -449,7 +510,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         &self,
         t: f64,
         y: &State<N>,
-        here: &Here<N, M::Kin>,
+        here: &Derivative<N, M::Kin>,
         h: f64,
         near: Option<&DriveState<N>>,
     ) -> Result<(State<N>, DriveState<N>), SimError> {
@@ -523,8 +584,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 continue;
             }
             self.accept(&trial);
-            self.release_pulling(&trial.end, observer)?;
-            self.emit(&trial.end, observer);
+            self.release_pulling(observer)?;
+            self.emit(observer);
             return Ok(());
         }
         Err(SimError::Chattering { t_s: t_end })
@@ -532,22 +593,22 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Integrate: one RK4 step from now to `t_end`, not yet taken. Its end takes its trigonometry
     /// from the anchor, refreshed exactly every [`ANCHOR_STEPS`] steps.
-    fn integrate(&mut self, t_end: f64) -> Result<Trial<N, M::Kin>, SimError> {
+    fn integrate(&mut self, t_end: f64) -> Result<Trial<N>, SimError> {
         let h = t_end - self.t;
-        let here = self.derivative_here()?;
+        self.ensure_here()?;
         let anchor = self.anchor.as_ref().filter(|_| !self.step.is_multiple_of(ANCHOR_STEPS));
-        let (next, drive_end) = self.rk4(self.t, &self.y, &here, h, anchor.map(|a| &a.1))?;
-        let end = self.rhs(t_end, &drive_end, &next, anchor.map(|a| &a.0))?;
+        let (next, drive_end) = self.rk4(self.t, &self.y, &self.here, h, anchor.map(|a| &a.1))?;
+        *self.end = self.rhs(t_end, &drive_end, &next, anchor.map(|a| &a.0))?;
         if anchor.is_none() {
-            self.anchor = Some((end.kin, end.drive));
+            self.anchor = Some((self.end.kin, self.end.drive));
         }
-        Ok(Trial { t_end, h, here, next, end })
+        Ok(Trial { t_end, h, next })
     }
 
     /// Locate: the earliest event inside the trial step — an obstacle it passes into, or a
     /// support that lifts off or touches down — and how far into the step.
-    fn locate(&mut self, trial: &Trial<N, M::Kin>) -> Result<Option<(Found, f64)>, SimError> {
-        let contact = self.first_crossing(&trial.here, &trial.next, &trial.end, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
+    fn locate(&mut self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
+        let contact = self.first_crossing(&trial.next, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
         let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
         Ok(match (contact, support) {
             (Some(c), Some(s)) => Some(if s.1 < c.1 { s } else { c }),
@@ -556,14 +617,14 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// The earliest support whose law changes branch inside the trial step, and when.
-    fn first_switch(&self, trial: &Trial<N, M::Kin>) -> Result<Option<(usize, f64)>, SimError> {
+    fn first_switch(&self, trial: &Trial<N>) -> Result<Option<(usize, f64)>, SimError> {
         let Some(supports) = &self.system.supports else {
             return Ok(None);
         };
         let c = supports.law.stiffness_n_per_m;
         let mut best: Option<(usize, f64)> = None;
         for k in 0..SUPPORTS {
-            let end = switch_signal(self.modes[k], &trial.end.supports[k], c);
+            let end = switch_signal(self.modes[k], &self.end.supports[k], c);
             if !(end < 0.0) {
                 continue;
             }
@@ -572,10 +633,10 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 let (states, ..) = supports.forces(mech, kin, &y.qd, Some(&self.modes));
                 switch_signal(self.modes[k], &states[k], c)
             };
-            let start = signal(&self.y, &trial.here.kin);
+            let start = signal(&self.y, &self.here.kin);
             let tau = if start > 0.0 {
                 let at = |s: f64| -> Result<f64, SimError> {
-                    let (y, _) = self.rk4(self.t, &self.y, &trial.here, s, Some(&trial.here.drive))?;
+                    let (y, _) = self.rk4(self.t, &self.y, &self.here, s, Some(&self.here.drive))?;
                     Ok(signal(&y, &mech.kinematics(&y.q)))
                 };
                 // To a force of c × 1e-12 m: the instant to well under 1e-8 s at any rate the support moves with.
@@ -595,8 +656,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Support `k` changes branch `tau` into the trial: steps there, switches it, and reports it
     /// (and a tipping, if its pair is now off); `true` when that finished the step.
-    fn switch(&mut self, trial: &Trial<N, M::Kin>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
-        self.step_into(trial, tau)?;
+    fn switch(&mut self, trial: &Trial<N>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
         let was = self.modes;
         self.modes[k] = !self.modes[k];
         self.switched_at[k] = self.t;
@@ -613,23 +674,24 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Steps `tau` into the trial, to an event located there.
-    fn step_into(&mut self, trial: &Trial<N, M::Kin>, tau: f64) -> Result<(), SimError> {
-        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &trial.here, tau, Some(&trial.here.drive))?.0 } else { self.y };
+    fn step_into(&mut self, tau: f64) -> Result<(), SimError> {
+        self.y = if tau > 0.0 { self.rk4(self.t, &self.y, &self.here, tau, Some(&self.here.drive))?.0 } else { self.y };
         self.advance_lifted(tau);
         self.t += tau;
-        self.here = None;
+        self.here_valid = false;
         Ok(())
     }
 
     /// After an event `tau` into the trial: `true`, with the step done and its sample emitted,
     /// when the event fell on the step's end; else `false`, the rest of the step still to go.
-    fn end_split(&mut self, trial: &Trial<N, M::Kin>, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+    fn end_split(&mut self, trial: &Trial<N>, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         if tau < trial.h {
             return Ok(false);
         }
         self.t = trial.t_end;
         self.step += 1;
-        observer.sample(&self.sample()?);
+        let d = self.now()?;
+        self.offer(Some(&d), observer);
         Ok(true)
     }
 
@@ -646,8 +708,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Impact: steps to the contact `tau` into the trial and applies the impact map there;
     /// `true` when that finished the step (the contact fell on its end).
-    fn strike(&mut self, trial: &Trial<N, M::Kin>, obstacle: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
-        self.step_into(trial, tau)?;
+    fn strike(&mut self, trial: &Trial<N>, obstacle: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
         let before = self.sample()?;
         if let Some(event) = self.impact(obstacle)? {
             observer.impact(&event, &before, &self.sample()?);
@@ -655,19 +717,32 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         self.end_split(trial, tau, observer)
     }
 
-    /// The trial step is taken: its end is now (taken by reference: a step's trial is a
-    /// kilobyte and a half, and moving it was a tenth of the step).
-    fn accept(&mut self, trial: &Trial<N, M::Kin>) {
+    /// The trial step is taken: its end is now, and the right-hand side there the next step's start.
+    fn accept(&mut self, trial: &Trial<N>) {
         self.advance_lifted(trial.h);
         self.t = trial.t_end;
         self.y = trial.next;
-        self.here = Some(Here::of(&trial.end));
+        std::mem::swap(&mut self.here, &mut self.end);
+        self.here_valid = true;
     }
 
-    /// Emit: the step is done; its sample (from the right-hand side `end` at its end) goes to the observer.
-    fn emit(&mut self, end: &Derivative<N, M::Kin>, observer: &mut dyn Observer) {
+    /// Emit: the step is done; its end (the right-hand side there, now `here`) is tallied and offered to the observer.
+    fn emit(&mut self, observer: &mut dyn Observer) {
         self.step += 1;
-        observer.sample(&self.sample_of(end));
+        self.offer(None, observer);
+    }
+
+    /// The state now: into the extremes, and to the observer if it wants it. `fresh` is the
+    /// right-hand side now where it is not `here`.
+    #[inline]
+    fn offer(&mut self, fresh: Option<&Derivative<N, M::Kin>>, observer: &mut dyn Observer) {
+        let d = fresh.unwrap_or(&self.here);
+        let ledger = self.ledger_of(d);
+        let (base, supports) = (self.model.machine.base_dof(), self.system.supports.is_some());
+        self.extremes.widen(&self.y, d, &ledger, self.initial_total_j, base, supports);
+        if observer.wants(self.t) {
+            observer.sample(&self.sample_of(d));
+        }
     }
 
     /// The gap to obstacle `i` with the edge at `edge`; `+∞` for an obstacle out of play (held or retired).
@@ -687,15 +762,9 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
-    fn first_crossing(
-        &mut self,
-        here: &Here<N, M::Kin>,
-        next: &State<N>,
-        k_next: &Derivative<N, M::Kin>,
-        h: f64,
-    ) -> Result<Option<(usize, f64)>, SimError> {
+    fn first_crossing(&mut self, next: &State<N>, h: f64) -> Result<Option<(usize, f64)>, SimError> {
         let mut best: Option<(usize, f64)> = None;
-        let (start, end) = (self.place(&here.kin), self.place(&k_next.kin));
+        let (start, end) = (self.place(&self.here.kin), self.place(&self.end.kin));
         let half_width = self.edge.half_width();
         for i in 0..self.gaps.len() {
             if self.gaps[i].lower_bound(&end, half_width) > 0.0 {
@@ -710,7 +779,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             if g0 < -GAP_TOL_M {
                 continue;
             }
-            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.contact_time(i, here, next, h, g0, g1)? };
+            let tau = if g0 <= GAP_TOL_M { 0.0 } else { self.contact_time(i, next, h, g0, g1)? };
             if best.is_none_or(|(_, b)| tau < b) {
                 best = Some((i, tau));
             }
@@ -720,7 +789,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Time into the step at which the gap to obstacle `i` closes: first on the dense output,
     /// then polished on true RK4 sub-steps so the state the impact acts on has `|gap| < GAP_TOL_M`.
-    fn contact_time(&self, i: usize, here: &Here<N, M::Kin>, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+    fn contact_time(&self, i: usize, next: &State<N>, h: f64, g0: f64, g1: f64) -> Result<f64, SimError> {
+        let here = &*self.here;
         let obstacle = &self.model.obstacles[i];
         let mech = &self.system.mech;
         let dense_gap = |s: f64| {
@@ -740,8 +810,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         if self.holds.is_empty() {
             return Ok(());
         }
-        let here = self.derivative_here()?;
-        let edge = self.place(&here.kin);
+        self.ensure_here()?;
+        let edge = self.place(&self.here.kin);
         let mut kept = Vec::with_capacity(self.holds.len());
         let mut changed = false;
         for hold in &self.holds {
@@ -758,35 +828,57 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         }
         self.holds = kept;
         if changed {
-            self.here = None;
+            self.here_valid = false;
         }
         Ok(())
     }
 
     /// Lets go of every hold that would have to pull at the step's end.
-    fn release_pulling(&mut self, d: &Derivative<N, M::Kin>, observer: &mut dyn Observer) -> Result<(), SimError> {
+    fn release_pulling(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        let d = &*self.here;
         if !d.pulling.iter().take(self.holds.len()).any(|&p| p) {
             return Ok(());
         }
+        let (pulling, edge) = (d.pulling, self.place(&d.kin));
         let mut k = 0;
         let t = self.t;
         self.holds.retain(|h| {
-            let keep = !d.pulling[k];
+            let keep = !pulling[k];
             k += 1;
             if !keep {
                 observer.release(&ReleaseEvent { t_s: t, obstacle: h.obstacle });
             }
             keep
         });
-        self.here = None;
+        self.here_valid = false;
         // The released obstacles are in play again.
-        self.refresh_gaps(&self.place(&d.kin))
+        self.refresh_gaps(&edge)
+    }
+
+    /// The right-hand side now, taken afresh.
+    fn now(&self) -> Result<Derivative<N, M::Kin>, SimError> {
+        self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)
     }
 
     /// The state now, with its energy ledger.
     pub fn sample(&mut self) -> Result<Sample, SimError> {
-        let d = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
-        Ok(self.sample_of(&d))
+        Ok(self.sample_of(&self.now()?))
+    }
+
+    /// The energy ledger at `(t, y)` from the right-hand side `d` taken there (MODEL.md §5).
+    #[inline]
+    fn ledger_of(&self, d: &Derivative<N, M::Kin>) -> Ledger {
+        Ledger {
+            kinetic_j: d.kinetic_j,
+            gravity_j: self.system.mech.gravity_energy(&d.kin),
+            spring_j: d.cylinders.iter().map(|c| c.spring_energy_j).sum(),
+            damper_loss_j: self.y.work.damper_j,
+            impact_loss_j: self.impact_loss_j,
+            drive_work_j: self.y.work.drive_j,
+            contact_work_j: self.y.work.contact_j,
+            support_spring_j: d.support_energy_j,
+            support_loss_j: self.y.work.support_j,
+        }
     }
 
     /// The sample at `(t, y)` from the right-hand side `d` taken there.
@@ -803,17 +895,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             cylinders: Default::default(),
             edge_m: mech.edge_point(&d.kin),
             edge_axis: mech.edge_axis(&d.kin),
-            ledger: Ledger {
-                kinetic_j: d.kinetic_j,
-                gravity_j: mech.gravity_energy(&d.kin),
-                spring_j: d.cylinders.iter().map(|c| c.spring_energy_j).sum(),
-                damper_loss_j: self.y.work.damper_j,
-                impact_loss_j: self.impact_loss_j,
-                drive_work_j: self.y.work.drive_j,
-                contact_work_j: self.y.work.contact_j,
-                support_spring_j: d.support_energy_j,
-                support_loss_j: self.y.work.support_j,
-            },
+            ledger: self.ledger_of(d),
             contact_force_n: d.lambda.iter().sum(),
             holds: self.holds.len(),
             contact_point_m: self.holds.first().map_or([0.0; 3], |h| h.point),
@@ -837,44 +919,18 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Steps to the end, collecting the run's totals.
     pub fn run(mut self, observer: &mut dyn Observer) -> Result<RunOutput, SimError> {
+        /// The run's events, on their way to the observer.
         struct Collect<'o> {
             inner: &'o mut dyn Observer,
             impacts: Vec<ImpactEvent>,
             releases: Vec<ReleaseEvent>,
             support_events: Vec<SupportEvent>,
-            min: Vec<f64>,
-            max: Vec<f64>,
-            force: Vec<f64>,
-            /// Per coordinate: min and max of the value, then of the rate.
-            range: [[f64; 4]; MAX_COORDINATES],
-            support_force: [f64; SUPPORTS],
-            initial_total: f64,
-            max_error: f64,
-            scale: f64,
         }
         impl Observer for Collect<'_> {
+            fn wants(&self, t_s: f64) -> bool {
+                self.inner.wants(t_s)
+            }
             fn sample(&mut self, s: &Sample) {
-                let base = s.base.map_or(0, |_| BASE_DOF);
-                let mut widen = |j: usize, q: f64, qd: f64| {
-                    let r = &mut self.range[j];
-                    *r = [r[0].min(q), r[1].max(q), r[2].min(qd), r[3].max(qd)];
-                };
-                if let Some(b) = &s.base {
-                    for j in 0..BASE_DOF {
-                        widen(j, b.q[j], b.qd[j]);
-                    }
-                    for k in 0..SUPPORTS {
-                        self.support_force[k] = self.support_force[k].max(b.supports[k].force_n);
-                    }
-                }
-                for i in 0..s.n {
-                    widen(base + i, s.q[i], s.qd[i]);
-                    self.min[i] = self.min[i].min(s.phidot(i));
-                    self.max[i] = self.max[i].max(s.phidot(i));
-                    self.force[i] = self.force[i].max(s.cylinders[i].force_n.abs());
-                }
-                self.max_error = self.max_error.max((s.ledger.total_j() - self.initial_total).abs());
-                self.scale = self.scale.max(s.ledger.scale_j());
                 self.inner.sample(s);
             }
             fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
@@ -890,37 +946,26 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 self.inner.support(e, at);
             }
         }
-        let initial = self.sample()?;
-        let links = self.model.n_links();
-        let mut c = Collect {
-            inner: observer,
-            impacts: Vec::new(),
-            releases: Vec::new(),
-            support_events: Vec::new(),
-            min: vec![f64::INFINITY; links],
-            max: vec![f64::NEG_INFINITY; links],
-            force: vec![0.0; links],
-            range: [[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; MAX_COORDINATES],
-            support_force: [0.0; SUPPORTS],
-            initial_total: self.initial_total_j,
-            max_error: 0.0,
-            scale: 0.0,
-        };
-        c.sample(&initial);
+        let start = self.now()?;
+        let initial = self.sample_of(&start);
+        let mut c = Collect { inner: observer, impacts: Vec::new(), releases: Vec::new(), support_events: Vec::new() };
+        self.offer(Some(&start), &mut c);
         while !self.finished() {
             self.step(&mut c)?;
         }
         let q0 = initial.coordinates();
+        let x = &self.extremes;
         let coordinates = (0..N)
             .map(|j| {
-                let [min, max, rate_min, rate_max] = c.range[j];
+                let [min, max, rate_min, rate_max] = x.range[j];
                 CoordinateStats { start: q0[j], min, max, rate_min, rate_max }
             })
             .collect();
         let supports = match self.system.supports {
-            Some(_) => (0..SUPPORTS).map(|k| SupportStats { force_max_n: c.support_force[k], time_lifted_s: self.lifted_s[k] }).collect(),
+            Some(_) => (0..SUPPORTS).map(|k| SupportStats { force_max_n: x.support_force[k], time_lifted_s: self.lifted_s[k] }).collect(),
             None => Vec::new(),
         };
+        let links = self.model.n_links();
         Ok(RunOutput {
             coordinates,
             supports,
@@ -928,13 +973,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             steps: self.step,
             impacts: c.impacts,
             releases: c.releases,
-            phidot_min: c.min,
-            phidot_max: c.max,
-            force_max_n: c.force,
+            phidot_min: x.phidot[..links].iter().map(|p| p.0).collect(),
+            phidot_max: x.phidot[..links].iter().map(|p| p.1).collect(),
+            force_max_n: x.force[..links].to_vec(),
+            max_ledger_error_j: x.max_error_j,
+            ledger_scale_j: x.scale_j,
             initial,
             last: self.sample()?,
-            max_ledger_error_j: c.max_error,
-            ledger_scale_j: c.scale,
         })
     }
 

@@ -210,7 +210,14 @@ pub const TIPPING_PAIRS: [(&str, [usize; 2]); 4] = [("left", [0, 2]), ("right", 
 
 /// Receives the run as it happens.
 pub trait Observer {
-    /// The state after each step (and at the start).
+    /// Whether the state at `t_s` (after a step, or at the start) is wanted: a sample is most
+    /// of a kilobyte, so a run builds it only for the steps some observer wants (the summary's
+    /// extremes and ledger are taken on every step whatever this says). Must not change the observer.
+    fn wants(&self, _t_s: f64) -> bool {
+        true
+    }
+    /// The state after a step (or at the start), for a step whose time some observer wanted:
+    /// an observer beside others may be handed more than it wanted.
     fn sample(&mut self, _sample: &Sample) {}
     /// An impact, with the state just before and just after it.
     fn impact(&mut self, _event: &ImpactEvent, _before: &Sample, _after: &Sample) {}
@@ -238,7 +245,11 @@ pub struct SupportStats {
 
 /// Observes nothing.
 pub struct NoObserver;
-impl Observer for NoObserver {}
+impl Observer for NoObserver {
+    fn wants(&self, _t_s: f64) -> bool {
+        false
+    }
+}
 
 /// The totals of a finished run.
 #[derive(Clone, Debug, PartialEq)]
