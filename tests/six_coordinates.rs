@@ -247,8 +247,8 @@ fn mass_matrix_bias_and_jacobians_agree_with_mujoco() {
             let (world, jac): (Vec<_>, Vec<_>) = points
                 .iter()
                 .map(|(body, p)| {
-                    let w = k.pose[*body] * nalgebra::Point3::from(*p);
-                    let j = dynamics.point_jacobian(&k, *body, &w.coords);
+                    let w = k.point(*body, p);
+                    let j = dynamics.point_jacobian(&k, *body, &w);
                     (
                         serde_json::json!([w.x, w.y, w.z]),
                         serde_json::json!((0..3).map(|r| j.iter().map(|c| c[r]).collect::<Vec<_>>()).collect::<Vec<_>>()),

@@ -162,25 +162,6 @@ impl Tree {
         }
     }
 
-    /// [`Self::poses_into`] with each revolute joint's rotation built from `sc[i] = (sin q_i, cos q_i)`, which the
-    /// caller has (the dynamics takes them from a nearby configuration): no trigonometry of its own. The same poses to
-    /// round-off.
-    pub fn poses_into_trig(&self, q: &[f64], sc: &[(f64, f64)], out: &mut [Isometry3<f64>]) {
-        let n = self.dof().min(q.len()).min(sc.len()).min(out.len());
-        for i in 0..n {
-            let b = &self.bodies[i];
-            let joint = match b.kind {
-                JointKind::Revolute => Isometry3::from_parts(Translation3::identity(), rotation_from_trig(&b.axis, sc[i])),
-                JointKind::Prismatic => joint_transform(b.kind, &b.axis, q[i]),
-            };
-            let local = b.placement * joint;
-            out[i] = match b.parent {
-                Some(p) => out[p] * local,
-                None => local,
-            };
-        }
-    }
-
     /// [`Self::poses_into`] into a new vector; an error if `q` does not have one entry per body.
     pub fn poses(&self, q: &[f64]) -> Result<Vec<Isometry3<f64>>, TreeError> {
         if q.len() != self.dof() {
@@ -229,20 +210,6 @@ impl Tree {
         }
         world
     }
-}
-
-/// The rotation by angle `q` about `axis`, from `(sin q, cos q)`: the quaternion's half-angle terms by the half-angle
-/// formulas, from whichever of `cos(q/2)`, `sin(q/2)` is the larger (so neither divides by a small number). The
-/// quaternion may be the negative of `from_axis_angle`'s (`q` and `q + 2π` give both); the rotation is the same.
-pub fn rotation_from_trig(axis: &Unit<Vector3<f64>>, (s, c): (f64, f64)) -> UnitQuaternion<f64> {
-    let (hc, hs) = if c > -0.5 {
-        let hc = (0.5 * (1.0 + c)).sqrt();
-        (hc, 0.5 * s / hc)
-    } else {
-        let hs = (0.5 * (1.0 - c)).sqrt();
-        (0.5 * s / hs, hs)
-    };
-    UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(hc, axis.x * hs, axis.y * hs, axis.z * hs))
 }
 
 /// The body frame relative to its joint frame after coordinate `q`.
@@ -404,26 +371,6 @@ mod tests {
         let slide = Tree::new(vec![body("s", None, Isometry3::identity(), JointKind::Prismatic, Vector3::z())]).unwrap();
         assert_eq!(slide.parallel_revolute_axis(), None);
         assert_eq!(Tree::new(vec![]).unwrap().parallel_revolute_axis(), None);
-    }
-
-    #[test]
-    fn rotations_from_sine_and_cosine_are_the_axis_angle_ones() {
-        let axis = Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
-        for q in [-7.0, -3.1, -2.0, -0.4, 0.0, 1e-9, 0.7, 2.5, std::f64::consts::PI - 1e-6, 4.0, 12.0] {
-            let a = UnitQuaternion::from_axis_angle(&axis, q).to_rotation_matrix();
-            let b = rotation_from_trig(&axis, (f64::sin(q), f64::cos(q))).to_rotation_matrix();
-            assert!((a.matrix() - b.matrix()).abs().max() < 1e-15, "q = {q}");
-        }
-        let tree = planar([2.0, 1.5, 1.0]);
-        let q = [0.3, -2.9, 1.7];
-        let sc: Vec<(f64, f64)> = q.iter().map(|x: &f64| x.sin_cos()).collect();
-        let mut a = vec![Isometry3::identity(); 3];
-        let mut b = a.clone();
-        tree.poses_into(&q, &mut a);
-        tree.poses_into_trig(&q, &sc, &mut b);
-        for (a, b) in a.iter().zip(&b) {
-            assert!((a.to_homogeneous() - b.to_homogeneous()).abs().max() < 1e-14);
-        }
     }
 
     #[test]

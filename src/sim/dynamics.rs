@@ -53,9 +53,8 @@ impl Supports {
         let mut force = Vector::<N>::zeros();
         let (mut energy, mut loss) = (0.0, 0.0);
         for (s, point) in self.points.iter().enumerate() {
-            let p = mech.body_point(k, CHASSIS_BODY, *point);
-            let jac = mech.body_jacobian(k, CHASSIS_BODY, p);
-            let (y, yd) = (p[1], (0..N).map(|j| jac[j][1] * qd[j]).sum::<f64>());
+            let (y, jac) = mech.body_height(k, CHASSIS_BODY, *point);
+            let yd = (0..N).map(|j| jac[j] * qd[j]).sum::<f64>();
             let pressing = -c * y - d * yd;
             let pressed = match modes {
                 Some(m) => m[s],
@@ -63,7 +62,7 @@ impl Supports {
             };
             let f = if pressed { pressing } else { 0.0 };
             for j in 0..N {
-                force[j] += jac[j][1] * f;
+                force[j] += jac[j] * f;
             }
             let sunk = y.min(0.0);
             energy += 0.5 * c * sunk * sunk;

@@ -35,6 +35,12 @@ pub trait Mechanism<const N: usize> {
     fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3];
     /// Velocity Jacobian of the point of `body` at `p` (world).
     fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N];
+    /// The height (world `y`) of the point `local` of `body` and its row of the velocity Jacobian: what a support needs.
+    #[inline]
+    fn body_height(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> (f64, [f64; N]) {
+        let p = self.body_point(k, body, local);
+        (p[1], self.body_jacobian(k, body, p).map(|c| c[1]))
+    }
 }
 
 impl<const N: usize> Mechanism<N> for Chain<N> {
@@ -109,6 +115,7 @@ impl<const N: usize> Mechanism<N> for General<N> {
     type Kin = TreeKin<N>;
 
     /// The inner stages of a step take their trigonometry from its start, as the planar chain does.
+    #[inline]
     fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
         let sc: [(f64, f64); N] = std::array::from_fn(|i| super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i]))));
         TreeKin { tree: self.dynamics.kinematics_trig(q, &sc), q: std::array::from_fn(|i| q[i]), sc }
@@ -117,11 +124,11 @@ impl<const N: usize> Mechanism<N> for General<N> {
         k.sc[i]
     }
     fn edge_point(&self, k: &Self::Kin) -> [f64; 3] {
-        let p = k.tree.pose[self.edge_body] * nalgebra::Point3::from(self.edge_offset);
+        let p = k.tree.point(self.edge_body, &self.edge_offset);
         [p.x, p.y, p.z]
     }
     fn edge_axis(&self, k: &Self::Kin) -> [f64; 3] {
-        let e = k.tree.pose[self.edge_body].rotation * nalgebra::Vector3::z();
+        let e = k.tree.rot[self.edge_body].column(2);
         [e.x, e.y, e.z]
     }
     fn mass_matrix(&self, k: &Self::Kin) -> Matrix<N> {
@@ -141,10 +148,15 @@ impl<const N: usize> Mechanism<N> for General<N> {
         self.dynamics.gravity_energy(&k.tree)
     }
     fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3] {
-        let p = k.tree.pose[body] * nalgebra::Point3::from(local);
+        let p = k.tree.point(body, &local.into());
         [p.x, p.y, p.z]
     }
     fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N] {
         self.dynamics.point_jacobian(&k.tree, body, &p.into()).map(|c| [c.x, c.y, c.z])
+    }
+    #[inline]
+    fn body_height(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> (f64, [f64; N]) {
+        let p = k.tree.point(body, &local.into());
+        (p.y, self.dynamics.point_height_row(&k.tree, body, &p))
     }
 }

@@ -6,7 +6,7 @@
 //! through O; a force `(n, f)` has `n` the moment about O. Working in one frame makes every transform between bodies
 //! the identity: composite inertias add as they are, and a joint column of a Jacobian is the joint's motion subspace.
 
-use nalgebra::{Isometry3, Matrix3, Vector3};
+use nalgebra::{Matrix3, Vector3};
 
 use super::{Matrix, Vector};
 use crate::model::tree::{Body, JointKind, Tree};
@@ -83,26 +83,44 @@ impl Inertia {
     }
 }
 
+/// How a joint turns or slides its body, taken once from the tree: a coordinate axis of the body
+/// frame, whose rotation changes two columns of the orientation with six products, or any other.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Axis {
+    /// `e_k`, k = 0, 1, 2.
+    Unit(usize),
+    /// Rodrigues' `c 1 + s [a]× + (1 − c) a aᵀ` from `[a]×` and `a aᵀ`.
+    General { cross: Matrix3<f64>, outer: Matrix3<f64> },
+}
+
 /// The tree flattened into arrays for the dynamics, with gravity.
 #[derive(Clone, Debug)]
 pub struct TreeDynamics<const N: usize> {
-    /// Kept whole for the one forward kinematics, [`Tree::poses_into`].
+    /// Kept whole for [`Self::tree`].
     tree: Tree,
     parent: [Option<usize>; N],
     kind: [JointKind; N],
-    /// Joint axes in the body frames.
+    /// Joint axes in the body frames, and how each turns its body.
     axis: [Vector3<f64>; N],
+    turn: [Axis; N],
+    /// Each joint frame in its parent's frame: rotation matrix (`None` for none) and translation.
+    place_rot: [Option<Matrix3<f64>>; N],
+    place_pos: [Vector3<f64>; N],
     mass: [f64; N],
     com: [Vector3<f64>; N],
     inertia: [Matrix3<f64>; N],
+    /// The inertia's diagonal where it is diagonal in the body frame (every bundled body's):
+    /// `R I Rᵀ = Σ_k I_k r_k r_kᵀ` over R's columns, half the products of the full one.
+    inertia_diag: [Option<Vector3<f64>>; N],
     gravity: Vector3<f64>,
 }
 
 /// Everything the dynamics needs at one configuration, in the world frame.
 #[derive(Clone, Copy, Debug)]
 pub struct TreeKinematics<const N: usize> {
-    /// World pose of each body, from [`Tree::poses_into`].
-    pub pose: [Isometry3<f64>; N],
+    /// World orientation of each body (its frame's axes, as columns) and the position of its origin.
+    pub rot: [Matrix3<f64>; N],
+    pub pos: [Vector3<f64>; N],
     /// Each joint's unit axis in the world.
     pub axis: [Vector3<f64>; N],
     /// Each body's centre of mass in the world.
@@ -113,6 +131,14 @@ pub struct TreeKinematics<const N: usize> {
     inertia: [Inertia; N],
 }
 
+impl<const N: usize> TreeKinematics<N> {
+    /// The world position of the point `local` of `body` (in its frame).
+    #[inline]
+    pub fn point(&self, body: usize, local: &Vector3<f64>) -> Vector3<f64> {
+        self.pos[body] + self.rot[body] * local
+    }
+}
+
 impl<const N: usize> TreeDynamics<N> {
     /// `gravity` is the acceleration vector in the world (the project uses (0, −9.81, 0)).
     /// `None` if `tree.dof() != N` or gravity is not finite.
@@ -121,14 +147,26 @@ impl<const N: usize> TreeDynamics<N> {
             return None;
         }
         let b: &[Body] = tree.bodies();
+        let turn = |a: &Vector3<f64>| match (0..3).find(|&k| *a == Vector3::ith(k, 1.0)) {
+            Some(k) => Axis::Unit(k),
+            None => Axis::General { cross: a.cross_matrix(), outer: a * a.transpose() },
+        };
+        let diagonal = |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0)).then(|| m.diagonal());
         Some(Self {
             tree: tree.clone(),
             parent: std::array::from_fn(|i| b[i].parent),
             kind: std::array::from_fn(|i| b[i].kind),
             axis: std::array::from_fn(|i| b[i].axis.into_inner()),
+            turn: std::array::from_fn(|i| turn(&b[i].axis.into_inner())),
+            place_rot: std::array::from_fn(|i| {
+                let r = b[i].placement.rotation.to_rotation_matrix().into_inner();
+                (r != Matrix3::identity()).then_some(r)
+            }),
+            place_pos: std::array::from_fn(|i| b[i].placement.translation.vector),
             mass: std::array::from_fn(|i| b[i].mass_kg),
             com: std::array::from_fn(|i| b[i].com_m),
             inertia: std::array::from_fn(|i| b[i].inertia_kg_m2),
+            inertia_diag: std::array::from_fn(|i| diagonal(&b[i].inertia_kg_m2)),
             gravity,
         })
     }
@@ -141,31 +179,80 @@ impl<const N: usize> TreeDynamics<N> {
         self.gravity
     }
 
-    /// Poses from the tree's forward kinematics, then the world-frame axes, mass centres, motion subspaces and inertias.
+    /// Poses by the forward kinematics, then the world-frame axes, mass centres, motion subspaces and inertias.
     pub fn kinematics(&self, q: &Vector<N>) -> TreeKinematics<N> {
         let sc: [(f64, f64); N] = std::array::from_fn(|i| q[i].sin_cos());
         self.kinematics_trig(q, &sc)
     }
 
-    /// [`Self::kinematics`] with each joint's `(sin q_i, cos q_i)` given (used by revolute joints).
+    /// [`Self::kinematics`] with each joint's `(sin q_i, cos q_i)` given (used by revolute joints). Orientations as
+    /// rotation matrices, composed root to leaf: a turn about a frame axis is two columns' rotation, where unit
+    /// quaternions needed a square root per joint to halve the angle and a conversion per body to rotate inertias.
+    #[inline]
     pub fn kinematics_trig(&self, q: &Vector<N>, sc: &[(f64, f64); N]) -> TreeKinematics<N> {
         let mut k = TreeKinematics {
-            pose: [Isometry3::identity(); N],
+            rot: [Matrix3::identity(); N],
+            pos: [Vector3::zeros(); N],
             axis: [Vector3::zeros(); N],
             com: [Vector3::zeros(); N],
             s: [Motion::ZERO; N],
             inertia: [Inertia { m: 0.0, h: Vector3::zeros(), i_o: Matrix3::zeros() }; N],
         };
-        self.tree.poses_into_trig(q.as_slice(), sc, &mut k.pose);
         for i in 0..N {
-            let r = k.pose[i].rotation.to_rotation_matrix().into_inner();
-            let p = k.pose[i].translation.vector;
-            let u = r * self.axis[i];
+            let (parent_rot, parent_pos) = match self.parent[i] {
+                Some(p) => (k.rot[p], k.pos[p]),
+                None => (Matrix3::identity(), Vector3::zeros()),
+            };
+            // The joint frame in the world, then the joint's own motion in it.
+            let frame = match &self.place_rot[i] {
+                Some(r) => parent_rot * r,
+                None => parent_rot,
+            };
+            let mut offset = self.place_pos[i];
+            let r = match self.kind[i] {
+                JointKind::Prismatic => {
+                    // The body slides along its axis, which the placement carries into the parent's frame.
+                    offset += self.place_rot[i].map_or(self.axis[i], |p| p * self.axis[i]) * q[i];
+                    frame
+                }
+                JointKind::Revolute => {
+                    let (s, c) = sc[i];
+                    match &self.turn[i] {
+                        Axis::Unit(a) => {
+                            // Turning by q about e_a mixes the other two columns.
+                            let (b, d) = ((a + 1) % 3, (a + 2) % 3);
+                            let mut r = frame;
+                            let (cb, cd) = (frame.column(b).into_owned(), frame.column(d).into_owned());
+                            r.set_column(b, &(cb * c + cd * s));
+                            r.set_column(d, &(cd * c - cb * s));
+                            r
+                        }
+                        Axis::General { cross, outer } => frame * (Matrix3::from_diagonal_element(c) + cross * s + outer * (1.0 - c)),
+                    }
+                }
+            };
+            let p = parent_pos + parent_rot * offset;
+            k.rot[i] = r;
+            k.pos[i] = p;
+            let u = match self.turn[i] {
+                Axis::Unit(a) => r.column(a).into_owned(),
+                Axis::General { .. } => r * self.axis[i],
+            };
             let c = p + r * self.com[i];
             let m = self.mass[i];
-            // Parallel axes from the mass centre to the origin: I_O = I_c + m (|c|² 1 − c cᵀ).
-            let i_c = r * self.inertia[i] * r.transpose();
-            let i_o = i_c + (Matrix3::from_diagonal_element(c.norm_squared()) - c * c.transpose()) * m;
+            let i_c = match &self.inertia_diag[i] {
+                Some(d) => {
+                    // Σ_k d_k r_k r_kᵀ, its six distinct entries.
+                    let w = Matrix3::from_fn(|row, col| r[(row, col)] * d[col]);
+                    let e = |a: usize, b: usize| w[(a, 0)] * r[(b, 0)] + w[(a, 1)] * r[(b, 1)] + w[(a, 2)] * r[(b, 2)];
+                    let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
+                    Matrix3::new(e(0, 0), xy, xz, xy, e(1, 1), yz, xz, yz, e(2, 2))
+                }
+                None => r * self.inertia[i] * r.transpose(),
+            };
+            // Parallel axes from the mass centre to the origin: I_O = I_c + m (|c|² 1 − c cᵀ), entry by entry.
+            let c2 = c.norm_squared();
+            let i_o = Matrix3::from_fn(|a, b| i_c[(a, b)] + m * (if a == b { c2 } else { 0.0 } - c[a] * c[b]));
             k.axis[i] = u;
             k.com[i] = c;
             k.inertia[i] = Inertia { m, h: c * m, i_o };
@@ -203,6 +290,12 @@ impl<const N: usize> TreeDynamics<N> {
     /// Joint forces for accelerations `qdd` at rates `qd`: `M q̈ + h(q, q̇)`, gravity included (as the base
     /// accelerating at `−g`, which gives every body gravity's effect with no separate term).
     pub fn rnea(&self, k: &TreeKinematics<N>, qd: &Vector<N>, qdd: &Vector<N>) -> Vector<N> {
+        self.inverse_dynamics(k, qd, Some(qdd))
+    }
+
+    /// [`Self::rnea`], `None` for `q̈ = 0` (the bias, on every evaluation: its products are left out).
+    #[inline]
+    fn inverse_dynamics(&self, k: &TreeKinematics<N>, qd: &Vector<N>, qdd: Option<&Vector<N>>) -> Vector<N> {
         let base = Motion { w: Vector3::zeros(), v: -self.gravity };
         let mut v = [Motion::ZERO; N];
         let mut a = [Motion::ZERO; N];
@@ -215,7 +308,8 @@ impl<const N: usize> TreeDynamics<N> {
             let s = &k.s[i];
             v[i] = vp.add_scaled(s, qd[i]);
             // ṡ_i = v_i × s_i: the subspace is fixed to the body.
-            a[i] = ap.add_scaled(s, qdd[i]).add_scaled(&v[i].cross_motion(s), qd[i]);
+            let ap = qdd.map_or(ap, |qdd| ap.add_scaled(s, qdd[i]));
+            a[i] = ap.add_scaled(&v[i].cross_motion(s), qd[i]);
             let momentum = k.inertia[i].apply(&v[i]);
             f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
         }
@@ -237,7 +331,7 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// `h(q, q̇)`: Coriolis, centrifugal and gravity terms, the joint forces that give `q̈ = 0`.
     pub fn bias(&self, k: &TreeKinematics<N>, qd: &Vector<N>) -> Vector<N> {
-        self.rnea(k, qd, &Vector::<N>::zeros())
+        self.inverse_dynamics(k, qd, None)
     }
 
     /// `h(q, 0)`: the joint forces that hold the tree still against gravity (`= ∂V/∂q`).
@@ -260,6 +354,21 @@ impl<const N: usize> TreeDynamics<N> {
             j = self.parent[a];
         }
         jac
+    }
+
+    /// The world-`y` row of [`Self::point_jacobian`]: how fast the point rises for each joint's unit rate (what a
+    /// support on the ground needs, at a third of the whole Jacobian's products).
+    #[inline]
+    pub fn point_height_row(&self, k: &TreeKinematics<N>, body: usize, p: &Vector3<f64>) -> [f64; N] {
+        let mut row = [0.0; N];
+        let mut j = (body < N).then_some(body);
+        while let Some(a) = j {
+            // The y component of v_O + ω × p.
+            let s = &k.s[a];
+            row[a] = s.v.y + (s.w.z * p.x - s.w.x * p.z);
+            j = self.parent[a];
+        }
+        row
     }
 
     /// The point's acceleration from velocities alone, J̇ q̇ (so a_p = J q̈ + J̇ q̇). Zero if `body` is not a body of the tree.
@@ -307,7 +416,7 @@ impl<const N: usize> TreeDynamics<N> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::{Translation3, Unit, UnitQuaternion};
+    use nalgebra::{Isometry3, Translation3, Unit, UnitQuaternion};
     use std::f64::consts::FRAC_PI_2;
 
     const G: Vector3<f64> = Vector3::new(0.0, -9.81, 0.0);
@@ -409,6 +518,74 @@ mod tests {
         Tree::new(bodies).unwrap()
     }
 
+    /// A tree off every fast path: a revolute joint about a skew axis under a rotated placement, a prismatic joint
+    /// whose placement turns its axis, a branch, and inertias that are not diagonal in their body frames.
+    fn skewed() -> Tree {
+        let inertia = Matrix3::new(3.0, 0.4, -0.2, 0.4, 2.0, 0.3, -0.2, 0.3, 4.0);
+        let body = |name: &str, parent, placement, kind, axis: Vector3<f64>, inertia_kg_m2| Body {
+            name: String::from(name),
+            parent,
+            placement,
+            kind,
+            axis: Unit::new_normalize(axis),
+            mass_kg: 7.0,
+            com_m: Vector3::new(0.3, -0.2, 0.5),
+            inertia_kg_m2,
+        };
+        let turned =
+            |x: f64, y: f64, z: f64| Isometry3::from_parts(Translation3::new(0.4, 0.1, -0.3), UnitQuaternion::from_euler_angles(x, y, z));
+        Tree::new(vec![
+            body("skew", None, turned(0.3, -0.5, 1.1), JointKind::Revolute, Vector3::new(0.2, -0.4, 1.0), inertia),
+            body("slide", Some(0), turned(-0.7, 0.2, 0.4), JointKind::Prismatic, Vector3::new(0.5, 1.0, -0.3), inertia),
+            body(
+                "hinge",
+                Some(1),
+                turned(0.1, 0.9, -0.6),
+                JointKind::Revolute,
+                Vector3::y(),
+                Matrix3::from_diagonal(&Vector3::new(1.0, 2.0, 2.5)),
+            ),
+            body("branch", Some(0), Isometry3::translation(1.0, 0.0, 0.0), JointKind::Revolute, Vector3::x(), inertia),
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn a_skewed_tree_keeps_the_tree_poses_and_its_dynamics_agree() {
+        let tree = skewed();
+        let d = dynamics::<4>(&tree);
+        let mut rng = Rng(41);
+        for _ in 0..10 {
+            let q = rng.vector::<4>(-3.0, 3.0);
+            let k = d.kinematics(&q);
+            for (i, b) in tree.poses(q.as_slice()).unwrap().iter().enumerate() {
+                assert!((k.rot[i] - b.rotation.to_rotation_matrix().into_inner()).abs().max() < 1e-14, "body {i} at {q}");
+                assert!((k.pos[i] - b.translation.vector).abs().max() < 1e-14, "body {i} at {q}");
+            }
+        }
+        check_mass_matrix::<4>(&tree, 42);
+        check_point::<4>(&tree, 43);
+        // The diagonal inertias' shortcut against the full `R I Rᵀ`.
+        check_diagonal_shortcut::<4>(&tree, 44);
+        check_diagonal_shortcut::<6>(&six(), 45);
+    }
+
+    fn check_diagonal_shortcut<const N: usize>(tree: &Tree, seed: u64) {
+        let d = dynamics::<N>(tree);
+        let mut full = d.clone();
+        full.inertia_diag = [None; N];
+        assert!(d.inertia_diag.iter().any(Option::is_some));
+        let mut rng = Rng(seed);
+        for _ in 0..10 {
+            let q = rng.vector::<N>(-3.0, 3.0);
+            let (a, b) = (d.kinematics(&q), full.kinematics(&q));
+            for i in 0..N {
+                let (a, b) = (a.inertia[i].i_o, b.inertia[i].i_o);
+                assert!((a - b).abs().max() < 1e-12 * b.abs().max(), "body {i}: {a} vs {b}");
+            }
+        }
+    }
+
     fn dynamics<const N: usize>(tree: &Tree) -> TreeDynamics<N> {
         TreeDynamics::<N>::new(tree, G).unwrap()
     }
@@ -432,18 +609,19 @@ mod tests {
         let d = dynamics::<6>(&tree);
         let q = Vector::<6>::new(-0.05, 0.1, -0.2, 0.4, -1.5, 0.3);
         let k = d.kinematics(&q);
-        // The same forward kinematics, its revolute rotations from sin and cos rather than half-angles: equal to round-off.
-        for (a, b) in k.pose.iter().zip(tree.poses(q.as_slice()).unwrap()) {
-            assert!((a.to_homogeneous() - b.to_homogeneous()).abs().max() < 1e-14);
+        // The same forward kinematics, by rotation matrices rather than quaternions: equal to round-off.
+        for (i, b) in tree.poses(q.as_slice()).unwrap().iter().enumerate() {
+            assert!((k.rot[i] - b.rotation.to_rotation_matrix().into_inner()).abs().max() < 1e-14);
+            assert!((k.pos[i] - b.translation.vector).abs().max() < 1e-14);
         }
         // ψ = 90°: the linkage's hinges lie along the undercarriage's longitudinal axis, whatever the coordinates.
-        let longitudinal = k.pose[2].rotation * Vector3::x();
+        let longitudinal = k.rot[2] * Vector3::x();
         assert!((longitudinal - Vector3::x()).norm() > 0.1);
         for i in 3..6 {
             assert!((k.axis[i] - longitudinal).norm() < 1e-14);
         }
-        let edge = tree.point_world(&k.pose, 5, Vector3::new(1.6, 0.0, 0.0));
-        assert!((edge - k.pose[5].translation.vector).norm() > 1.5);
+        let edge = k.point(5, &Vector3::new(1.6, 0.0, 0.0));
+        assert!((edge - k.pos[5]).norm() > 1.5);
     }
 
     /// `M` column by column from inverse dynamics: `M e_j = rnea(q, 0, e_j) − rnea(q, 0, 0)`, independent of the CRBA.
@@ -611,7 +789,7 @@ mod tests {
             // The point fixed to the body, in the world at configuration q.
             let at = |q: &Vector<N>| {
                 let k = d.kinematics(q);
-                let p = tree.point_world(&k.pose, body, p_body);
+                let p = k.point(body, &p_body);
                 (k, p)
             };
             let (k, p) = at(&q);
