@@ -14,8 +14,8 @@ MuJoCo contacts; tests/six_coordinates.rs writes that tree). Then, unless --no-g
 wall time and peak memory (GNU time's maximum RSS) of `koparka run` for 0.1, 1, 10 and 100 s.
 
 The machines this runs on are shared and their speed drifts, so every comparison is made in
-rounds, MuJoCo and koparka one after the other in each, and the median of the rounds' ratios is
-printed with the rounds' spread.
+rounds, MuJoCo and koparka one after the other in each (the whole run, the stepping bench and the
+six-coordinate machine), and the median of the rounds' ratios is printed with the rounds' spread.
 
 Usage: python3 benches/mujoco_compare.py [--koparka target/release/koparka] [--rounds 5] [--no-step-bench] [--no-growth]
 """
@@ -111,7 +111,7 @@ def wall(cmd):
     return time.perf_counter() - t
 
 
-def koparka_marginal(koparka, out, runs=2):
+def koparka_marginal(koparka, out, runs=5):
     short = min(wall([koparka, "run", SCENE, "--out", out]) for _ in range(runs))
     long = min(wall([koparka, "run", SCENE, "--out", out, "--set", "simulation.duration_s=2"]) for _ in range(runs))
     return (200_000 - 10_000) / (long - short), short, long
@@ -160,30 +160,30 @@ def main():
         a = impact_working_angles(args.koparka, out)
         xml = mjcf(scene, a)
         rounds = []
+        # Each round: MuJoCo on case a's linkage, the whole run, the stepping bench and MuJoCo's
+        # six-coordinate tree, then case a's linkage again; every ratio is taken within its round.
         for _ in range(args.rounds):
-            mj = mujoco_rate(xml, a, repeats=1)
+            # Best of three rollouts: MuJoCo's rate swings by half from second to second on a shared machine.
+            mj = mujoco_rate(xml, a)
             rate, short, long = koparka_marginal(args.koparka, out)
-            rounds.append((mj, rate, short, long))
-        med = lambda i: statistics.median(r[i] for r in rounds)
-        ratios = [r[1] / r[0] for r in rounds]
-        print(f"{args.rounds} rounds, each MuJoCo then koparka; medians, and the rounds' range of the ratio")
-        print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {med(0) / 1e3:8.1f} k steps/s")
-        print(f"koparka run, case a as a user starts it:     0.1 s in {med(2):.3f} s, 2 s in {med(3):.3f} s wall")
-        print(
-            f"  marginal rate, recording and pictures included: {med(1) / 1e3:8.1f} k steps/s = "
-            f"{statistics.median(ratios):5.2f} x MuJoCo ({min(ratios):.2f}-{max(ratios):.2f})"
-        )
-        if not args.no_step_bench:
-            before = mujoco_rate(xml, a)
-            s, six = step_bench()
-            mj = 0.5 * (before + mujoco_rate(xml, a))
-            if s:
-                print(f"koparka stepping alone (cargo bench --bench step): {s / 1e3:8.1f} k steps/s = {s / mj:5.2f} x MuJoCo (MuJoCo {mj / 1e3:.1f} k around it)")
-            mj6 = six_coordinate_mujoco_rate()
-            if six and mj6:
-                print(f"six-coordinate machine (MODEL.md §8): MuJoCo RK4 {mj6 / 1e3:8.1f} k steps/s, koparka {six / 1e3:8.1f} k steps/s = {six / mj6:5.2f} x MuJoCo")
-            elif six:
-                print("six-coordinate machine: run `cargo test --test six_coordinates` first for MuJoCo's side")
+            s, six = step_bench() if not args.no_step_bench else (None, None)
+            mj6 = six_coordinate_mujoco_rate() if six else None
+            mj_after = mujoco_rate(xml, a)
+            rounds.append({"mj": mj, "whole": rate, "short": short, "long": long, "step": s, "six": six, "mj6": mj6, "mj_around": 0.5 * (mj + mj_after)})
+        med = lambda key: statistics.median(r[key] for r in rounds)
+        spread = lambda ratios: f"{statistics.median(ratios):5.2f} x MuJoCo ({min(ratios):.2f}-{max(ratios):.2f})"
+        print(f"{args.rounds} rounds, each MuJoCo, koparka, MuJoCo; medians, and the rounds' range of each ratio")
+        print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {med('mj') / 1e3:8.1f} k steps/s")
+        print(f"koparka run, case a as a user starts it:     0.1 s in {med('short'):.3f} s, 2 s in {med('long'):.3f} s wall")
+        print(f"  marginal rate, recording and pictures included: {med('whole') / 1e3:8.1f} k steps/s = {spread([r['whole'] / r['mj'] for r in rounds])}")
+        if all(r["step"] for r in rounds):
+            steps = [r["step"] / r["mj_around"] for r in rounds]
+            print(f"koparka stepping alone (cargo bench --bench step): {med('step') / 1e3:8.1f} k steps/s = {spread(steps)}")
+        if all(r["six"] and r["mj6"] for r in rounds):
+            six = [r["six"] / r["mj6"] for r in rounds]
+            print(f"six-coordinate machine (MODEL.md §8): MuJoCo RK4 {med('mj6') / 1e3:8.1f} k steps/s, koparka {med('six') / 1e3:8.1f} k steps/s = {spread(six)}")
+        elif not args.no_step_bench:
+            print("six-coordinate machine: run `cargo test --test six_coordinates` first for MuJoCo's side")
         if not args.no_growth:
             print("growth of `koparka run` case a:   simulated s   wall s   peak RSS MiB   recording MB")
             for d, secs, mib, mb in growth(args.koparka, out):
