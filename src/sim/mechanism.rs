@@ -115,7 +115,7 @@ impl<const N: usize> Mechanism<N> for General<N> {
     type Kin = TreeKin<N>;
 
     /// The inner stages of a step take their trigonometry from its start, as the planar chain does.
-    #[inline]
+    #[inline(always)]
     fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
         let sc: [(f64, f64); N] = std::array::from_fn(|i| super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i]))));
         TreeKin { tree: self.dynamics.kinematics_trig(q, &sc), q: std::array::from_fn(|i| q[i]), sc }

@@ -188,7 +188,8 @@ impl<const N: usize> TreeDynamics<N> {
     /// [`Self::kinematics`] with each joint's `(sin q_i, cos q_i)` given (used by revolute joints). Orientations as
     /// rotation matrices, composed root to leaf: a turn about a frame axis is two columns' rotation, where unit
     /// quaternions needed a square root per joint to halve the angle and a conversion per body to rotate inertias.
-    #[inline]
+    /// Inlined into each evaluation, so that the kinematics (a kilobyte and a half) is built where it is kept rather than copied there.
+    #[inline(always)]
     pub fn kinematics_trig(&self, q: &Vector<N>, sc: &[(f64, f64); N]) -> TreeKinematics<N> {
         let mut k = TreeKinematics {
             rot: [Matrix3::identity(); N],
@@ -232,14 +233,26 @@ impl<const N: usize> TreeDynamics<N> {
                 }
             };
             let p = parent_pos + parent_rot * offset;
-            k.rot[i] = r;
-            k.pos[i] = p;
             let u = match self.turn[i] {
                 Axis::Unit(a) => r.column(a).into_owned(),
                 Axis::General { .. } => r * self.axis[i],
             };
-            let c = p + r * self.com[i];
             let m = self.mass[i];
+            k.rot[i] = r;
+            k.pos[i] = p;
+            // A revolute joint's axis line passes through the body origin p: the point at O moves with ω × (O − p) = p × u.
+            k.s[i] = match self.kind[i] {
+                JointKind::Revolute => Motion { w: u, v: p.cross(&u) },
+                JointKind::Prismatic => Motion { w: Vector3::zeros(), v: u },
+            };
+            k.axis[i] = u;
+            if m == 0.0 {
+                // A massless frame between joints (the base's heave and roll) carries no inertia
+                // (the tree checks it): nothing to place.
+                k.com[i] = p;
+                continue;
+            }
+            let c = p + r * self.com[i];
             let i_c = match &self.inertia_diag[i] {
                 Some(d) => {
                     // Σ_k d_k r_k r_kᵀ, its six distinct entries.
@@ -253,14 +266,8 @@ impl<const N: usize> TreeDynamics<N> {
             // Parallel axes from the mass centre to the origin: I_O = I_c + m (|c|² 1 − c cᵀ), entry by entry.
             let c2 = c.norm_squared();
             let i_o = Matrix3::from_fn(|a, b| i_c[(a, b)] + m * (if a == b { c2 } else { 0.0 } - c[a] * c[b]));
-            k.axis[i] = u;
             k.com[i] = c;
             k.inertia[i] = Inertia { m, h: c * m, i_o };
-            // A revolute joint's axis line passes through the body origin p: the point at O moves with ω × (O − p) = p × u.
-            k.s[i] = match self.kind[i] {
-                JointKind::Revolute => Motion { w: u, v: p.cross(&u) },
-                JointKind::Prismatic => Motion { w: Vector3::zeros(), v: u },
-            };
         }
         k
     }
@@ -310,8 +317,11 @@ impl<const N: usize> TreeDynamics<N> {
             // ṡ_i = v_i × s_i: the subspace is fixed to the body.
             let ap = qdd.map_or(ap, |qdd| ap.add_scaled(s, qdd[i]));
             a[i] = ap.add_scaled(&v[i].cross_motion(s), qd[i]);
-            let momentum = k.inertia[i].apply(&v[i]);
-            f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
+            // A massless frame needs no force of its own; its children's reach its joint in the backward pass.
+            if self.mass[i] != 0.0 {
+                let momentum = k.inertia[i].apply(&v[i]);
+                f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
+            }
         }
         self.joint_forces(k, f)
     }
