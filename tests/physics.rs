@@ -295,3 +295,35 @@ fn a_convex_polyhedron_and_an_stl_mesh_are_struck_like_any_other_obstacle() {
         assert!((e.vn_after_m_per_s + 0.8 * e.vn_before_m_per_s).abs() < 1e-9 * e.vn_before_m_per_s.abs());
     }
 }
+
+/// The summary's extremes are tallied inside the run from every step's right-hand side; they must
+/// be exactly what every step's sample gives, and a run that builds no sample must total the same.
+#[test]
+fn the_summary_extremes_are_every_steps_samples_extremes() {
+    for model in [
+        load("krajewski2012_case_a.toml", &["contact.strikes=all", "simulation.duration_s=0.05"]),
+        load("wheeled_case_a_boulder.toml", &["simulation.duration_s=0.05"]),
+    ] {
+        let (out, samples) = run_samples(&model);
+        assert_eq!(samples.len() as u64, out.steps + 1, "{}: the start and every step", model.name);
+        assert_eq!(run(&model), out, "{}: the totals do not depend on what the observer wants", model.name);
+        let lo_hi = |v: &mut dyn Iterator<Item = f64>| v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+        for i in 0..model.n_links() {
+            assert_eq!(lo_hi(&mut samples.iter().map(|s| s.phidot(i))), (out.phidot_min[i], out.phidot_max[i]), "{}: link {i}", model.name);
+            let force = samples.iter().map(|s| s.cylinders[i].force_n.abs()).fold(0.0, f64::max);
+            assert_eq!(force, out.force_max_n[i], "{}: link {i}'s force", model.name);
+        }
+        for (j, c) in out.coordinates.iter().enumerate() {
+            assert_eq!(lo_hi(&mut samples.iter().map(|s| s.coordinates()[j])), (c.min, c.max), "{}: coordinate {j}", model.name);
+            assert_eq!(lo_hi(&mut samples.iter().map(|s| s.coordinate_rates()[j])), (c.rate_min, c.rate_max), "{}: rate {j}", model.name);
+        }
+        for (k, st) in out.supports.iter().enumerate() {
+            let force = samples.iter().map(|s| s.base.map_or(0.0, |b| b.supports[k].force_n)).fold(0.0, f64::max);
+            assert_eq!(force, st.force_max_n, "{}: support {k}", model.name);
+        }
+        let initial = samples[0].ledger.total_j();
+        let error = samples.iter().map(|s| (s.ledger.total_j() - initial).abs()).fold(0.0, f64::max);
+        let scale = samples.iter().map(|s| s.ledger.scale_j()).fold(0.0, f64::max);
+        assert_eq!((error, scale), (out.max_ledger_error_j, out.ledger_scale_j), "{}: the ledger", model.name);
+    }
+}
