@@ -68,7 +68,7 @@ pub fn run_recorded(
     // leaves its prefix in the hidden `.<name>.<pid>-….partial`, readable by `info` and `export`.
     let mut out = output::Output::create(path, &[info.scene_path.as_path()])?;
     let file = out.take_file().ok_or_else(|| write_err(std::io::Error::other("the output's file was already taken")))?;
-    let mut rec = Recorder::new(model, info, file)?;
+    let mut rec = Recorder::new(model, info, output::Syncing::new(file))?;
     if let Some(t) = tap {
         rec = rec.tap(t);
     }
@@ -120,7 +120,7 @@ pub fn run_recorded(
         Ok(_) => "complete".to_string(),
         Err(e) => format!("failed: {e}"),
     };
-    out.commit_file(rec.finish(&outcome)?)?;
+    out.commit_file(rec.finish(&outcome)?.into_file())?;
     Ok(result?)
 }
 

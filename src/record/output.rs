@@ -9,7 +9,7 @@
 //! answer that cannot lose data.
 
 use std::fs::{File, OpenOptions};
-use std::io::{self, Write};
+use std::io::{self, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -185,9 +185,69 @@ pub fn write_file(target: &Path, inputs: &[&Path], bytes: &[u8]) -> Result<PathB
     out.commit_file(file)
 }
 
+/// A file that hands what has been written to the disk every [`SYNC_BYTES`] as it goes, on the
+/// writing thread: the sync before the rename then has only the tail left. A recording is written
+/// on a thread of its own beside the run, so its data reaches the disk while the run goes on
+/// instead of all at the end (16 ms of a 2 s run's 0.4 s for its 7 MB here).
+#[derive(Debug)]
+pub struct Syncing {
+    file: File,
+    unsynced: u64,
+}
+
+/// How much is written between two syncs.
+pub const SYNC_BYTES: u64 = 2 << 20;
+
+impl Syncing {
+    pub fn new(file: File) -> Self {
+        Self { file, unsynced: 0 }
+    }
+
+    pub fn into_file(self) -> File {
+        self.file
+    }
+}
+
+impl Write for Syncing {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        let n = self.file.write(buf)?;
+        self.unsynced += n as u64;
+        if self.unsynced >= SYNC_BYTES {
+            self.unsynced = 0;
+            self.file.sync_data()?;
+        }
+        Ok(n)
+    }
+
+    fn flush(&mut self) -> io::Result<()> {
+        self.file.flush()
+    }
+}
+
+impl Seek for Syncing {
+    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
+        self.file.seek(pos)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_syncing_file_holds_what_was_written() {
+        let d = dir("syncing");
+        let target = d.join("big.bin");
+        let mut out = Output::create(&target, &[]).unwrap();
+        let mut file = Syncing::new(out.take_file().unwrap());
+        // Past two syncs, in writes of odd sizes.
+        let bytes: Vec<u8> = (0..(2 * SYNC_BYTES + 12_345)).map(|i| (i * 7 % 251) as u8).collect();
+        for chunk in bytes.chunks(100_003) {
+            file.write_all(chunk).unwrap();
+        }
+        out.commit_file(file.into_file()).unwrap();
+        assert_eq!(std::fs::read(&target).unwrap(), bytes);
+    }
 
     fn dir(name: &str) -> PathBuf {
         let d = std::env::temp_dir().join(format!("koparka-output-{}-{name}", std::process::id()));
