@@ -19,8 +19,10 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
     [a[0] - b[0], a[1] - b[1]]
 }
 
-/// How far from a known angle [`sin_cos_near`] updates rather than recomputes.
+/// How far from a known angle [`sin_cos_near`] updates rather than recomputes, and how near it
+/// needs the shorter series.
 const NEAR_RAD: f64 = 1e-2;
+const NEAR_SHORT_RAD: f64 = 1e-3;
 
 /// sin and cos of `x`, from those of a nearby angle `near = (x0, (sin x0, cos x0))` when it is
 /// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
@@ -39,6 +41,14 @@ pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
     const C8: f64 = 1.0 / 40320.0;
     if let Some((x0, (s0, c0))) = near {
         let d = x - x0;
+        if d.abs() < NEAR_SHORT_RAD {
+            // Within a step's reach (every inner stage, the drive's midpoints): two terms fewer
+            // of each series, whose next terms are still below 1e-21 relative there.
+            let d2 = d * d;
+            let sd = d + d * d2 * (S3 + d2 * S5);
+            let cd = 1.0 + d2 * (C2 + d2 * C4);
+            return (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+        }
         if d.abs() < NEAR_RAD {
             let d2 = d * d;
             let sd = d + d * d2 * (S3 + d2 * (S5 + d2 * S7));
@@ -285,7 +295,7 @@ mod tests {
 
     #[test]
     fn near_trigonometry_matches_libm() {
-        for &(x0, d) in &[(0.3, 1e-6), (-2.0, 9e-3), (3.1, -5e-3), (1.0, 0.5)] {
+        for &(x0, d) in &[(0.3, 1e-6), (0.7, -9.9e-4), (-1.2, 1.01e-3), (-2.0, 9e-3), (3.1, -5e-3), (1.0, 0.5)] {
             let x = x0 + d;
             let (s, c) = sin_cos_near(x, Some((x0, f64::sin_cos(x0))));
             assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "{x0} + {d}");
