@@ -314,7 +314,7 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     /// The right-hand side at `(t, y)` while `here_valid`: the next step's first stage, and the
     /// kinematics and drive its inner stages take their trigonometry from. `end` is the trial
     /// step's end, evaluated in place; taking the step swaps the two boxes (pointers) where it
-    /// copied a kilobyte, which was a tenth of a step.
+    /// copied a kilobyte out and back, which was a twentieth of a step.
     here: Box<Derivative<N, M::Kin>>,
     here_valid: bool,
     end: Box<Derivative<N, M::Kin>>,
@@ -359,6 +359,7 @@ struct Extremes {
 impl Extremes {
     /// Widens them by the state `y`, `d` the right-hand side there and `ledger` its ledger;
     /// the first `base` coordinates are the undercarriage's.
+    ///
     /// Plain comparisons rather than `f64::min`/`max`, whose NaN handling tripled the work: the
     /// state is finite (every step checks it), and the ledger's terms are sums of its parts.
     #[inline]
