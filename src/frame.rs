@@ -4,7 +4,7 @@ use nalgebra::{Isometry3, Point3};
 
 use crate::collision::EdgePlace;
 use crate::model::{Model, Picture, PictureTime};
-use crate::sim::{ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_STEP, Sample, SimError, StateRecord};
+use crate::sim::{Cadence, ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_STEP, Sample, SimError, StateRecord};
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
@@ -314,11 +314,9 @@ impl Trail {
 pub struct Snapshots {
     pictures: Vec<Picture>,
     dt_s: f64,
-    duration_s: f64,
     /// The trail takes the edge at the recording's interval, as a picture made from the
     /// recording does: a point every step was a hundred times more than a picture draws.
-    trail_interval_s: f64,
-    next_trail_s: f64,
+    trail_points: Cadence,
     initial_total_j: Option<f64>,
     caught: Vec<Option<Caught>>,
     last: Option<Sample>,
@@ -332,9 +330,7 @@ impl Snapshots {
         Self {
             pictures,
             dt_s: model.sim.dt_s,
-            duration_s: model.sim.duration_s,
-            trail_interval_s: model.output_interval_s(),
-            next_trail_s: 0.0,
+            trail_points: Cadence::new(model, model.output_interval_s()),
             initial_total_j: None,
             caught: vec![None; n],
             last: None,
@@ -379,15 +375,18 @@ impl Snapshots {
     fn uncaught(&self) -> bool {
         self.caught.iter().any(Option::is_none)
     }
+
+    /// Whether picture `i`, at a time, is still to be caught and due at `t_s`.
+    fn picture_due(&self, i: usize, t_s: f64) -> bool {
+        matches!((&self.caught[i], self.pictures[i].at), (None, PictureTime::Seconds(t)) if t_s + 0.5 * self.dt_s >= t)
+    }
 }
 
 impl Observer for Snapshots {
     /// The trail's next point, a picture's moment, and the run's end while a picture is uncaught.
     fn wants(&self, t_s: f64) -> bool {
-        let half = 0.5 * self.dt_s;
-        let picture =
-            self.pictures.iter().zip(&self.caught).any(|(p, c)| c.is_none() && matches!(p.at, PictureTime::Seconds(t) if t_s + half >= t));
-        t_s + half >= self.next_trail_s || picture || (t_s >= self.duration_s - half && self.uncaught())
+        let trail = &self.trail_points;
+        trail.due(t_s) || (0..self.pictures.len()).any(|i| self.picture_due(i, t_s)) || (trail.last(t_s) && self.uncaught())
     }
 
     fn sample(&mut self, s: &Sample) {
@@ -396,13 +395,9 @@ impl Observer for Snapshots {
         }
         self.initial_total_j.get_or_insert(s.ledger.total_j());
         self.trail.push(s.edge_m);
-        while self.next_trail_s <= s.t_s + 0.5 * self.dt_s {
-            self.next_trail_s += self.trail_interval_s;
-        }
+        self.trail_points.taken(s.t_s);
         for i in 0..self.pictures.len() {
-            if let (None, PictureTime::Seconds(t)) = (&self.caught[i], self.pictures[i].at)
-                && s.t_s + 0.5 * self.dt_s >= t
-            {
+            if self.picture_due(i, s.t_s) {
                 self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
             }
         }

@@ -300,12 +300,16 @@ fn a_convex_polyhedron_and_an_stl_mesh_are_struck_like_any_other_obstacle() {
 /// be exactly what every step's sample gives, and a run that builds no sample must total the same.
 #[test]
 fn the_summary_extremes_are_every_steps_samples_extremes() {
-    for model in [
+    let models = [
         load("krajewski2012_case_a.toml", &["contact.strikes=all", "simulation.duration_s=0.05"]),
         load("wheeled_case_a_boulder.toml", &["simulation.duration_s=0.05"]),
-    ] {
+    ];
+    assert!(models[1].machine.base.is_some(), "the wheeled scene stands on its supports");
+    for model in models {
         let (out, samples) = run_samples(&model);
+        assert!(out.steps > 1000, "{}: {} steps", model.name, out.steps);
         assert_eq!(samples.len() as u64, out.steps + 1, "{}: the start and every step", model.name);
+        assert_eq!(out.supports.len(), if model.machine.base.is_some() { 4 } else { 0 }, "{}: supports", model.name);
         assert_eq!(run(&model), out, "{}: the totals do not depend on what the observer wants", model.name);
         let lo_hi = |v: &mut dyn Iterator<Item = f64>| v.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
         for i in 0..model.n_links() {

@@ -16,8 +16,8 @@ use super::foxglove as fx;
 use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, StateMsg, descriptor_set};
 use crate::model::Model;
 use crate::sim::{
-    ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord, SupportEvent,
-    SupportEventKind,
+    Cadence, ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
+    SupportEvent, SupportEventKind,
 };
 
 /// `/tf` and the cylinders are written at most this often (1 kHz; every recorded state when the
@@ -78,10 +78,7 @@ pub const BATCHES_IN_FLIGHT: usize = 4;
 /// to record (one per interval, the last, every event's) and hands them over in batches, so that
 /// encoding, compression and writing go on beside the stepping rather than inside it.
 pub struct Feed {
-    interval_s: f64,
-    next_output_s: f64,
-    dt_s: f64,
-    duration_s: f64,
+    states: Cadence,
     batch: Vec<Note>,
     to_writer: SyncSender<Vec<Note>>,
     /// Batches the recorder is done with, to be filled again (nothing is allocated per batch).
@@ -90,15 +87,7 @@ pub struct Feed {
 
 impl Feed {
     pub fn new(model: &Model, to_writer: SyncSender<Vec<Note>>, spare: Receiver<Vec<Note>>) -> Self {
-        Self {
-            interval_s: model.output_interval_s(),
-            next_output_s: 0.0,
-            dt_s: model.sim.dt_s,
-            duration_s: model.sim.duration_s,
-            batch: Vec::with_capacity(BATCH),
-            to_writer,
-            spare,
-        }
+        Self { states: Cadence::new(model, model.output_interval_s()), batch: Vec::with_capacity(BATCH), to_writer, spare }
     }
 
     fn push(&mut self, note: Note) {
@@ -120,17 +109,13 @@ impl Feed {
 
 impl Observer for Feed {
     fn wants(&self, t_s: f64) -> bool {
-        let half = 0.5 * self.dt_s;
-        t_s + half >= self.next_output_s || t_s >= self.duration_s - half
+        self.states.due(t_s) || self.states.last(t_s)
     }
 
     fn sample(&mut self, s: &Sample) {
         if self.wants(s.t_s) {
-            let half = 0.5 * self.dt_s;
             self.push(Note::State(*s, PHASE_STEP));
-            while self.next_output_s <= s.t_s + half {
-                self.next_output_s += self.interval_s;
-            }
+            self.states.taken(s.t_s);
         }
     }
 
@@ -161,8 +146,7 @@ pub struct Recorder<'m, W: Write + Seek> {
     /// Reused for every state.
     record: StateRecord,
     /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
-    visual_interval_s: f64,
-    next_visual_s: f64,
+    visual: Cadence,
     edge: crate::collision::Edge,
 }
 
@@ -226,8 +210,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             error: None,
             buf: Vec::new(),
             record: StateRecord::default(),
-            visual_interval_s: interval_s.max(DISPLAY_INTERVAL_S),
-            next_visual_s: 0.0,
+            visual: Cadence::new(model, interval_s.max(DISPLAY_INTERVAL_S)),
             edge: crate::collision::Edge::new(&model.machine),
         };
         rec.write(rec.ch.scene, 0.0, &fx::scene(model));
@@ -294,13 +277,10 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         self.buf = buf;
         // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at
         // every impact's two states: a replay needs no more, and it is most of a state's bytes.
-        let due = phase != PHASE_STEP || s.t_s + 0.5 * self.model.sim.dt_s >= self.next_visual_s;
-        if !due {
+        if phase == PHASE_STEP && !self.visual.due(s.t_s) {
             return;
         }
-        while self.next_visual_s <= s.t_s + 0.5 * self.model.sim.dt_s {
-            self.next_visual_s += self.visual_interval_s;
-        }
+        self.visual.taken(s.t_s);
         // One forward kinematics for both the frames and the cylinders.
         let poses = self.model.machine.tree.poses(&s.coordinates()).unwrap_or_default();
         self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s.t_s, &poses));
@@ -308,7 +288,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         if holding {
             // Lives two display intervals: refreshed while the contact holds, it expires soon
             // after, and a release deletes it at once.
-            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s, 2.0 * self.visual_interval_s));
+            self.write(self.ch.contacts, s.t_s, &fx::hold_marker(s, 2.0 * self.visual.interval_s()));
         }
     }
 
@@ -382,7 +362,7 @@ impl<W: Write + Seek> Recorder<'_, W> {
         self.state(after, PHASE_POST_IMPACT);
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         self.event(RecordedEvent::Impact { obstacle: name.clone(), event: e.clone() });
-        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.visual_interval_s)));
+        self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.visual.interval_s())));
         let text = format!("impact {}", e.describe(&name));
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, text));
     }

@@ -2,7 +2,7 @@
 
 use super::cylinder::CylinderState;
 use super::dynamics::{SUPPORTS, SupportState};
-use crate::model::{BASE_DOF, MAX_LINKS, SUPPORT_NAMES};
+use crate::model::{BASE_DOF, MAX_LINKS, Model, SUPPORT_NAMES};
 
 /// The energy ledger at one instant (MODEL.md §5). `total` must stay equal to its initial value.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -241,6 +241,46 @@ pub struct CoordinateStats {
 pub struct SupportStats {
     pub force_max_n: f64,
     pub time_lifted_s: f64,
+}
+
+/// Which of a run's states fall due at a fixed interval: the first at or past each multiple of
+/// it (to half a step), starting at t = 0. The recorder's states, its `/tf`, and the pictures'
+/// trail each keep one.
+#[derive(Clone, Debug)]
+pub struct Cadence {
+    interval_s: f64,
+    next_s: f64,
+    half_step_s: f64,
+    end_s: f64,
+}
+
+impl Cadence {
+    pub fn new(model: &Model, interval_s: f64) -> Self {
+        Self { interval_s, next_s: 0.0, half_step_s: 0.5 * model.sim.dt_s, end_s: model.sim.duration_s }
+    }
+
+    pub fn interval_s(&self) -> f64 {
+        self.interval_s
+    }
+
+    /// Whether the state at `t_s` is due.
+    #[inline]
+    pub fn due(&self, t_s: f64) -> bool {
+        t_s + self.half_step_s >= self.next_s
+    }
+
+    /// Whether `t_s` is the run's last state.
+    #[inline]
+    pub fn last(&self, t_s: f64) -> bool {
+        t_s >= self.end_s - self.half_step_s
+    }
+
+    /// The state at `t_s` was taken: the next is due one interval on.
+    pub fn taken(&mut self, t_s: f64) {
+        while self.next_s <= t_s + self.half_step_s {
+            self.next_s += self.interval_s;
+        }
+    }
 }
 
 /// Observes nothing.

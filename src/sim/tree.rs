@@ -96,8 +96,6 @@ enum Axis {
 /// The tree flattened into arrays for the dynamics, with gravity.
 #[derive(Clone, Debug)]
 pub struct TreeDynamics<const N: usize> {
-    /// Kept whole for [`Self::tree`].
-    tree: Tree,
     parent: [Option<usize>; N],
     kind: [JointKind; N],
     /// Joint axes in the body frames, and how each turns its body.
@@ -153,7 +151,6 @@ impl<const N: usize> TreeDynamics<N> {
         };
         let diagonal = |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0)).then(|| m.diagonal());
         Some(Self {
-            tree: tree.clone(),
             parent: std::array::from_fn(|i| b[i].parent),
             kind: std::array::from_fn(|i| b[i].kind),
             axis: std::array::from_fn(|i| b[i].axis.into_inner()),
@@ -169,10 +166,6 @@ impl<const N: usize> TreeDynamics<N> {
             inertia_diag: std::array::from_fn(|i| diagonal(&b[i].inertia_kg_m2)),
             gravity,
         })
-    }
-
-    pub fn tree(&self) -> &Tree {
-        &self.tree
     }
 
     pub fn gravity(&self) -> Vector3<f64> {
@@ -608,7 +601,7 @@ mod tests {
     fn construction_checks_the_size() {
         assert!(TreeDynamics::<2>::new(&planar(), G).is_none());
         assert!(TreeDynamics::<3>::new(&planar(), Vector3::new(0.0, f64::NAN, 0.0)).is_none());
-        assert_eq!(dynamics::<3>(&planar()).tree().dof(), 3);
+        assert!(TreeDynamics::<3>::new(&planar(), G).is_some());
         assert_eq!(planar().parallel_revolute_axis(), Some(Vector3::z_axis()));
         assert_eq!(six().parallel_revolute_axis(), None);
     }
