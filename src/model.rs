@@ -561,6 +561,11 @@ impl DriveProfile {
         Self::new(a0_rad, Vec::new())
     }
 
+    /// The angle never moves: no keyframe, or every keyframe's rate zero.
+    pub fn is_still(&self) -> bool {
+        self.keyframes.iter().all(|&(_, r)| r == 0.0)
+    }
+
     /// Rate at time `t`.
     #[inline]
     pub fn rate(&self, t: f64) -> f64 {

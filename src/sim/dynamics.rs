@@ -54,14 +54,16 @@ impl Supports {
         let (mut energy, mut loss) = (0.0, 0.0);
         for (s, point) in self.points.iter().enumerate() {
             let (y, jac) = mech.body_height(k, CHASSIS_BODY, *point);
-            let yd = (0..N).map(|j| jac[j] * qd[j]).sum::<f64>();
+            // Only the chassis's own joint and its ancestors (lower indices) move it: the rest of the row is zero.
+            let moving = (CHASSIS_BODY + 1).min(N);
+            let yd = (0..moving).map(|j| jac[j] * qd[j]).sum::<f64>();
             let pressing = -c * y - d * yd;
             let pressed = match modes {
                 Some(m) => m[s],
                 None => y < 0.0 && pressing > 0.0,
             };
             let f = if pressed { pressing } else { 0.0 };
-            for j in 0..N {
+            for j in 0..moving {
                 force[j] += jac[j] * f;
             }
             let sunk = y.min(0.0);
@@ -311,6 +313,9 @@ pub struct System<const N: usize, M> {
     pub supports: Option<Supports>,
     /// One profile per coordinate (the undercarriage's are still at 0: their deflection is the coordinate).
     pub drive: Vec<DriveProfile>,
+    /// The drive's one state when no working angle moves (no drive, or every rate zero), taken
+    /// once: two drive states a step were a twentieth of the six-coordinate machine's step.
+    pub still: Option<DriveState<N>>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
 }
@@ -319,6 +324,9 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
     /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
     /// trigonometry from the drive at a nearby instant where it can.
     pub fn drive_state(&self, t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
+        if let Some(still) = &self.still {
+            return *still;
+        }
         let a = Vector::<N>::from_fn(|i, _| self.drive[i].angle(t));
         let ad = Vector::<N>::from_fn(|i, _| self.drive[i].rate(t));
         self.drive_at(a, ad, near)

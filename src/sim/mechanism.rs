@@ -36,6 +36,7 @@ pub trait Mechanism<const N: usize> {
     /// Velocity Jacobian of the point of `body` at `p` (world).
     fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N];
     /// The height (world `y`) of the point `local` of `body` and its row of the velocity Jacobian: what a support needs.
+    /// Like every Jacobian here, the row is zero past `body`: only a body's joint and its ancestors, which come before it, move it.
     #[inline]
     fn body_height(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> (f64, [f64; N]) {
         let p = self.body_point(k, body, local);
@@ -94,14 +95,6 @@ impl<const N: usize> Mechanism<N> for Chain<N> {
     }
 }
 
-/// The tree's kinematics with each joint's trigonometry, for the cylinders.
-#[derive(Clone, Copy, Debug)]
-pub struct TreeKin<const N: usize> {
-    pub tree: TreeKinematics<N>,
-    q: [f64; N],
-    sc: [(f64, f64); N],
-}
-
 /// The general core with where its cutting edge sits.
 #[derive(Clone, Debug)]
 pub struct General<const N: usize> {
@@ -112,51 +105,51 @@ pub struct General<const N: usize> {
 }
 
 impl<const N: usize> Mechanism<N> for General<N> {
-    type Kin = TreeKin<N>;
+    type Kin = TreeKinematics<N>;
 
     /// The inner stages of a step take their trigonometry from its start, as the planar chain does.
     #[inline(always)]
     fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
         let sc: [(f64, f64); N] = std::array::from_fn(|i| super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i]))));
-        TreeKin { tree: self.dynamics.kinematics_trig(q, &sc), q: std::array::from_fn(|i| q[i]), sc }
+        self.dynamics.kinematics_trig(q, &sc)
     }
     fn joint_sin_cos(&self, k: &Self::Kin, i: usize) -> (f64, f64) {
         k.sc[i]
     }
     fn edge_point(&self, k: &Self::Kin) -> [f64; 3] {
-        let p = k.tree.point(self.edge_body, &self.edge_offset);
+        let p = k.point(self.edge_body, &self.edge_offset);
         [p.x, p.y, p.z]
     }
     fn edge_axis(&self, k: &Self::Kin) -> [f64; 3] {
-        let e = k.tree.rot[self.edge_body].column(2);
+        let e = k.rot[self.edge_body].column(2);
         [e.x, e.y, e.z]
     }
     fn mass_matrix(&self, k: &Self::Kin) -> Matrix<N> {
-        self.dynamics.mass_matrix(&k.tree)
+        self.dynamics.mass_matrix(k)
     }
     fn bias(&self, k: &Self::Kin, qd: &Vector<N>) -> Vector<N> {
-        self.dynamics.bias(&k.tree, qd)
+        self.dynamics.bias(k, qd)
     }
     fn edge_jacobian(&self, k: &Self::Kin, p: [f64; 3]) -> [[f64; 3]; N] {
-        self.dynamics.point_jacobian(&k.tree, self.edge_body, &p.into()).map(|c| [c.x, c.y, c.z])
+        self.dynamics.point_jacobian(k, self.edge_body, &p.into()).map(|c| [c.x, c.y, c.z])
     }
     fn edge_bias_accel(&self, k: &Self::Kin, qd: &Vector<N>, p: [f64; 3]) -> [f64; 3] {
-        let a = self.dynamics.point_bias_accel(&k.tree, qd, self.edge_body, &p.into());
+        let a = self.dynamics.point_bias_accel(k, qd, self.edge_body, &p.into());
         [a.x, a.y, a.z]
     }
     fn gravity_energy(&self, k: &Self::Kin) -> f64 {
-        self.dynamics.gravity_energy(&k.tree)
+        self.dynamics.gravity_energy(k)
     }
     fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3] {
-        let p = k.tree.point(body, &local.into());
+        let p = k.point(body, &local.into());
         [p.x, p.y, p.z]
     }
     fn body_jacobian(&self, k: &Self::Kin, body: usize, p: [f64; 3]) -> [[f64; 3]; N] {
-        self.dynamics.point_jacobian(&k.tree, body, &p.into()).map(|c| [c.x, c.y, c.z])
+        self.dynamics.point_jacobian(k, body, &p.into()).map(|c| [c.x, c.y, c.z])
     }
     #[inline]
     fn body_height(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> (f64, [f64; N]) {
-        let p = k.tree.point(body, &local.into());
-        (p.y, self.dynamics.point_height_row(&k.tree, body, &p))
+        let p = k.point(body, &local.into());
+        (p.y, self.dynamics.point_height_row(k, body, &p))
     }
 }

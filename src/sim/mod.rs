@@ -194,15 +194,20 @@ fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<
     let mech = M::from_model(model).ok_or(SimError::LinkCount(model.machine.tree.dof()))?;
     let machine = &model.machine;
     let base = machine.base_dof();
-    Ok(System {
+    let mut system = System {
         mech,
         actuators: dynamics::actuators::<N>(machine),
         supports: machine.base.as_ref().map(|b| Supports { points: b.support_points(), law: b.law() }),
         // The undercarriage's coordinates have no working angle: their deflection is the coordinate.
         drive: (0..base).map(|_| crate::model::DriveProfile::still(0.0)).chain(model.drive.iter().cloned()).collect(),
+        still: None,
         // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
         hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
-    })
+    };
+    if system.drive.iter().all(crate::model::DriveProfile::is_still) {
+        system.still = Some(system.held_at(&Vector::<N>::from_fn(|i, _| system.drive[i].a0_rad)));
+    }
+    Ok(system)
 }
 
 /// Runs the whole scene, feeding every sample and event to `observer`.

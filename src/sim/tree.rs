@@ -87,8 +87,9 @@ impl Inertia {
 /// frame, whose rotation changes two columns of the orientation with six products, or any other.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Axis {
-    /// `e_k`, k = 0, 1, 2.
-    Unit(usize),
+    /// `e_a` (a = 0, 1, 2), with the two columns its turn mixes, `(a + 1) % 3` and `(a + 2) % 3`
+    /// (taken once: the remainders were a twentieth of the kinematics).
+    Unit { a: usize, b: usize, d: usize },
     /// Rodrigues' `c 1 + s [a]× + (1 − c) a aᵀ` from `[a]×` and `a aᵀ`.
     General { cross: Matrix3<f64>, outer: Matrix3<f64> },
 }
@@ -113,17 +114,19 @@ pub struct TreeDynamics<const N: usize> {
     gravity: Vector3<f64>,
 }
 
-/// Everything the dynamics needs at one configuration, in the world frame.
+/// Everything the dynamics needs at one configuration, in the world frame, with the configuration
+/// and its trigonometry (which the next configurations near it and the cylinders take). Only what
+/// is read: each evaluation builds it, and the stepping core keeps copies.
 #[derive(Clone, Copy, Debug)]
 pub struct TreeKinematics<const N: usize> {
+    pub q: [f64; N],
+    /// `(sin q_i, cos q_i)` (of revolute joints; anything for prismatic ones).
+    pub sc: [(f64, f64); N],
     /// World orientation of each body (its frame's axes, as columns) and the position of its origin.
     pub rot: [Matrix3<f64>; N],
     pub pos: [Vector3<f64>; N],
-    /// Each joint's unit axis in the world.
-    pub axis: [Vector3<f64>; N],
-    /// Each body's centre of mass in the world.
-    pub com: [Vector3<f64>; N],
-    /// Motion subspaces: the spatial velocity a unit rate of joint i gives body i.
+    /// Motion subspaces: the spatial velocity a unit rate of joint i gives body i (a joint's
+    /// world axis is its `w`, or its `v` for a prismatic one).
     s: [Motion; N],
     /// Spatial inertias about the world origin.
     inertia: [Inertia; N],
@@ -146,7 +149,7 @@ impl<const N: usize> TreeDynamics<N> {
         }
         let b: &[Body] = tree.bodies();
         let turn = |a: &Vector3<f64>| match (0..3).find(|&k| *a == Vector3::ith(k, 1.0)) {
-            Some(k) => Axis::Unit(k),
+            Some(a) => Axis::Unit { a, b: (a + 1) % 3, d: (a + 2) % 3 },
             None => Axis::General { cross: a.cross_matrix(), outer: a * a.transpose() },
         };
         let diagonal = |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0)).then(|| m.diagonal());
@@ -185,10 +188,10 @@ impl<const N: usize> TreeDynamics<N> {
     #[inline(always)]
     pub fn kinematics_trig(&self, q: &Vector<N>, sc: &[(f64, f64); N]) -> TreeKinematics<N> {
         let mut k = TreeKinematics {
+            q: std::array::from_fn(|i| q[i]),
+            sc: *sc,
             rot: [Matrix3::identity(); N],
             pos: [Vector3::zeros(); N],
-            axis: [Vector3::zeros(); N],
-            com: [Vector3::zeros(); N],
             s: [Motion::ZERO; N],
             inertia: [Inertia { m: 0.0, h: Vector3::zeros(), i_o: Matrix3::zeros() }; N],
         };
@@ -212,9 +215,8 @@ impl<const N: usize> TreeDynamics<N> {
                 JointKind::Revolute => {
                     let (s, c) = sc[i];
                     match &self.turn[i] {
-                        Axis::Unit(a) => {
+                        &Axis::Unit { b, d, .. } => {
                             // Turning by q about e_a mixes the other two columns.
-                            let (b, d) = ((a + 1) % 3, (a + 2) % 3);
                             let mut r = frame;
                             let (cb, cd) = (frame.column(b).into_owned(), frame.column(d).into_owned());
                             r.set_column(b, &(cb * c + cd * s));
@@ -227,7 +229,7 @@ impl<const N: usize> TreeDynamics<N> {
             };
             let p = parent_pos + parent_rot * offset;
             let u = match self.turn[i] {
-                Axis::Unit(a) => r.column(a).into_owned(),
+                Axis::Unit { a, .. } => r.column(a).into_owned(),
                 Axis::General { .. } => r * self.axis[i],
             };
             let m = self.mass[i];
@@ -238,11 +240,9 @@ impl<const N: usize> TreeDynamics<N> {
                 JointKind::Revolute => Motion { w: u, v: p.cross(&u) },
                 JointKind::Prismatic => Motion { w: Vector3::zeros(), v: u },
             };
-            k.axis[i] = u;
             if m == 0.0 {
                 // A massless frame between joints (the base's heave and roll) carries no inertia
                 // (the tree checks it): nothing to place.
-                k.com[i] = p;
                 continue;
             }
             let c = p + r * self.com[i];
@@ -259,7 +259,6 @@ impl<const N: usize> TreeDynamics<N> {
             // Parallel axes from the mass centre to the origin: I_O = I_c + m (|c|² 1 − c cᵀ), entry by entry.
             let c2 = c.norm_squared();
             let i_o = Matrix3::from_fn(|a, b| i_c[(a, b)] + m * (if a == b { c2 } else { 0.0 } - c[a] * c[b]));
-            k.com[i] = c;
             k.inertia[i] = Inertia { m, h: c * m, i_o };
         }
         k
@@ -267,6 +266,7 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// The joint-space mass matrix by the composite-rigid-body algorithm: `M_ij = s_jᵀ I^c_i s_i` for j an ancestor of
     /// i (or i), with `I^c_i` the inertia of the subtree rooted at i; in one frame the subtree inertias simply add.
+    #[inline]
     pub fn mass_matrix(&self, k: &TreeKinematics<N>) -> Matrix<N> {
         let mut ic = k.inertia;
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
@@ -316,12 +316,13 @@ impl<const N: usize> TreeDynamics<N> {
                 f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
             }
         }
-        self.joint_forces(k, f)
+        self.joint_forces(k, &mut f)
     }
 
     /// The joint forces that body forces `f` need: each summed over its body's subtree, root-wards,
     /// and projected on that body's joint (RNEA's backward pass).
-    fn joint_forces(&self, k: &TreeKinematics<N>, mut f: [Force; N]) -> Vector<N> {
+    #[inline]
+    fn joint_forces(&self, k: &TreeKinematics<N>, f: &mut [Force; N]) -> Vector<N> {
         let mut tau = [0.0; N];
         for i in (0..N).rev() {
             tau[i] = k.s[i].dot(&f[i]);
@@ -341,8 +342,8 @@ impl<const N: usize> TreeDynamics<N> {
     pub fn gravity_torque(&self, k: &TreeKinematics<N>) -> Vector<N> {
         // With no motion each body needs only I a_base = (h × (−g), −m g); sum them over subtrees.
         let base = Motion { w: Vector3::zeros(), v: -self.gravity };
-        let f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
-        self.joint_forces(k, f)
+        let mut f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
+        self.joint_forces(k, &mut f)
     }
 
     /// Linear-velocity Jacobian of a point fixed to `body`, given in world coordinates: column j = ∂v_p/∂q̇_j (zero for
@@ -400,9 +401,9 @@ impl<const N: usize> TreeDynamics<N> {
         (0..N).map(|i| 0.5 * v[i].dot(&k.inertia[i].apply(&v[i]))).sum()
     }
 
-    /// Gravity potential −Σ m_i g·c_i, zero with every mass centre at the world origin.
+    /// Gravity potential −Σ m_i g·c_i = −Σ g·h_i (the first moments), zero with every mass centre at the world origin.
     pub fn gravity_energy(&self, k: &TreeKinematics<N>) -> f64 {
-        (0..N).map(|i| -self.mass[i] * self.gravity.dot(&k.com[i])).sum()
+        (0..N).map(|i| -self.gravity.dot(&k.inertia[i].h)).sum()
     }
 
     /// Spatial velocities of bodies `0..upto` (the rest left zero): each body's is its parent's plus its joint's.
@@ -621,7 +622,7 @@ mod tests {
         let longitudinal = k.rot[2] * Vector3::x();
         assert!((longitudinal - Vector3::x()).norm() > 0.1);
         for i in 3..6 {
-            assert!((k.axis[i] - longitudinal).norm() < 1e-14);
+            assert!((k.s[i].w - longitudinal).norm() < 1e-14);
         }
         let edge = k.point(5, &Vector3::new(1.6, 0.0, 0.0));
         assert!((edge - k.pos[5]).norm() > 1.5);
