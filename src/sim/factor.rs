@@ -28,23 +28,31 @@ impl<const N: usize> Factor<N> {
         // chain from each column to the next. `w[i][k]` is `L_ik D_k`.
         let mut l = [[0.0; N]; N];
         let mut w = [[0.0; N]; N];
+        // Every loop runs over all of 0..N with the triangle's bound as a test, so that the
+        // compiler unrolls them whole (their trip counts are then constants) and drops the tests.
         for j in 0..N {
             let mut d = m[(j, j)];
-            for k in 0..j {
-                d -= w[j][k] * l[j][k];
+            for k in 0..N {
+                if k < j {
+                    d -= w[j][k] * l[j][k];
+                }
             }
             if !(d > 0.0) {
                 return None;
             }
             let inv = 1.0 / d;
             l[j][j] = inv;
-            for i in j + 1..N {
-                let mut s = m[(i, j)];
-                for k in 0..j {
-                    s -= w[i][k] * l[j][k];
+            for i in 0..N {
+                if i > j {
+                    let mut s = m[(i, j)];
+                    for k in 0..N {
+                        if k < j {
+                            s -= w[i][k] * l[j][k];
+                        }
+                    }
+                    w[i][j] = s;
+                    l[i][j] = s * inv;
                 }
-                w[i][j] = s;
-                l[i][j] = s * inv;
             }
         }
         Some(Self { l })
@@ -84,15 +92,19 @@ impl<const N: usize> Factor<N> {
         let mut y = [0.0; N];
         for i in 0..N {
             let mut s = b[i];
-            for k in 0..i {
-                s -= l[i][k] * y[k];
+            for k in 0..N {
+                if k < i {
+                    s -= l[i][k] * y[k];
+                }
             }
             y[i] = s;
         }
         for i in (0..N).rev() {
             let mut s = y[i] * l[i][i];
-            for k in i + 1..N {
-                s -= l[k][i] * y[k];
+            for k in 0..N {
+                if k > i {
+                    s -= l[k][i] * y[k];
+                }
             }
             y[i] = s;
         }

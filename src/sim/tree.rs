@@ -98,6 +98,10 @@ enum Axis {
 #[derive(Clone, Debug)]
 pub struct TreeDynamics<const N: usize> {
     parent: [Option<usize>; N],
+    /// `path[i][a]`: joint `a` is on body `i`'s path to the root (`a == i` included). Loops over
+    /// every `a` with this as a test unroll whole, where walking the parents one load after
+    /// another could not.
+    path: [[bool; N]; N],
     kind: [JointKind; N],
     /// Joint axes in the body frames, and how each turns its body.
     axis: [Vector3<f64>; N],
@@ -153,8 +157,10 @@ impl<const N: usize> TreeDynamics<N> {
             None => Axis::General { cross: a.cross_matrix(), outer: a * a.transpose() },
         };
         let diagonal = |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0)).then(|| m.diagonal());
+        let on_path = |i: usize, a: usize| std::iter::successors(Some(i), |&j| b[j].parent).any(|j| j == a);
         Some(Self {
             parent: std::array::from_fn(|i| b[i].parent),
+            path: std::array::from_fn(|i| std::array::from_fn(|a| on_path(i, a))),
             kind: std::array::from_fn(|i| b[i].kind),
             axis: std::array::from_fn(|i| b[i].axis.into_inner()),
             turn: std::array::from_fn(|i| turn(&b[i].axis.into_inner())),
@@ -273,11 +279,10 @@ impl<const N: usize> TreeDynamics<N> {
         let mut m = [[0.0; N]; N];
         for i in (0..N).rev() {
             let f = ic[i].apply(&k.s[i]);
-            m[i][i] = k.s[i].dot(&f);
-            let mut j = self.parent[i];
-            while let Some(a) = j {
-                m[i][a] = k.s[a].dot(&f);
-                j = self.parent[a];
+            for a in 0..N {
+                if self.path[i][a] {
+                    m[i][a] = k.s[a].dot(&f);
+                }
             }
             // Children have higher indices, so the subtree at i is complete before it is added to its parent.
             if let Some(p) = self.parent[i] {
@@ -351,11 +356,11 @@ impl<const N: usize> TreeDynamics<N> {
     pub fn point_jacobian(&self, k: &TreeKinematics<N>, body: usize, point_world: &Vector3<f64>) -> [Vector3<f64>; N] {
         debug_assert!(body < N, "body {body} of {N}");
         let mut jac = [Vector3::zeros(); N];
-        let mut j = (body < N).then_some(body);
-        while let Some(a) = j {
-            // The velocity at p of the motion s_a: v_O + ω × p.
-            jac[a] = k.s[a].v + k.s[a].w.cross(point_world);
-            j = self.parent[a];
+        for a in 0..N {
+            if body < N && self.path[body][a] {
+                // The velocity at p of the motion s_a: v_O + ω × p.
+                jac[a] = k.s[a].v + k.s[a].w.cross(point_world);
+            }
         }
         jac
     }
@@ -365,12 +370,12 @@ impl<const N: usize> TreeDynamics<N> {
     #[inline]
     pub fn point_height_row(&self, k: &TreeKinematics<N>, body: usize, p: &Vector3<f64>) -> [f64; N] {
         let mut row = [0.0; N];
-        let mut j = (body < N).then_some(body);
-        while let Some(a) = j {
-            // The y component of v_O + ω × p.
-            let s = &k.s[a];
-            row[a] = s.v.y + (s.w.z * p.x - s.w.x * p.z);
-            j = self.parent[a];
+        for a in 0..N {
+            if body < N && self.path[body][a] {
+                // The y component of v_O + ω × p.
+                let s = &k.s[a];
+                row[a] = s.v.y + (s.w.z * p.x - s.w.x * p.z);
+            }
         }
         row
     }
