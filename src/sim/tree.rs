@@ -206,40 +206,37 @@ impl<const N: usize> TreeDynamics<N> {
                 Some(p) => (k.rot[p], k.pos[p]),
                 None => (Matrix3::identity(), Vector3::zeros()),
             };
-            // The joint frame in the world, then the joint's own motion in it.
-            let frame = match &self.place_rot[i] {
+            // The joint frame in the world, then the joint's own motion in it, turned in place
+            // (copies of the orientation between the steps were a sixth of the kinematics).
+            let mut offset = self.place_pos[i];
+            if self.kind[i] == JointKind::Prismatic {
+                // The body slides along its axis, which the placement carries into the parent's frame.
+                offset += self.place_rot[i].map_or(self.axis[i], |p| p * self.axis[i]) * q[i];
+            }
+            let p = parent_pos + parent_rot * offset;
+            k.rot[i] = match &self.place_rot[i] {
                 Some(r) => parent_rot * r,
                 None => parent_rot,
             };
-            let mut offset = self.place_pos[i];
-            let r = match self.kind[i] {
-                JointKind::Prismatic => {
-                    // The body slides along its axis, which the placement carries into the parent's frame.
-                    offset += self.place_rot[i].map_or(self.axis[i], |p| p * self.axis[i]) * q[i];
-                    frame
-                }
-                JointKind::Revolute => {
-                    let (s, c) = sc[i];
-                    match &self.turn[i] {
-                        &Axis::Unit { b, d, .. } => {
-                            // Turning by q about e_a mixes the other two columns.
-                            let mut r = frame;
-                            let (cb, cd) = (frame.column(b).into_owned(), frame.column(d).into_owned());
-                            r.set_column(b, &(cb * c + cd * s));
-                            r.set_column(d, &(cd * c - cb * s));
-                            r
-                        }
-                        Axis::General { cross, outer } => frame * (Matrix3::from_diagonal_element(c) + cross * s + outer * (1.0 - c)),
+            if self.kind[i] == JointKind::Revolute {
+                let (s, c) = sc[i];
+                let r = &mut k.rot[i];
+                match &self.turn[i] {
+                    &Axis::Unit { b, d, .. } => {
+                        // Turning by q about e_a mixes the other two columns.
+                        let (cb, cd) = (r.column(b).into_owned(), r.column(d).into_owned());
+                        r.set_column(b, &(cb * c + cd * s));
+                        r.set_column(d, &(cd * c - cb * s));
                     }
+                    Axis::General { cross, outer } => *r *= Matrix3::from_diagonal_element(c) + cross * s + outer * (1.0 - c),
                 }
-            };
-            let p = parent_pos + parent_rot * offset;
+            }
+            let r = k.rot[i];
             let u = match self.turn[i] {
                 Axis::Unit { a, .. } => r.column(a).into_owned(),
                 Axis::General { .. } => r * self.axis[i],
             };
             let m = self.mass[i];
-            k.rot[i] = r;
             k.pos[i] = p;
             // A revolute joint's axis line passes through the body origin p: the point at O moves with ω × (O − p) = p × u.
             k.s[i] = match self.kind[i] {
