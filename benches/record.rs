@@ -1,4 +1,4 @@
-//! Recorder cost: microseconds per recorded state for the recorder alone — the record, each obstacle's gap, protobuf, `/tf` and the cylinders at their rate, zstd — on case a's states, into memory (`cargo bench --bench record`).
+//! Recorder cost: microseconds per recorded state for the recorder alone — the record, each obstacle's gap, protobuf, `/tf` and the cylinders at their rate, uncompressed (the default) and with zstd — on case a's states, into memory (`cargo bench --bench record`).
 
 use std::io::Cursor;
 use std::path::Path;
@@ -47,19 +47,22 @@ fn main() {
     let text = std::fs::read_to_string(&path).expect("case a");
     let info = RecordInfo { scene_path: path.clone(), scene_text: text, overrides: Vec::new() };
     println!("koparka recorder benchmark: case a's states (0.2 s, through its impact), the recorder alone, into memory");
-    for (label, interval, every) in [("every step (1e-5 s)", "1e-5", 1), ("the default interval (1e-4 s)", "1e-4", 10)] {
-        let sets: Vec<Override> = ["simulation.duration_s=0.2", &format!("recording.interval_s={interval}")]
-            .iter()
-            .map(|s| s.parse().expect("override"))
-            .collect();
-        let model = scene::load(&path, &sets).unwrap_or_else(|e| panic!("{e}"));
-        let mut keep = Keep(Vec::new());
-        sim::run(&model, &mut keep).unwrap_or_else(|e| panic!("{e}"));
-        let (n, us, bytes) = measure(&model, &info, &keep.0, every, Duration::from_secs(2));
-        println!(
-            "  {label:<32} {n:>6} states: {us:>6.2} µs a state (best pass), {:>5.0} bytes a state, {:>5.1} MB per simulated second",
-            bytes as f64 / n as f64,
-            bytes as f64 / 0.2 / 1e6
-        );
+    for compression in ["none", "zstd"] {
+        for (label, interval, every) in [("every step (1e-5 s)", "1e-5", 1), ("the default interval (1e-4 s)", "1e-4", 10)] {
+            let sets: Vec<Override> =
+                ["simulation.duration_s=0.2", &format!("recording.interval_s={interval}"), &format!("recording.compression={compression}")]
+                    .iter()
+                    .map(|s| s.parse().expect("override"))
+                    .collect();
+            let model = scene::load(&path, &sets).unwrap_or_else(|e| panic!("{e}"));
+            let mut keep = Keep(Vec::new());
+            sim::run(&model, &mut keep).unwrap_or_else(|e| panic!("{e}"));
+            let (n, us, bytes) = measure(&model, &info, &keep.0, every, Duration::from_secs(2));
+            println!(
+                "  {compression:<5} {label:<30} {n:>6} states: {us:>6.2} µs a state (best pass), {:>5.0} bytes a state, {:>5.1} MB per simulated second",
+                bytes as f64 / n as f64,
+                bytes as f64 / 0.2 / 1e6
+            );
+        }
     }
 }

@@ -75,6 +75,7 @@ pub struct Model {
     pub impact_pose: Option<ImpactPose>,
     /// How often a recording samples the state; `None` for every step.
     pub recording_interval_s: Option<f64>,
+    pub recording_compression: RecordingCompression,
     /// The files the scene names (meshes), as read, so that a recording can carry them.
     pub scene_files: Vec<SceneFileData>,
     /// The pictures `run` takes (the scene's list, or the default pair).
@@ -201,6 +202,17 @@ named! {
         Static = "static",
         /// `q(0) = a(0)`: no initial deflection.
         Rigid = "rigid",
+    }
+}
+
+named! {
+    /// How a recording's chunks are compressed. A state's bytes are mostly the mantissas of its
+    /// doubles, which no fast compressor shrinks much: zstd at level 1 makes a recording about a
+    /// third smaller and costs the recorder nearly three times its time.
+    pub enum RecordingCompression {
+        #[default]
+        None = "none",
+        Zstd = "zstd",
     }
 }
 

@@ -408,3 +408,29 @@ fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
         assert!(text.contains("DAMAGED") && !text.contains("INCOMPLETE"), "{text}");
     }
 }
+
+#[test]
+fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
+    let dir = temp_dir("compression");
+    let scene = "krajewski2012_case_a.toml";
+    record(scene, &["recording.interval_s=1e-5"], &dir.join("none.mcap"));
+    record(scene, &["recording.interval_s=1e-5", "recording.compression=zstd"], &dir.join("zstd.mcap"));
+    let mut sizes = Vec::new();
+    for (file, compression) in [("none.mcap", ""), ("zstd.mcap", "zstd")] {
+        let bytes = std::fs::read(dir.join(file)).unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        assert!(summary.chunk_indexes.len() > 3, "{file}: several chunks");
+        for c in &summary.chunk_indexes {
+            assert_eq!(c.compression, compression, "{file}: the chunk at byte {}", c.chunk_start_offset);
+        }
+        sizes.push(bytes.len());
+    }
+    assert!((sizes[1] as f64) < 0.85 * sizes[0] as f64, "zstd makes it smaller: {sizes:?}");
+    let (plain, packed) = (Recording::open(&dir.join("none.mcap")).unwrap(), Recording::open(&dir.join("zstd.mcap")).unwrap());
+    assert!(plain.complete && packed.complete && plain.warning.is_none() && packed.warning.is_none());
+    assert_eq!(plain.states.len(), 10_001 + 2);
+    assert!(plain.states == packed.states, "the same states either way");
+    // A compression it does not write: the key named, with the choices.
+    let bad = koparka::scene::load(&scenes_dir().join(scene), &["recording.compression=lz4".parse().unwrap()]).unwrap_err().to_string();
+    assert!(bad.contains("recording.compression") && bad.contains("lz4") && bad.contains("none") && bad.contains("zstd"), "{bad}");
+}

@@ -4,10 +4,11 @@ use super::messages::{EVENT_IMPACT, EVENT_LIFT_OFF, EVENT_RELEASE, EVENT_TIPPING
 use crate::sim::output::support_name;
 use crate::sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord, SupportEvent, SupportEventKind};
 
-/// The record and the message hold the same fields: the list, once, and the three conversions
-/// it makes (a copy for the tap's sake, a move when the record is done with, and back).
+/// The record and the message hold the same fields: the list, once, with each field's number in
+/// `proto/koparka/koparka.proto`, and what it makes: the three conversions (a copy for the tap's
+/// sake, a move when the record is done with, and back) and the record's own encoder.
 macro_rules! mirror {
-    ($($f:ident),* $(,)?) => {
+    ($($f:ident = $n:literal),* $(,)?) => {
         impl From<&StateRecord> for StateMsg {
             fn from(s: &StateRecord) -> Self {
                 StateMsg { $($f: s.$f.clone()),* }
@@ -23,44 +24,122 @@ macro_rules! mirror {
                 StateRecord { $($f: s.$f),* }
             }
         }
+        /// The record as a `koparka.State` message, appended to `buf`: the bytes prost writes for
+        /// [`StateMsg`] (a test holds them equal), without the message built first, the length
+        /// taken in a pass of its own and a call per field, which were a quarter of the recorder.
+        pub fn encode_state(s: &StateRecord, buf: &mut Vec<u8>) {
+            buf.reserve(0 $(+ Wire::most(&s.$f))*);
+            $(Wire::put(&s.$f, $n, buf);)*
+        }
     };
 }
 
 mirror!(
-    t_s,
-    step,
-    phase,
-    q_rad,
-    qd_rad_per_s,
-    a_rad,
-    ad_rad_per_s,
-    phi_rad,
-    phidot_rad_per_s,
-    cylinder_length_m,
-    cylinder_extension_m,
-    cylinder_extension_rate_m_per_s,
-    cylinder_force_n,
-    edge_m,
-    kinetic_j,
-    gravity_j,
-    spring_j,
-    damper_loss_j,
-    impact_loss_j,
-    drive_work_j,
-    contact_work_j,
-    ledger_error_j,
-    contact_force_n,
-    holds,
-    contact_point_m,
-    contact_normal,
-    base_q,
-    base_qd,
-    support_force_n,
-    support_height_m,
-    support_spring_j,
-    support_loss_j,
-    obstacle_gap_m,
+    t_s = 1,
+    step = 2,
+    phase = 3,
+    q_rad = 4,
+    qd_rad_per_s = 5,
+    a_rad = 6,
+    ad_rad_per_s = 7,
+    phi_rad = 8,
+    phidot_rad_per_s = 9,
+    cylinder_length_m = 10,
+    cylinder_extension_m = 11,
+    cylinder_extension_rate_m_per_s = 12,
+    cylinder_force_n = 13,
+    edge_m = 14,
+    kinetic_j = 15,
+    gravity_j = 16,
+    spring_j = 17,
+    damper_loss_j = 18,
+    impact_loss_j = 19,
+    drive_work_j = 20,
+    contact_work_j = 21,
+    ledger_error_j = 22,
+    contact_force_n = 23,
+    holds = 24,
+    contact_point_m = 25,
+    contact_normal = 26,
+    base_q = 27,
+    base_qd = 28,
+    support_force_n = 29,
+    support_height_m = 30,
+    support_spring_j = 31,
+    support_loss_j = 32,
+    obstacle_gap_m = 33,
 );
+
+/// A field's protobuf encoding as proto3 gives it: nothing for a default (zero, or empty), else
+/// its key and value; repeated doubles packed.
+trait Wire {
+    fn put(&self, number: u32, buf: &mut Vec<u8>);
+    /// At most this many bytes (a key and a length are at most five and ten): the buffer grows
+    /// once, before the first field.
+    fn most(&self) -> usize;
+}
+
+fn varint(mut v: u64, buf: &mut Vec<u8>) {
+    while v >= 0x80 {
+        buf.push((v as u8) | 0x80);
+        v >>= 7;
+    }
+    buf.push(v as u8);
+}
+
+/// Wire types: varint 0, 64-bit 1, length-delimited 2.
+fn key(number: u32, wire_type: u32, buf: &mut Vec<u8>) {
+    varint(u64::from(number << 3 | wire_type), buf);
+}
+
+impl Wire for f64 {
+    fn put(&self, number: u32, buf: &mut Vec<u8>) {
+        // −0.0 is a default too, as prost has it (`!= 0.0`).
+        if *self != 0.0 {
+            key(number, 1, buf);
+            buf.extend_from_slice(&self.to_le_bytes());
+        }
+    }
+    fn most(&self) -> usize {
+        13
+    }
+}
+
+impl Wire for u64 {
+    fn put(&self, number: u32, buf: &mut Vec<u8>) {
+        if *self != 0 {
+            key(number, 0, buf);
+            varint(*self, buf);
+        }
+    }
+    fn most(&self) -> usize {
+        15
+    }
+}
+
+impl Wire for u32 {
+    fn put(&self, number: u32, buf: &mut Vec<u8>) {
+        u64::from(*self).put(number, buf);
+    }
+    fn most(&self) -> usize {
+        15
+    }
+}
+
+impl Wire for Vec<f64> {
+    fn put(&self, number: u32, buf: &mut Vec<u8>) {
+        if !self.is_empty() {
+            key(number, 2, buf);
+            varint(8 * self.len() as u64, buf);
+            for v in self {
+                buf.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+    }
+    fn most(&self) -> usize {
+        15 + 8 * self.len()
+    }
+}
 
 impl From<&RecordedEvent> for EventMsg {
     fn from(e: &RecordedEvent) -> Self {
@@ -157,6 +236,79 @@ pub fn recorded_event(m: EventMsg) -> Option<RecordedEvent> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use prost::Message;
+
+    /// Every field set (a value per field from its number, repeated ones of several lengths,
+    /// values whose varints take several bytes), then each default in turn: `encode_state`
+    /// writes what prost writes, byte for byte, and it decodes to the record.
+    #[test]
+    fn the_records_encoder_writes_what_prost_writes() {
+        let v = |n: usize, k: f64| -> Vec<f64> { (0..n).map(|i| k * (i as f64 + 1.0) * std::f64::consts::PI).collect() };
+        let full = StateRecord {
+            t_s: 0.012345,
+            step: 1_234_567_890_123,
+            phase: 2,
+            q_rad: v(3, 1.0),
+            qd_rad_per_s: v(3, -2.0),
+            a_rad: v(3, 3.0),
+            ad_rad_per_s: v(3, 4.0),
+            phi_rad: v(3, 5.0),
+            phidot_rad_per_s: v(3, 6.0),
+            cylinder_length_m: v(3, 7.0),
+            cylinder_extension_m: v(3, 8.0),
+            cylinder_extension_rate_m_per_s: v(3, 9.0),
+            cylinder_force_n: v(3, 1e5),
+            edge_m: v(3, 11.0),
+            kinetic_j: 12.0,
+            gravity_j: -13.0,
+            spring_j: 14.0,
+            damper_loss_j: 15.0,
+            impact_loss_j: 16.0,
+            drive_work_j: 17.0,
+            contact_work_j: 18.0,
+            ledger_error_j: 1e-13,
+            contact_force_n: 20.0,
+            holds: 300,
+            contact_point_m: v(3, 22.0),
+            contact_normal: v(3, 23.0),
+            base_q: v(3, 24.0),
+            base_qd: v(3, 25.0),
+            support_force_n: v(4, 26.0),
+            support_height_m: v(4, -27.0),
+            support_spring_j: 28.0,
+            support_loss_j: 29.0,
+            obstacle_gap_m: vec![f64::INFINITY, -0.5, f64::MIN_POSITIVE],
+        };
+        let check = |r: &StateRecord| {
+            let mut ours = Vec::new();
+            encode_state(r, &mut ours);
+            assert_eq!(ours, StateMsg::from(r).encode_to_vec());
+            assert_eq!(StateRecord::from(StateMsg::decode(ours.as_slice()).unwrap()), *r);
+        };
+        check(&full);
+        check(&StateRecord::default());
+        // Each field at its default alone, so that a field left out or numbered wrong shows.
+        let defaults = [
+            |r: &mut StateRecord| r.t_s = 0.0,
+            |r: &mut StateRecord| r.step = 0,
+            |r: &mut StateRecord| r.phase = 0,
+            |r: &mut StateRecord| r.q_rad.clear(),
+            |r: &mut StateRecord| r.holds = 0,
+            |r: &mut StateRecord| r.contact_point_m.clear(),
+            |r: &mut StateRecord| r.kinetic_j = 0.0,
+            |r: &mut StateRecord| r.obstacle_gap_m.clear(),
+        ];
+        for clear in defaults {
+            let mut r = full.clone();
+            clear(&mut r);
+            check(&r);
+        }
+        // A long repeated field (its length a two-byte varint) and −0.0, which proto3 leaves out as prost does.
+        let long = StateRecord { obstacle_gap_m: v(40, 0.5), kinetic_j: -0.0, ..full.clone() };
+        let mut ours = Vec::new();
+        encode_state(&long, &mut ours);
+        assert_eq!(ours, StateMsg::from(&long).encode_to_vec());
+    }
 
     #[test]
     fn a_state_and_events_survive_the_wire() {

@@ -277,7 +277,7 @@ fn unpack(header: &ChunkHeader, data: &[u8]) -> Result<Vec<u8>, String> {
         "" => data.to_vec(),
         "zstd" => zstd::bulk::decompress(data, size as usize).map_err(|e| format!("a chunk does not unpack: {e}"))?,
         other => {
-            return Err(format!("chunks compressed with `{other}` are not read here (koparka writes zstd)"));
+            return Err(format!("chunks compressed with `{other}` are not read here (koparka writes them uncompressed or with zstd)"));
         }
     };
     if inner.len() as u64 != size {

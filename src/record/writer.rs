@@ -1,4 +1,4 @@
-//! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in zstd chunks written out as they fill, on a thread of its own.
+//! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in chunks (uncompressed, or zstd) written out as they fill, on a thread of its own.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
@@ -13,8 +13,8 @@ use sha2::{Digest, Sha256};
 
 use super::RecordError;
 use super::foxglove as fx;
-use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, StateMsg, descriptor_set};
-use crate::model::Model;
+use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, descriptor_set};
+use crate::model::{Model, RecordingCompression};
 use crate::sim::{
     Cadence, ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, Sample, StateRecord,
     SupportEvent, SupportEventKind,
@@ -158,7 +158,10 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
     /// Starts a recording: header, schemas, channels, the scene attached, metadata, and the static scene.
     pub fn new(model: &'m Model, info: &RecordInfo, sink: W) -> Result<Self, RecordError> {
         let options = WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
+            .compression(match model.recording_compression {
+                RecordingCompression::None => None,
+                RecordingCompression::Zstd => Some(mcap::Compression::Zstd),
+            })
             .compression_level(1)
             .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
@@ -268,11 +271,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         }
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        let msg = StateMsg::from(record);
-        if prost::Message::encode(&msg, &mut buf).is_err() {
-            self.error = Some(RecordError::Encode);
-        }
-        self.record = StateRecord::from(msg);
+        super::convert::encode_state(&record, &mut buf);
+        self.record = record;
         self.write_bytes(self.ch.state, s.t_s, &buf);
         self.buf = buf;
         // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at

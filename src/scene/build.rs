@@ -119,6 +119,7 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
         contact,
         impact_pose: None,
         recording_interval_s: file.recording.interval_s,
+        recording_compression: file.recording.compression,
         scene_files: Vec::new(),
         pictures: Vec::new(),
     };

@@ -2,7 +2,7 @@
 
 use std::collections::BTreeMap;
 
-use crate::model::{CylinderLaw, Dynamics, Integrator, Start, Strikes, SupportKind};
+use crate::model::{CylinderLaw, Dynamics, Integrator, RecordingCompression, Start, Strikes, SupportKind};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -64,6 +64,8 @@ fn default_camera() -> String {
 #[serde(deny_unknown_fields)]
 pub struct RecordingSection {
     pub interval_s: Option<f64>,
+    #[serde(default)]
+    pub compression: RecordingCompression,
 }
 
 #[derive(Debug, Deserialize)]

@@ -386,26 +386,27 @@ impl StateRecord {
     /// state after another allocates nothing once they have grown.
     pub fn set_from_sample(&mut self, s: &Sample, phase: u32, dt_s: f64, initial_total_j: f64) {
         let n = s.n;
-        let put = |v: &mut Vec<f64>, values: &mut dyn Iterator<Item = f64>| {
+        // Generic, where a `dyn Iterator` made a call per value (a tenth of the recorder's time).
+        fn put(v: &mut Vec<f64>, values: impl Iterator<Item = f64>) {
             v.clear();
             v.extend(values);
-        };
+        }
         let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f);
         let holding = s.holds > 0;
         self.t_s = s.t_s;
         self.step = (s.t_s / dt_s).round() as u64;
         self.phase = phase;
-        put(&mut self.q_rad, &mut s.q[..n].iter().copied());
-        put(&mut self.qd_rad_per_s, &mut s.qd[..n].iter().copied());
-        put(&mut self.a_rad, &mut s.a[..n].iter().copied());
-        put(&mut self.ad_rad_per_s, &mut s.ad[..n].iter().copied());
-        put(&mut self.phi_rad, &mut (0..n).map(|i| s.phi(i)));
-        put(&mut self.phidot_rad_per_s, &mut (0..n).map(|i| s.phidot(i)));
-        put(&mut self.cylinder_length_m, &mut cyl(|c| c.length_m));
-        put(&mut self.cylinder_extension_m, &mut cyl(|c| c.delta_m));
-        put(&mut self.cylinder_extension_rate_m_per_s, &mut cyl(|c| c.delta_rate_m_per_s));
-        put(&mut self.cylinder_force_n, &mut cyl(|c| c.force_n));
-        put(&mut self.edge_m, &mut s.edge_m.iter().copied());
+        put(&mut self.q_rad, s.q[..n].iter().copied());
+        put(&mut self.qd_rad_per_s, s.qd[..n].iter().copied());
+        put(&mut self.a_rad, s.a[..n].iter().copied());
+        put(&mut self.ad_rad_per_s, s.ad[..n].iter().copied());
+        put(&mut self.phi_rad, (0..n).map(|i| s.phi(i)));
+        put(&mut self.phidot_rad_per_s, (0..n).map(|i| s.phidot(i)));
+        put(&mut self.cylinder_length_m, cyl(|c| c.length_m));
+        put(&mut self.cylinder_extension_m, cyl(|c| c.delta_m));
+        put(&mut self.cylinder_extension_rate_m_per_s, cyl(|c| c.delta_rate_m_per_s));
+        put(&mut self.cylinder_force_n, cyl(|c| c.force_n));
+        put(&mut self.edge_m, s.edge_m.iter().copied());
         self.kinetic_j = s.ledger.kinetic_j;
         self.gravity_j = s.ledger.gravity_j;
         self.spring_j = s.ledger.spring_j;
@@ -416,13 +417,13 @@ impl StateRecord {
         self.ledger_error_j = s.ledger.total_j() - initial_total_j;
         self.contact_force_n = s.contact_force_n;
         self.holds = s.holds as u32;
-        put(&mut self.contact_point_m, &mut s.contact_point_m.iter().copied().filter(|_| holding));
-        put(&mut self.contact_normal, &mut s.contact_normal.iter().copied().filter(|_| holding));
+        put(&mut self.contact_point_m, s.contact_point_m.iter().copied().filter(|_| holding));
+        put(&mut self.contact_normal, s.contact_normal.iter().copied().filter(|_| holding));
         let base = s.base.iter();
-        put(&mut self.base_q, &mut base.clone().flat_map(|b| b.q));
-        put(&mut self.base_qd, &mut base.clone().flat_map(|b| b.qd));
-        put(&mut self.support_force_n, &mut base.clone().flat_map(|b| b.supports.map(|x| x.force_n)));
-        put(&mut self.support_height_m, &mut base.flat_map(|b| b.supports.map(|x| x.height_m)));
+        put(&mut self.base_q, base.clone().flat_map(|b| b.q));
+        put(&mut self.base_qd, base.clone().flat_map(|b| b.qd));
+        put(&mut self.support_force_n, base.clone().flat_map(|b| b.supports.map(|x| x.force_n)));
+        put(&mut self.support_height_m, base.flat_map(|b| b.supports.map(|x| x.height_m)));
         self.support_spring_j = s.ledger.support_spring_j;
         self.support_loss_j = s.ledger.support_loss_j;
     }
