@@ -1,4 +1,4 @@
-//! Recorder cost: microseconds per recorded state for the recorder alone — the record, each obstacle's gap, protobuf, `/tf` and the cylinders at their rate, uncompressed (the default) and with zstd — on case a's states, into memory (`cargo bench --bench record`).
+//! Recorder cost: microseconds per recorded state for the recorder alone — the record, each obstacle's gap, protobuf, `/tf` and the cylinders at their rate, with zstd (the default) and uncompressed — on case a's states, into memory (`cargo bench --bench record`).
 
 use std::io::Cursor;
 use std::path::Path;
@@ -47,7 +47,7 @@ fn main() {
     let text = std::fs::read_to_string(&path).expect("case a");
     let info = RecordInfo { scene_path: path.clone(), scene_text: text, overrides: Vec::new() };
     println!("koparka recorder benchmark: case a's states (0.2 s, through its impact), the recorder alone, into memory");
-    for compression in ["none", "zstd"] {
+    for compression in ["zstd", "none"] {
         for (label, interval, every) in [("every step (1e-5 s)", "1e-5", 1), ("the default interval (1e-4 s)", "1e-4", 10)] {
             let sets: Vec<Override> =
                 ["simulation.duration_s=0.2", &format!("recording.interval_s={interval}"), &format!("recording.compression={compression}")]

@@ -208,10 +208,12 @@ named! {
 named! {
     /// How a recording's chunks are compressed. A state's bytes are mostly the mantissas of its
     /// doubles, which no fast compressor shrinks much: zstd at level 1 makes a recording about a
-    /// third smaller and costs the recorder nearly three times its time.
+    /// third smaller and costs the recorder nearly three times its time. That time is spent on a
+    /// core of its own and the bytes go to a disk, which here writes slower than the run makes
+    /// them uncompressed (a 10 s run: 1.1 s zstd, 1.9 s none): zstd unless asked.
     pub enum RecordingCompression {
-        #[default]
         None = "none",
+        #[default]
         Zstd = "zstd",
     }
 }

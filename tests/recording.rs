@@ -413,8 +413,8 @@ fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
 fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
     let dir = temp_dir("compression");
     let scene = "krajewski2012_case_a.toml";
-    record(scene, &["recording.interval_s=1e-5"], &dir.join("none.mcap"));
-    record(scene, &["recording.interval_s=1e-5", "recording.compression=zstd"], &dir.join("zstd.mcap"));
+    record(scene, &["recording.interval_s=1e-5", "recording.compression=none"], &dir.join("none.mcap"));
+    record(scene, &["recording.interval_s=1e-5"], &dir.join("zstd.mcap"));
     let mut sizes = Vec::new();
     for (file, compression) in [("none.mcap", ""), ("zstd.mcap", "zstd")] {
         let bytes = std::fs::read(dir.join(file)).unwrap();

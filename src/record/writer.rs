@@ -1,4 +1,4 @@
-//! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in chunks (uncompressed, or zstd) written out as they fill, on a thread of its own.
+//! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in chunks (zstd, or uncompressed) written out as they fill, on a thread of its own.
 
 use std::borrow::Cow;
 use std::collections::BTreeMap;
