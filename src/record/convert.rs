@@ -5,18 +5,15 @@ use crate::sim::output::support_name;
 use crate::sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord, SupportEvent, SupportEventKind};
 
 /// The record and the message hold the same fields: the list, once, with each field's number in
-/// `proto/koparka/koparka.proto`, and what it makes: the three conversions (a copy for the tap's
-/// sake, a move when the record is done with, and back) and the record's own encoder.
+/// `proto/koparka/koparka.proto`, and what it makes: the conversions both ways (the message's
+/// decoder reads recordings back, and the tests hold the encoder to prost's) and the record's own
+/// encoder, which writes recordings.
 macro_rules! mirror {
     ($($f:ident = $n:literal),* $(,)?) => {
+        #[cfg(test)]
         impl From<&StateRecord> for StateMsg {
             fn from(s: &StateRecord) -> Self {
                 StateMsg { $($f: s.$f.clone()),* }
-            }
-        }
-        impl From<StateRecord> for StateMsg {
-            fn from(s: StateRecord) -> Self {
-                StateMsg { $($f: s.$f),* }
             }
         }
         impl From<StateMsg> for StateRecord {
@@ -28,7 +25,6 @@ macro_rules! mirror {
         /// [`StateMsg`] (a test holds them equal), without the message built first, the length
         /// taken in a pass of its own and a call per field, which were a quarter of the recorder.
         pub fn encode_state(s: &StateRecord, buf: &mut Vec<u8>) {
-            buf.reserve(0 $(+ Wire::most(&s.$f))*);
             $(Wire::put(&s.$f, $n, buf);)*
         }
     };
@@ -74,9 +70,6 @@ mirror!(
 /// its key and value; repeated doubles packed.
 trait Wire {
     fn put(&self, number: u32, buf: &mut Vec<u8>);
-    /// At most this many bytes (a key and a length are at most five and ten): the buffer grows
-    /// once, before the first field.
-    fn most(&self) -> usize;
 }
 
 fn varint(mut v: u64, buf: &mut Vec<u8>) {
@@ -100,9 +93,6 @@ impl Wire for f64 {
             buf.extend_from_slice(&self.to_le_bytes());
         }
     }
-    fn most(&self) -> usize {
-        13
-    }
 }
 
 impl Wire for u64 {
@@ -112,17 +102,11 @@ impl Wire for u64 {
             varint(*self, buf);
         }
     }
-    fn most(&self) -> usize {
-        15
-    }
 }
 
 impl Wire for u32 {
     fn put(&self, number: u32, buf: &mut Vec<u8>) {
         u64::from(*self).put(number, buf);
-    }
-    fn most(&self) -> usize {
-        15
     }
 }
 
@@ -135,9 +119,6 @@ impl Wire for Vec<f64> {
                 buf.extend_from_slice(&v.to_le_bytes());
             }
         }
-    }
-    fn most(&self) -> usize {
-        15 + 8 * self.len()
     }
 }
 

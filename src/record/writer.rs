@@ -255,8 +255,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
 
     fn state(&mut self, s: &Sample, phase: u32) {
         let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        // One record, reused: its vectors move into the message to be encoded and back.
-        let mut record = std::mem::take(&mut self.record);
+        // One record, reused: its vectors allocate nothing once they have grown.
+        let record = &mut self.record;
         record.set_from_sample(s, phase, self.model.sim.dt_s, initial);
         // Each obstacle's gap at the recording's rate (the viewer plots it), from the same
         // collision layer the run used.
@@ -267,12 +267,11 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             .extend(self.model.obstacles.iter().map(|o| self.edge.contact(&place, o).ok().flatten().map_or(f64::INFINITY, |c| c.gap_m)));
         let holding = s.holds > 0;
         if let Some(t) = self.tap.as_deref_mut() {
-            t.state(&record);
+            t.state(record);
         }
         let mut buf = std::mem::take(&mut self.buf);
         buf.clear();
-        super::convert::encode_state(&record, &mut buf);
-        self.record = record;
+        super::convert::encode_state(record, &mut buf);
         self.write_bytes(self.ch.state, s.t_s, &buf);
         self.buf = buf;
         // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at

@@ -52,10 +52,10 @@ impl Supports {
         let mut out = [SupportState::default(); SUPPORTS];
         let mut force = Vector::<N>::zeros();
         let (mut energy, mut loss) = (0.0, 0.0);
+        // Only the chassis's own joint and its ancestors (lower indices) move it: the rest of each row is zero.
+        let moving = (CHASSIS_BODY + 1).min(N);
         for (s, point) in self.points.iter().enumerate() {
             let (y, jac) = mech.body_height(k, CHASSIS_BODY, *point);
-            // Only the chassis's own joint and its ancestors (lower indices) move it: the rest of the row is zero.
-            let moving = (CHASSIS_BODY + 1).min(N);
             let yd = (0..moving).map(|j| jac[j] * qd[j]).sum::<f64>();
             let pressing = -c * y - d * yd;
             let pressed = match modes {

@@ -123,7 +123,6 @@ impl GapRef {
     }
 }
 
-/// A slice of one value per joint as a vector, checked: slices come from files too.
 /// What went wrong in the right-hand side at `t`, in the model's words.
 #[cold]
 fn dynamics_error(model: &Model, t: f64, e: DynamicsError) -> SimError {
@@ -135,6 +134,7 @@ fn dynamics_error(model: &Model, t: f64, e: DynamicsError) -> SimError {
     }
 }
 
+/// A slice of one value per joint as a vector, checked: slices come from files too.
 fn joints<const N: usize>(v: &[f64]) -> Result<Vector<N>, SimError> {
     if v.len() == N { Ok(Vector::<N>::from_column_slice(v)) } else { Err(SimError::JointCount { expected: N, got: v.len() }) }
 }
@@ -952,10 +952,11 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 self.inner.support(e, at);
             }
         }
-        let start = self.now()?;
-        let initial = self.sample_of(&start);
+        // `here` is the right-hand side now (made with the simulation, or taken afresh).
+        self.ensure_here()?;
+        let initial = self.sample_of(&self.here);
         let mut c = Collect { inner: observer, impacts: Vec::new(), releases: Vec::new(), support_events: Vec::new() };
-        self.offer(Some(&start), &mut c);
+        self.offer(None, &mut c);
         while !self.finished() {
             self.step(&mut c)?;
         }

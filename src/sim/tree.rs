@@ -181,7 +181,7 @@ impl<const N: usize> TreeDynamics<N> {
         self.gravity
     }
 
-    /// Poses by the forward kinematics, then the world-frame axes, mass centres, motion subspaces and inertias.
+    /// Poses by the forward kinematics, then the world-frame motion subspaces and inertias.
     pub fn kinematics(&self, q: &Vector<N>) -> TreeKinematics<N> {
         let sc: [(f64, f64); N] = std::array::from_fn(|i| q[i].sin_cos());
         self.kinematics_trig(q, &sc)
@@ -269,7 +269,6 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// The joint-space mass matrix by the composite-rigid-body algorithm: `M_ij = s_jᵀ I^c_i s_i` for j an ancestor of
     /// i (or i), with `I^c_i` the inertia of the subtree rooted at i; in one frame the subtree inertias simply add.
-    #[inline]
     pub fn mass_matrix(&self, k: &TreeKinematics<N>) -> Matrix<N> {
         let mut ic = k.inertia;
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
@@ -318,13 +317,12 @@ impl<const N: usize> TreeDynamics<N> {
                 f[i] = k.inertia[i].apply(&a[i]).add(&v[i].cross_force(&momentum));
             }
         }
-        self.joint_forces(k, &mut f)
+        self.joint_forces(k, f)
     }
 
     /// The joint forces that body forces `f` need: each summed over its body's subtree, root-wards,
     /// and projected on that body's joint (RNEA's backward pass).
-    #[inline]
-    fn joint_forces(&self, k: &TreeKinematics<N>, f: &mut [Force; N]) -> Vector<N> {
+    fn joint_forces(&self, k: &TreeKinematics<N>, mut f: [Force; N]) -> Vector<N> {
         let mut tau = [0.0; N];
         for i in (0..N).rev() {
             tau[i] = k.s[i].dot(&f[i]);
@@ -344,8 +342,8 @@ impl<const N: usize> TreeDynamics<N> {
     pub fn gravity_torque(&self, k: &TreeKinematics<N>) -> Vector<N> {
         // With no motion each body needs only I a_base = (h × (−g), −m g); sum them over subtrees.
         let base = Motion { w: Vector3::zeros(), v: -self.gravity };
-        let mut f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
-        self.joint_forces(k, &mut f)
+        let f: [Force; N] = std::array::from_fn(|i| k.inertia[i].apply(&base));
+        self.joint_forces(k, f)
     }
 
     /// Linear-velocity Jacobian of a point fixed to `body`, given in world coordinates: column j = ∂v_p/∂q̇_j (zero for
@@ -800,6 +798,11 @@ mod tests {
             };
             let (k, p) = at(&q);
             let jac = d.point_jacobian(&k, body, &p);
+            // The supports' shortcut is the Jacobian's `y` row, the same products.
+            let row = d.point_height_row(&k, body, &p);
+            for j in 0..N {
+                assert!((row[j] - jac[j].y).abs() <= 1e-15 * (1.0 + jac[j].y.abs()), "height row [{j}] of body {body}");
+            }
             for (j, col) in jac.iter().enumerate() {
                 let mut e = Vector::<N>::zeros();
                 e[j] = eps;
