@@ -7,7 +7,11 @@ by its linearized spring and damper K L'(a)², C L'(a)² at the impact pose (MOD
 9.81 along -y, RK4 at dt = 1e-5 s, through its C rollout (no Python per step). koparka runs case a
 as a user starts it (`koparka run`, recording and pictures included) for 0.1 s and for 2 s; the
 marginal rate is the extra steps over the extra wall time, so that process start and the two
-pictures, which do not grow with the run, are left out. It also runs `cargo bench --bench step`
+pictures, which do not grow with the run, are left out. What the recorder costs the run is the
+difference between a 10 s run recorded as by default and the same run recording a state every
+10 ms, over the difference in states recorded (`koparka info` counts them), in wall time (what the
+run waits: little, while the recorder's thread keeps up beside the stepping on a core of its own)
+and in CPU time (what recording burns on both threads: the samples built, encoding, compression). It also runs `cargo bench --bench step`
 for the pure stepping rate, unless --no-step-bench, with the six-coordinate machine of MODEL.md §8
 beside MuJoCo's RK4 on the same tree (its springs the cylinders' linearized ones, its supports
 MuJoCo contacts; tests/six_coordinates.rs writes that tree). Then, unless --no-growth, the growth table:
@@ -26,6 +30,7 @@ import argparse
 import math
 import os
 import re
+import resource
 import subprocess
 import sys
 import tempfile
@@ -117,6 +122,36 @@ def koparka_marginal(koparka, out, runs=5):
     return (200_000 - 10_000) / (long - short), short, long
 
 
+def states_recorded(koparka, recording):
+    o = subprocess.run([koparka, "info", recording], check=True, capture_output=True, text=True).stdout
+    return int(re.search(r"/state\s+\S+\s+(\d+) messages", o).group(1))
+
+
+def wall_and_cpu(cmd):
+    """Wall seconds of `cmd`, and the CPU seconds (user and system, every thread) it took."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, capture_output=True)
+    secs = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return secs, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def recorder_cost(koparka, out, runs=5):
+    """What recording costs a 10 s run of case a per recorded state, recorded as by default against a
+    state every 10 ms: in wall time (best of `runs` each) and in CPU time (the least of each)."""
+    mcap = os.path.join(out, "krajewski2012_case_a.mcap")
+    walls, cpus, states = [], [], []
+    for interval in ([], ["--set", "recording.interval_s=1e-2"]):
+        cmd = [koparka, "run", SCENE, "--out", out, "--set", "simulation.duration_s=10", *interval]
+        taken = [wall_and_cpu(cmd) for _ in range(runs)]
+        walls.append(min(w for w, _ in taken))
+        cpus.append(min(c for _, c in taken))
+        states.append(states_recorded(koparka, mcap))
+    extra = states[0] - states[1]
+    return (walls[0] - walls[1]) / extra, (cpus[0] - cpus[1]) / extra, states[0]
+
+
 def step_bench():
     """koparka's pure stepping rates: case a on the planar path, and the six-coordinate machine."""
     words = ["case a (strikes", "six coordinates"]
@@ -166,16 +201,21 @@ def main():
             # Best of three rollouts: MuJoCo's rate swings by half from second to second on a shared machine.
             mj = mujoco_rate(xml, a)
             rate, short, long = koparka_marginal(args.koparka, out)
+            per_state, cpu_state, states = recorder_cost(args.koparka, out)
             s, six = step_bench() if not args.no_step_bench else (None, None)
             mj6 = six_coordinate_mujoco_rate() if six else None
             mj_after = mujoco_rate(xml, a)
-            rounds.append({"mj": mj, "whole": rate, "short": short, "long": long, "step": s, "six": six, "mj6": mj6, "mj_around": 0.5 * (mj + mj_after)})
+            rounds.append({"mj": mj, "whole": rate, "short": short, "long": long, "step": s, "six": six, "mj6": mj6, "per_state": per_state, "cpu_state": cpu_state, "states": states, "mj_around": 0.5 * (mj + mj_after)})
         med = lambda key: statistics.median(r[key] for r in rounds)
         spread = lambda ratios: f"{statistics.median(ratios):5.2f} x MuJoCo ({min(ratios):.2f}-{max(ratios):.2f})"
         print(f"{args.rounds} rounds, each MuJoCo, koparka, MuJoCo; medians, and the rounds' range of each ratio")
         print(f"MuJoCo RK4 (C rollout), case a's linkage, dt = 1e-5 s: {med('mj') / 1e3:8.1f} k steps/s")
         print(f"koparka run, case a as a user starts it:     0.1 s in {med('short'):.3f} s, 2 s in {med('long'):.3f} s wall")
         print(f"  marginal rate, recording and pictures included: {med('whole') / 1e3:8.1f} k steps/s = {spread([r['whole'] / r['mj'] for r in rounds])}")
+        costs = [1e6 * r["per_state"] for r in rounds]
+        cpu = [1e6 * r["cpu_state"] for r in rounds]
+        print(f"  recording, a 10 s run ({rounds[0]['states']} states as by default against one every 10 ms), a recorded state costs:")
+        print(f"    the run's wall time {statistics.median(costs):5.2f} us ({min(costs):.2f} to {max(costs):.2f}); CPU time, both threads, {statistics.median(cpu):5.2f} us ({min(cpu):.2f} to {max(cpu):.2f})")
         if all(r["step"] for r in rounds):
             steps = [r["step"] / r["mj_around"] for r in rounds]
             print(f"koparka stepping alone (cargo bench --bench step): {med('step') / 1e3:8.1f} k steps/s = {spread(steps)}")
