@@ -50,9 +50,7 @@ fn main() {
     let t = Instant::now();
     let mut bytes = 0;
     for p in &pictures {
-        let mut out = std::io::Cursor::new(Vec::new());
-        p.write_to(&mut out, image::ImageFormat::Png).unwrap_or_else(|e| panic!("{e}"));
-        bytes += out.get_ref().len();
+        bytes += render::encode_png(p).unwrap_or_else(|e| panic!("{e}")).len();
     }
     let encode = t.elapsed().as_secs_f64();
 
@@ -63,9 +61,7 @@ fn main() {
     let encoder = std::thread::spawn(move || {
         let mut n = 0usize;
         for p in rx {
-            let mut out = std::io::Cursor::new(Vec::new());
-            p.write_to(&mut out, image::ImageFormat::Png).unwrap_or_else(|e| panic!("{e}"));
-            n += out.get_ref().len();
+            n += render::encode_png(&p).unwrap_or_else(|e| panic!("{e}")).len();
         }
         n
     });

@@ -211,10 +211,27 @@ where
     P: image::PixelWithColorType,
     [P::Subpixel]: image::EncodableLayout,
 {
-    let mut png = std::io::Cursor::new(Vec::new());
-    image
-        .write_to(&mut png, image::ImageFormat::Png)
-        .map_err(|e| RenderError::Write { path: path.to_path_buf(), message: e.to_string() })?;
-    crate::record::output::write_file(path, inputs, png.get_ref())?;
+    let png = encode_png(image).map_err(|e| RenderError::Write { path: path.to_path_buf(), message: e.to_string() })?;
+    crate::record::output::write_file(path, inputs, &png)?;
     Ok(())
+}
+
+/// `image` as PNG bytes: fast deflate, every row filtered by Paeth's predictor. The `image`
+/// crate's default tries all five filters on every row and keeps the best, which took 2.9 ms
+/// a 1280×720 picture here against 1.7 ms for Paeth alone, for files 3 % smaller.
+pub fn encode_png<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>) -> Result<Vec<u8>, image::ImageError>
+where
+    P: image::PixelWithColorType,
+    [P::Subpixel]: image::EncodableLayout,
+{
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    use image::{EncodableLayout, ImageEncoder};
+    let mut png = Vec::new();
+    PngEncoder::new_with_quality(&mut png, CompressionType::Fast, FilterType::Paeth).write_image(
+        image.as_raw().as_bytes(),
+        image.width(),
+        image.height(),
+        P::COLOR_TYPE,
+    )?;
+    Ok(png)
 }

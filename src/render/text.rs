@@ -1,12 +1,73 @@
 //! Text and the colour legend drawn into a finished picture on the CPU, with the Hack monospace font egui ships.
 
+use std::cell::RefCell;
+use std::collections::HashMap;
+use std::rc::Rc;
+use std::sync::OnceLock;
+
 use ab_glyph::{Font, FontRef, PxScale, ScaleFont};
 use image::RgbaImage;
 
 use crate::style::{Rgba as Colour, srgb8};
 
-fn font() -> Option<FontRef<'static>> {
-    FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).ok()
+/// The font, its tables read once a process.
+fn font() -> Option<&'static FontRef<'static>> {
+    static FONT: OnceLock<Option<FontRef<'static>>> = OnceLock::new();
+    FONT.get_or_init(|| FontRef::try_from_slice(epaint_default_fonts::HACK_REGULAR).ok()).as_ref()
+}
+
+/// Pen positions are taken to a quarter of a pixel, so that a glyph is rasterised once per
+/// character, size and offset and then only blended: a caption's outlines, traced afresh for
+/// every picture, were most of its 2 ms.
+const SUBPIXEL: f32 = 4.0;
+/// More glyphs than any set of captions needs; past it the cache starts again.
+const MAX_GLYPHS: usize = 4096;
+
+/// One glyph's coverage (0–255), `left`, `top` from the whole pixel its pen is in.
+struct Raster {
+    left: i64,
+    top: i64,
+    width: usize,
+    coverage: Vec<u8>,
+}
+
+type GlyphKey = (char, u32, u8, u8);
+
+thread_local! {
+    static GLYPHS: RefCell<HashMap<GlyphKey, Option<Rc<Raster>>>> = RefCell::new(HashMap::new());
+}
+
+/// `v` as a whole pixel and a count of quarters (0–3).
+fn split(v: f32) -> (i64, u8) {
+    let q = (v * SUBPIXEL).round() as i64;
+    (q.div_euclid(SUBPIXEL as i64), q.rem_euclid(SUBPIXEL as i64) as u8)
+}
+
+/// `ch` at `size` with its pen `qx`, `qy` quarters into its pixel; `None` for a glyph with no outline (a space).
+fn raster(f: &FontRef<'static>, ch: char, size: f32, qx: u8, qy: u8) -> Option<Rc<Raster>> {
+    let key = (ch, size.to_bits(), qx, qy);
+    GLYPHS.with_borrow_mut(|cache| {
+        if let Some(r) = cache.get(&key) {
+            return r.clone();
+        }
+        if cache.len() >= MAX_GLYPHS {
+            cache.clear();
+        }
+        let at = ab_glyph::point(qx as f32 / SUBPIXEL, qy as f32 / SUBPIXEL);
+        let r = f.outline_glyph(f.glyph_id(ch).with_scale_and_position(PxScale::from(size), at)).map(|outline| {
+            let b = outline.px_bounds();
+            let (width, height) = (b.width() as usize, b.height() as usize);
+            let mut coverage = vec![0u8; width * height];
+            outline.draw(|gx, gy, c| {
+                if let Some(p) = coverage.get_mut(gy as usize * width + gx as usize) {
+                    *p = (c.clamp(0.0, 1.0) * 255.0).round() as u8;
+                }
+            });
+            Rc::new(Raster { left: b.min.x as i64, top: b.min.y as i64, width, coverage })
+        });
+        cache.insert(key, r.clone());
+        r
+    })
 }
 
 /// `c` over one pixel's sRGB bytes, `alpha` opaque (in 1/255ths, integer: a caption panel is ~10⁵ pixels).
@@ -16,11 +77,12 @@ fn blend_pixel(p: &mut [u8], c: [u8; 3], alpha: u16) {
     }
 }
 
-fn blend(img: &mut RgbaImage, x: i64, y: i64, c: [u8; 3], alpha: f32) {
-    if x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 || alpha <= 0.0 {
+/// `c` over the pixel at (`x`, `y`), `alpha` 255ths opaque; nothing outside the picture.
+fn blend(img: &mut RgbaImage, x: i64, y: i64, c: [u8; 3], alpha: u16) {
+    if x < 0 || y < 0 || x >= img.width() as i64 || y >= img.height() as i64 {
         return;
     }
-    blend_pixel(&mut img.get_pixel_mut(x as u32, y as u32).0, c, (alpha.min(1.0) * 255.0).round() as u16);
+    blend_pixel(&mut img.get_pixel_mut(x as u32, y as u32).0, c, alpha.min(255));
 }
 
 /// Width in pixels of `text` at `size`.
@@ -35,14 +97,17 @@ pub fn draw(img: &mut RgbaImage, x: f32, y: f32, size: f32, text: &str, colour: 
     let Some(f) = font() else { return };
     let scaled = f.as_scaled(PxScale::from(size));
     let mut pen = x;
-    let baseline = y + scaled.ascent();
+    let (py, qy) = split(y + scaled.ascent());
     for ch in text.chars() {
-        let id = scaled.glyph_id(ch);
-        let glyph = id.with_scale_and_position(PxScale::from(size), ab_glyph::point(pen, baseline));
-        pen += scaled.h_advance(id);
-        if let Some(outline) = f.outline_glyph(glyph) {
-            let b = outline.px_bounds();
-            outline.draw(|gx, gy, cov| blend(img, b.min.x as i64 + gx as i64, b.min.y as i64 + gy as i64, colour, cov));
+        let (px, qx) = split(pen);
+        pen += scaled.h_advance(scaled.glyph_id(ch));
+        let Some(r) = raster(f, ch, size, qx, qy) else { continue };
+        for (gy, row) in r.coverage.chunks_exact(r.width.max(1)).enumerate() {
+            for (gx, &c) in row.iter().enumerate() {
+                if c > 0 {
+                    blend(img, px + r.left + gx as i64, py + r.top + gy as i64, colour, c as u16);
+                }
+            }
         }
     }
 }
@@ -87,7 +152,7 @@ pub fn legend(img: &mut RgbaImage, title: &str, low: &str, high: &str, colour: i
         // The bar shows the colours as the lit shader writes them: encoded to sRGB.
         let rgb = srgb8(colour(2.0 * i as f64 / bar_w as f64 - 1.0));
         for j in 0..bar_h as i64 {
-            blend(img, (x0 + i as f32) as i64, (by + j as f32) as i64, rgb, 1.0);
+            blend(img, (x0 + i as f32) as i64, (by + j as f32) as i64, rgb, 255);
         }
     }
     let ly = by + bar_h + 0.1 * size;
