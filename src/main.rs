@@ -189,7 +189,8 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
 }
 
 fn info(path: &Path) -> Result<()> {
-    let rec = Recording::open(path)?;
+    // Every record checked, no state kept: a recording of any length in a chunk's memory.
+    let rec = Recording::survey(path)?;
     print!("{}", record::describe(&rec));
     if let Some(w) = &rec.warning {
         eprintln!("warning: {w}");

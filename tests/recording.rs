@@ -1,4 +1,4 @@
-//! Recordings: round trip bit for bit, byte-identical reruns, a killed run recovered, damaged files refused without panic, CSV export, seeking.
+//! Recordings: round trip bit for bit, a survey that keeps no state, byte-identical reruns, a killed run recovered, damaged files refused without panic, CSV export, seeking.
 
 mod common;
 
@@ -121,6 +121,34 @@ fn the_recording_interval_thins_steps_but_keeps_impacts() {
     assert_eq!(rec.states.len(), 103, "and the states just before and after the impact");
     assert_eq!(rec.run_metadata("output_interval_s"), Some("1e-3"));
     assert_eq!(rec.overrides(), ["recording.interval_s=1e-3"]);
+}
+
+#[test]
+fn a_survey_reads_what_open_reads_and_keeps_no_state() {
+    let path = temp_dir("survey").join("a.mcap");
+    // Several chunks (a state every step), so that a cut or a damaged one leaves others.
+    record("krajewski2012_case_a.toml", &["simulation.duration_s=0.03", "recording.interval_s=1e-5"], &path);
+    let (whole, survey) = (Recording::open(&path).unwrap(), Recording::survey(&path).unwrap());
+    assert!(whole.complete && survey.complete);
+    assert!(survey.states.is_empty() && whole.states.len() > 3000);
+    assert_eq!(survey.state_count, whole.states.len());
+    assert_eq!(whole.state_count, whole.states.len());
+    assert_eq!(record::describe(&survey), record::describe(&whole));
+    assert_eq!(survey.impacts().len(), 1);
+    // Cut short, or with a chunk damaged, it says what open says.
+    let good = std::fs::read(&path).unwrap();
+    let dir = temp_dir("survey-bad");
+    let mut flipped = good.clone();
+    flipped[good.len() / 2] ^= 0x5a;
+    for (name, bytes) in [("cut.mcap", &good[..good.len() * 2 / 3]), ("flipped.mcap", &flipped[..])] {
+        let p = dir.join(name);
+        std::fs::write(&p, bytes).unwrap();
+        let (whole, survey) = (Recording::open(&p).unwrap(), Recording::survey(&p).unwrap());
+        assert!(whole.warning.is_some(), "{name}");
+        assert_eq!(survey.warning, whole.warning, "{name}");
+        assert_eq!(survey.state_count, whole.states.len(), "{name}");
+        assert_eq!(record::describe(&survey), record::describe(&whole), "{name}");
+    }
 }
 
 #[test]

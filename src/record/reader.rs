@@ -52,6 +52,10 @@ pub struct Recording {
     /// record is whole: each skipped, with its byte offset and what is wrong; every other chunk
     /// is read.
     pub damaged: Vec<String>,
+    /// `/state` messages read and decoded, whether kept in `states` or not ([`Recording::survey`]).
+    pub state_count: usize,
+    /// Decode every state but keep none ([`Recording::survey`]).
+    drop_states: bool,
 }
 
 /// Reading stopped: where, and why.
@@ -90,6 +94,18 @@ impl Recording {
     /// file is an error only if nothing at all can be read from it; otherwise
     /// [`Recording::warning`] says where reading stopped.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
+        Self::open_keeping(path, true)
+    }
+
+    /// [`Recording::open`] without keeping the states: every record is read, checked and
+    /// decoded as there (so completeness, damage and warnings are the same), but `states` stays
+    /// empty and `state_count` counts them, so the memory it takes is a chunk's and a file's
+    /// metadata, whatever the run's length (`koparka info`: 225 MB for a 100 s recording kept whole).
+    pub fn survey(path: &Path) -> Result<Self, RecordError> {
+        Self::open_keeping(path, false)
+    }
+
+    fn open_keeping(path: &Path, keep_states: bool) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let opened = crate::model::input::open(path, "a recording (an .mcap file)").map_err(io)?;
         let size = opened.size;
@@ -98,22 +114,28 @@ impl Recording {
         // A finished file repeats its channels in its summary: known from the start, a damaged
         // first chunk (where they are declared) costs only its own messages, not every later one's.
         let known = if size.is_some() { summary(path).map(|s| s.channels).unwrap_or_default() } else { Vec::new() };
-        Self::read_from(path, &mut src, size, &known)
+        Self::read_from(path, &mut src, size, &known, keep_states)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[])
+        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], true)
     }
 
     /// Reads records from `src`, `size` bytes long where that is known.
-    fn read_from(path: &Path, src: &mut dyn Read, size: Option<u64>, known: &[(u16, String, String)]) -> Result<Self, RecordError> {
+    fn read_from(
+        path: &Path,
+        src: &mut dyn Read,
+        size: Option<u64>,
+        known: &[(u16, String, String)],
+        keep_states: bool,
+    ) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let bad = |offset: u64, what: String| RecordError::Damaged { path: path.to_path_buf(), offset, what };
         let mut magic = [0u8; MAGIC.len()];
         if fill(src, &mut magic).map_err(io)? < MAGIC.len() || &magic != MAGIC {
             return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes): give a recording koparka wrote".into()));
         }
-        let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
+        let mut rec = Recording { path: path.to_path_buf(), drop_states: !keep_states, ..Default::default() };
         for (id, topic, schema) in known {
             rec.channels.insert(*id, ChannelInfo { topic: topic.clone(), schema: schema.clone(), messages: 0 });
         }
@@ -169,9 +191,10 @@ impl Recording {
                     // The record's length was whole, so the file goes on after it: a chunk whose
                     // inside is damaged costs its own messages only. What it had added before the
                     // damage was found is taken back, so that no half chunk is kept.
-                    let (states, events) = (rec.states.len(), rec.events.len());
+                    let (states, count, events) = (rec.states.len(), rec.state_count, rec.events.len());
                     if let Err(what) = rec.read_chunk(header, &data, &mut schemas) {
                         rec.states.truncate(states);
+                        rec.state_count = count;
                         rec.events.truncate(events);
                         rec.damaged.push(format!("the chunk at byte {off} is damaged and skipped: {what}"));
                     }
@@ -191,11 +214,11 @@ impl Recording {
                 rec.complete = true;
                 rec.warning = damaged;
             }
-            Some(s) if rec.channels.is_empty() && rec.states.is_empty() => {
+            Some(s) if rec.channels.is_empty() && rec.state_count == 0 => {
                 return Err(bad(s.offset, s.what));
             }
             Some(s) => {
-                let kept = format!("{} states and {} events before it are kept", rec.states.len(), rec.events.len());
+                let kept = format!("{} states and {} events before it are kept", rec.state_count, rec.events.len());
                 let also = damaged.map_or(String::new(), |d| format!(" (before it, {d})"));
                 rec.warning = Some(format!("{}: incomplete at byte {}: {}; {kept}{also}", path.display(), s.offset, s.what));
             }
@@ -234,7 +257,11 @@ impl Recording {
                 self.time_range_ns = Some(self.time_range_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 match ch.topic.as_str() {
                     "/state" if ch.schema == STATE_SCHEMA => {
-                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?.into())
+                        let m = StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?;
+                        self.state_count += 1;
+                        if !self.drop_states {
+                            self.states.push(m.into());
+                        }
                     }
                     "/events" => {
                         let m = EventMsg::decode(&data[..]).map_err(|e| format!("an /events message does not decode: {e}"))?;
@@ -413,6 +440,7 @@ pub fn preview(path: &Path) -> Result<Recording, RecordError> {
         }
     }
     rec.states.push(state_from(path, &mut sum, 0.0)?);
+    rec.state_count = rec.states.len();
     Ok(rec)
 }
 
