@@ -322,3 +322,16 @@ fn a_bucket_mesh_is_drawn_in_place_of_the_shell_and_carried_with_the_recording()
     let e = koparka::scene::load(&dir.join("b.toml"), &[]).unwrap_err().to_string();
     assert!(e.contains("machine.bucket.mesh") && e.contains("nope.obj"), "{e}");
 }
+
+#[test]
+fn caption_numbers_that_round_to_zero_carry_no_sign() {
+    use koparka::render::{fixed, signed};
+    assert_eq!(fixed(-1e-17, 3), "0.000");
+    assert_eq!(fixed(-0.0004, 3), "0.000");
+    assert_eq!(fixed(-0.0006, 3), "-0.001");
+    assert_eq!(fixed(1.2044, 3), "1.204");
+    assert_eq!(signed(0.0, 2), "+0.00");
+    assert_eq!(signed(-1e-9, 2), "+0.00");
+    assert_eq!(signed(-0.5, 1), "-0.5");
+    assert_eq!(signed(745.83, 1), "+745.8");
+}

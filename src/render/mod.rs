@@ -143,7 +143,7 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     }
     let mut t = format!("t = {:.6} s", frame.t_s);
     if let Some(ti) = first_impact_s {
-        t += &format!("   ({:+.3} ms from the first impact)", (frame.t_s - ti) * 1e3);
+        t += &format!("   ({} ms from the first impact)", signed((frame.t_s - ti) * 1e3, 3));
     }
     let strikes = model.contact.strikes.name();
     let mut lines = vec![title, t, format!("restitution k = {}, strikes = {strikes}", model.contact.restitution)];
@@ -154,10 +154,9 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
             format!("holding force {:.1} kN", c.force_n / 1e3)
         };
         let on = c.obstacle.and_then(|i| model.obstacles.get(i)).map_or_else(String::new, |o| format!(" on `{}` (gap 0)", o.name));
-        lines.push(format!(
-            "contact{on}: {what} at ({:.3}, {:.3}, {:.3}) m, normal ({:.3}, {:.3}, {:.3})",
-            c.point_m[0], c.point_m[1], c.point_m[2], c.normal[0], c.normal[1], c.normal[2]
-        ));
+        let [px, py, pz] = c.point_m.map(|v| fixed(v, 3));
+        let [nx, ny, nz] = c.normal.map(|v| fixed(v, 3));
+        lines.push(format!("contact{on}: {what} at ({px}, {py}, {pz}) m, normal ({nx}, {ny}, {nz})"));
     }
     if let Some(b) = &frame.base {
         let [heave, roll, pitch] = b.coordinates;
@@ -170,7 +169,8 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
                 if s.force_n > 0.0 { format!("{short} {:.1}", s.force_n / 1e3) } else { format!("{short} lifted") }
             })
             .collect();
-        lines.push(format!("undercarriage: heave {:+.1} mm, roll {:+.2} mrad, pitch {:+.2} mrad", heave * 1e3, roll * 1e3, pitch * 1e3));
+        let (heave, roll, pitch) = (signed(heave * 1e3, 1), signed(roll * 1e3, 2), signed(pitch * 1e3, 2));
+        lines.push(format!("undercarriage: heave {heave} mm, roll {roll} mrad, pitch {pitch} mrad"));
         lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));
     }
     // Which obstacle is touched, and every other's gap at this instant.
@@ -189,8 +189,12 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
     if let Some(p) = &frame.penetration {
         lines.push(format!("PENETRATION: the edge is {:.3} mm inside `{}`", p.depth_m * 1e3, p.obstacle));
     }
-    let forces: Vec<String> =
-        frame.links.iter().zip(&frame.cylinders).filter_map(|(l, c)| c.map(|c| format!("{} {:+.1} kN", l.name, c.force_n / 1e3))).collect();
+    let forces: Vec<String> = frame
+        .links
+        .iter()
+        .zip(&frame.cylinders)
+        .filter_map(|(l, c)| c.map(|c| format!("{} {} kN", l.name, signed(c.force_n / 1e3, 1))))
+        .collect();
     if !forces.is_empty() {
         lines.push(format!("cylinder forces (+ pulls): {}", forces.join(", ")));
     }
@@ -200,6 +204,20 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         crate::style::FORCE_PER_M / 1e3
     ));
     lines
+}
+
+/// `v` to `decimals` places, a value that rounds to zero without a sign: a normal's zero
+/// component, or a coordinate that does not move, comes out of round-off either side of zero,
+/// and "-0.000" beside "0.000" would say a difference that is not there.
+pub fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.bytes().all(|b| matches!(b, b'-' | b'0' | b'.')) { s.trim_start_matches('-').to_string() } else { s }
+}
+
+/// [`fixed`] with its sign always written, zero as "+0…".
+pub fn signed(v: f64, decimals: usize) -> String {
+    let s = fixed(v, decimals);
+    if s.starts_with('-') { s } else { format!("+{s}") }
 }
 
 /// Writes `image` as PNG to `path`, refusing to write over any of the command's `inputs`:
