@@ -115,6 +115,10 @@ impl Wire for Vec<f64> {
         if !self.is_empty() {
             key(number, 2, buf);
             varint(8 * self.len() as u64, buf);
+            // Packed doubles are little-endian: on such a machine the values' own bytes, in one copy.
+            #[cfg(target_endian = "little")]
+            buf.extend_from_slice(bytemuck::cast_slice(self.as_slice()));
+            #[cfg(not(target_endian = "little"))]
             for v in self {
                 buf.extend_from_slice(&v.to_le_bytes());
             }
