@@ -335,3 +335,26 @@ fn caption_numbers_that_round_to_zero_carry_no_sign() {
     assert_eq!(signed(-0.5, 1), "-0.5");
     assert_eq!(signed(745.83, 1), "+745.8");
 }
+
+#[test]
+fn text_drawn_from_the_glyph_cache_is_the_text_drawn_first() {
+    use koparka::render::text;
+    let blank = || image::RgbaImage::from_pixel(120, 40, image::Rgba([255, 255, 255, 255]));
+    let (mut first, mut again) = (blank(), blank());
+    // A size and pen positions no other test uses, so that the first draw rasterises.
+    text::draw(&mut first, 3.3, 2.6, 19.7, "Ag 0.5", [20, 20, 24]);
+    text::draw(&mut again, 3.3, 2.6, 19.7, "Ag 0.5", [20, 20, 24]);
+    let inked = first.pixels().filter(|p| p.0[0] < 128).count();
+    assert!(inked > 40, "only {inked} dark pixels");
+    assert_eq!(first, again);
+    // A quarter pixel further along draws the same glyphs a quarter pixel on: other pixels.
+    let mut moved = blank();
+    text::draw(&mut moved, 3.55, 2.6, 19.7, "Ag 0.5", [20, 20, 24]);
+    assert_ne!(first, moved);
+    // Sizes past the limit, or not numbers, draw nothing.
+    for size in [1e6, f32::NAN, 0.0, -3.0] {
+        let mut img = blank();
+        text::draw(&mut img, 3.0, 3.0, size, "Ag", [0, 0, 0]);
+        assert_eq!(img, blank(), "size {size}");
+    }
+}

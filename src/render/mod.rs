@@ -235,8 +235,8 @@ where
 }
 
 /// `image` as PNG bytes: fast deflate, every row filtered by Paeth's predictor. The `image`
-/// crate's default tries all five filters on every row and keeps the best, which took 2.9 ms
-/// a 1280×720 picture here against 1.7 ms for Paeth alone, for files 3 % smaller.
+/// crate's default tries all five filters on every row and keeps the best: 2.9 ms a 1280×720
+/// picture here against 1.7 ms for Paeth alone, for files only 3 % smaller.
 pub fn encode_png<P>(image: &image::ImageBuffer<P, Vec<P::Subpixel>>) -> Result<Vec<u8>, image::ImageError>
 where
     P: image::PixelWithColorType,

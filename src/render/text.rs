@@ -22,6 +22,9 @@ fn font() -> Option<&'static FontRef<'static>> {
 const SUBPIXEL: f32 = 4.0;
 /// More glyphs than any set of captions needs; past it the cache starts again.
 const MAX_GLYPHS: usize = 4096;
+/// The largest text drawn, in pixels: far above any caption's (22 at most), and small enough
+/// that a cached glyph's coverage stays a few hundred kilobytes.
+const MAX_SIZE_PX: f32 = 512.0;
 
 /// One glyph's coverage (0–255), `left`, `top` from the whole pixel its pen is in.
 struct Raster {
@@ -92,9 +95,13 @@ pub fn width(text: &str, size: f32) -> f32 {
     text.chars().map(|ch| f.h_advance(f.glyph_id(ch))).sum()
 }
 
-/// Draws `text` with its top left at (`x`, `y`).
+/// Draws `text` with its top left at (`x`, `y`); nothing for a size that is not between 0 and
+/// [`MAX_SIZE_PX`].
 pub fn draw(img: &mut RgbaImage, x: f32, y: f32, size: f32, text: &str, colour: [u8; 3]) {
     let Some(f) = font() else { return };
+    if !(size > 0.0 && size <= MAX_SIZE_PX) {
+        return;
+    }
     let scaled = f.as_scaled(PxScale::from(size));
     let mut pen = x;
     let (py, qy) = split(y + scaled.ascent());
