@@ -1,4 +1,4 @@
-//! Recordings: round trip bit for bit, a survey that keeps no state, byte-identical reruns, a killed run recovered, damaged files refused without panic, CSV export, seeking.
+//! Recordings: round trip bit for bit, a survey and a stream that keep no state, byte-identical reruns, a killed run recovered, damaged files refused without panic, CSV export, seeking.
 
 mod common;
 
@@ -124,7 +124,7 @@ fn the_recording_interval_thins_steps_but_keeps_impacts() {
 }
 
 #[test]
-fn a_survey_reads_what_open_reads_and_keeps_no_state() {
+fn a_survey_and_a_stream_read_what_open_reads_and_keep_no_state() {
     let path = temp_dir("survey").join("a.mcap");
     // Several chunks (a state every step), so that a cut or a damaged one leaves others.
     record("krajewski2012_case_a.toml", &["simulation.duration_s=0.03", "recording.interval_s=1e-5"], &path);
@@ -148,7 +148,32 @@ fn a_survey_reads_what_open_reads_and_keeps_no_state() {
         assert_eq!(survey.warning, whole.warning, "{name}");
         assert_eq!(survey.state_count, whole.states.len(), "{name}");
         assert_eq!(record::describe(&survey), record::describe(&whole), "{name}");
+        assert_streams_as_open_reads(&p);
     }
+    assert_streams_as_open_reads(&path);
+}
+
+/// A streamed read hands over the states a whole read keeps, in order, and says the same of the file.
+fn assert_streams_as_open_reads(path: &Path) {
+    let whole = Recording::open(path).unwrap();
+    let mut handed = Vec::new();
+    let streamed = Recording::stream_states(path, &mut |s| {
+        handed.push(s.clone());
+        true
+    })
+    .unwrap();
+    assert!(streamed.states.is_empty());
+    assert_eq!(handed, whole.states, "{}", path.display());
+    assert_eq!((streamed.complete, &streamed.warning), (whole.complete, &whole.warning), "{}", path.display());
+    // A reader that stops after a hundred states gets no more, and hears why.
+    let mut n = 0;
+    let stopped = Recording::stream_states(path, &mut |_| {
+        n += 1;
+        n < 100
+    })
+    .unwrap();
+    assert_eq!(n, 100);
+    assert!(stopped.warning.is_some_and(|w| w.contains("the reader stopped")));
 }
 
 #[test]
@@ -248,6 +273,10 @@ fn a_killed_run_leaves_its_complete_chunks_readable() {
         assert!(o.status.success(), "{args:?}");
         assert!(String::from_utf8_lossy(&o.stderr).contains("warning:"), "{args:?} warns");
     }
+    // The CSV streamed from the file is the CSV of every state recovered.
+    let mut whole = Vec::new();
+    record::export::csv(&rec, &mut whole).unwrap();
+    assert_eq!(std::fs::read(dir.join("k.csv")).unwrap(), whole);
     assert!(
         String::from_utf8_lossy(
             &Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", path.to_str().unwrap()]).output().unwrap().stdout

@@ -96,9 +96,35 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
 /// Writes the recording's states; returns the number of rows.
 pub fn csv(rec: &Recording, out: &mut dyn Write) -> std::io::Result<usize> {
     let n = rec.states.iter().map(|s| s.q_rad.len()).max().unwrap_or(0);
-    writeln!(out, "{}", header(n).join(","))?;
+    let mut table = Csv::new(out, n)?;
     for s in &rec.states {
-        writeln!(out, "{}", row(s, n).join(","))?;
+        table.row(s)?;
     }
-    Ok(rec.states.len())
+    Ok(table.rows)
+}
+
+/// A CSV of states written a row at a time, for a machine of a known number of links: the
+/// header first, then each state as it comes (`koparka export` streams a recording through it).
+pub struct Csv<W: Write> {
+    out: W,
+    links: usize,
+    pub rows: usize,
+}
+
+impl<W: Write> Csv<W> {
+    /// Writes the header for `links` links.
+    pub fn new(mut out: W, links: usize) -> std::io::Result<Self> {
+        writeln!(out, "{}", header(links).join(","))?;
+        Ok(Self { out, links, rows: 0 })
+    }
+
+    pub fn row(&mut self, s: &StateRecord) -> std::io::Result<()> {
+        writeln!(self.out, "{}", row(s, self.links).join(","))?;
+        self.rows += 1;
+        Ok(())
+    }
+
+    pub fn into_inner(self) -> W {
+        self.out
+    }
 }

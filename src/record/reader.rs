@@ -58,6 +58,14 @@ pub struct Recording {
     drop_states: bool,
 }
 
+/// What a read keeps of the states.
+enum Keep<'a> {
+    All,
+    None,
+    /// Each handed over as its chunk is read, none kept.
+    Each(&'a mut dyn FnMut(&StateRecord) -> bool),
+}
+
 /// Reading stopped: where, and why.
 struct Stop {
     offset: u64,
@@ -105,7 +113,19 @@ impl Recording {
         Self::open_keeping(path, false)
     }
 
+    /// [`Recording::survey`] that hands each state to `each`, in file order, once the chunk it
+    /// is in has been read whole and found sound (a damaged chunk's states are never handed
+    /// over): a recording of any length goes through a chunk's memory (`koparka export`).
+    /// `each` returns `false` to stop; the recording is then as far as it went, with a warning.
+    pub fn stream_states(path: &Path, each: &mut dyn FnMut(&StateRecord) -> bool) -> Result<Self, RecordError> {
+        Self::open_with(path, Keep::Each(each))
+    }
+
     fn open_keeping(path: &Path, keep_states: bool) -> Result<Self, RecordError> {
+        Self::open_with(path, if keep_states { Keep::All } else { Keep::None })
+    }
+
+    fn open_with(path: &Path, keep: Keep<'_>) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let opened = crate::model::input::open(path, "a recording (an .mcap file)").map_err(io)?;
         let size = opened.size;
@@ -114,11 +134,11 @@ impl Recording {
         // A finished file repeats its channels in its summary: known from the start, a damaged
         // first chunk (where they are declared) costs only its own messages, not every later one's.
         let known = if size.is_some() { summary(path).map(|s| s.channels).unwrap_or_default() } else { Vec::new() };
-        Self::read_from(path, &mut src, size, &known, keep_states)
+        Self::read_from(path, &mut src, size, &known, keep)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], true)
+        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], Keep::All)
     }
 
     /// Reads records from `src`, `size` bytes long where that is known.
@@ -127,7 +147,7 @@ impl Recording {
         src: &mut dyn Read,
         size: Option<u64>,
         known: &[(u16, String, String)],
-        keep_states: bool,
+        mut keep: Keep<'_>,
     ) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let bad = |offset: u64, what: String| RecordError::Damaged { path: path.to_path_buf(), offset, what };
@@ -135,7 +155,7 @@ impl Recording {
         if fill(src, &mut magic).map_err(io)? < MAGIC.len() || &magic != MAGIC {
             return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes): give a recording koparka wrote".into()));
         }
-        let mut rec = Recording { path: path.to_path_buf(), drop_states: !keep_states, ..Default::default() };
+        let mut rec = Recording { path: path.to_path_buf(), drop_states: matches!(keep, Keep::None), ..Default::default() };
         for (id, topic, schema) in known {
             rec.channels.insert(*id, ChannelInfo { topic: topic.clone(), schema: schema.clone(), messages: 0 });
         }
@@ -206,6 +226,16 @@ impl Recording {
                 }
             }
             off = next;
+            // A whole record read (a chunk, or a message outside any): its states go to the reader.
+            if let Keep::Each(each) = &mut keep {
+                let mut states = std::mem::take(&mut rec.states);
+                let go_on = states.iter().all(each);
+                states.clear();
+                rec.states = states;
+                if !go_on {
+                    break Some(Stop { offset: off, what: "the reader stopped here".into() });
+                }
+            }
         };
         let damaged =
             (!rec.damaged.is_empty()).then(|| format!("{}: {}; every other chunk is read", path.display(), rec.damaged.join("; ")));
