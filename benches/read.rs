@@ -1,4 +1,4 @@
-//! Reading a long recording back: a 100 s run of case a (200 000 states, the most a recording keeps) surveyed as `koparka info` does, read whole as a replay does, and sought at twenty instants through its index, with the process's peak memory after each (`cargo bench --bench read`).
+//! Reading a long recording back: a 100 s run of case a (200 000 states, the most a recording keeps) surveyed as `koparka info` does, streamed as `koparka export` does, read whole as a replay does, and sought at twenty instants through its index, with the process's peak memory after each (`cargo bench --bench read`).
 
 use std::path::Path;
 use std::time::Instant;
@@ -57,6 +57,15 @@ fn main() {
     let t = Instant::now();
     let survey = Recording::survey(&path).unwrap_or_else(|e| panic!("{e}"));
     println!("  survey (`koparka info`): {} states in {:.2} s; {}", survey.state_count, t.elapsed().as_secs_f64(), peak());
+
+    let t = Instant::now();
+    let mut streamed = 0usize;
+    Recording::stream_states(&path, &mut |_| {
+        streamed += 1;
+        true
+    })
+    .unwrap_or_else(|e| panic!("{e}"));
+    println!("  stream (`koparka export`): {streamed} states handed over in {:.2} s; {}", t.elapsed().as_secs_f64(), peak());
 
     let t = Instant::now();
     let whole = Recording::open(&path).unwrap_or_else(|e| panic!("{e}"));
