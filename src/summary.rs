@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::model::units::{fixed, signed};
 use crate::model::{BASE_COORDINATES, Model, SUPPORT_NAMES};
 use crate::sim::{ImpactEvent, RunOutput};
 
@@ -203,18 +204,12 @@ impl Summary {
         }
         for (i, e) in self.impacts.iter().enumerate() {
             let _ = writeln!(s, "  impact {} {}", i + 1, e.event.describe(&e.obstacle));
-            let _ = writeln!(
-                s,
-                "    at ({:.4}, {:.4}, {:.4}) m, normal ({:.4}, {:.4}, {:.4}); effective mass {:.2} kg",
-                e.event.point_m[0],
-                e.event.point_m[1],
-                e.event.point_m[2],
-                e.event.normal[0],
-                e.event.normal[1],
-                e.event.normal[2],
-                e.event.effective_mass_kg
-            );
-            let jumps: Vec<String> = self.links.iter().zip(&e.phidot_jump_rad_per_s).map(|(n, j)| format!("{n} {j:+.5}")).collect();
+            let [px, py, pz] = e.event.point_m.map(|v| fixed(v, 4));
+            let [nx, ny, nz] = e.event.normal.map(|v| fixed(v, 4));
+            let _ =
+                writeln!(s, "    at ({px}, {py}, {pz}) m, normal ({nx}, {ny}, {nz}); effective mass {:.2} kg", e.event.effective_mass_kg);
+            let jumps: Vec<String> =
+                self.links.iter().zip(&e.phidot_jump_rad_per_s).map(|(n, j)| format!("{n} {}", signed(*j, 5))).collect();
             let _ = writeln!(s, "    jump of deflection rate φ̇ [rad/s]: {}", jumps.join(", "));
         }
         for r in &self.releases {
@@ -233,16 +228,8 @@ impl Summary {
             for c in self.coordinates.iter().take(BASE_COORDINATES.len()) {
                 // Millimetres and milliradians: the undercarriage moves little.
                 let (scale, unit) = if c.unit == "m" { (1e3, "mm") } else { (1e3, "mrad") };
-                let _ = writeln!(
-                    s,
-                    "    {:<10} start {:+.4} {unit}, min {:+.4}, max {:+.4}; rate {:+.4} … {:+.4} {unit}/s",
-                    c.name,
-                    c.start * scale,
-                    c.min * scale,
-                    c.max * scale,
-                    c.rate_min * scale,
-                    c.rate_max * scale
-                );
+                let [start, min, max, rate_min, rate_max] = [c.start, c.min, c.max, c.rate_min, c.rate_max].map(|v| signed(v * scale, 4));
+                let _ = writeln!(s, "    {:<10} start {start} {unit}, min {min}, max {max}; rate {rate_min} … {rate_max} {unit}/s", c.name);
             }
             let off: Vec<&str> = self.supports.iter().filter(|s| s.lifted_at_start).map(|s| s.name.as_str()).collect();
             if !off.is_empty() {
@@ -258,17 +245,18 @@ impl Summary {
         }
         let _ = writeln!(s, "  deflection rate φ̇ over the run [rad/s], and peak cylinder force:");
         for (i, n) in self.links.iter().enumerate() {
-            let _ = writeln!(
-                s,
-                "    {n:<10} min {:+.5}  max {:+.5}   |F| ≤ {:.4e} N",
-                self.phidot_min_rad_per_s[i], self.phidot_max_rad_per_s[i], self.cylinder_force_max_n[i]
-            );
+            let (min, max) = (signed(self.phidot_min_rad_per_s[i], 5), signed(self.phidot_max_rad_per_s[i], 5));
+            let _ = writeln!(s, "    {n:<10} min {min}  max {max}   |F| ≤ {:.4e} N", self.cylinder_force_max_n[i]);
         }
         let e = &self.energy;
         let _ = writeln!(
             s,
-            "  energy [J]: kinetic {:.4}, spring {:.4}; dissipated {:.4} in dampers, {:.4} in impacts; drive work {:+.4}",
-            e.kinetic_final_j, e.spring_final_j, e.damper_loss_j, e.impact_loss_j, e.drive_work_j
+            "  energy [J]: kinetic {:.4}, spring {:.4}; dissipated {:.4} in dampers, {:.4} in impacts; drive work {}",
+            e.kinetic_final_j,
+            e.spring_final_j,
+            e.damper_loss_j,
+            e.impact_loss_j,
+            signed(e.drive_work_j, 4)
         );
         if model.machine.base.is_some() {
             let _ = writeln!(s, "  supports [J]: spring {:.4}; lost {:.4}", e.support_spring_final_j, e.support_loss_j);

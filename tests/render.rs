@@ -325,7 +325,7 @@ fn a_bucket_mesh_is_drawn_in_place_of_the_shell_and_carried_with_the_recording()
 
 #[test]
 fn caption_numbers_that_round_to_zero_carry_no_sign() {
-    use koparka::render::{fixed, signed};
+    use koparka::model::units::{fixed, signed};
     assert_eq!(fixed(-1e-17, 3), "0.000");
     assert_eq!(fixed(-0.0004, 3), "0.000");
     assert_eq!(fixed(-0.0006, 3), "-0.001");

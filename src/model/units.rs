@@ -24,6 +24,20 @@ pub fn length(m: f64) -> String {
     }
 }
 
+/// `v` to `decimals` places, a value that rounds to zero without a sign: a normal's zero
+/// component, or a coordinate that does not move, comes out of round-off either side of zero,
+/// and "-0.000" beside "0.000" would say a difference that is not there (captions, summaries).
+pub fn fixed(v: f64, decimals: usize) -> String {
+    let s = format!("{v:.decimals$}");
+    if s.bytes().all(|b| matches!(b, b'-' | b'0' | b'.')) { s.trim_start_matches('-').to_string() } else { s }
+}
+
+/// [`fixed`] with its sign always written, zero as "+0…".
+pub fn signed(v: f64, decimals: usize) -> String {
+    let s = fixed(v, decimals);
+    if s.starts_with('-') { s } else { format!("+{s}") }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

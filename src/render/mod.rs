@@ -11,6 +11,7 @@ use std::path::Path;
 use image::RgbaImage;
 
 use crate::frame::Frame;
+use crate::model::units::{fixed, signed};
 use crate::model::{Model, Obstacle, View};
 use camera::Camera;
 pub use gpu::{MESH_WGSL, PICTURE_FORMAT, Renderer, adapter_name};
@@ -204,20 +205,6 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         crate::style::FORCE_PER_M / 1e3
     ));
     lines
-}
-
-/// `v` to `decimals` places, a value that rounds to zero without a sign: a normal's zero
-/// component, or a coordinate that does not move, comes out of round-off either side of zero,
-/// and "-0.000" beside "0.000" would say a difference that is not there.
-pub fn fixed(v: f64, decimals: usize) -> String {
-    let s = format!("{v:.decimals$}");
-    if s.bytes().all(|b| matches!(b, b'-' | b'0' | b'.')) { s.trim_start_matches('-').to_string() } else { s }
-}
-
-/// [`fixed`] with its sign always written, zero as "+0…".
-pub fn signed(v: f64, decimals: usize) -> String {
-    let s = fixed(v, decimals);
-    if s.starts_with('-') { s } else { format!("+{s}") }
 }
 
 /// Writes `image` as PNG to `path`, refusing to write over any of the command's `inputs`:
