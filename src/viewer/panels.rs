@@ -11,6 +11,7 @@ use super::runs::{Run, Status};
 use super::timeline::{SPEEDS, Timeline};
 use crate::frame::Frame;
 use crate::model::View;
+use crate::model::units::{fixed, signed};
 use crate::model::{CylinderLaw, Strikes};
 use crate::render;
 use crate::render::camera::{Adjust, Camera};
@@ -110,7 +111,7 @@ impl App {
             if let Some(t) = tl.time(&times) {
                 let mut text = format!("t = {t:.6} s  (state {} of {})", tl.cursor + 1, times.len());
                 if let Some(d) = tl.since_impact(&times, &impacts) {
-                    text += &format!("   {:+.4} ms from impact {}", d * 1e3, tl.selected_impact.map_or(0, |i| i + 1));
+                    text += &format!("   {} ms from impact {}", signed(d * 1e3, 4), tl.selected_impact.map_or(0, |i| i + 1));
                 }
                 ui.monospace(text);
             }
@@ -463,10 +464,10 @@ pub(super) fn hover_text(
         offer(
             dist(to_screen(c.parent_end_m), to_screen(c.child_end_m)) - 2.0,
             format!(
-                "{name} cylinder\nforce {:+.2} kN (+ pulls)\nextension {:+.4} mm\nextension rate {:+.4} m/s",
-                c.force_n / 1e3,
-                c.extension_m * 1e3,
-                rate
+                "{name} cylinder\nforce {} kN (+ pulls)\nextension {} mm\nextension rate {} m/s",
+                signed(c.force_n / 1e3, 2),
+                signed(c.extension_m * 1e3, 4),
+                signed(rate, 4)
             ),
         );
     }
@@ -475,12 +476,12 @@ pub(super) fn hover_text(
         offer(
             dist(to_screen(l.origin()), to_screen(l.tip())),
             format!(
-                "{}\nworking angle a = {:.4}°\ndeflection φ = {:+.4} mrad\ndeflection rate dφ/dt = {:+.5} rad/s\nangle rate dq/dt = {:+.5} rad/s",
+                "{}\nworking angle a = {}°\ndeflection φ = {} mrad\ndeflection rate dφ/dt = {} rad/s\nangle rate dq/dt = {} rad/s",
                 l.name,
-                v(&s.a_rad).to_degrees(),
-                v(&s.phi_rad) * 1e3,
-                v(&s.phidot_rad_per_s),
-                v(&s.qd_rad_per_s)
+                fixed(v(&s.a_rad).to_degrees(), 4),
+                signed(v(&s.phi_rad) * 1e3, 4),
+                signed(v(&s.phidot_rad_per_s), 5),
+                signed(v(&s.qd_rad_per_s), 5)
             ),
         );
     }
