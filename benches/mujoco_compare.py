@@ -111,9 +111,7 @@ def mujoco_rate(xml, a, steps=200_000, repeats=3):
 
 
 def wall(cmd):
-    t = time.perf_counter()
-    subprocess.run(cmd, check=True, capture_output=True)
-    return time.perf_counter() - t
+    return wall_and_cpu(cmd)[0]
 
 
 def koparka_marginal(koparka, out, runs=5):

@@ -299,25 +299,16 @@ fn plot(
 }
 
 fn export(path: &Path, csv: &Path) -> Result<()> {
-    record::output::check_target(csv, &[path])?;
     // The columns follow the machine's links, which the scene attached to the recording names;
-    // a recording without one (cut before it) takes them from its first state.
+    // a recording without a summary (cut short) takes them from its first state.
     let links = record::preview(path).ok().and_then(|r| r.model().ok()).map(|m| m.machine.links.len());
     let mut out = record::output::Output::create(csv, &[path])?;
     let file = out.take_file().context("the CSV's temporary file")?;
-    let mut sink = Some(std::io::BufWriter::with_capacity(1 << 16, file));
-    let mut table: Option<record::export::Csv<std::io::BufWriter<std::fs::File>>> = None;
+    let mut table = record::export::Csv::new(std::io::BufWriter::with_capacity(1 << 16, file), links);
     let mut failed: Option<std::io::Error> = None;
     // Streamed: each chunk's states are written as it is read, so a recording of any length
     // takes a chunk's memory.
-    let rec = Recording::stream_states(path, &mut |s| {
-        let step = match (&mut table, sink.take()) {
-            (Some(t), _) => t.row(s),
-            (None, Some(w)) => record::export::Csv::new(w, links.unwrap_or(s.q_rad.len())).and_then(|t| table.insert(t).row(s)),
-            (None, None) => Err(std::io::Error::other("the CSV was already closed")),
-        };
-        step.map_err(|e| failed = Some(e)).is_ok()
-    })?;
+    let rec = Recording::stream_states(path, &mut |s| table.row(s).map_err(|e| failed = Some(e)).is_ok())?;
     let writing = || format!("writing {}", csv.display());
     if let Some(e) = failed {
         return Err(anyhow::Error::new(e).context(writing()));
@@ -328,14 +319,8 @@ fn export(path: &Path, csv: &Path) -> Result<()> {
     if !rec.channels.values().any(|c| c.topic == "/state" && c.schema == record::messages::STATE_SCHEMA) {
         anyhow::bail!("{}: not a koparka recording (it has no /state channel of koparka.State): nothing to export", path.display());
     }
-    // A recording with a /state channel but no state in it: the header alone.
-    let table = match (table, sink) {
-        (Some(t), _) => t,
-        (None, Some(w)) => record::export::Csv::new(w, links.unwrap_or(0)).with_context(writing)?,
-        (None, None) => anyhow::bail!("{}: the CSV was closed before it was written", csv.display()),
-    };
     let rows = table.rows;
-    let file = table.into_inner().into_inner().map_err(|e| e.into_error()).with_context(writing)?;
+    let file = table.finish().with_context(writing)?.into_inner().map_err(|e| e.into_error()).with_context(writing)?;
     out.commit_file(file)?;
     println!("{}: {rows} rows from {}", csv.display(), path.display());
     Ok(())

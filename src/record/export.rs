@@ -96,35 +96,49 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
 /// Writes the recording's states; returns the number of rows.
 pub fn csv(rec: &Recording, out: &mut dyn Write) -> std::io::Result<usize> {
     let n = rec.states.iter().map(|s| s.q_rad.len()).max().unwrap_or(0);
-    let mut table = Csv::new(out, n)?;
+    let mut table = Csv::new(out, Some(n));
     for s in &rec.states {
         table.row(s)?;
     }
-    Ok(table.rows)
+    let rows = table.rows;
+    table.finish()?;
+    Ok(rows)
 }
 
-/// A CSV of states written a row at a time, for a machine of a known number of links: the
-/// header first, then each state as it comes (`koparka export` streams a recording through it).
+/// A CSV of states written a row at a time (`koparka export` streams a recording through it):
+/// the header before the first row, for `links` links where they are known, else for as many as
+/// the first state has (every state of a recording has the same).
 pub struct Csv<W: Write> {
     out: W,
-    links: usize,
+    links: Option<usize>,
+    header: bool,
     pub rows: usize,
 }
 
 impl<W: Write> Csv<W> {
-    /// Writes the header for `links` links.
-    pub fn new(mut out: W, links: usize) -> std::io::Result<Self> {
-        writeln!(out, "{}", header(links).join(","))?;
-        Ok(Self { out, links, rows: 0 })
+    pub fn new(out: W, links: Option<usize>) -> Self {
+        Self { out, links, header: false, rows: 0 }
+    }
+
+    fn header(&mut self, links: usize) -> std::io::Result<()> {
+        if !self.header {
+            let links = *self.links.get_or_insert(links);
+            writeln!(self.out, "{}", header(links).join(","))?;
+            self.header = true;
+        }
+        Ok(())
     }
 
     pub fn row(&mut self, s: &StateRecord) -> std::io::Result<()> {
-        writeln!(self.out, "{}", row(s, self.links).join(","))?;
+        self.header(s.q_rad.len())?;
+        writeln!(self.out, "{}", row(s, self.links.unwrap_or(0)).join(","))?;
         self.rows += 1;
         Ok(())
     }
 
-    pub fn into_inner(self) -> W {
-        self.out
+    /// The header if no row came, and the writer back.
+    pub fn finish(mut self) -> std::io::Result<W> {
+        self.header(0)?;
+        Ok(self.out)
     }
 }

@@ -54,17 +54,10 @@ pub struct Recording {
     pub damaged: Vec<String>,
     /// `/state` messages read and decoded, whether kept in `states` or not ([`Recording::survey`]).
     pub state_count: usize,
-    /// Decode every state but keep none ([`Recording::survey`]).
-    drop_states: bool,
 }
 
-/// What a read keeps of the states.
-enum Keep<'a> {
-    All,
-    None,
-    /// Each handed over as its chunk is read, none kept.
-    Each(&'a mut dyn FnMut(&StateRecord) -> bool),
-}
+/// Where a streamed read hands each state; `false` stops the read.
+type EachState<'a> = &'a mut dyn FnMut(&StateRecord) -> bool;
 
 /// Reading stopped: where, and why.
 struct Stop {
@@ -102,15 +95,16 @@ impl Recording {
     /// file is an error only if nothing at all can be read from it; otherwise
     /// [`Recording::warning`] says where reading stopped.
     pub fn open(path: &Path) -> Result<Self, RecordError> {
-        Self::open_keeping(path, true)
+        Self::open_with(path, None)
     }
 
     /// [`Recording::open`] without keeping the states: every record is read, checked and
-    /// decoded as there (so completeness, damage and warnings are the same), but `states` stays
-    /// empty and `state_count` counts them, so the memory it takes is a chunk's and a file's
-    /// metadata, whatever the run's length (`koparka info`: 225 MB for a 100 s recording kept whole).
+    /// decoded as there (so completeness, damage and warnings are the same), but `states` is
+    /// empty at the end and `state_count` counts them, so the memory it takes is a chunk's and a
+    /// file's metadata, whatever the run's length (`koparka info`: 225 MB for a 100 s recording
+    /// kept whole). A stream whose reader keeps nothing.
     pub fn survey(path: &Path) -> Result<Self, RecordError> {
-        Self::open_keeping(path, false)
+        Self::stream_states(path, &mut |_| true)
     }
 
     /// [`Recording::survey`] that hands each state to `each`, in file order, once the chunk it
@@ -118,14 +112,11 @@ impl Recording {
     /// over): a recording of any length goes through a chunk's memory (`koparka export`).
     /// `each` returns `false` to stop; the recording is then as far as it went, with a warning.
     pub fn stream_states(path: &Path, each: &mut dyn FnMut(&StateRecord) -> bool) -> Result<Self, RecordError> {
-        Self::open_with(path, Keep::Each(each))
+        Self::open_with(path, Some(each))
     }
 
-    fn open_keeping(path: &Path, keep_states: bool) -> Result<Self, RecordError> {
-        Self::open_with(path, if keep_states { Keep::All } else { Keep::None })
-    }
-
-    fn open_with(path: &Path, keep: Keep<'_>) -> Result<Self, RecordError> {
+    /// Every state kept, or (`each`) handed over chunk by chunk.
+    fn open_with(path: &Path, each: Option<EachState<'_>>) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let opened = crate::model::input::open(path, "a recording (an .mcap file)").map_err(io)?;
         let size = opened.size;
@@ -134,11 +125,11 @@ impl Recording {
         // A finished file repeats its channels in its summary: known from the start, a damaged
         // first chunk (where they are declared) costs only its own messages, not every later one's.
         let known = if size.is_some() { summary(path).map(|s| s.channels).unwrap_or_default() } else { Vec::new() };
-        Self::read_from(path, &mut src, size, &known, keep)
+        Self::read_from(path, &mut src, size, &known, each)
     }
 
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
-        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], Keep::All)
+        Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], None)
     }
 
     /// Reads records from `src`, `size` bytes long where that is known.
@@ -147,7 +138,7 @@ impl Recording {
         src: &mut dyn Read,
         size: Option<u64>,
         known: &[(u16, String, String)],
-        mut keep: Keep<'_>,
+        mut each: Option<EachState<'_>>,
     ) -> Result<Self, RecordError> {
         let io = |source| RecordError::Read { path: path.to_path_buf(), source };
         let bad = |offset: u64, what: String| RecordError::Damaged { path: path.to_path_buf(), offset, what };
@@ -155,7 +146,7 @@ impl Recording {
         if fill(src, &mut magic).map_err(io)? < MAGIC.len() || &magic != MAGIC {
             return Err(bad(0, "not an MCAP file (it does not start with the MCAP magic bytes): give a recording koparka wrote".into()));
         }
-        let mut rec = Recording { path: path.to_path_buf(), drop_states: matches!(keep, Keep::None), ..Default::default() };
+        let mut rec = Recording { path: path.to_path_buf(), ..Default::default() };
         for (id, topic, schema) in known {
             rec.channels.insert(*id, ChannelInfo { topic: topic.clone(), schema: schema.clone(), messages: 0 });
         }
@@ -227,7 +218,7 @@ impl Recording {
             }
             off = next;
             // A whole record read (a chunk, or a message outside any): its states go to the reader.
-            if let Keep::Each(each) = &mut keep {
+            if let Some(each) = &mut each {
                 let mut states = std::mem::take(&mut rec.states);
                 let go_on = states.iter().all(each);
                 states.clear();
@@ -287,11 +278,8 @@ impl Recording {
                 self.time_range_ns = Some(self.time_range_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 match ch.topic.as_str() {
                     "/state" if ch.schema == STATE_SCHEMA => {
-                        let m = StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?;
+                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?.into());
                         self.state_count += 1;
-                        if !self.drop_states {
-                            self.states.push(m.into());
-                        }
                     }
                     "/events" => {
                         let m = EventMsg::decode(&data[..]).map_err(|e| format!("an /events message does not decode: {e}"))?;
