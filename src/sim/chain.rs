@@ -23,6 +23,7 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 /// needs the shorter series.
 const NEAR_RAD: f64 = 1e-2;
 const NEAR_SHORT_RAD: f64 = 1e-3;
+const NEAR_TINY_RAD: f64 = 1e-4;
 
 /// sin and cos of `x`, from those of a nearby angle `near = (x0, (sin x0, cos x0))` when it is
 /// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
@@ -41,6 +42,15 @@ pub fn sin_cos_near(x: f64, near: Option<(f64, (f64, f64))>) -> (f64, f64) {
     const C8: f64 = 1.0 / 40320.0;
     if let Some((x0, (s0, c0))) = near {
         let d = x - x0;
+        if d.abs() < NEAR_TINY_RAD {
+            // Within an inner stage's reach at any rate below 10 rad/s: cos's next term, d⁴/24,
+            // is below 4.2e-18 and sin's, d⁵/120, below 1e-22, each times |sin x0| or |cos x0|:
+            // under the rounding of the products that follow, so one term of each series is enough.
+            let d2 = d * d;
+            let sd = d + d * d2 * S3;
+            let cd = 1.0 + d2 * C2;
+            return (s0 * cd + c0 * sd, c0 * cd - s0 * sd);
+        }
         if d.abs() < NEAR_SHORT_RAD {
             // Within a step's reach (every inner stage, the drive's midpoints): two terms fewer
             // of each series, whose next terms are still below 1e-21 relative there.
@@ -295,7 +305,17 @@ mod tests {
 
     #[test]
     fn near_trigonometry_matches_libm() {
-        for &(x0, d) in &[(0.3, 1e-6), (0.7, -9.9e-4), (-1.2, 1.01e-3), (-2.0, 9e-3), (3.1, -5e-3), (1.0, 0.5)] {
+        for &(x0, d) in &[
+            (0.3, 1e-6),
+            (1.4, 9.9e-5),
+            (-0.6, -1.01e-4),
+            (2e-5, -9e-5),
+            (0.7, -9.9e-4),
+            (-1.2, 1.01e-3),
+            (-2.0, 9e-3),
+            (3.1, -5e-3),
+            (1.0, 0.5),
+        ] {
             let x = x0 + d;
             let (s, c) = sin_cos_near(x, Some((x0, f64::sin_cos(x0))));
             assert!((s - x.sin()).abs() < 4e-16 && (c - x.cos()).abs() < 4e-16, "{x0} + {d}");

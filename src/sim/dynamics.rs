@@ -41,6 +41,7 @@ impl Supports {
     /// `½ c min(y, 0)²` and loss rate `−f ẏ − d/dt(½ c min(y, 0)²)` of them all (≥ 0 in either branch:
     /// the damper's `d ẏ²` while pressing, the spring's energy that a lifted support lets go).
     /// `modes` `None`: the law's own branch, `f = max(0, −c y − d ẏ)` below the ground.
+    #[inline(always)]
     pub fn forces<const N: usize, M: Mechanism<N>>(
         &self,
         mech: &M,
@@ -316,6 +317,10 @@ pub struct System<const N: usize, M> {
     /// The drive's one state when no working angle moves (no drive, or every rate zero), taken
     /// once: two drive states a step were a twentieth of the six-coordinate machine's step.
     pub still: Option<DriveState<N>>,
+    /// `(a(0), ȧ)` when every working angle moves at a constant rate (a profile of at most one
+    /// keyframe, the bundled scenes' kind): `a(t) = a(0) + ȧ t`, the same sum each profile
+    /// computes, without a walk over the profiles at every drive state.
+    pub steady: Option<(Vector<N>, Vector<N>)>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
 }
@@ -323,12 +328,15 @@ pub struct System<const N: usize, M> {
 impl<const N: usize, M: Mechanism<N>> System<N, M> {
     /// Working angles, their rates and the cylinders' rest lengths at time `t`, taking the
     /// trigonometry from the drive at a nearby instant where it can.
+    #[inline(always)]
     pub fn drive_state(&self, t: f64, near: Option<&DriveState<N>>) -> DriveState<N> {
         if let Some(still) = &self.still {
             return *still;
         }
-        let a = Vector::<N>::from_fn(|i, _| self.drive[i].angle(t));
-        let ad = Vector::<N>::from_fn(|i, _| self.drive[i].rate(t));
+        let (a, ad) = match &self.steady {
+            Some((a0, rate)) => (a0 + rate * t, *rate),
+            None => (Vector::<N>::from_fn(|i, _| self.drive[i].angle(t)), Vector::<N>::from_fn(|i, _| self.drive[i].rate(t))),
+        };
         self.drive_at(a, ad, near)
     }
 
@@ -337,7 +345,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         self.drive_at(*a, Vector::<N>::zeros(), None)
     }
 
-    #[inline]
+    #[inline(always)]
     fn drive_at(&self, a: Vector<N>, ad: Vector<N>, near: Option<&DriveState<N>>) -> DriveState<N> {
         let mut d = DriveState { a, ad, sc: [(0.0, 1.0); N], rest: [Length::default(); N], span_rest: [(0.0, 0.0); N] };
         let mut rest: Option<M::Kin> = None;
@@ -416,6 +424,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
 
     /// The full right-hand side, with the forces, kinematics and energies an observer reads; the
     /// trigonometry from the nearby configuration `near` where it can (exact to round-off either way).
+    #[inline(always)]
     pub fn derivative(
         &self,
         drive: &DriveState<N>,
@@ -429,6 +438,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
 
     /// The rates alone, for the inner stages of a step, with the trigonometry taken from the
     /// step's start `near`: inlined, so nothing else is stored.
+    #[inline(always)]
     pub fn rates(
         &self,
         drive: &DriveState<N>,

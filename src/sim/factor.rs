@@ -19,7 +19,7 @@ pub struct Factor<const N: usize> {
 
 impl<const N: usize> Factor<N> {
     /// `None` unless `m` is symmetric positive definite (to round-off) and finite.
-    #[inline]
+    #[inline(always)]
     pub fn new(m: &Matrix<N>) -> Option<Self> {
         if N == 3 {
             return Self::inverse3(m);

@@ -110,7 +110,11 @@ impl<const N: usize> Mechanism<N> for General<N> {
     /// The inner stages of a step take their trigonometry from its start, as the planar chain does.
     #[inline(always)]
     fn kinematics_near(&self, q: &Vector<N>, near: Option<&Self::Kin>) -> Self::Kin {
-        let sc: [(f64, f64); N] = std::array::from_fn(|i| super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i]))));
+        // A loop rather than `array::from_fn`, whose closure was called, not inlined, here.
+        let mut sc = [(0.0, 1.0); N];
+        for (i, sc) in sc.iter_mut().enumerate() {
+            *sc = super::chain::sin_cos_near(q[i], near.map(|k| (k.q[i], k.sc[i])));
+        }
         self.dynamics.kinematics_trig(q, &sc)
     }
     fn joint_sin_cos(&self, k: &Self::Kin, i: usize) -> (f64, f64) {
@@ -124,9 +128,11 @@ impl<const N: usize> Mechanism<N> for General<N> {
         let e = k.rot[self.edge_body].column(2);
         [e.x, e.y, e.z]
     }
+    #[inline(always)]
     fn mass_matrix(&self, k: &Self::Kin) -> Matrix<N> {
         self.dynamics.mass_matrix(k)
     }
+    #[inline(always)]
     fn bias(&self, k: &Self::Kin, qd: &Vector<N>) -> Vector<N> {
         self.dynamics.bias(k, qd)
     }

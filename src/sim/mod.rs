@@ -201,11 +201,15 @@ fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<
         // The undercarriage's coordinates have no working angle: their deflection is the coordinate.
         drive: (0..base).map(|_| crate::model::DriveProfile::still(0.0)).chain(model.drive.iter().cloned()).collect(),
         still: None,
+        steady: None,
         // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
         hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
     };
     if system.drive.iter().all(crate::model::DriveProfile::is_still) {
         system.still = Some(system.held_at(&Vector::<N>::from_fn(|i, _| system.drive[i].a0_rad)));
+    } else if system.drive.iter().all(|d| d.keyframes.len() <= 1) {
+        let d = &system.drive;
+        system.steady = Some((Vector::<N>::from_fn(|i, _| d[i].a0_rad), Vector::<N>::from_fn(|i, _| d[i].rate(0.0))));
     }
     Ok(system)
 }
@@ -367,7 +371,7 @@ impl Extremes {
     ///
     /// Plain comparisons rather than `f64::min`/`max`, whose NaN handling tripled the work: the
     /// state is finite (every step checks it), and the ledger's terms are sums of its parts.
-    #[inline]
+    #[inline(always)]
     fn widen<const N: usize, K>(
         &mut self,
         y: &State<N>,
@@ -497,11 +501,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         self.system.derivative(drive, y, &self.holds, &self.modes, near).map_err(|e| dynamics_error(self.model, t, e))
     }
 
+    #[inline(always)]
     fn stage(&self, t: f64, drive: &DriveState<N>, y: &State<N>, near: &M::Kin) -> Result<Rates<N>, SimError> {
         self.system.rates(drive, y, &self.holds, &self.modes, near).map_err(|e| dynamics_error(self.model, t, e))
     }
 
     /// Makes `here` the right-hand side at `(t, y)` if it is not already.
+    #[inline(always)]
     fn ensure_here(&mut self) -> Result<(), SimError> {
         if !self.here_valid {
             *self.here = self.rhs(self.t, &self.system.drive_state(self.t, None), &self.y, None)?;
@@ -512,6 +518,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// One classical RK4 step of size `h` from `(t, y)`, whose right-hand side is `here`; returns
     /// the new state and the drive at its end, its trigonometry from `near` where it can.
+    #[inline(always)]
     fn rk4(
         &self,
         t: f64,
@@ -535,6 +542,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok((next, end))
     }
 
+    #[inline(always)]
     fn check_finite(&self, t: f64, y: &State<N>) -> Result<(), SimError> {
         // Any NaN or infinity makes the sum non-finite: one test on the hot path, the search only on failure.
         if (y.q.sum() + y.qd.sum()).is_finite() && y.work.is_finite() {
@@ -573,6 +581,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// in the phases of `mj_step`'s kind: integrate to the step's end; locate the first contact
     /// inside it, and if there is one, strike there and integrate the rest; else release the
     /// holds that would pull, and emit the sample.
+    #[inline(always)]
     pub fn step(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
         let dt = self.model.sim.dt_s;
         let t_end = ((self.step + 1) as f64 * dt).min(self.model.sim.duration_s);
@@ -599,12 +608,18 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Integrate: one RK4 step from now to `t_end`, not yet taken. Its end takes its trigonometry
     /// from the anchor, refreshed exactly every [`ANCHOR_STEPS`] steps.
+    #[inline(always)]
     fn integrate(&mut self, t_end: f64) -> Result<Trial<N>, SimError> {
         let h = t_end - self.t;
         self.ensure_here()?;
         let anchor = self.anchor.as_ref().filter(|_| !self.step.is_multiple_of(ANCHOR_STEPS));
         let (next, drive_end) = self.rk4(self.t, &self.y, &self.here, h, anchor.map(|a| &a.1))?;
-        *self.end = self.rhs(t_end, &drive_end, &next, anchor.map(|a| &a.0))?;
+        // Matched rather than mapped and `?`-ed: each change of the result's type copied the
+        // derivative's kilobyte once more.
+        match self.system.derivative(&drive_end, &next, &self.holds, &self.modes, anchor.map(|a| &a.0)) {
+            Ok(d) => *self.end = d,
+            Err(e) => return Err(dynamics_error(self.model, t_end, e)),
+        }
         if anchor.is_none() {
             self.anchor = Some((self.end.kin, self.end.drive));
         }
@@ -613,6 +628,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// Locate: the earliest event inside the trial step — an obstacle it passes into, or a
     /// support that lifts off or touches down — and how far into the step.
+    #[inline(always)]
     fn locate(&mut self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
         let contact = self.first_crossing(&trial.next, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
         let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
@@ -724,6 +740,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// The trial step is taken: its end is now, and the right-hand side there the next step's start.
+    #[inline(always)]
     fn accept(&mut self, trial: &Trial<N>) {
         self.advance_lifted(trial.h);
         self.t = trial.t_end;
@@ -733,6 +750,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Emit: the step is done; its end (the right-hand side there, now `here`) is tallied and offered to the observer.
+    #[inline(always)]
     fn emit(&mut self, observer: &mut dyn Observer) {
         self.step += 1;
         self.offer(None, observer);
@@ -740,7 +758,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
 
     /// The state now: into the extremes, and to the observer if it wants it. `fresh` is the
     /// right-hand side now where it is not `here`.
-    #[inline]
+    #[inline(always)]
     fn offer(&mut self, fresh: Option<&Derivative<N, M::Kin>>, observer: &mut dyn Observer) {
         let d = fresh.unwrap_or(&self.here);
         let ledger = self.ledger_of(d);
@@ -768,6 +786,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// The earliest obstacle whose gap turns negative within the step, and the time into the step.
+    #[inline(always)]
     fn first_crossing(&mut self, next: &State<N>, h: f64) -> Result<Option<(usize, f64)>, SimError> {
         let mut best: Option<(usize, f64)> = None;
         let (start, end) = (self.place(&self.here.kin), self.place(&self.end.kin));
@@ -812,6 +831,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Re-reads each held contact's normal and gap from the collision layer at the step's start.
+    #[inline(always)]
     fn refresh_holds(&mut self) -> Result<(), SimError> {
         if self.holds.is_empty() {
             return Ok(());
@@ -840,6 +860,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Lets go of every hold that would have to pull at the step's end.
+    #[inline(always)]
     fn release_pulling(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
         let d = &*self.here;
         if !d.pulling.iter().take(self.holds.len()).any(|&p| p) {
@@ -957,9 +978,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let initial = self.sample_of(&self.here);
         let mut c = Collect { inner: observer, impacts: Vec::new(), releases: Vec::new(), support_events: Vec::new() };
         self.offer(None, &mut c);
-        while !self.finished() {
-            self.step(&mut c)?;
-        }
+        self.step_to_end(&mut c)?;
         let q0 = initial.coordinates();
         let x = &self.extremes;
         let coordinates = (0..N)
@@ -988,6 +1007,34 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             initial,
             last: self.sample()?,
         })
+    }
+
+    /// Steps until the run is finished. On x86-64 the loop, with every step's hot path inlined
+    /// into it, is compiled a second time for AVX2 and that copy taken where the processor has
+    /// it: the three-operand instructions spare the register copies that were a fifth of a
+    /// step's instructions. The arithmetic is the same IEEE operations in the same order (Rust
+    /// never fuses a multiply and an add), so both copies give the same bits.
+    fn step_to_end(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has just been found to have AVX2.
+            return unsafe { self.step_to_end_avx2(observer) };
+        }
+        self.step_loop(observer)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_to_end_avx2(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        self.step_loop(observer)
+    }
+
+    #[inline(always)]
+    fn step_loop(&mut self, observer: &mut dyn Observer) -> Result<(), SimError> {
+        while !self.finished() {
+            self.step(observer)?;
+        }
+        Ok(())
     }
 
     /// Whether `strikes` keeps this obstacle in play after an impact.

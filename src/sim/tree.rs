@@ -269,6 +269,7 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// The joint-space mass matrix by the composite-rigid-body algorithm: `M_ij = s_jᵀ I^c_i s_i` for j an ancestor of
     /// i (or i), with `I^c_i` the inertia of the subtree rooted at i; in one frame the subtree inertias simply add.
+    #[inline(always)]
     pub fn mass_matrix(&self, k: &TreeKinematics<N>) -> Matrix<N> {
         let mut ic = k.inertia;
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
@@ -295,7 +296,7 @@ impl<const N: usize> TreeDynamics<N> {
     }
 
     /// [`Self::rnea`], `None` for `q̈ = 0` (the bias, on every evaluation: its products are left out).
-    #[inline]
+    #[inline(always)]
     fn inverse_dynamics(&self, k: &TreeKinematics<N>, qd: &Vector<N>, qdd: Option<&Vector<N>>) -> Vector<N> {
         let base = Motion { w: Vector3::zeros(), v: -self.gravity };
         let mut v = [Motion::ZERO; N];
@@ -322,6 +323,7 @@ impl<const N: usize> TreeDynamics<N> {
 
     /// The joint forces that body forces `f` need: each summed over its body's subtree, root-wards,
     /// and projected on that body's joint (RNEA's backward pass).
+    #[inline(always)]
     fn joint_forces(&self, k: &TreeKinematics<N>, mut f: [Force; N]) -> Vector<N> {
         let mut tau = [0.0; N];
         for i in (0..N).rev() {
@@ -334,6 +336,7 @@ impl<const N: usize> TreeDynamics<N> {
     }
 
     /// `h(q, q̇)`: Coriolis, centrifugal and gravity terms, the joint forces that give `q̈ = 0`.
+    #[inline(always)]
     pub fn bias(&self, k: &TreeKinematics<N>, qd: &Vector<N>) -> Vector<N> {
         self.inverse_dynamics(k, qd, None)
     }
