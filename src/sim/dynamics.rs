@@ -472,7 +472,8 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
-            if matches!(self.actuators[i], Some(Actuator::Cylinder { .. } | Actuator::Spanning(_))) && !(c.length_m > 1e-9) {
+            // The length first: a cylinder's is in hand, and its kind is read only where it is short (or a torsion spring's zero).
+            if !(c.length_m > 1e-9) && matches!(self.actuators[i], Some(Actuator::Cylinder { .. } | Actuator::Spanning(_))) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
             damper += c.damper_power_w;

@@ -12,9 +12,12 @@ use super::{Matrix, Vector};
 
 #[derive(Clone, Copy, Debug)]
 pub struct Factor<const N: usize> {
-    /// For N = 3, the inverse, whole. Otherwise the strictly lower triangle of the unit lower
-    /// triangular L, row-major, with 1 / D_i on the diagonal.
+    /// For N = 3, the adjugate, whole (the inverse times the determinant). Otherwise the strictly
+    /// lower triangle of the unit lower triangular L, row-major, with 1 / D_i on the diagonal.
     l: [[f64; N]; N],
+    /// For N = 3, 1 / det: a solve scales the adjugate's product by it, three multiplications
+    /// where scaling the adjugate took nine. Otherwise 1.
+    inv_det: f64,
 }
 
 impl<const N: usize> Factor<N> {
@@ -55,10 +58,10 @@ impl<const N: usize> Factor<N> {
                 }
             }
         }
-        Some(Self { l })
+        Some(Self { l, inv_det: 1.0 })
     }
 
-    /// The 3×3 inverse by cofactors, from the lower triangle; positive definite by Sylvester's
+    /// The 3×3 inverse by cofactors (the adjugate and 1 / det), from the lower triangle; positive definite by Sylvester's
     /// criterion (every leading minor positive), which also refuses NaN.
     #[inline]
     fn inverse3(m: &Matrix<N>) -> Option<Self> {
@@ -69,24 +72,22 @@ impl<const N: usize> Factor<N> {
         if !(a > 0.0 && a * d - b * b > 0.0 && det > 0.0 && det.is_finite()) {
             return None;
         }
-        let inv = 1.0 / det;
         let (c11, c12, c22) = (a * f - c * c, b * c - a * e, a * d - b * b);
         let mut l = [[0.0; N]; N];
         let rows = [[c00, c01, c02], [c01, c11, c12], [c02, c12, c22]];
         for i in 0..3 {
-            for j in 0..3 {
-                l[i][j] = rows[i][j] * inv;
-            }
+            l[i][..3].copy_from_slice(&rows[i]);
         }
-        Some(Self { l })
+        Some(Self { l, inv_det: 1.0 / det })
     }
 
-    /// `M⁻¹ b`: by the inverse for 3×3, else by forward and back substitution.
+    /// `M⁻¹ b`: by the inverse for 3×3 (`adj(M) b / det M`), else by forward and back substitution.
     #[inline]
     pub fn solve(&self, b: &Vector<N>) -> Vector<N> {
         let l = &self.l;
         if N == 3 {
-            return Vector::<N>::from_fn(|i, _| l[i][0] * b[0] + l[i][1] * b[1] + l[i][2] * b[2]);
+            let inv = self.inv_det;
+            return Vector::<N>::from_fn(|i, _| (l[i][0] * b[0] + l[i][1] * b[1] + l[i][2] * b[2]) * inv);
         }
         // L y = b, then Lᵀ x = D⁻¹ y (L has a unit diagonal; the stored diagonal is D⁻¹).
         let mut y = [0.0; N];
