@@ -98,6 +98,11 @@ enum Axis {
 #[derive(Clone, Debug)]
 pub struct TreeDynamics<const N: usize> {
     parent: [Option<usize>; N],
+    /// Every body's parent is the body before it (a serial chain, as every bundled machine is,
+    /// the undercarriage's frames included): the mass matrix then keeps its subtree inertias as
+    /// one running sum, where a copy of every body's inertia to gather them in was a memcpy of
+    /// 0.6 kB in each evaluation of the six-coordinate machine.
+    chain: bool,
     /// `path[i][a]`: joint `a` is on body `i`'s path to the root (`a == i` included). Loops over
     /// every `a` with this as a test unroll whole, where walking the parents one load after
     /// another could not.
@@ -160,6 +165,7 @@ impl<const N: usize> TreeDynamics<N> {
         let on_path = |i: usize, a: usize| std::iter::successors(Some(i), |&j| b[j].parent).any(|j| j == a);
         Some(Self {
             parent: std::array::from_fn(|i| b[i].parent),
+            chain: (0..N).all(|i| b[i].parent == i.checked_sub(1)),
             path: std::array::from_fn(|i| std::array::from_fn(|a| on_path(i, a))),
             kind: std::array::from_fn(|i| b[i].kind),
             axis: std::array::from_fn(|i| b[i].axis.into_inner()),
@@ -271,22 +277,40 @@ impl<const N: usize> TreeDynamics<N> {
     /// i (or i), with `I^c_i` the inertia of the subtree rooted at i; in one frame the subtree inertias simply add.
     #[inline(always)]
     pub fn mass_matrix(&self, k: &TreeKinematics<N>) -> Matrix<N> {
-        let mut ic = k.inertia;
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
         let mut m = [[0.0; N]; N];
-        for i in (0..N).rev() {
-            let f = ic[i].apply(&k.s[i]);
-            for a in 0..N {
-                if self.path[i][a] {
-                    m[i][a] = k.s[a].dot(&f);
+        if self.chain {
+            // The subtree at i is body i and the subtree at i + 1: the same sums, in the same
+            // order, as gathering them in an array below.
+            let mut ic = k.inertia[N - 1];
+            for i in (0..N).rev() {
+                if i + 1 < N {
+                    ic = k.inertia[i].add(&ic);
                 }
+                self.mass_row(k, i, &ic, &mut m);
             }
-            // Children have higher indices, so the subtree at i is complete before it is added to its parent.
-            if let Some(p) = self.parent[i] {
-                ic[p] = ic[p].add(&ic[i]);
+        } else {
+            let mut ic = k.inertia;
+            for i in (0..N).rev() {
+                self.mass_row(k, i, &ic[i], &mut m);
+                // Children have higher indices, so the subtree at i is complete before it is added to its parent.
+                if let Some(p) = self.parent[i] {
+                    ic[p] = ic[p].add(&ic[i]);
+                }
             }
         }
         Matrix::<N>::from_fn(|r, c| if r >= c { m[r][c] } else { m[c][r] })
+    }
+
+    /// Row i of the mass matrix from the subtree inertia at i: `I^c_i s_i` projected on every joint of i's path.
+    #[inline(always)]
+    fn mass_row(&self, k: &TreeKinematics<N>, i: usize, ic: &Inertia, m: &mut [[f64; N]; N]) {
+        let f = ic.apply(&k.s[i]);
+        for a in 0..N {
+            if self.path[i][a] {
+                m[i][a] = k.s[a].dot(&f);
+            }
+        }
     }
 
     /// Joint forces for accelerations `qdd` at rates `qd`: `M q̈ + h(q, q̇)`, gravity included (as the base
@@ -575,6 +599,25 @@ mod tests {
         // The diagonal inertias' shortcut against the full `R I Rᵀ`.
         check_diagonal_shortcut::<4>(&tree, 44);
         check_diagonal_shortcut::<6>(&six(), 45);
+    }
+
+    #[test]
+    fn a_chain_gathers_its_subtree_inertias_to_the_same_bits_as_any_tree() {
+        fn check<const N: usize>(tree: &Tree, seed: u64) {
+            let d = dynamics::<N>(tree);
+            assert!(d.chain);
+            let mut general = d.clone();
+            general.chain = false;
+            let mut rng = Rng(seed);
+            for _ in 0..10 {
+                let k = d.kinematics(&rng.vector::<N>(-3.0, 3.0));
+                assert_eq!(d.mass_matrix(&k), general.mass_matrix(&k));
+            }
+        }
+        check::<3>(&planar(), 46);
+        check::<6>(&six(), 47);
+        // The skewed tree branches: its mass matrix is the general gathering's (checked against RNEA above).
+        assert!(!dynamics::<4>(&skewed()).chain);
     }
 
     fn check_diagonal_shortcut<const N: usize>(tree: &Tree, seed: u64) {
