@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 
 use common::*;
 use koparka::record::{self, RecordInfo, Recording};
-use koparka::sim::{ImpactEvent, Observer, PHASE_STEP, Sample};
+use koparka::sim::PHASE_STEP;
 
 fn temp_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("koparka-rec-{}-{name}", std::process::id()));
@@ -22,20 +22,6 @@ fn info_for(scene: &str, sets: &[&str]) -> RecordInfo {
         scene_text: std::fs::read_to_string(&path).unwrap(),
         scene_path: path,
         overrides: sets.iter().map(|s| s.to_string()).collect(),
-    }
-}
-
-/// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.
-#[derive(Default)]
-struct Seen(Vec<Sample>, Vec<ImpactEvent>);
-impl Observer for Seen {
-    fn sample(&mut self, s: &Sample) {
-        self.0.push(*s);
-    }
-    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
-        self.0.push(*before);
-        self.0.push(*after);
-        self.1.push(e.clone());
     }
 }
 

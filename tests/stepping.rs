@@ -6,25 +6,12 @@ use common::*;
 use koparka::model::Model;
 use koparka::sim::chain::Chain;
 use koparka::sim::mechanism::{General, Mechanism};
-use koparka::sim::{self, FromModel, ImpactEvent, Observer, Sample, Simulation};
-
-/// Every state a run hands over, the pair around each impact included, in order.
-#[derive(Default)]
-struct Every(Vec<Sample>);
-impl Observer for Every {
-    fn sample(&mut self, s: &Sample) {
-        self.0.push(*s);
-    }
-    fn impact(&mut self, _: &ImpactEvent, before: &Sample, after: &Sample) {
-        self.0.push(*before);
-        self.0.push(*after);
-    }
-}
+use koparka::sim::{self, FromModel, Sample, Simulation};
 
 /// The scene stepped one `Simulation::step` at a time from here, which is compiled without AVX2.
 fn by_hand<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Vec<Sample> {
     let mut sim = Simulation::<N, M>::new(model).unwrap();
-    let mut seen = Every::default();
+    let mut seen = Seen::default();
     while !sim.finished() {
         sim.step(&mut seen).unwrap();
     }
@@ -34,7 +21,7 @@ fn by_hand<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Vec<Sa
 /// `sim::run`'s states after its first (the start, which stepping by hand does not hand over)
 /// against the same run stepped by hand, every field to the bit.
 fn same_bits(what: &str, model: &Model, hand: Vec<Sample>) {
-    let mut run = Every::default();
+    let mut run = Seen::default();
     sim::run(model, &mut run).unwrap();
     assert_eq!(run.0.len(), hand.len() + 1, "{what}: states handed over");
     for (k, (a, b)) in run.0[1..].iter().zip(&hand).enumerate() {

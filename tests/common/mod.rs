@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use koparka::model::Model;
 use koparka::scene::{self, Override, SceneError, Source};
-use koparka::sim::{self, NoObserver, Observer, RunOutput, Sample};
+use koparka::sim::{self, ImpactEvent, NoObserver, Observer, RunOutput, Sample};
 
 pub fn scenes_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes")
@@ -39,6 +39,20 @@ pub fn inline(text: &str) -> Result<Model, SceneError> {
 
 pub fn run(model: &Model) -> RunOutput {
     sim::run(model, &mut NoObserver).unwrap_or_else(|e| panic!("{}: {e}", model.name))
+}
+
+/// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.
+#[derive(Default)]
+pub struct Seen(pub Vec<Sample>, pub Vec<ImpactEvent>);
+impl Observer for Seen {
+    fn sample(&mut self, s: &Sample) {
+        self.0.push(*s);
+    }
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.0.push(*before);
+        self.0.push(*after);
+        self.1.push(e.clone());
+    }
 }
 
 /// Runs and keeps every sample.
