@@ -20,7 +20,7 @@ fn sub(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
 }
 
 /// How far from a known angle [`sin_cos_near`] updates rather than recomputes, and how near it
-/// needs the shorter series.
+/// needs the shorter series and the shortest (one term of each).
 const NEAR_RAD: f64 = 1e-2;
 const NEAR_SHORT_RAD: f64 = 1e-3;
 const NEAR_TINY_RAD: f64 = 1e-4;
