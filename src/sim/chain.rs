@@ -80,6 +80,12 @@ pub struct Chain<const N: usize> {
     /// `(sin ε_i, cos ε_i)`.
     com_angle_sc: [(f64, f64); N],
     pub gravity: f64,
+    /// The constants of the mass matrix's and the bias's sums from the tip (MODEL.md §3, §5):
+    /// `m_i c_i`; the mass `C_i = Σ_{k ≥ i} m_k` beyond each joint; and the part of `M_ii` that
+    /// no angle changes, `m_i c_i² + B_i + C_{i+1} l_i²`.
+    mass_com: [f64; N],
+    mass_beyond: [f64; N],
+    diagonal_fixed: [f64; N],
 }
 
 /// Positions of every body at one configuration, with the trigonometry the dynamics reuses.
@@ -104,7 +110,11 @@ impl<const N: usize> Chain<N> {
     /// `None` unless the machine has `N` links.
     pub fn new(machine: &Machine, gravity: f64) -> Option<Self> {
         let links = &machine.links;
-        (links.len() == N).then(|| Self {
+        if links.len() != N {
+            return None;
+        }
+        let beyond = |i: usize| links[i..].iter().map(|l| l.mass_kg).sum::<f64>();
+        Some(Self {
             length: std::array::from_fn(|i| links[i].length_m),
             mass: std::array::from_fn(|i| links[i].mass_kg),
             inertia: std::array::from_fn(|i| links[i].inertia_kg_m2),
@@ -112,6 +122,13 @@ impl<const N: usize> Chain<N> {
             com_angle: std::array::from_fn(|i| links[i].com_angle_rad),
             com_angle_sc: std::array::from_fn(|i| links[i].com_angle_rad.sin_cos()),
             gravity,
+            mass_com: std::array::from_fn(|i| links[i].mass_kg * links[i].com_m),
+            mass_beyond: std::array::from_fn(beyond),
+            diagonal_fixed: std::array::from_fn(|i| {
+                let l = &links[i];
+                let outer = if i + 1 < N { beyond(i + 1) * l.length_m * l.length_m } else { 0.0 };
+                l.mass_kg * l.com_m * l.com_m + l.inertia_kg_m2 + outer
+            }),
         })
     }
 
@@ -172,43 +189,78 @@ impl<const N: usize> Chain<N> {
         a
     }
 
-    /// Mass matrix: `M_jk = Σ_{i ≥ max(j,k)} m_i (c_i − J_j)·(c_i − J_k) + B_i`.
+    /// Mass matrix: `M_jk = Σ_{i ≥ max(j,k)} m_i (c_i − J_j)·(c_i − J_k) + B_i`, summed from the
+    /// tip through the first moment `S_j = Σ_{i ≥ j} m_i (c_i − J_j)` of the bodies beyond each
+    /// joint: `S_j = m_j c_j e_j + S_{j+1} + C_{j+1} l_j u_j`,
+    /// `M_jj = M_{j+1,j+1} + 2 l_j u_j·S_{j+1} + (m_j c_j² + B_j + C_{j+1} l_j²)`, and for `k < j`
+    /// `M_jk = M_{j,k+1} + l_k u_k·S_j` (`u_i`, `e_i` the unit vectors along link `i` and to its
+    /// centre of mass). The definition's sums regrouped so that they read only the links'
+    /// directions: under half its arithmetic (30 operations for three links where it took 72), and
+    /// no body's position, which the inner stages of a step then never compute.
     #[inline(always)]
     pub fn mass_matrix(&self, k: &Kinematics<N>) -> Matrix<N> {
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
-        let mut m = [[0.0; N]; N];
-        for i in 0..N {
-            let mut r = [[0.0; 2]; N];
-            for j in 0..=i {
-                r[j] = sub(k.com[i], k.joint[j]);
+        let mut moment = [[0.0; 2]; N];
+        let mut diagonal = [0.0; N];
+        for j in (0..N).rev() {
+            let (s, c) = k.sc_com[j];
+            let own = [self.mass_com[j] * c, self.mass_com[j] * s];
+            if j + 1 < N {
+                let (s, c) = k.sc[j];
+                let outer = self.mass_beyond[j + 1] * self.length[j];
+                let next = moment[j + 1];
+                moment[j] = [own[0] + next[0] + outer * c, own[1] + next[1] + outer * s];
+                diagonal[j] = self.diagonal_fixed[j] + diagonal[j + 1] + 2.0 * self.length[j] * dot([c, s], next);
+            } else {
+                moment[j] = own;
+                diagonal[j] = self.diagonal_fixed[j];
             }
-            for j in 0..=i {
-                for l in 0..=j {
-                    m[j][l] += self.mass[i] * dot(r[j], r[l]) + self.inertia[i];
-                }
+        }
+        let mut m = [[0.0; N]; N];
+        for j in 0..N {
+            m[j][j] = diagonal[j];
+            let mut sum = diagonal[j];
+            for l in (0..j).rev() {
+                let (s, c) = k.sc[l];
+                sum += self.length[l] * dot([c, s], moment[j]);
+                m[j][l] = sum;
             }
         }
         Matrix::<N>::from_fn(|r, c| if r >= c { m[r][c] } else { m[c][r] })
     }
 
-    /// Coriolis, centrifugal and gravity terms `h(q, q̇)`.
+    /// Coriolis, centrifugal and gravity terms `h(q, q̇)`: `h_j = Σ_{i ≥ j} m_i (c_i − J_j) × a_i`,
+    /// `a_i` the acceleration of body `i`'s centre of mass with `q̈ = 0` and gravity's taken as the
+    /// base's, upwards. Summed
+    /// from the tip as the mass matrix is, through the bodies' force beyond each joint
+    /// `F_j = Σ_{i ≥ j} m_i a_i`: `h_j = m_j c_j e_j × a_j + h_{j+1} + l_j u_j × F_{j+1}`.
     #[inline(always)]
     pub fn bias(&self, k: &Kinematics<N>, qd: &Vector<N>) -> Vector<N> {
-        let mut h = [0.0; N];
         // Velocity-product acceleration of each centre of mass, plus gravity's "acceleration".
+        let mut acc = [[0.0; 2]; N];
         let mut w = 0.0;
         let mut chain_acc = [0.0, 0.0];
         for i in 0..N {
             w += qd[i];
             let w2 = w * w;
             let (s, c) = k.sc_com[i];
-            let a = [chain_acc[0] - self.com[i] * w2 * c, chain_acc[1] - self.com[i] * w2 * s + self.gravity];
-            for (j, hj) in h.iter_mut().enumerate().take(i + 1) {
-                *hj += self.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
-            }
+            acc[i] = [chain_acc[0] - self.com[i] * w2 * c, chain_acc[1] - self.com[i] * w2 * s + self.gravity];
             let (s, c) = k.sc[i];
             chain_acc[0] -= self.length[i] * w2 * c;
             chain_acc[1] -= self.length[i] * w2 * s;
+        }
+        let cross = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
+        let mut h = [0.0; N];
+        let mut force = [0.0, 0.0];
+        for j in (0..N).rev() {
+            let (s, c) = k.sc_com[j];
+            let mut hj = self.mass_com[j] * cross([c, s], acc[j]);
+            if j + 1 < N {
+                let (s, c) = k.sc[j];
+                hj += h[j + 1] + self.length[j] * cross([c, s], force);
+            }
+            h[j] = hj;
+            force = [force[0] + self.mass[j] * acc[j][0], force[1] + self.mass[j] * acc[j][1]];
         }
         Vector::<N>::from_column_slice(&h)
     }
@@ -328,6 +380,59 @@ mod tests {
         for i in 0..3 {
             assert!((a.sc[i].0 - b.sc[i].0).abs() < 1e-15 && (a.sc[i].1 - b.sc[i].1).abs() < 1e-15);
         }
+    }
+
+    /// The mass matrix and the bias by their definitions, body by body and joint by joint.
+    fn by_definition<const N: usize>(ch: &Chain<N>, k: &Kinematics<N>, qd: &Vector<N>) -> (Matrix<N>, Vector<N>) {
+        let mut m = Matrix::<N>::zeros();
+        let mut h = Vector::<N>::zeros();
+        let mut w = 0.0;
+        let mut chain_acc = [0.0, 0.0];
+        for i in 0..N {
+            for j in 0..=i {
+                for l in 0..=i {
+                    m[(j, l)] += ch.mass[i] * dot(sub(k.com[i], k.joint[j]), sub(k.com[i], k.joint[l])) + ch.inertia[i];
+                }
+            }
+            w += qd[i];
+            let (s, c) = k.sc_com[i];
+            let a = [chain_acc[0] - ch.com[i] * w * w * c, chain_acc[1] - ch.com[i] * w * w * s + ch.gravity];
+            for j in 0..=i {
+                h[j] += ch.mass[i] * dot(perp(sub(k.com[i], k.joint[j])), a);
+            }
+            chain_acc = [chain_acc[0] - ch.length[i] * w * w * k.sc[i].1, chain_acc[1] - ch.length[i] * w * w * k.sc[i].0];
+        }
+        (m, h)
+    }
+
+    fn agree_with_definition<const N: usize>(links: Vec<Link>, seed: u64) {
+        let machine = Machine::new(links, CylinderLaw::Exact, 1.0, 0.005, None).unwrap();
+        let ch = Chain::<N>::new(&machine, 9.81).unwrap();
+        let mut x = seed;
+        let mut next = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 6.0 - 3.0
+        };
+        for _ in 0..50 {
+            let q = Vector::<N>::from_fn(|_, _| next());
+            let qd = Vector::<N>::from_fn(|_, _| next());
+            let k = ch.kinematics(&q);
+            let (m, h) = by_definition(&ch, &k, &qd);
+            let (m_tip, h_tip) = (ch.mass_matrix(&k), ch.bias(&k, &qd));
+            assert!((m_tip - m).norm() <= 1e-13 * m.norm(), "q = {q}: {m_tip} against {m}");
+            assert!((h_tip - h).norm() <= 1e-12 * h.norm(), "q = {q}, q̇ = {qd}: {h_tip} against {h}");
+        }
+    }
+
+    #[test]
+    fn mass_matrix_and_bias_summed_from_the_tip_equal_their_definitions() {
+        let links = machine().links;
+        agree_with_definition::<3>(links.clone(), 1);
+        agree_with_definition::<1>(links[..1].to_vec(), 2);
+        agree_with_definition::<2>(links[1..].to_vec(), 3);
+        let mut four = links.clone();
+        four.push(Link { name: "tooth".into(), com_angle_rad: -0.4, ..links[2].clone() });
+        agree_with_definition::<4>(four, 4);
     }
 
     #[test]
