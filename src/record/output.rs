@@ -185,10 +185,13 @@ pub fn write_file(target: &Path, inputs: &[&Path], bytes: &[u8]) -> Result<PathB
     out.commit_file(file)
 }
 
-/// A file that hands what has been written to the disk every [`SYNC_BYTES`] as it goes, on the
-/// writing thread: the sync before the rename then has only the tail left. A recording is written
-/// on a thread of its own beside the run, so its data reaches the disk while the run goes on
-/// instead of all at the end (16 ms of a 2 s run's 0.4 s for its 7 MB here).
+/// A file that hands what has been written to the disk every [`SYNC_BYTES`] as it goes: the sync
+/// before the rename then has only the tail left, where it had the whole file (16 ms of a 2 s
+/// run's 0.4 s for its 7 MB here). On Linux the write-out is only started (`sync_file_range`),
+/// and the disk writes while the recorder goes on encoding: a sync that waited for it stopped
+/// the recorder for the disk's time, 8 ms for each 2 MiB in a good hour, and the run behind it
+/// once the batches in flight were full. What makes a finished file safe is the sync before the
+/// rename, in either case.
 #[derive(Debug)]
 pub struct Syncing {
     file: File,
@@ -214,7 +217,7 @@ impl Write for Syncing {
         self.unsynced += n as u64;
         if self.unsynced >= SYNC_BYTES {
             self.unsynced = 0;
-            self.file.sync_data()?;
+            start_write_out(&self.file)?;
         }
         Ok(n)
     }
@@ -222,6 +225,22 @@ impl Write for Syncing {
     fn flush(&mut self) -> io::Result<()> {
         self.file.flush()
     }
+}
+
+/// Starts writing every dirty page of `file` to the disk without waiting for it.
+#[cfg(target_os = "linux")]
+fn start_write_out(file: &File) -> io::Result<()> {
+    use std::os::fd::AsRawFd;
+    // SAFETY: a plain system call on a descriptor `file` owns and keeps open for the call; offset
+    // and length 0 mean the whole file, and the flag only starts the write-out.
+    let r = unsafe { libc::sync_file_range(file.as_raw_fd(), 0, 0, libc::SYNC_FILE_RANGE_WRITE) };
+    if r == 0 { Ok(()) } else { Err(io::Error::last_os_error()) }
+}
+
+/// Elsewhere the data is synced, which waits for the disk.
+#[cfg(not(target_os = "linux"))]
+fn start_write_out(file: &File) -> io::Result<()> {
+    file.sync_data()
 }
 
 impl Seek for Syncing {
