@@ -32,6 +32,13 @@ const IMPACT_MARKER_S: f64 = 0.005;
 /// Chunks are written when they reach this size, so a killed run loses at most one chunk.
 const CHUNK_BYTES: u64 = 256 * 1024;
 
+/// zstd's level for the chunks: one of its fast negative levels, which skip ahead through bytes
+/// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much; at
+/// -3 zstd takes about half its level 1's time for 7 % more bytes (`cargo bench --bench record`),
+/// and its time is most of the recorder's. `mcap` takes the level as a `u32` and hands zstd the
+/// same bits as an `i32`; a test holds the chunks to it (they come out larger than level 1's).
+const ZSTD_LEVEL: i32 = -3;
+
 /// What the recording says about how it was made.
 #[derive(Clone, Debug)]
 pub struct RecordInfo {
@@ -162,7 +169,7 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
                 RecordingCompression::None => None,
                 RecordingCompression::Zstd => Some(mcap::Compression::Zstd),
             })
-            .compression_level(1)
+            .compression_level(ZSTD_LEVEL as u32)
             .compression_threads(0)
             .chunk_size(Some(CHUNK_BYTES))
             .profile("")
