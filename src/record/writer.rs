@@ -35,7 +35,7 @@ const CHUNK_BYTES: u64 = 256 * 1024;
 /// zstd's level for the chunks: one of its fast negative levels, which skip ahead through bytes
 /// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much; at
 /// -3 zstd takes about half its level 1's time for 7 % more bytes (`cargo bench --bench record`),
-/// and its time is most of the recorder's. `mcap` takes the level as a `u32` and hands zstd the
+/// where at level 1 it was two thirds of the recorder's. `mcap` takes the level as a `u32` and hands zstd the
 /// same bits as an `i32`; a test holds the chunks to it (they come out larger than level 1's).
 const ZSTD_LEVEL: i32 = -3;
 

@@ -195,8 +195,8 @@ impl<const N: usize> Chain<N> {
     /// `M_jj = M_{j+1,j+1} + 2 l_j u_j·S_{j+1} + (m_j c_j² + B_j + C_{j+1} l_j²)`, and for `k < j`
     /// `M_jk = M_{j,k+1} + l_k u_k·S_j` (`u_i`, `e_i` the unit vectors along link `i` and to its
     /// centre of mass). The definition's sums regrouped so that they read only the links'
-    /// directions: under half its arithmetic (30 operations for three links where it took 72), and
-    /// no body's position, which the inner stages of a step then never compute.
+    /// directions: under half its arithmetic (about 30 operations for three links where it took
+    /// about 70), and no body's position.
     #[inline(always)]
     pub fn mass_matrix(&self, k: &Kinematics<N>) -> Matrix<N> {
         // Plain arrays: nalgebra's checked indexing costs more than the arithmetic at this size.
@@ -231,9 +231,8 @@ impl<const N: usize> Chain<N> {
 
     /// Coriolis, centrifugal and gravity terms `h(q, q̇)`: `h_j = Σ_{i ≥ j} m_i (c_i − J_j) × a_i`,
     /// `a_i` the acceleration of body `i`'s centre of mass with `q̈ = 0` and gravity's taken as the
-    /// base's, upwards. Summed
-    /// from the tip as the mass matrix is, through the bodies' force beyond each joint
-    /// `F_j = Σ_{i ≥ j} m_i a_i`: `h_j = m_j c_j e_j × a_j + h_{j+1} + l_j u_j × F_{j+1}`.
+    /// base's, upwards. Summed from the tip as the mass matrix is, through the bodies' force beyond
+    /// each joint `F_j = Σ_{i ≥ j} m_i a_i`: `h_j = m_j c_j e_j × a_j + h_{j+1} + l_j u_j × F_{j+1}`.
     #[inline(always)]
     pub fn bias(&self, k: &Kinematics<N>, qd: &Vector<N>) -> Vector<N> {
         // Velocity-product acceleration of each centre of mass, plus gravity's "acceleration".
