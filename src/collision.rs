@@ -1,4 +1,4 @@
-//! The collision layer: the cutting edge as a capsule along its axis wherever the bucket's pose puts it, its signed gap to each obstacle, the contact point and normal from parry (MODEL.md §6).
+//! The collision layer: the cutting edge as a capsule along its axis wherever the bucket's pose puts it, its signed gap to each obstacle, the contact point and normal (a half-space in closed form, any other shape from parry; MODEL.md §6).
 
 use parry3d_f64::glamx::{DQuat, DVec3};
 use parry3d_f64::math::{Pose, Vector};
@@ -126,6 +126,30 @@ impl Edge {
     }
 
     fn contact_within(&self, edge: &EdgePlace, obstacle: &Obstacle, prediction: f64) -> Result<Option<EdgeContact>, UnsupportedShape> {
+        if let Some(h) = obstacle.shape.as_halfspace() {
+            return Ok(self.half_space_contact(edge, obstacle, h.normal, prediction));
+        }
+        self.parry_contact(edge, obstacle, prediction)
+    }
+
+    /// A half-space, the bundled scenes' usual obstacle, in closed form: the end of the edge's
+    /// axis deepest along the face's normal decides, as in parry's query for any convex shape (the
+    /// capsule's support point), without a pose built for the capsule and the pair dispatched at
+    /// every call (900 instructions, a sixth of what the recorder spent on a state besides zstd).
+    /// A test holds it to parry's answer.
+    fn half_space_contact(&self, edge: &EdgePlace, obstacle: &Obstacle, local_normal: Vector, prediction: f64) -> Option<EdgeContact> {
+        let n = obstacle.pose.rotation * local_normal;
+        let origin = obstacle.pose.translation;
+        let depth = |s: f64| {
+            let p = DVec3::from_array(edge.point_along(s));
+            (p, n.dot(p - origin))
+        };
+        let ((pa, a), (pb, b)) = (depth(-self.half_width), depth(self.half_width));
+        let (p, gap) = if b < a { (pb, b) } else { (pa, a) };
+        (gap - self.radius <= prediction).then(|| EdgeContact { gap_m: gap, point: (p - n * gap).to_array(), normal: n.to_array() })
+    }
+
+    fn parry_contact(&self, edge: &EdgePlace, obstacle: &Obstacle, prediction: f64) -> Result<Option<EdgeContact>, UnsupportedShape> {
         let found = query::contact(&obstacle.pose, obstacle.shape.as_ref(), &edge.pose(0.0), &self.capsule, prediction)
             .map_err(|_| UnsupportedShape(obstacle.name.clone()))?;
         Ok(found.map(|c| {
@@ -231,6 +255,33 @@ mod tests {
             assert!((got - n).length() < 1e-12);
             assert!((got.length() - 1.0).abs() < 1e-15);
         }
+    }
+
+    #[test]
+    fn a_half_space_in_closed_form_is_what_parry_finds() {
+        let mut x = 7u64;
+        let mut next = || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        let e = edge();
+        let mut near = 0;
+        for _ in 0..500 {
+            let n = DVec3::new(next(), next(), next()).normalize();
+            let turn = DQuat::from_scaled_axis(DVec3::new(next(), next(), next()));
+            let o = obstacle(SharedShape::halfspace(n), Pose::from_parts(DVec3::new(next(), next(), next()), turn));
+            let axis = DVec3::new(next(), next(), next()).normalize().to_array();
+            let place = EdgePlace { middle_m: [next(), next(), next()], axis };
+            let (ours, theirs) = (e.contact_within(&place, &o, PREDICTION_M).unwrap(), e.parry_contact(&place, &o, PREDICTION_M).unwrap());
+            assert_eq!(ours.is_some(), theirs.is_some(), "{place:?}: {ours:?} against {theirs:?}");
+            if let (Some(a), Some(b)) = (ours, theirs) {
+                near += 1;
+                assert!((a.gap_m - b.gap_m).abs() < 1e-12, "{a:?} against {b:?}");
+                assert!((0..3).all(|i| (a.normal[i] - b.normal[i]).abs() < 1e-12), "{a:?} against {b:?}");
+                assert!((0..3).all(|i| (a.point[i] - b.point[i]).abs() < 1e-12), "{a:?} against {b:?}");
+            }
+        }
+        assert!(near > 100 && near < 500, "{near} of 500 within the prediction distance");
     }
 
     #[test]
