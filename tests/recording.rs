@@ -452,17 +452,6 @@ fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
     }
 }
 
-/// The compressed records of the chunk record at `off` (MCAP: opcode, length, start and end
-/// times, uncompressed size and CRC, the compression's name, then the records' length and bytes).
-fn chunk_records(bytes: &[u8], off: usize) -> &[u8] {
-    let u32_at = |i: usize| u32::from_le_bytes(bytes[i..i + 4].try_into().unwrap()) as usize;
-    let u64_at = |i: usize| u64::from_le_bytes(bytes[i..i + 8].try_into().unwrap()) as usize;
-    assert_eq!(bytes[off], 0x06, "a chunk record at byte {off}");
-    let name = off + 9 + 8 + 8 + 8 + 4;
-    let records = name + 4 + u32_at(name);
-    &bytes[records + 8..records + 8 + u64_at(records)]
-}
-
 #[test]
 fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
     let dir = temp_dir("compression");
@@ -484,14 +473,16 @@ fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
     // bits as an `i32`, so -3 goes through as -3. Each chunk's records compressed afresh at level 1
     // come out smaller than the file's (which a level of 3, or a level clamped to 22, would not).
     let bytes = std::fs::read(dir.join("zstd.mcap")).unwrap();
-    let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
-    let (mut ours, mut at_level_1) = (0, 0);
-    for c in &summary.chunk_indexes {
-        let records = chunk_records(&bytes, c.chunk_start_offset as usize);
-        let inner = zstd::bulk::decompress(records, c.uncompressed_size as usize).unwrap();
-        ours += records.len();
-        at_level_1 += zstd::bulk::compress(&inner, 1).unwrap().len();
+    let (mut chunks, mut ours, mut at_level_1) = (0, 0, 0);
+    for record in mcap::read::LinearReader::new(&bytes).unwrap() {
+        if let mcap::records::Record::Chunk { header, data } = record.unwrap() {
+            let inner = zstd::bulk::decompress(&data, header.uncompressed_size as usize).unwrap();
+            chunks += 1;
+            ours += data.len();
+            at_level_1 += zstd::bulk::compress(&inner, 1).unwrap().len();
+        }
     }
+    assert!(chunks > 3, "{chunks} chunks");
     assert!(ours as f64 > 1.02 * at_level_1 as f64, "{ours} bytes of chunks, {at_level_1} at level 1");
     let (plain, packed) = (Recording::open(&dir.join("none.mcap")).unwrap(), Recording::open(&dir.join("zstd.mcap")).unwrap());
     assert!(plain.complete && packed.complete && plain.warning.is_none() && packed.warning.is_none());

@@ -248,15 +248,15 @@ impl<const N: usize> Chain<N> {
             chain_acc[0] -= self.length[i] * w2 * c;
             chain_acc[1] -= self.length[i] * w2 * s;
         }
-        let cross = |a: [f64; 2], b: [f64; 2]| a[0] * b[1] - a[1] * b[0];
         let mut h = [0.0; N];
         let mut force = [0.0, 0.0];
         for j in (0..N).rev() {
             let (s, c) = k.sc_com[j];
-            let mut hj = self.mass_com[j] * cross([c, s], acc[j]);
+            // `perp(a)·b` is `a × b`.
+            let mut hj = self.mass_com[j] * dot(perp([c, s]), acc[j]);
             if j + 1 < N {
                 let (s, c) = k.sc[j];
-                hj += h[j + 1] + self.length[j] * cross([c, s], force);
+                hj += h[j + 1] + self.length[j] * dot(perp([c, s]), force);
             }
             h[j] = hj;
             force = [force[0] + self.mass[j] * acc[j][0], force[1] + self.mass[j] * acc[j][1]];
