@@ -25,6 +25,8 @@ macro_rules! mirror {
         /// [`StateMsg`] (a test holds them equal), without the message built first, the length
         /// taken in a pass of its own and a call per field, which were a quarter of the recorder.
         pub fn encode_state(s: &StateRecord, buf: &mut Vec<u8>) {
+            // Room for the whole message first: no field's append then grows the buffer.
+            buf.reserve(0 $(+ Wire::bound(&s.$f))*);
             $(Wire::put(&s.$f, $n, buf);)*
         }
     };
@@ -70,8 +72,11 @@ mirror!(
 /// its key and value; repeated doubles packed.
 trait Wire {
     fn put(&self, number: u32, buf: &mut Vec<u8>);
+    /// At most how many bytes `put` appends (field numbers below 2048 take two bytes of key).
+    fn bound(&self) -> usize;
 }
 
+#[inline(always)]
 fn varint(mut v: u64, buf: &mut Vec<u8>) {
     while v >= 0x80 {
         buf.push((v as u8) | 0x80);
@@ -81,11 +86,16 @@ fn varint(mut v: u64, buf: &mut Vec<u8>) {
 }
 
 /// Wire types: varint 0, 64-bit 1, length-delimited 2.
+#[inline(always)]
 fn key(number: u32, wire_type: u32, buf: &mut Vec<u8>) {
     varint(u64::from(number << 3 | wire_type), buf);
 }
 
 impl Wire for f64 {
+    fn bound(&self) -> usize {
+        10
+    }
+    #[inline(always)]
     fn put(&self, number: u32, buf: &mut Vec<u8>) {
         // −0.0 is a default too, as prost has it (`!= 0.0`).
         if *self != 0.0 {
@@ -96,6 +106,10 @@ impl Wire for f64 {
 }
 
 impl Wire for u64 {
+    fn bound(&self) -> usize {
+        12
+    }
+    #[inline(always)]
     fn put(&self, number: u32, buf: &mut Vec<u8>) {
         if *self != 0 {
             key(number, 0, buf);
@@ -105,12 +119,20 @@ impl Wire for u64 {
 }
 
 impl Wire for u32 {
+    fn bound(&self) -> usize {
+        12
+    }
+    #[inline(always)]
     fn put(&self, number: u32, buf: &mut Vec<u8>) {
         u64::from(*self).put(number, buf);
     }
 }
 
 impl Wire for Vec<f64> {
+    fn bound(&self) -> usize {
+        2 + 10 + 8 * self.len()
+    }
+    #[inline(always)]
     fn put(&self, number: u32, buf: &mut Vec<u8>) {
         if !self.is_empty() {
             key(number, 2, buf);

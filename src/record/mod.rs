@@ -1,5 +1,6 @@
 //! Recordings: every run written to MCAP (Foxglove's schemas and our own, protobuf throughout), read back, replayed as frames, exported.
 
+mod container;
 mod convert;
 pub mod export;
 mod foxglove;
@@ -36,7 +37,7 @@ pub enum RecordError {
     #[error("{}: at byte {offset}: {what}", path.display())]
     Damaged { path: PathBuf, offset: u64, what: String },
     #[error("writing the recording: {0}")]
-    Mcap(#[from] mcap::McapError),
+    Writing(std::io::Error),
     #[error("a message could not be encoded")]
     Encode,
     #[error("{}: the recording holds no scene to replay it with", path.display())]
@@ -68,7 +69,12 @@ pub fn run_recorded(
     // leaves its prefix in the hidden `.<name>.<pid>-….partial`, readable by `info` and `export`.
     let mut out = output::Output::create(path, &[info.scene_path.as_path()])?;
     let file = out.take_file().ok_or_else(|| write_err(std::io::Error::other("the output's file was already taken")))?;
-    let mut rec = Recorder::new(model, info, output::Syncing::new(file))?;
+    // The recorder's write errors, named by the file they were for.
+    let named = |e| match e {
+        RecordError::Writing(source) => RecordError::Write { path: path.to_path_buf(), source },
+        e => e,
+    };
+    let mut rec = Recorder::new(model, info, output::Syncing::new(file)).map_err(named)?;
     if let Some(t) = tap {
         rec = rec.tap(t);
     }
@@ -120,7 +126,7 @@ pub fn run_recorded(
         Ok(_) => "complete".to_string(),
         Err(e) => format!("failed: {e}"),
     };
-    out.commit_file(rec.finish(&outcome)?.into_file())?;
+    out.commit_file(rec.finish(&outcome).map_err(named)?.into_file())?;
     Ok(result?)
 }
 

@@ -9,7 +9,7 @@
 //! answer that cannot lose data.
 
 use std::fs::{File, OpenOptions};
-use std::io::{self, Seek, SeekFrom, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
@@ -241,12 +241,6 @@ fn start_write_out(file: &File) -> io::Result<()> {
 #[cfg(not(target_os = "linux"))]
 fn start_write_out(file: &File) -> io::Result<()> {
     file.sync_data()
-}
-
-impl Seek for Syncing {
-    fn seek(&mut self, pos: SeekFrom) -> io::Result<u64> {
-        self.file.seek(pos)
-    }
 }
 
 #[cfg(test)]

@@ -1,17 +1,15 @@
 //! The recorder: what a run hands it (states at the recording's interval, events), written to MCAP as it goes, in chunks (zstd, or uncompressed) written out as they fill, on a thread of its own.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
-use std::io::{Seek, Write};
+use std::io::Write;
 use std::sync::mpsc::{Receiver, Sender, SyncSender};
 
 use foxglove::Encode;
 use foxglove::schemas::log::Level;
-use mcap::records::{MessageHeader, Metadata};
-use mcap::{Attachment, WriteOptions, Writer};
 use sha2::{Digest, Sha256};
 
 use super::RecordError;
+use super::container::{Container, Packing};
 use super::foxglove as fx;
 use super::messages::{EVENT_SCHEMA, EventMsg, STATE_SCHEMA, descriptor_set};
 use crate::model::{Model, RecordingCompression};
@@ -30,13 +28,12 @@ pub const DISPLAY_INTERVAL_S: f64 = 1e-3;
 const IMPACT_MARKER_S: f64 = 0.005;
 
 /// Chunks are written when they reach this size, so a killed run loses at most one chunk.
-const CHUNK_BYTES: u64 = 256 * 1024;
+const CHUNK_BYTES: usize = 256 * 1024;
 
 /// zstd's level for the chunks: one of its fast negative levels, which skip ahead through bytes
 /// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much; at
-/// -3 zstd takes about half its level 1's time for 7 % more bytes (`cargo bench --bench record`),
-/// where at level 1 it was two thirds of the recorder's. `mcap` takes the level as a `u32` and hands zstd the
-/// same bits as an `i32`; a test holds the chunks to it (they come out larger than level 1's).
+/// -3 zstd takes about half its level 1's time for 7 % more bytes (`cargo bench --bench record`).
+/// A test holds the chunks to it (they come out larger than level 1's).
 const ZSTD_LEVEL: i32 = -3;
 
 /// What the recording says about how it was made.
@@ -139,17 +136,15 @@ impl Observer for Feed {
     }
 }
 
-pub struct Recorder<'m, W: Write + Seek> {
+pub struct Recorder<'m, W: Write> {
     model: &'m Model,
     tap: Option<&'m mut dyn Tap>,
-    out: Writer<W>,
+    out: Container<W>,
     ch: Channels,
     sequence: u32,
     initial_total_j: Option<f64>,
     /// The first write error; later writes are skipped and `finish` reports it.
     error: Option<RecordError>,
-    /// Reused for every message's bytes.
-    buf: Vec<u8>,
     /// Reused for every state.
     record: StateRecord,
     /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
@@ -161,54 +156,37 @@ fn schema_of<T: Encode>() -> foxglove::Schema {
     T::get_schema().unwrap_or_else(|| foxglove::Schema::new("", "", Vec::new()))
 }
 
-impl<'m, W: Write + Seek> Recorder<'m, W> {
+impl<'m, W: Write> Recorder<'m, W> {
     /// Starts a recording: header, schemas, channels, the scene attached, metadata, and the static scene.
     pub fn new(model: &'m Model, info: &RecordInfo, sink: W) -> Result<Self, RecordError> {
-        let options = WriteOptions::new()
-            .compression(match model.recording_compression {
-                RecordingCompression::None => None,
-                RecordingCompression::Zstd => Some(mcap::Compression::Zstd),
-            })
-            .compression_level(ZSTD_LEVEL as u32)
-            .compression_threads(0)
-            .chunk_size(Some(CHUNK_BYTES))
-            .profile("")
-            .library(format!("koparka {}", env!("CARGO_PKG_VERSION")));
-        let mut out = options.create(sink)?;
-        let channel = |out: &mut Writer<W>, topic: &str, schema: foxglove::Schema| -> Result<u16, RecordError> {
-            let id = out.add_schema(&schema.name, &schema.encoding, &schema.data)?;
-            Ok(out.add_channel(id, topic, "protobuf", &BTreeMap::new())?)
+        let packing = match model.recording_compression {
+            RecordingCompression::None => Packing::None,
+            RecordingCompression::Zstd => Packing::Zstd(ZSTD_LEVEL),
+        };
+        let library = format!("koparka {}", env!("CARGO_PKG_VERSION"));
+        let mut out = Container::new(sink, &library, packing, CHUNK_BYTES).map_err(RecordError::Writing)?;
+        let channel = |out: &mut Container<W>, topic: &str, schema: foxglove::Schema| {
+            let id = out.add_schema(&schema.name, &schema.encoding, &schema.data);
+            out.add_channel(id, topic, "protobuf")
         };
         let own = descriptor_set();
-        out.attach(&Attachment {
-            log_time: 0,
-            create_time: 0,
-            name: scene_name(info),
-            media_type: super::SCENE_MEDIA_TYPE.into(),
-            data: Cow::Borrowed(info.scene_text.as_bytes()),
-        })?;
+        out.attach(0, 0, &scene_name(info), super::SCENE_MEDIA_TYPE, info.scene_text.as_bytes()).map_err(RecordError::Writing)?;
         for f in &model.scene_files {
             let media_type = if f.name.to_ascii_lowercase().ends_with(".stl") { "model/stl" } else { "model/obj" };
-            out.attach(&Attachment {
-                log_time: 0,
-                create_time: 0,
-                name: f.name.clone(),
-                media_type: media_type.into(),
-                data: Cow::Borrowed(&f.data),
-            })?;
+            out.attach(0, 0, &f.name, media_type, &f.data).map_err(RecordError::Writing)?;
         }
         let interval_s = model.output_interval_s();
-        out.write_metadata(&Metadata { name: super::METADATA_RUN.into(), metadata: run_metadata(model, info, interval_s) })?;
+        out.metadata(super::METADATA_RUN, &run_metadata(model, info, interval_s)).map_err(RecordError::Writing)?;
         // Schemas and channels after the attachments and metadata: they open the first chunk,
         // which then also holds the first messages (written before, they made a chunk of their own
         // with no message in it).
         let ch = Channels {
-            tf: channel(&mut out, "/tf", schema_of::<foxglove::schemas::FrameTransforms>())?,
-            scene: channel(&mut out, "/scene", schema_of::<foxglove::schemas::SceneUpdate>())?,
-            contacts: channel(&mut out, "/contacts", schema_of::<foxglove::schemas::SceneUpdate>())?,
-            state: channel(&mut out, "/state", foxglove::Schema::new(STATE_SCHEMA, "protobuf", own.clone()))?,
-            events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own))?,
-            log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>())?,
+            tf: channel(&mut out, "/tf", schema_of::<foxglove::schemas::FrameTransforms>()),
+            scene: channel(&mut out, "/scene", schema_of::<foxglove::schemas::SceneUpdate>()),
+            contacts: channel(&mut out, "/contacts", schema_of::<foxglove::schemas::SceneUpdate>()),
+            state: channel(&mut out, "/state", foxglove::Schema::new(STATE_SCHEMA, "protobuf", own.clone())),
+            events: channel(&mut out, "/events", foxglove::Schema::new(EVENT_SCHEMA, "protobuf", own)),
+            log: channel(&mut out, "/log", schema_of::<foxglove::schemas::Log>()),
         };
         let mut rec = Self {
             model,
@@ -218,7 +196,6 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
             sequence: 0,
             initial_total_j: None,
             error: None,
-            buf: Vec::new(),
             record: StateRecord::default(),
             visual: Cadence::new(model, interval_s.max(DISPLAY_INTERVAL_S)),
             edge: crate::collision::Edge::new(&model.machine),
@@ -234,30 +211,11 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
     }
 
     fn write<T: Encode>(&mut self, channel: u16, t_s: f64, message: &T) {
-        if self.error.is_some() {
-            return;
-        }
-        // One buffer for every message: encoding allocates nothing once it has grown.
-        let mut buf = std::mem::take(&mut self.buf);
-        buf.clear();
-        if message.encode(&mut buf).is_err() {
-            self.error = Some(RecordError::Encode);
-        } else {
-            self.write_bytes(channel, t_s, &buf);
-        }
-        self.buf = buf;
+        self.write_with(channel, t_s, |buf| message.encode(buf).map_err(|_| ()));
     }
 
-    fn write_bytes(&mut self, channel: u16, t_s: f64, data: &[u8]) {
-        if self.error.is_some() {
-            return;
-        }
-        let t = fx::time_ns(t_s);
-        self.sequence = self.sequence.wrapping_add(1);
-        let header = MessageHeader { channel_id: channel, sequence: self.sequence, log_time: t, publish_time: t };
-        if let Err(e) = self.out.write_to_known_channel(&header, data) {
-            self.error = Some(e.into());
-        }
+    fn write_with(&mut self, channel: u16, t_s: f64, encode: impl FnOnce(&mut Vec<u8>) -> Result<(), ()>) {
+        put(&mut self.out, &mut self.sequence, &mut self.error, channel, t_s, encode);
     }
 
     fn state(&mut self, s: &Sample, phase: u32) {
@@ -276,11 +234,11 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         if let Some(t) = self.tap.as_deref_mut() {
             t.state(record);
         }
-        let mut buf = std::mem::take(&mut self.buf);
-        buf.clear();
-        super::convert::encode_state(record, &mut buf);
-        self.write_bytes(self.ch.state, s.t_s, &buf);
-        self.buf = buf;
+        let record = &self.record;
+        put(&mut self.out, &mut self.sequence, &mut self.error, self.ch.state, s.t_s, |buf| {
+            super::convert::encode_state(record, buf);
+            Ok(())
+        });
         // What a 3D panel draws (frames, cylinders, the held contact) at the display rate, and at
         // every impact's two states: a replay needs no more, and it is most of a state's bytes.
         if phase == PHASE_STEP && !self.visual.due(s.t_s) {
@@ -299,7 +257,8 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
     }
 
     fn event(&mut self, e: RecordedEvent) {
-        self.write_bytes(self.ch.events, e.t_s(), &prost::Message::encode_to_vec(&EventMsg::from(&e)));
+        let msg = EventMsg::from(&e);
+        self.write_with(self.ch.events, e.t_s(), |buf| prost::Message::encode(&msg, buf).map_err(|_| ()));
         if let Some(t) = self.tap.as_deref_mut() {
             t.event(&e);
         }
@@ -312,9 +271,31 @@ impl<'m, W: Write + Seek> Recorder<'m, W> {
         }
         let mut done = BTreeMap::new();
         done.insert("outcome".to_string(), outcome.to_string());
-        self.out.write_metadata(&Metadata { name: super::METADATA_OUTCOME.into(), metadata: done })?;
-        self.out.finish()?;
-        Ok(self.out.into_inner())
+        self.out.metadata(super::METADATA_OUTCOME, &done).map_err(RecordError::Writing)?;
+        self.out.finish().map_err(RecordError::Writing)
+    }
+}
+
+/// Writes a message whose bytes `encode` appends, straight into the open chunk, numbered by
+/// `sequence`; the first failure is kept in `error` and every later message skipped. The
+/// recorder's fields one by one, so that `encode` may borrow the others (the state's record).
+fn put<W: Write>(
+    out: &mut Container<W>,
+    sequence: &mut u32,
+    error: &mut Option<RecordError>,
+    channel: u16,
+    t_s: f64,
+    encode: impl FnOnce(&mut Vec<u8>) -> Result<(), ()>,
+) {
+    if error.is_some() {
+        return;
+    }
+    let t = fx::time_ns(t_s);
+    *sequence = sequence.wrapping_add(1);
+    match out.message(channel, *sequence, t, t, encode) {
+        Ok(Ok(())) => {}
+        Ok(Err(())) => *error = Some(RecordError::Encode),
+        Err(e) => *error = Some(RecordError::Writing(e)),
     }
 }
 
@@ -342,7 +323,7 @@ fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<S
     m
 }
 
-impl<W: Write + Seek> Recorder<'_, W> {
+impl<W: Write> Recorder<'_, W> {
     /// Writes what the run handed over.
     pub fn note(&mut self, note: Note) {
         match note {

@@ -391,22 +391,26 @@ impl StateRecord {
             v.clear();
             v.extend(values);
         }
+        fn copy(v: &mut Vec<f64>, values: &[f64]) {
+            v.clear();
+            v.extend_from_slice(values);
+        }
         let cyl = |f: fn(&CylinderState) -> f64| s.cylinders[..n].iter().map(f);
         let holding = s.holds > 0;
         self.t_s = s.t_s;
         self.step = (s.t_s / dt_s).round() as u64;
         self.phase = phase;
-        put(&mut self.q_rad, s.q[..n].iter().copied());
-        put(&mut self.qd_rad_per_s, s.qd[..n].iter().copied());
-        put(&mut self.a_rad, s.a[..n].iter().copied());
-        put(&mut self.ad_rad_per_s, s.ad[..n].iter().copied());
+        copy(&mut self.q_rad, &s.q[..n]);
+        copy(&mut self.qd_rad_per_s, &s.qd[..n]);
+        copy(&mut self.a_rad, &s.a[..n]);
+        copy(&mut self.ad_rad_per_s, &s.ad[..n]);
         put(&mut self.phi_rad, (0..n).map(|i| s.phi(i)));
         put(&mut self.phidot_rad_per_s, (0..n).map(|i| s.phidot(i)));
         put(&mut self.cylinder_length_m, cyl(|c| c.length_m));
         put(&mut self.cylinder_extension_m, cyl(|c| c.delta_m));
         put(&mut self.cylinder_extension_rate_m_per_s, cyl(|c| c.delta_rate_m_per_s));
         put(&mut self.cylinder_force_n, cyl(|c| c.force_n));
-        put(&mut self.edge_m, s.edge_m.iter().copied());
+        copy(&mut self.edge_m, &s.edge_m);
         self.kinetic_j = s.ledger.kinetic_j;
         self.gravity_j = s.ledger.gravity_j;
         self.spring_j = s.ledger.spring_j;
@@ -417,8 +421,9 @@ impl StateRecord {
         self.ledger_error_j = s.ledger.total_j() - initial_total_j;
         self.contact_force_n = s.contact_force_n;
         self.holds = s.holds as u32;
-        put(&mut self.contact_point_m, s.contact_point_m.iter().copied().filter(|_| holding));
-        put(&mut self.contact_normal, s.contact_normal.iter().copied().filter(|_| holding));
+        let held = if holding { 3 } else { 0 };
+        copy(&mut self.contact_point_m, &s.contact_point_m[..held]);
+        copy(&mut self.contact_normal, &s.contact_normal[..held]);
         let base = s.base.iter();
         put(&mut self.base_q, base.clone().flat_map(|b| b.q));
         put(&mut self.base_qd, base.clone().flat_map(|b| b.qd));
