@@ -91,6 +91,45 @@ fn key(number: u32, wire_type: u32, buf: &mut Vec<u8>) {
     varint(u64::from(number << 3 | wire_type), buf);
 }
 
+/// A `double` field as proto3 writes it (nothing for zero). For the hand-written encoders of
+/// Foxglove's messages in `record::foxglove`, as for the state's.
+pub(super) fn double(number: u32, v: f64, buf: &mut Vec<u8>) {
+    v.put(number, buf);
+}
+
+/// A `uint32` (or non-negative enum) field as proto3 writes it (nothing for zero).
+pub(super) fn uint(number: u32, v: u32, buf: &mut Vec<u8>) {
+    v.put(number, buf);
+}
+
+/// A `string` field as proto3 writes it (nothing for an empty one).
+pub(super) fn string(number: u32, v: &str, buf: &mut Vec<u8>) {
+    if !v.is_empty() {
+        key(number, 2, buf);
+        varint(v.len() as u64, buf);
+        buf.extend_from_slice(v.as_bytes());
+    }
+}
+
+/// A message field, present (so written even when empty, as prost writes a `Some`): its key,
+/// then what `body` appends, prefixed by its length. The length is written as one byte and
+/// widened afterwards in the rare body of 128 bytes or more, so each level is written once,
+/// where prost measures every nested message again at each level above it.
+pub(super) fn message(number: u32, buf: &mut Vec<u8>, body: impl FnOnce(&mut Vec<u8>)) {
+    key(number, 2, buf);
+    let at = buf.len();
+    buf.push(0);
+    body(buf);
+    let len = buf.len() - at - 1;
+    if len < 0x80 {
+        buf[at] = len as u8;
+    } else {
+        let mut prefix = Vec::with_capacity(10);
+        varint(len as u64, &mut prefix);
+        buf.splice(at..at + 1, prefix);
+    }
+}
+
 impl Wire for f64 {
     fn bound(&self) -> usize {
         10

@@ -1,12 +1,14 @@
 //! Foxglove's well-known messages for a run: `/tf` link frames, `/scene` bodies, cylinders and obstacles, `/contacts` markers, `/log` lines.
 
 use foxglove::schemas::{
-    ArrowPrimitive, Color, CubePrimitive, FrameTransform, FrameTransforms, LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity,
-    SceneEntityDeletion, SceneUpdate, SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log,
-    scene_entity_deletion,
+    ArrowPrimitive, Color, CubePrimitive, LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity, SceneEntityDeletion, SceneUpdate,
+    SpherePrimitive, Timestamp, TriangleListPrimitive, Vector3, line_primitive, log, scene_entity_deletion,
 };
+#[cfg(test)]
+use foxglove::schemas::{FrameTransform, FrameTransforms};
 use parry3d_f64::glamx::DQuat;
 
+use super::convert as pb;
 use crate::model::Model;
 use crate::sim::{ImpactEvent, Sample};
 use crate::style;
@@ -49,50 +51,82 @@ fn color(r: f64, g: f64, b: f64, a: f64) -> Option<Color> {
 }
 
 /// world → chassis → each body of the tree, parent → child, each the full 3D transform the
-/// tree's forward kinematics gives (a link's frame at its proximal pin, x along the link line).
-pub fn transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>]) -> FrameTransforms {
+/// tree's forward kinematics gives (a link's frame at its proximal pin, x along the link line):
+/// `f(parent, child, translation, rotation as x, y, z, w)` for each, in order.
+fn each_frame(model: &Model, poses: &[nalgebra::Isometry3<f64>], mut f: impl FnMut(&str, &str, [f64; 3], [f64; 4])) {
+    let q = |r: &nalgebra::UnitQuaternion<f64>| [r.i, r.j, r.k, r.w];
+    let z0 = about_z(0.0);
+    f(WORLD, CHASSIS, [0.0; 3], [z0.x, z0.y, z0.z, z0.w]);
     let tree = &model.machine.tree;
-    let mut out = vec![FrameTransform {
-        timestamp: Some(stamp(t_s)),
-        parent_frame_id: WORLD.into(),
-        child_frame_id: CHASSIS.into(),
-        translation: Some(v3(0.0, 0.0, 0.0)),
-        rotation: Some(about_z(0.0)),
-    }];
     if poses.len() != tree.dof() {
-        return FrameTransforms { transforms: out };
+        return;
     }
     let machine = &model.machine;
     // On an undercarriage the platform is a frame fixed on it, and the links hang from the platform.
     let platform = machine.base.as_ref().map(|b| (poses[crate::model::CHASSIS_BODY] * b.platform_frame(), b.platform_frame()));
     if let Some((_, fixed)) = &platform {
-        let (t, r) = (fixed.translation.vector, fixed.rotation);
-        out.push(FrameTransform {
-            timestamp: Some(stamp(t_s)),
-            parent_frame_id: tree.bodies()[crate::model::CHASSIS_BODY].name.clone(),
-            child_frame_id: PLATFORM.into(),
-            translation: Some(v3(t.x, t.y, t.z)),
-            rotation: Some(Quaternion { x: r.i, y: r.j, z: r.k, w: r.w }),
-        });
+        let t = fixed.translation.vector;
+        f(&tree.bodies()[crate::model::CHASSIS_BODY].name, PLATFORM, [t.x, t.y, t.z], q(&fixed.rotation));
     }
     for (i, body) in tree.bodies().iter().enumerate() {
         let (parent, relative) = match (body.parent, &platform) {
-            (Some(crate::model::CHASSIS_BODY), Some((world, _))) if i == machine.link_body(0) => {
-                (PLATFORM.to_string(), world.inv_mul(&poses[i]))
-            }
-            (Some(p), _) => (tree.bodies()[p].name.clone(), poses[p].inv_mul(&poses[i])),
-            (None, _) => (CHASSIS.to_string(), poses[i]),
+            (Some(crate::model::CHASSIS_BODY), Some((world, _))) if i == machine.link_body(0) => (PLATFORM, world.inv_mul(&poses[i])),
+            (Some(p), _) => (tree.bodies()[p].name.as_str(), poses[p].inv_mul(&poses[i])),
+            (None, _) => (CHASSIS, poses[i]),
         };
-        let (t, r) = (relative.translation.vector, relative.rotation);
+        let t = relative.translation.vector;
+        f(parent, &body.name, [t.x, t.y, t.z], q(&relative.rotation));
+    }
+}
+
+/// `/tf` at `t_s` as Foxglove's message; the recorder writes the same bytes through
+/// [`encode_transforms`], which a test holds equal to this message's.
+#[cfg(test)]
+pub fn transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>]) -> FrameTransforms {
+    let mut out = Vec::new();
+    each_frame(model, poses, |parent, child, t, r| {
         out.push(FrameTransform {
             timestamp: Some(stamp(t_s)),
-            parent_frame_id: parent,
-            child_frame_id: body.name.clone(),
-            translation: Some(v3(t.x, t.y, t.z)),
-            rotation: Some(Quaternion { x: r.i, y: r.j, z: r.k, w: r.w }),
-        });
-    }
+            parent_frame_id: parent.into(),
+            child_frame_id: child.into(),
+            translation: Some(v3(t[0], t[1], t[2])),
+            rotation: Some(Quaternion { x: r[0], y: r[1], z: r[2], w: r[3] }),
+        })
+    });
     FrameTransforms { transforms: out }
+}
+
+/// A timestamp field (`foxglove.Timestamp`: sec 1, nsec 2).
+fn put_stamp(number: u32, t_s: f64, buf: &mut Vec<u8>) {
+    let ns = time_ns(t_s);
+    pb::message(number, buf, |b| {
+        pb::uint(1, (ns / 1_000_000_000) as u32, b);
+        pb::uint(2, (ns % 1_000_000_000) as u32, b);
+    });
+}
+
+/// A `Vector3`/`Point3` field (x 1, y 2, z 3), or a `Quaternion`/`Color` one with a fourth value.
+fn put_doubles(number: u32, v: &[f64], buf: &mut Vec<u8>) {
+    pb::message(number, buf, |b| {
+        for (i, x) in v.iter().enumerate() {
+            pb::double(i as u32 + 1, *x, b);
+        }
+    });
+}
+
+/// `/tf` at `t_s`, appended to `buf` as `foxglove.FrameTransforms` (transforms 1: timestamp 1,
+/// parent 2, child 3, translation 4, rotation 5), without the message built first: the bytes
+/// prost writes for [`transforms`], in a tenth of the time.
+pub fn encode_transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>], buf: &mut Vec<u8>) {
+    each_frame(model, poses, |parent, child, t, r| {
+        pb::message(1, buf, |b| {
+            put_stamp(1, t_s, b);
+            pb::string(2, parent, b);
+            pb::string(3, child, b);
+            put_doubles(4, &t, b);
+            put_doubles(5, &r, b);
+        })
+    });
 }
 
 fn entity(t_s: f64, frame: &str, id: &str) -> SceneEntity {
@@ -214,23 +248,64 @@ pub fn scene(model: &Model) -> SceneUpdate {
 
 /// The cylinders as lines between their attachments, in the world, at one instant, coloured by
 /// extension as the pictures colour them.
-pub fn cylinders(model: &Model, s: &Sample, poses: &[nalgebra::Isometry3<f64>]) -> SceneUpdate {
-    let mut e = entity(s.t_s, WORLD, "cylinders");
-    e.frame_locked = false;
-    let point = |p: [f64; 3]| Point3 { x: p[0], y: p[1], z: p[2] };
+/// Each cylinder as a line between its ends, coloured by its extension as in the pictures:
+/// `f(one end, the other, colour)`.
+fn each_cylinder(model: &Model, s: &Sample, poses: &[nalgebra::Isometry3<f64>], mut f: impl FnMut([f64; 3], [f64; 3], [f64; 4])) {
     for (i, ends) in model.machine.cylinder_ends(poses).into_iter().enumerate() {
         let Some((a, b)) = ends else { continue };
         let c = style::diverging(s.cylinders[i].delta_m / style::EXTENSION_SCALE_M);
+        f(a, b, [c[0] as f64, c[1] as f64, c[2] as f64, 1.0]);
+    }
+}
+
+/// The cylinders' entity id in `/scene`, and their lines' thickness, m.
+const CYLINDERS: &str = "cylinders";
+const CYLINDER_THICKNESS_M: f64 = 0.08;
+
+/// The cylinders in `/scene` as Foxglove's message; the recorder writes the same bytes through
+/// [`encode_cylinders`], which a test holds equal to this message's.
+#[cfg(test)]
+pub fn cylinders(model: &Model, s: &Sample, poses: &[nalgebra::Isometry3<f64>]) -> SceneUpdate {
+    let mut e = entity(s.t_s, WORLD, CYLINDERS);
+    e.frame_locked = false;
+    let point = |p: [f64; 3]| Point3 { x: p[0], y: p[1], z: p[2] };
+    each_cylinder(model, s, poses, |a, b, c| {
         e.lines.push(LinePrimitive {
             r#type: line_primitive::Type::LineStrip as i32,
             pose: pose(v3(0.0, 0.0, 0.0), about_z(0.0)),
-            thickness: 0.08,
+            thickness: CYLINDER_THICKNESS_M,
             points: vec![point(a), point(b)],
-            color: color(c[0] as f64, c[1] as f64, c[2] as f64, 1.0),
+            color: color(c[0], c[1], c[2], c[3]),
             ..Default::default()
-        });
-    }
+        })
+    });
     SceneUpdate { entities: vec![e], ..Default::default() }
+}
+
+/// The cylinders in `/scene`, appended to `buf` as `foxglove.SceneUpdate` (entities 2: timestamp
+/// 1, frame id 2, id 3, lines 11: type 1 (a line strip, 0, not written), pose 2, thickness 3,
+/// points 5, colour 6), without the message built first: the bytes prost writes for
+/// [`cylinders`].
+pub fn encode_cylinders(model: &Model, s: &Sample, poses: &[nalgebra::Isometry3<f64>], buf: &mut Vec<u8>) {
+    let z0 = about_z(0.0);
+    pb::message(2, buf, |e| {
+        put_stamp(1, s.t_s, e);
+        pb::string(2, WORLD, e);
+        pb::string(3, CYLINDERS, e);
+        each_cylinder(model, s, poses, |a, b, c| {
+            pb::message(11, e, |l| {
+                pb::uint(1, line_primitive::Type::LineStrip as u32, l);
+                pb::message(2, l, |p| {
+                    put_doubles(1, &[0.0; 3], p);
+                    put_doubles(2, &[z0.x, z0.y, z0.z, z0.w], p);
+                });
+                pb::double(3, CYLINDER_THICKNESS_M, l);
+                put_doubles(5, &a, l);
+                put_doubles(5, &b, l);
+                put_doubles(6, &c, l);
+            })
+        });
+    });
 }
 
 /// The contact at an impact, or while holding: a sphere at the point, an arrow along the normal
@@ -281,4 +356,58 @@ pub fn contact_gone(t_s: f64) -> SceneUpdate {
 
 pub fn log_line(t_s: f64, level: log::Level, message: String) -> Log {
     Log { timestamp: Some(stamp(t_s)), level: level as i32, message, name: "koparka".into(), ..Default::default() }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use foxglove::Encode;
+
+    struct Keep(Vec<Sample>);
+
+    impl crate::sim::Observer for Keep {
+        fn sample(&mut self, s: &Sample) {
+            self.0.push(*s);
+        }
+    }
+
+    /// The recorder's `/tf` and cylinder bytes are prost's for Foxglove's messages, on every
+    /// bundled scene (fixed and wheeled chassis, the platform frame, every link count), at a
+    /// state every 10 ms of each run and at its last: lengths past 127 bytes, zeros left out,
+    /// negative values, all as prost has them.
+    #[test]
+    fn display_messages_are_the_bytes_prost_writes() {
+        let scenes = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenes");
+        let (mut checked, mut long_entity) = (0, false);
+        for entry in std::fs::read_dir(&scenes).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_none_or(|e| e != "toml") {
+                continue;
+            }
+            let sets: Vec<crate::scene::Override> = ["simulation.duration_s=0.05".parse().unwrap()].into();
+            let model = crate::scene::load(&path, &sets).unwrap();
+            let mut keep = Keep(Vec::new());
+            crate::sim::run(&model, &mut keep).unwrap();
+            let last = keep.0.len() - 1;
+            for (i, s) in keep.0.iter().enumerate().filter(|(i, _)| i % 1000 == 0 || *i == last) {
+                let poses = model.machine.tree.poses(&s.coordinates()).unwrap();
+                let (mut ours, mut theirs) = (Vec::new(), Vec::new());
+                encode_transforms(&model, s.t_s, &poses, &mut ours);
+                transforms(&model, s.t_s, &poses).encode(&mut theirs).unwrap();
+                assert_eq!(ours, theirs, "{}: /tf at sample {i}", path.display());
+                let frames = model.machine.tree.bodies().len() + 1 + usize::from(model.machine.base.is_some());
+                assert_eq!(transforms(&model, s.t_s, &poses).transforms.len(), frames, "{}: every frame is in /tf", path.display());
+                ours.clear();
+                theirs.clear();
+                encode_cylinders(&model, s, &poses, &mut ours);
+                cylinders(&model, s, &poses).encode(&mut theirs).unwrap();
+                assert_eq!(ours, theirs, "{}: the cylinders at sample {i}", path.display());
+                // The entity's length: two bytes (its first with the continuation bit) past 127.
+                long_entity |= ours.len() > 1 && ours[1] & 0x80 != 0;
+                checked += 1;
+            }
+        }
+        assert!(checked > 40, "{checked} states checked");
+        assert!(long_entity, "no nested message of 128 bytes or more was met");
+    }
 }

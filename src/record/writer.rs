@@ -247,8 +247,15 @@ impl<'m, W: Write> Recorder<'m, W> {
         self.visual.taken(s.t_s);
         // One forward kinematics for both the frames and the cylinders.
         let poses = self.model.machine.tree.poses(&s.coordinates()).unwrap_or_default();
-        self.write(self.ch.tf, s.t_s, &fx::transforms(self.model, s.t_s, &poses));
-        self.write(self.ch.scene, s.t_s, &fx::cylinders(self.model, s, &poses));
+        let model = self.model;
+        put(&mut self.out, &mut self.sequence, &mut self.error, self.ch.tf, s.t_s, |buf| {
+            fx::encode_transforms(model, s.t_s, &poses, buf);
+            Ok(())
+        });
+        put(&mut self.out, &mut self.sequence, &mut self.error, self.ch.scene, s.t_s, |buf| {
+            fx::encode_cylinders(model, s, &poses, buf);
+            Ok(())
+        });
         if holding {
             // Lives two display intervals: refreshed while the contact holds, it expires soon
             // after, and a release deletes it at once.
