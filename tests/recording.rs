@@ -469,9 +469,9 @@ fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
         sizes.push(bytes.len());
     }
     assert!((sizes[1] as f64) < 0.85 * sizes[0] as f64, "zstd makes it smaller: {sizes:?}");
-    // At the recorder's negative level: `mcap` takes the level as a `u32` and hands zstd the same
-    // bits as an `i32`, so -3 goes through as -3. Each chunk's records compressed afresh at level 1
-    // come out smaller than the file's (which a level of 3, or a level clamped to 22, would not).
+    // At the recorder's level, −7 (the README's): each chunk is its records as zstd packs them
+    // whole at −7, and compressed afresh at level 1 they come out smaller than the file's (which a
+    // positive level would not).
     let bytes = std::fs::read(dir.join("zstd.mcap")).unwrap();
     let (mut chunks, mut ours, mut at_level_1) = (0, 0, 0);
     for record in mcap::read::LinearReader::new(&bytes).unwrap() {
@@ -480,6 +480,7 @@ fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
             chunks += 1;
             ours += data.len();
             at_level_1 += zstd::bulk::compress(&inner, 1).unwrap().len();
+            assert!(*data == zstd::bulk::compress(&inner, -7).unwrap()[..], "chunk {chunks} is zstd at level −7");
         }
     }
     assert!(chunks > 3, "{chunks} chunks");

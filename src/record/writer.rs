@@ -31,10 +31,12 @@ const IMPACT_MARKER_S: f64 = 0.005;
 const CHUNK_BYTES: usize = 256 * 1024;
 
 /// zstd's level for the chunks: one of its fast negative levels, which skip ahead through bytes
-/// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much; at
-/// -3 zstd takes about half its level 1's time for 7 % more bytes (`cargo bench --bench record`).
-/// A test holds the chunks to it (they come out larger than level 1's).
-const ZSTD_LEVEL: i32 = -3;
+/// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much:
+/// at -7 a chunk takes zstd about 0.55 µs a state where -3 took 0.75 (the recorder's whole cost
+/// 0.93 µs against 1.12, `cargo bench --bench record`) for 5 % more bytes (403 against 383 a
+/// state), and level 1 more than twice as long for 11 % fewer. A test holds the chunks to a negative level
+/// (they come out larger than level 1's).
+const ZSTD_LEVEL: i32 = -7;
 
 /// What the recording says about how it was made.
 #[derive(Clone, Debug)]
