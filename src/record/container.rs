@@ -147,7 +147,8 @@ pub struct Container<W: Write> {
     /// Attachment and metadata indexes, as finished record bodies.
     attachment_indexes: Vec<Vec<u8>>,
     metadata_indexes: Vec<Vec<u8>>,
-    message_counts: BTreeMap<u16, u64>,
+    /// Messages written, per channel id.
+    message_counts: Vec<u64>,
     bounds: Option<(u64, u64)>,
 }
 
@@ -176,7 +177,7 @@ impl<W: Write> Container<W> {
             chunk_indexes: Vec::new(),
             attachment_indexes: Vec::new(),
             metadata_indexes: Vec::new(),
-            message_counts: BTreeMap::new(),
+            message_counts: Vec::new(),
             bounds: None,
         };
         c.emit(MAGIC)?;
@@ -257,11 +258,12 @@ impl<W: Write> Container<W> {
         let i = usize::from(channel);
         if self.chunk_messages.len() <= i {
             self.chunk_messages.resize_with(i + 1, Vec::new);
+            self.message_counts.resize(i + 1, 0);
         }
         self.chunk_messages[i].push((log_time, start as u64));
+        self.message_counts[i] += 1;
         self.chunk_bounds = Some(self.chunk_bounds.map_or((log_time, log_time), |(a, b)| (a.min(log_time), b.max(log_time))));
         self.bounds = Some(self.bounds.map_or((log_time, log_time), |(a, b)| (a.min(log_time), b.max(log_time))));
-        *self.message_counts.entry(channel).or_insert(0) += 1;
         Ok(Ok(()))
     }
 
@@ -397,7 +399,10 @@ impl<W: Write> Container<W> {
         group(op::CHANNEL, &mut self.channels.iter().map(channel_body), &mut s);
         let (start_ns, end_ns) = self.bounds.unwrap_or((0, 0));
         let mut st = Body::default();
-        st.u64(self.message_counts.values().sum())
+        // Channels that carried messages, in id order, as the statistics record lists them.
+        let counts: BTreeMap<u16, u64> =
+            self.message_counts.iter().enumerate().filter(|(_, n)| **n > 0).map(|(id, n)| (id as u16, *n)).collect();
+        st.u64(counts.values().sum())
             .u16(self.schemas.len() as u16)
             .u32(self.channels.len() as u32)
             .u32(self.attachment_indexes.len() as u32)
@@ -405,7 +410,7 @@ impl<W: Write> Container<W> {
             .u32(self.chunk_indexes.len() as u32)
             .u64(start_ns)
             .u64(end_ns)
-            .int_map(&self.message_counts);
+            .int_map(&counts);
         group(op::STATISTICS, &mut std::iter::once(st.0), &mut s);
         let compression = match self.packing {
             Packing::None => "",
