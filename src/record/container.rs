@@ -2,9 +2,9 @@
 //!
 //! Why not the `mcap` crate's writer (still used to read records back): it pushes every field of
 //! every message through a streaming compressor, seven calls a message, and that bookkeeping cost
-//! more than the compression itself (callgrind: 13 100 instructions a state in its write path,
-//! 7 900 of them compressing). Here a message is one append to a buffer, and a chunk is handed to
-//! zstd once. Written uncompressed, the file is byte for byte what `mcap::Writer` writes for the
+//! nearly as much as the compression itself (callgrind: 13 100 instructions a state in its write
+//! path, 7 900 of them compressing). Here a message is one append to a buffer, and a chunk is
+//! handed to zstd once. Written uncompressed, the file is byte for byte what `mcap::Writer` writes for the
 //! same calls (a test holds it to that), so every reader that opened our recordings still does.
 
 use std::collections::BTreeMap;
