@@ -4,8 +4,10 @@
 //! every message through a streaming compressor, seven calls a message, and that bookkeeping cost
 //! nearly as much as the compression itself (callgrind: 13 100 instructions a state in its write
 //! path, 7 900 of them compressing). Here a message is one append to a buffer, and a chunk is
-//! handed to zstd once. Written uncompressed, the file is byte for byte what `mcap::Writer` writes for the
-//! same calls (a test holds it to that), so every reader that opened our recordings still does.
+//! handed to zstd once. Written uncompressed, the file is byte for byte what `mcap::Writer` writes
+//! for the same calls (a test holds it to that), so every reader that opened our recordings still
+//! does. Unlike `mcap::Writer` it checks nothing of what it is handed (channels name schemas added
+//! before them, messages channels; debug builds assert it): its one caller is the recorder.
 
 use std::collections::BTreeMap;
 use std::io::{self, Write};
@@ -150,6 +152,8 @@ pub struct Container<W: Write> {
     /// Messages written, per channel id.
     message_counts: Vec<u64>,
     bounds: Option<(u64, u64)>,
+    /// A write to the sink failed: see [`Self::emit`].
+    failed: bool,
 }
 
 impl<W: Write> Container<W> {
@@ -179,6 +183,7 @@ impl<W: Write> Container<W> {
             metadata_indexes: Vec::new(),
             message_counts: Vec::new(),
             bounds: None,
+            failed: false,
         };
         c.emit(MAGIC)?;
         let mut b = Body::default();
@@ -188,8 +193,17 @@ impl<W: Write> Container<W> {
     }
 
     /// Bytes of the data section, straight to the sink.
+    /// After a failed write the sink holds an unknown part of the bytes, so nothing more is
+    /// written (a chunk written again after its torn start would read as damage): every later
+    /// call fails too.
     fn emit(&mut self, bytes: &[u8]) -> io::Result<()> {
-        self.sink.write_all(bytes)?;
+        if self.failed {
+            return Err(io::Error::other("an earlier write to the recording failed"));
+        }
+        if let Err(e) = self.sink.write_all(bytes) {
+            self.failed = true;
+            return Err(e);
+        }
         self.data_crc.update(bytes);
         self.at += bytes.len() as u64;
         Ok(())
@@ -219,6 +233,7 @@ impl<W: Write> Container<W> {
 
     /// Adds a channel with no metadata (into the open chunk, and again in the summary); its id.
     pub fn add_channel(&mut self, schema_id: u16, topic: &str, encoding: &str) -> u16 {
+        debug_assert!(self.schemas.iter().any(|s| s.id == schema_id), "channel {topic} names schema {schema_id}, which was not added");
         let id = self.channels.len() as u16 + 1;
         self.channels.push(Channel { id, schema_id, topic: topic.into(), encoding: encoding.into() });
         let b = channel_body(self.channels.last().expect("just added"));
@@ -238,10 +253,11 @@ impl<W: Write> Container<W> {
         publish_time: u64,
         encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
     ) -> io::Result<Result<(), E>> {
+        debug_assert!(channel > 0 && usize::from(channel) <= self.channels.len(), "message on channel {channel}, which was not added");
         if self.chunk.len() > self.chunk_bytes {
             self.finish_chunk()?;
         }
-        self.chunk_open = true;
+        let was_open = std::mem::replace(&mut self.chunk_open, true);
         let start = self.chunk.len();
         self.chunk.push(op::MESSAGE);
         self.chunk.extend_from_slice(&[0; 8]);
@@ -251,6 +267,7 @@ impl<W: Write> Container<W> {
         self.chunk.extend_from_slice(&publish_time.to_le_bytes());
         if let Err(e) = encode(&mut self.chunk) {
             self.chunk.truncate(start);
+            self.chunk_open = was_open;
             return Ok(Err(e));
         }
         let len = (self.chunk.len() - start - 9) as u64;
@@ -568,6 +585,83 @@ mod tests {
         });
         w.finish().unwrap();
         w.into_inner().into_inner()
+    }
+
+    /// A sink that takes `room` bytes, fails once, then takes whatever comes again: a disk that
+    /// was full for a moment.
+    struct Full {
+        room: usize,
+        got: Vec<u8>,
+        failed: bool,
+    }
+
+    impl Write for Full {
+        fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+            let n = if self.failed { buf.len() } else { buf.len().min(self.room - self.got.len()) };
+            if n == 0 {
+                self.failed = true;
+                return Err(io::Error::other("no room"));
+            }
+            self.got.extend_from_slice(&buf[..n]);
+            Ok(n)
+        }
+        fn flush(&mut self) -> io::Result<()> {
+            Ok(())
+        }
+    }
+
+    /// After a write fails partway (the sink took part of a chunk), every later call fails and
+    /// nothing more reaches the sink, though it would take it: no chunk is written again after
+    /// its torn start.
+    #[test]
+    fn after_a_failed_write_nothing_more_is_written() {
+        let mut c = Container::new(Full { room: 3 * CHUNK, got: Vec::new(), failed: false }, "koparka test", Packing::None, CHUNK).unwrap();
+        let schema = c.add_schema("s", "protobuf", b"x");
+        let ch = c.add_channel(schema, "/t", "protobuf");
+        let mut results = Vec::new();
+        for i in 0..200u64 {
+            results.push(
+                c.message(ch, i as u32, i, i, |b| {
+                    b.extend_from_slice(&[i as u8; 100]);
+                    Ok::<(), ()>(())
+                })
+                .map(|r| r.unwrap()),
+            );
+        }
+        let first = results.iter().position(|r| r.is_err()).expect("the sink fills");
+        assert!(first > 20, "the first chunks were written: failed at message {first}");
+        assert!(results[first..].iter().all(|r| r.is_err()), "every call after the first failure fails");
+        assert!(c.metadata("m", &BTreeMap::new()).is_err());
+        assert_eq!(c.sink.got.len(), 3 * CHUNK, "the sink got nothing after the failure");
+        assert!(c.finish().is_err());
+    }
+
+    /// A message whose encoding fails leaves nothing, not even an empty chunk opened for it.
+    #[test]
+    fn a_message_that_fails_to_encode_leaves_nothing() {
+        let mut c = Container::new(Vec::new(), "koparka test", Packing::Zstd(-7), CHUNK).unwrap();
+        let schema = c.add_schema("s", "protobuf", b"x");
+        let ch = c.add_channel(schema, "/t", "protobuf");
+        c.message(ch, 1, 10, 10, |b| {
+            b.push(1);
+            Ok::<(), ()>(())
+        })
+        .unwrap()
+        .unwrap();
+        c.metadata("between", &BTreeMap::new()).unwrap();
+        assert!(
+            c.message(ch, 2, 20, 20, |b| {
+                b.extend_from_slice(&[2; 50]);
+                Err(())
+            })
+            .unwrap()
+            .is_err()
+        );
+        let bytes = c.finish().unwrap();
+        let summary = mcap::Summary::read(&bytes).unwrap().unwrap();
+        let stats = summary.stats.unwrap();
+        assert_eq!((stats.chunk_count, stats.message_count, stats.message_end_time), (1, 1, 10));
+        assert_eq!(mcap::MessageStream::new(&bytes).unwrap().count(), 1);
     }
 
     /// Uncompressed, the file is the `mcap` crate's own to the byte: records, chunk boundaries,

@@ -371,6 +371,32 @@ mod tests {
         }
     }
 
+    /// A nested length widened to two or three bytes inside another widened one: the helpers
+    /// write what prost writes (an entity of lines of many points, each line past 127 bytes).
+    #[test]
+    fn nested_lengths_widen_as_prost_writes_them() {
+        for (lines, points) in [(1, 3), (2, 8), (40, 30)] {
+            let pts: Vec<Point3> = (0..points).map(|k| Point3 { x: k as f64 - 1.5, y: -0.0, z: 1e300 / (k as f64 + 1.0) }).collect();
+            let line = LinePrimitive { thickness: 0.5, points: pts.clone(), ..Default::default() };
+            let e = SceneEntity { frame_id: WORLD.into(), lines: vec![line; lines], ..Default::default() };
+            let mut theirs = Vec::new();
+            SceneUpdate { entities: vec![e], ..Default::default() }.encode(&mut theirs).unwrap();
+            let mut ours = Vec::new();
+            pb::message(2, &mut ours, |e| {
+                pb::string(2, WORLD, e);
+                for _ in 0..lines {
+                    pb::message(11, e, |l| {
+                        pb::double(3, 0.5, l);
+                        for p in &pts {
+                            put_doubles(5, &[p.x, p.y, p.z], l);
+                        }
+                    });
+                }
+            });
+            assert_eq!(ours, theirs, "{lines} lines of {points} points");
+        }
+    }
+
     /// The recorder's `/tf` and cylinder bytes are prost's for Foxglove's messages, on every
     /// bundled scene (fixed and wheeled chassis, the platform frame, every link count), at a
     /// state every 10 ms of each run and at its last: lengths past 127 bytes, zeros left out,

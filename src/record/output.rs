@@ -217,7 +217,10 @@ impl Write for Syncing {
         self.unsynced += n as u64;
         if self.unsynced >= SYNC_BYTES {
             self.unsynced = 0;
-            start_write_out(&self.file)?;
+            // The bytes are written whatever this says, so it cannot fail the write (the caller
+            // would take them for lost): it only gets ahead of the sync before the rename, which
+            // reports any error of the disk's (the kernel keeps it for that sync).
+            let _ = start_write_out(&self.file);
         }
         Ok(n)
     }
