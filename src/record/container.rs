@@ -97,17 +97,6 @@ fn record(op: u8, body: &[u8], out: &mut Vec<u8>) {
     out.extend_from_slice(body);
 }
 
-struct ChunkIndex {
-    start_ns: u64,
-    end_ns: u64,
-    offset: u64,
-    length: u64,
-    message_index_offsets: BTreeMap<u16, u64>,
-    message_index_length: u64,
-    compressed: u64,
-    uncompressed: u64,
-}
-
 struct Schema {
     id: u16,
     name: String,
@@ -122,80 +111,21 @@ struct Channel {
     encoding: String,
 }
 
-/// An MCAP file being written to `sink`, front to back (no seeking: a chunk's header is written
-/// once its packed size is known).
-pub struct Container<W: Write> {
+/// The file's bytes as they go out: where the next record starts, the data section's CRC so far.
+struct Out<W: Write> {
     sink: W,
     /// Bytes handed to the sink so far: the next record's offset in the file.
     at: u64,
     /// The CRC of every byte of the data section so far (from the magic on).
-    data_crc: crc32fast::Hasher,
-    packing: Packing,
-    zstd: Option<zstd::bulk::Compressor<'static>>,
-    /// A chunk is closed before the message that would take it past this many bytes.
-    chunk_bytes: usize,
-    /// The open chunk's records, uncompressed; empty when no chunk is open.
-    chunk: Vec<u8>,
-    chunk_open: bool,
-    chunk_bounds: Option<(u64, u64)>,
-    /// Per channel id, the open chunk's messages: (log time, offset in the chunk).
-    chunk_messages: Vec<Vec<(u64, u64)>>,
-    /// Reused: a packed chunk, and the message indexes written after it.
-    packed: Vec<u8>,
-    scratch: Vec<u8>,
-    schemas: Vec<Schema>,
-    channels: Vec<Channel>,
-    chunk_indexes: Vec<ChunkIndex>,
-    /// Attachment and metadata indexes, as finished record bodies.
-    attachment_indexes: Vec<Vec<u8>>,
-    metadata_indexes: Vec<Vec<u8>>,
-    /// Messages written, per channel id.
-    message_counts: Vec<u64>,
-    bounds: Option<(u64, u64)>,
-    /// A write to the sink failed: see [`Self::emit`].
+    crc: crc32fast::Hasher,
+    /// A write to the sink failed: see [`Out::emit`].
     failed: bool,
 }
 
-impl<W: Write> Container<W> {
-    /// Starts a file: magic and header (an empty profile, `library` naming the writer).
-    pub fn new(sink: W, library: &str, packing: Packing, chunk_bytes: usize) -> io::Result<Self> {
-        let zstd = match packing {
-            Packing::None => None,
-            Packing::Zstd(level) => Some(zstd::bulk::Compressor::new(level)?),
-        };
-        let mut c = Self {
-            sink,
-            at: 0,
-            data_crc: crc32fast::Hasher::new(),
-            packing,
-            zstd,
-            chunk_bytes,
-            chunk: Vec::new(),
-            chunk_open: false,
-            chunk_bounds: None,
-            chunk_messages: Vec::new(),
-            packed: Vec::new(),
-            scratch: Vec::new(),
-            schemas: Vec::new(),
-            channels: Vec::new(),
-            chunk_indexes: Vec::new(),
-            attachment_indexes: Vec::new(),
-            metadata_indexes: Vec::new(),
-            message_counts: Vec::new(),
-            bounds: None,
-            failed: false,
-        };
-        c.emit(MAGIC)?;
-        let mut b = Body::default();
-        b.str("").str(library);
-        c.emit_record(op::HEADER, &b.0)?;
-        Ok(c)
-    }
-
-    /// Bytes of the data section, straight to the sink.
-    /// After a failed write the sink holds an unknown part of the bytes, so nothing more is
-    /// written (a chunk written again after its torn start would read as damage): every later
-    /// call fails too.
+impl<W: Write> Out<W> {
+    /// Bytes of the data section, straight to the sink. After a failed write the sink holds an
+    /// unknown part of the bytes, so nothing more is written (a chunk written again after its
+    /// torn start would read as damage): every later call fails too.
     fn emit(&mut self, bytes: &[u8]) -> io::Result<()> {
         if self.failed {
             return Err(io::Error::other("an earlier write to the recording failed"));
@@ -204,7 +134,7 @@ impl<W: Write> Container<W> {
             self.failed = true;
             return Err(e);
         }
-        self.data_crc.update(bytes);
+        self.crc.update(bytes);
         self.at += bytes.len() as u64;
         Ok(())
     }
@@ -216,6 +146,63 @@ impl<W: Write> Container<W> {
         self.emit(&head)?;
         self.emit(body)
     }
+}
+
+/// An MCAP file being written to `sink`, front to back (no seeking: a chunk's header is written
+/// once its packed size is known).
+pub struct Container<W: Write> {
+    out: Out<W>,
+    /// zstd's context for the chunks, or none to store them as they are.
+    zstd: Option<zstd::bulk::Compressor<'static>>,
+    /// A chunk is closed before the message that would take it past this many bytes.
+    chunk_bytes: usize,
+    /// The open chunk's records, uncompressed; empty when no chunk is open.
+    chunk: Vec<u8>,
+    chunk_bounds: Option<(u64, u64)>,
+    /// Per channel id, the open chunk's messages: (log time, offset in the chunk).
+    chunk_messages: Vec<Vec<(u64, u64)>>,
+    /// Reused for every packed chunk.
+    packed: Vec<u8>,
+    schemas: Vec<Schema>,
+    channels: Vec<Channel>,
+    /// Chunk, attachment and metadata indexes, as finished record bodies.
+    chunk_indexes: Vec<Vec<u8>>,
+    attachment_indexes: Vec<Vec<u8>>,
+    metadata_indexes: Vec<Vec<u8>>,
+    /// Messages written, per channel id.
+    message_counts: Vec<u64>,
+    bounds: Option<(u64, u64)>,
+}
+
+impl<W: Write> Container<W> {
+    /// Starts a file: magic and header (an empty profile, `library` naming the writer).
+    pub fn new(sink: W, library: &str, packing: Packing, chunk_bytes: usize) -> io::Result<Self> {
+        let zstd = match packing {
+            Packing::None => None,
+            Packing::Zstd(level) => Some(zstd::bulk::Compressor::new(level)?),
+        };
+        let mut c = Self {
+            out: Out { sink, at: 0, crc: crc32fast::Hasher::new(), failed: false },
+            zstd,
+            chunk_bytes,
+            chunk: Vec::new(),
+            chunk_bounds: None,
+            chunk_messages: Vec::new(),
+            packed: Vec::new(),
+            schemas: Vec::new(),
+            channels: Vec::new(),
+            chunk_indexes: Vec::new(),
+            attachment_indexes: Vec::new(),
+            metadata_indexes: Vec::new(),
+            message_counts: Vec::new(),
+            bounds: None,
+        };
+        c.out.emit(MAGIC)?;
+        let mut b = Body::default();
+        b.str("").str(library);
+        c.out.emit_record(op::HEADER, &b.0)?;
+        Ok(c)
+    }
 
     /// Adds a schema (written into the open chunk, and again in the summary); its id. A schema
     /// already added is not written again: its id is handed back, as `mcap::Writer` does.
@@ -226,7 +213,6 @@ impl<W: Write> Container<W> {
         let id = self.schemas.len() as u16 + 1;
         self.schemas.push(Schema { id, name: name.into(), encoding: encoding.into(), data: data.to_vec() });
         let b = schema_body(self.schemas.last().expect("just added"));
-        self.chunk_open = true;
         record(op::SCHEMA, &b, &mut self.chunk);
         id
     }
@@ -237,7 +223,6 @@ impl<W: Write> Container<W> {
         let id = self.channels.len() as u16 + 1;
         self.channels.push(Channel { id, schema_id, topic: topic.into(), encoding: encoding.into() });
         let b = channel_body(self.channels.last().expect("just added"));
-        self.chunk_open = true;
         record(op::CHANNEL, &b, &mut self.chunk);
         id
     }
@@ -257,7 +242,6 @@ impl<W: Write> Container<W> {
         if self.chunk.len() > self.chunk_bytes {
             self.finish_chunk()?;
         }
-        let was_open = std::mem::replace(&mut self.chunk_open, true);
         let start = self.chunk.len();
         self.chunk.push(op::MESSAGE);
         self.chunk.extend_from_slice(&[0; 8]);
@@ -267,7 +251,6 @@ impl<W: Write> Container<W> {
         self.chunk.extend_from_slice(&publish_time.to_le_bytes());
         if let Err(e) = encode(&mut self.chunk) {
             self.chunk.truncate(start);
-            self.chunk_open = was_open;
             return Ok(Err(e));
         }
         let len = (self.chunk.len() - start - 9) as u64;
@@ -286,77 +269,59 @@ impl<W: Write> Container<W> {
 
     /// Closes the open chunk, if any: the chunk record (packed), then its message indexes.
     fn finish_chunk(&mut self) -> io::Result<()> {
-        if !self.chunk_open {
+        if self.chunk.is_empty() {
             return Ok(());
         }
-        let offset = self.at;
+        let offset = self.out.at;
         let uncompressed_crc = crc32fast::hash(&self.chunk);
-        let (name, data) = match (&mut self.zstd, self.packing) {
-            (Some(z), Packing::Zstd(_)) => {
+        let (compression, data) = match &mut self.zstd {
+            Some(z) => {
                 self.packed.clear();
                 self.packed.reserve(zstd::zstd_safe::compress_bound(self.chunk.len()));
                 z.compress_to_buffer(&self.chunk[..], &mut self.packed)?;
                 ("zstd", &self.packed)
             }
-            _ => ("", &self.chunk),
+            None => ("", &self.chunk),
         };
         let (start_ns, end_ns) = self.chunk_bounds.unwrap_or((0, 0));
-        let mut b = Body::default();
-        b.u64(start_ns).u64(end_ns).u64(self.chunk.len() as u64).u32(uncompressed_crc).str(name).u64(data.len() as u64);
-        let head_len = b.0.len() as u64;
         let (compressed, uncompressed) = (data.len() as u64, self.chunk.len() as u64);
+        let mut b = Body::default();
+        b.u64(start_ns).u64(end_ns).u64(uncompressed).u32(uncompressed_crc).str(compression).u64(compressed);
+        // The record's length counts the packed bytes that follow its header fields.
         let mut head = Vec::with_capacity(9 + b.0.len());
         head.push(op::CHUNK);
-        head.extend_from_slice(&(head_len + compressed).to_le_bytes());
+        head.extend_from_slice(&(b.0.len() as u64 + compressed).to_le_bytes());
         head.extend_from_slice(&b.0);
-        self.emit(&head)?;
-        // The packed bytes are written from their own buffer; take it so `emit` can borrow self.
-        let packed = if name.is_empty() { std::mem::take(&mut self.chunk) } else { std::mem::take(&mut self.packed) };
-        let written = self.emit(&packed);
-        if name.is_empty() {
-            self.chunk = packed;
-        } else {
-            self.packed = packed;
-        }
-        written?;
-        let length = self.at - offset;
+        self.out.emit(&head)?;
+        self.out.emit(data)?;
+        let length = self.out.at - offset;
         // Every channel's message index, one record each in channel order, in one write.
-        let indexes_start = self.at;
-        let mut message_index_offsets = BTreeMap::new();
-        let mut indexes = std::mem::take(&mut self.scratch);
-        indexes.clear();
-        for (id, messages) in self.chunk_messages.iter_mut().enumerate() {
-            if messages.is_empty() {
-                continue;
-            }
-            message_index_offsets.insert(id as u16, indexes_start + indexes.len() as u64);
-            let body_len = 2 + 4 + 16 * messages.len();
-            indexes.push(op::MESSAGE_INDEX);
-            indexes.extend_from_slice(&(body_len as u64).to_le_bytes());
-            indexes.extend_from_slice(&(id as u16).to_le_bytes());
-            indexes.extend_from_slice(&((16 * messages.len()) as u32).to_le_bytes());
+        let indexes_start = self.out.at;
+        let mut offsets = BTreeMap::new();
+        let mut indexes = Vec::new();
+        for (id, messages) in self.chunk_messages.iter_mut().enumerate().filter(|(_, m)| !m.is_empty()) {
+            offsets.insert(id as u16, indexes_start + indexes.len() as u64);
+            let mut b = Body::default();
+            b.u16(id as u16).u32((16 * messages.len()) as u32);
             for &(t, o) in messages.iter() {
-                indexes.extend_from_slice(&t.to_le_bytes());
-                indexes.extend_from_slice(&o.to_le_bytes());
+                b.u64(t).u64(o);
             }
+            record(op::MESSAGE_INDEX, &b.0, &mut indexes);
             messages.clear();
         }
-        let written = self.emit(&indexes);
-        let message_index_length = indexes.len() as u64;
-        self.scratch = indexes;
-        written?;
-        self.chunk_indexes.push(ChunkIndex {
-            start_ns,
-            end_ns,
-            offset,
-            length,
-            message_index_offsets,
-            message_index_length,
-            compressed,
-            uncompressed,
-        });
+        self.out.emit(&indexes)?;
+        let mut c = Body::default();
+        c.u64(start_ns)
+            .u64(end_ns)
+            .u64(offset)
+            .u64(length)
+            .int_map(&offsets)
+            .u64(indexes.len() as u64)
+            .str(compression)
+            .u64(compressed)
+            .u64(uncompressed);
+        self.chunk_indexes.push(c.0);
         self.chunk.clear();
-        self.chunk_open = false;
         self.chunk_bounds = None;
         Ok(())
     }
@@ -364,16 +329,16 @@ impl<W: Write> Container<W> {
     /// Writes an attachment (outside any chunk: the open one is closed first).
     pub fn attach(&mut self, log_time: u64, create_time: u64, name: &str, media_type: &str, data: &[u8]) -> io::Result<()> {
         self.finish_chunk()?;
-        let offset = self.at;
+        let offset = self.out.at;
         let mut b = Body::default();
         b.u64(log_time).u64(create_time).str(name).str(media_type).u64(data.len() as u64);
         b.0.extend_from_slice(data);
         // The CRC covers every field before it.
         let crc = crc32fast::hash(&b.0);
         b.u32(crc);
-        self.emit_record(op::ATTACHMENT, &b.0)?;
+        self.out.emit_record(op::ATTACHMENT, &b.0)?;
         let mut i = Body::default();
-        i.u64(offset).u64(self.at - offset).u64(log_time).u64(create_time).u64(data.len() as u64).str(name).str(media_type);
+        i.u64(offset).u64(self.out.at - offset).u64(log_time).u64(create_time).u64(data.len() as u64).str(name).str(media_type);
         self.attachment_indexes.push(i.0);
         Ok(())
     }
@@ -381,12 +346,12 @@ impl<W: Write> Container<W> {
     /// Writes a metadata record (outside any chunk: the open one is closed first).
     pub fn metadata(&mut self, name: &str, entries: &BTreeMap<String, String>) -> io::Result<()> {
         self.finish_chunk()?;
-        let offset = self.at;
+        let offset = self.out.at;
         let mut b = Body::default();
         b.str(name).string_map(entries);
-        self.emit_record(op::METADATA, &b.0)?;
+        self.out.emit_record(op::METADATA, &b.0)?;
         let mut i = Body::default();
-        i.u64(offset).u64(self.at - offset).str(name);
+        i.u64(offset).u64(self.out.at - offset).str(name);
         self.metadata_indexes.push(i.0);
         Ok(())
     }
@@ -396,11 +361,11 @@ impl<W: Write> Container<W> {
     /// closing magic; hands back the sink, flushed.
     pub fn finish(mut self) -> io::Result<W> {
         self.finish_chunk()?;
-        let crc = self.data_crc.clone().finalize();
+        let crc = self.out.crc.clone().finalize();
         let mut b = Body::default();
         b.u32(crc);
-        self.emit_record(op::DATA_END, &b.0)?;
-        let summary_start = self.at;
+        self.out.emit_record(op::DATA_END, &b.0)?;
+        let summary_start = self.out.at;
         let mut s = Vec::new();
         let mut offsets: Vec<(u8, u64, u64)> = Vec::new();
         let mut group = |op: u8, bodies: &mut dyn Iterator<Item = Vec<u8>>, s: &mut Vec<u8>| {
@@ -429,27 +394,7 @@ impl<W: Write> Container<W> {
             .u64(end_ns)
             .int_map(&counts);
         group(op::STATISTICS, &mut std::iter::once(st.0), &mut s);
-        let compression = match self.packing {
-            Packing::None => "",
-            Packing::Zstd(_) => "zstd",
-        };
-        group(
-            op::CHUNK_INDEX,
-            &mut self.chunk_indexes.iter().map(|c| {
-                let mut b = Body::default();
-                b.u64(c.start_ns)
-                    .u64(c.end_ns)
-                    .u64(c.offset)
-                    .u64(c.length)
-                    .int_map(&c.message_index_offsets)
-                    .u64(c.message_index_length)
-                    .str(compression)
-                    .u64(c.compressed)
-                    .u64(c.uncompressed);
-                b.0
-            }),
-            &mut s,
-        );
+        group(op::CHUNK_INDEX, &mut self.chunk_indexes.drain(..), &mut s);
         group(op::ATTACHMENT_INDEX, &mut self.attachment_indexes.drain(..), &mut s);
         group(op::METADATA_INDEX, &mut self.metadata_indexes.drain(..), &mut s);
         let summary_offset_start = summary_start + s.len() as u64;
@@ -466,9 +411,9 @@ impl<W: Write> Container<W> {
         let crc = crc32fast::hash(&s);
         s.extend_from_slice(&crc.to_le_bytes());
         s.extend_from_slice(MAGIC);
-        self.sink.write_all(&s)?;
-        self.sink.flush()?;
-        Ok(self.sink)
+        self.out.sink.write_all(&s)?;
+        self.out.sink.flush()?;
+        Ok(self.out.sink)
     }
 }
 
@@ -632,7 +577,7 @@ mod tests {
         assert!(first > 20, "the first chunks were written: failed at message {first}");
         assert!(results[first..].iter().all(|r| r.is_err()), "every call after the first failure fails");
         assert!(c.metadata("m", &BTreeMap::new()).is_err());
-        assert_eq!(c.sink.got.len(), 3 * CHUNK, "the sink got nothing after the failure");
+        assert_eq!(c.out.sink.got.len(), 3 * CHUNK, "the sink got nothing after the failure");
         assert!(c.finish().is_err());
     }
 

@@ -98,10 +98,10 @@ pub fn transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>]) -
 
 /// A timestamp field (`foxglove.Timestamp`: sec 1, nsec 2).
 fn put_stamp(number: u32, t_s: f64, buf: &mut Vec<u8>) {
-    let ns = time_ns(t_s);
+    let t = stamp(t_s);
     pb::message(number, buf, |b| {
-        pb::uint(1, (ns / 1_000_000_000) as u32, b);
-        pb::uint(2, (ns % 1_000_000_000) as u32, b);
+        pb::uint(1, t.sec(), b);
+        pb::uint(2, t.nsec(), b);
     });
 }
 
@@ -116,7 +116,7 @@ fn put_doubles(number: u32, v: &[f64], buf: &mut Vec<u8>) {
 
 /// `/tf` at `t_s`, appended to `buf` as `foxglove.FrameTransforms` (transforms 1: timestamp 1,
 /// parent 2, child 3, translation 4, rotation 5), without the message built first: the bytes
-/// prost writes for [`transforms`], in a tenth of the time.
+/// prost writes for [`transforms`].
 pub fn encode_transforms(model: &Model, t_s: f64, poses: &[nalgebra::Isometry3<f64>], buf: &mut Vec<u8>) {
     each_frame(model, poses, |parent, child, t, r| {
         pb::message(1, buf, |b| {

@@ -34,8 +34,8 @@ const CHUNK_BYTES: usize = 256 * 1024;
 /// that do not repeat. A state is mostly its doubles' mantissas, which no level shrinks much:
 /// at -7 a chunk takes zstd about 0.55 µs a state where -3 took 0.75 (the recorder's whole cost
 /// 0.93 µs against 1.12, `cargo bench --bench record`) for 5 % more bytes (403 against 383 a
-/// state), and level 1 more than twice as long for 11 % fewer. A test holds the chunks to a negative level
-/// (they come out larger than level 1's).
+/// state), and level 1 more than twice as long for 11 % fewer. A test holds each chunk to
+/// zstd's packing at this level.
 const ZSTD_LEVEL: i32 = -7;
 
 /// What the recording says about how it was made.
