@@ -2,8 +2,8 @@
 """koparka's speed against MuJoCo's on the same machine, in one run (the Performance issue's yardstick).
 
 MuJoCo (PyPI `mujoco`) steps the paper's case-a linkage: three hinges about z with the links'
-masses, centres of mass and inertias diag(0.1 B, B, B) (MODEL.md §3, §8), each cylinder replaced
-by its linearized spring and damper K L'(a)², C L'(a)² at the impact pose (MODEL.md §8), gravity
+masses, centres of mass and inertias diag(0.1 B, B, B) (docs/model.md §3, §8), each cylinder replaced
+by its linearized spring and damper K L'(a)², C L'(a)² at the impact pose (docs/model.md §8), gravity
 9.81 along -y, RK4 at dt = 1e-5 s, through its C rollout (no Python per step). koparka runs case a
 as a user starts it (`koparka run`, recording and pictures included) for 0.1 s and for 2 s; the
 marginal rate is the extra steps over the extra wall time, so that process start and the two
@@ -12,7 +12,7 @@ difference between a 10 s run recorded as by default and the same run recording 
 10 ms, over the difference in states recorded (`koparka info` counts them), in wall time (what the
 run waits: little, while the recorder's thread keeps up beside the stepping on a core of its own)
 and in CPU time (what recording burns on both threads: the samples built, encoding, compression). It also runs `cargo bench --bench step`
-for the pure stepping rate, unless --no-step-bench, with the six-coordinate machine of MODEL.md §8
+for the pure stepping rate, unless --no-step-bench, with the six-coordinate machine of docs/model.md §8
 beside MuJoCo's RK4 on the same tree (its springs the cylinders' linearized ones, its supports
 MuJoCo contacts; tests/six_coordinates.rs writes that tree). Then, unless --no-growth, the growth table:
 wall time and peak memory (GNU time's maximum RSS) of `koparka run` for 0.1, 1, 10 and 100 s.
@@ -57,7 +57,7 @@ def impact_working_angles(koparka, out):
 
 
 def cylinder_length(link, parent_len, q):
-    """L(q) of a link's cylinder across its own joint: |pivot + R(q) b - a| in the parent's frame (MODEL.md §4)."""
+    """L(q) of a link's cylinder across its own joint: |pivot + R(q) b - a| in the parent's frame (docs/model.md §4)."""
     a = link["cylinder"]["parent_point_m"]
     b = link["cylinder"]["child_point_m"]
     s, c = math.sin(q), math.cos(q)
@@ -159,7 +159,7 @@ def step_bench():
 
 
 def six_coordinate_mujoco_rate():
-    """MuJoCo's RK4 on the six-coordinate tree (MODEL.md §8) with the same springs and supports, from
+    """MuJoCo's RK4 on the six-coordinate tree (docs/model.md §8) with the same springs and supports, from
     the JSON tests/six_coordinates.rs writes (run `cargo test --test six_coordinates` first)."""
     tree = os.path.join(ROOT, "target", "tmp", "six_coordinates_rate.json")
     if not os.path.exists(tree):
@@ -219,7 +219,7 @@ def main():
             print(f"koparka stepping alone (cargo bench --bench step): {med('step') / 1e3:8.1f} k steps/s = {spread(steps)}")
         if all(r["six"] and r["mj6"] for r in rounds):
             six = [r["six"] / r["mj6"] for r in rounds]
-            print(f"six-coordinate machine (MODEL.md §8): MuJoCo RK4 {med('mj6') / 1e3:8.1f} k steps/s, koparka {med('six') / 1e3:8.1f} k steps/s = {spread(six)}")
+            print(f"six-coordinate machine (docs/model.md §8): MuJoCo RK4 {med('mj6') / 1e3:8.1f} k steps/s, koparka {med('six') / 1e3:8.1f} k steps/s = {spread(six)}")
         elif not args.no_step_bench:
             print("six-coordinate machine: run `cargo test --test six_coordinates` first for MuJoCo's side")
         if not args.no_growth:

@@ -3,9 +3,9 @@
 use std::path::Path;
 use std::time::Instant;
 
-use koparka::record::{self, RecordInfo, Recording};
-use koparka::scene::{self, Override};
-use koparka::sim::NoObserver;
+use koparka_record::{self as record, RecordInfo, Recording};
+use koparka_scene::{self as scene, Override};
+use koparka_sim::NoObserver;
 
 /// The process's peak resident memory so far, MiB (Linux; `None` elsewhere).
 fn peak_mib() -> Option<f64> {

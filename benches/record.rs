@@ -4,9 +4,9 @@ use std::io::Cursor;
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use koparka::record::{Note, RecordInfo, Recorder};
-use koparka::scene::{self, Override};
-use koparka::sim::{self, Observer, PHASE_STEP, Sample};
+use koparka_record::{Note, RecordInfo, Recorder};
+use koparka_scene::{self as scene, Override};
+use koparka_sim::{self as sim, Observer, PHASE_STEP, Sample};
 
 /// Every step's sample of a run.
 struct Keep(Vec<Sample>);
@@ -19,7 +19,7 @@ impl Observer for Keep {
 
 /// Records every `every`-th of `samples` again and again for at least `budget`: the best
 /// microseconds per state of any pass, and the bytes one pass writes.
-fn measure(model: &koparka::model::Model, info: &RecordInfo, samples: &[Sample], every: usize, budget: Duration) -> (usize, f64, usize) {
+fn measure(model: &koparka_model::Model, info: &RecordInfo, samples: &[Sample], every: usize, budget: Duration) -> (usize, f64, usize) {
     let states: Vec<Sample> = samples.iter().step_by(every).copied().collect();
     let (mut best, mut bytes, mut passes) = (f64::INFINITY, 0, 0);
     // One buffer for every pass, its pages touched before the first: a file's writes cost the

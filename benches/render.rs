@@ -3,11 +3,11 @@
 use std::path::Path;
 use std::time::Instant;
 
-use koparka::model::View;
-use koparka::record::Recording;
-use koparka::render::camera::Camera;
-use koparka::render::meshes::Layers;
-use koparka::render::{self, Renderer, text};
+use koparka_model::View;
+use koparka_record::Recording;
+use koparka_render::camera::Camera;
+use koparka_render::meshes::Layers;
+use koparka_render::{self as render, Renderer, text};
 
 fn main() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("recordings/example_case_a.mcap");
@@ -43,14 +43,14 @@ fn main() {
     let t = Instant::now();
     for (p, f) in pictures.iter_mut().zip(&frames) {
         text::caption(p, &render::caption(&model, f, None));
-        text::legend(p, "cylinder extension [mm]", "-2", "+2", koparka::style::diverging);
+        text::legend(p, "cylinder extension [mm]", "-2", "+2", koparka_record::style::diverging);
     }
     let overlay = t.elapsed().as_secs_f64();
 
     let t = Instant::now();
     let mut bytes = 0;
     for p in &pictures {
-        bytes += render::encode_png(p).unwrap_or_else(|e| panic!("{e}")).len();
+        bytes += koparka_record::output::encode_png(p).unwrap_or_else(|e| panic!("{e}")).len();
     }
     let encode = t.elapsed().as_secs_f64();
 
@@ -61,14 +61,14 @@ fn main() {
     let encoder = std::thread::spawn(move || {
         let mut n = 0usize;
         for p in rx {
-            n += render::encode_png(&p).unwrap_or_else(|e| panic!("{e}")).len();
+            n += koparka_record::output::encode_png(&p).unwrap_or_else(|e| panic!("{e}")).len();
         }
         n
     });
     for ((m, c), f) in scenes.iter().zip(&frames) {
         let mut p = renderer.draw(m, c, w, h).unwrap_or_else(|e| panic!("{e}"));
         text::caption(&mut p, &render::caption(&model, f, None));
-        text::legend(&mut p, "cylinder extension [mm]", "-2", "+2", koparka::style::diverging);
+        text::legend(&mut p, "cylinder extension [mm]", "-2", "+2", koparka_record::style::diverging);
         let _ = tx.send(p);
     }
     drop(tx);

@@ -3,8 +3,8 @@
 use std::path::Path;
 use std::time::{Duration, Instant};
 
-use koparka::scene::{self, Override};
-use koparka::sim::{self, NoObserver};
+use koparka_scene::{self as scene, Override};
+use koparka_sim::{self as sim, NoObserver};
 
 /// Runs the scene repeatedly for at least `budget`, returning the best steps per second of any
 /// run; skipped unless its label contains one of the words given after `--` (all run without).
@@ -46,7 +46,7 @@ fn main() {
     measure("case a, tree core", &case_a, &["simulation.dynamics=tree"], budget);
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
-    // MODEL.md §8's machine: heave, roll, pitch and the three links on the general core, the supports pressing.
+    // docs/model.md §8's machine: heave, roll, pitch and the three links on the general core, the supports pressing.
     measure("six coordinates (vujic2017_kick, 0.1 s)", &scenes.join("vujic2017_kick.toml"), &["simulation.duration_s=0.1"], budget);
     let mut all: Vec<_> = std::fs::read_dir(&scenes)
         .expect("scenes/")

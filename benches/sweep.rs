@@ -3,7 +3,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use koparka::sweep::{self, Options};
+use koparka_sweep::{self as sweep, Options};
 
 /// One whole sweep into a fresh folder with `jobs` threads: its runs per second.
 fn measure(file: &Path, jobs: usize) -> (usize, usize, f64) {
@@ -28,20 +28,20 @@ fn main() {
     let (_, _, all) = best(cores);
     println!("  {cores} jobs:  {all:>8.1} runs/s, best of 2: {:.2} × one job", all / one);
     // What the runs would cost if setting each one up were free: case a's own pose, stepped alone.
-    let sets: Vec<koparka::scene::Override> =
+    let sets: Vec<koparka_scene::Override> =
         ["contact.restitution=0.8", "simulation.duration_s=0.03"].iter().map(|s| s.parse().expect("override")).collect();
-    let model = koparka::scene::load(&root.join("scenes/krajewski2012_case_a.toml"), &sets).unwrap_or_else(|e| panic!("{e}"));
+    let model = koparka_scene::load(&root.join("scenes/krajewski2012_case_a.toml"), &sets).unwrap_or_else(|e| panic!("{e}"));
     let n = 200;
     let t = Instant::now();
     for _ in 0..n {
-        koparka::sim::run(&model, &mut koparka::sim::NoObserver).unwrap_or_else(|e| panic!("{e}"));
+        koparka_sim::run(&model, &mut koparka_sim::NoObserver).unwrap_or_else(|e| panic!("{e}"));
     }
     let stepping = n as f64 / t.elapsed().as_secs_f64();
     // And what setting one up costs: the model from the scene parsed once, with a pose's overrides.
     let text = std::fs::read_to_string(root.join("scenes/krajewski2012_case_a.toml")).expect("case a");
     let path = root.join("scenes/krajewski2012_case_a.toml");
-    let source = koparka::scene::Source::file(&text, &path);
-    let parsed = koparka::scene::Parsed::new(&source).unwrap_or_else(|e| panic!("{e}"));
+    let source = koparka_scene::Source::file(&text, &path);
+    let parsed = koparka_scene::Parsed::new(&source).unwrap_or_else(|e| panic!("{e}"));
     let mut with = sets.clone();
     with.push("pose.impact.edge_m[0]=1.5".parse().expect("override"));
     let t = Instant::now();

@@ -4,12 +4,12 @@ use std::path::Path;
 use std::time::Instant;
 
 use egui::Key;
-use koparka::model::View;
-use koparka::record::Recording;
-use koparka::render::camera::Camera;
-use koparka::render::meshes::Layers;
-use koparka::render::{self, Renderer};
-use koparka::viewer::app::{App, Options};
+use koparka_model::View;
+use koparka_record::Recording;
+use koparka_render::camera::Camera;
+use koparka_render::meshes::Layers;
+use koparka_render::{self as render, Renderer};
+use koparka_viewer::app::{App, Options};
 
 /// The window the viewer opens, and the 3D view's share of it (as its scripted screenshot lays them out).
 const WINDOW: (f32, f32) = (1600.0, 900.0);
@@ -32,7 +32,7 @@ fn main() {
     let mut panels = Vec::with_capacity(FRAMES);
     for k in 0..FRAMES + 10 {
         let keys: &[Key] = if k == 0 { &[Key::Space] } else { &[] };
-        let input = koparka::viewer::input::headless(WINDOW, k as f64 / 60.0, keys);
+        let input = koparka_viewer::input::headless(WINDOW, k as f64 / 60.0, keys);
         let t = Instant::now();
         let mut o = ctx.run_ui(input, |ui| app.ui(ui));
         o.textures_delta.clear();

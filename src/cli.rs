@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
-use crate::scene::Override;
+use koparka_scene::Override;
 
 #[derive(Debug, Parser)]
 #[command(

@@ -6,14 +6,16 @@ use std::process::ExitCode;
 use anyhow::{Context, Result};
 use clap::Parser;
 
-use koparka::cli::{Cli, Command};
-use koparka::frame::{Frame, Snapshots};
-use koparka::model::{Picture, PictureTime, View};
-use koparka::record::{self, RecordInfo, Recording};
-use koparka::render::{self, Renderer};
-use koparka::scene::{self, Override};
-use koparka::summary::Summary;
-use koparka::summary::expect::BrokenExpectations;
+mod cli;
+
+use crate::cli::{Cli, Command};
+use koparka_model::{Picture, PictureTime, View};
+use koparka_record::frame::{Frame, Snapshots};
+use koparka_record::{self as record, RecordInfo, Recording};
+use koparka_render::{self as render, Renderer};
+use koparka_scene::summary::Summary;
+use koparka_scene::summary::expect::BrokenExpectations;
+use koparka_scene::{self as scene, Override};
 
 fn main() -> ExitCode {
     private_runtime_dir();
@@ -24,7 +26,7 @@ fn main() -> ExitCode {
             eprintln!("error: {e}");
             ExitCode::from(3)
         }
-        Err(e) if e.downcast_ref::<koparka::sweep::Stopped>().is_some() => {
+        Err(e) if e.downcast_ref::<koparka_sweep::Stopped>().is_some() => {
             eprintln!("{e}");
             ExitCode::from(130)
         }
@@ -75,22 +77,22 @@ fn run(cli: Cli) -> Result<()> {
             if duration.is_some_and(|d| !(d.is_finite() && d > 0.0)) || !(window.is_finite() && window > 0.0) {
                 anyhow::bail!("--duration and --window are positive numbers of seconds");
             }
-            let w = koparka::figures::make(&out, duration, window, size)?;
+            let w = koparka_plot::figures::make(&out, duration, window, size)?;
             for f in &w.figures {
                 println!("{}", f.display());
             }
             println!("{} ({} recordings in {})", w.index.display(), w.recordings.len(), out.join("recordings").display());
             Ok(())
         }
-        Command::Sweep { action: Some(koparka::cli::SweepAction::Merge { dir }), .. } => {
-            let w = koparka::sweep::merge(&dir)?;
+        Command::Sweep { action: Some(crate::cli::SweepAction::Merge { dir }), .. } => {
+            let w = koparka_sweep::merge(&dir)?;
             print_written(&w);
             Ok(())
         }
         Command::Sweep { action: None, sweep, out, jobs, shard, shards } => {
             let sweep = sweep.context("give the sweep file: koparka sweep SWEEP.toml")?;
             let shard = match shard {
-                Some(arg) => Some(koparka::sweep::Shard::parse(&arg, shards, &|k| std::env::var(k).ok())?),
+                Some(arg) => Some(koparka_sweep::Shard::parse(&arg, shards, &|k| std::env::var(k).ok())?),
                 None if shards.is_some() => anyhow::bail!("--shards N goes with --shard env"),
                 None => None,
             };
@@ -99,9 +101,9 @@ fn run(cli: Cli) -> Result<()> {
                 Some(n) => n,
                 None => std::thread::available_parallelism().map_or(1, |n| n.get()),
             };
-            let out = out.unwrap_or_else(|| koparka::sweep::default_out(&sweep));
-            koparka::sweep::catch_stop_signals();
-            let w = koparka::sweep::run(&sweep, &koparka::sweep::Options { out, jobs, shard })?;
+            let out = out.unwrap_or_else(|| koparka_sweep::default_out(&sweep));
+            koparka_sweep::catch_stop_signals();
+            let w = koparka_sweep::run(&sweep, &koparka_sweep::Options { out, jobs, shard })?;
             print_written(&w);
             Ok(())
         }
@@ -111,7 +113,7 @@ fn run(cli: Cli) -> Result<()> {
                 anyhow::bail!("--size {}x{}: a window is 1 to {} pixels a side", size.0, size.1, render::MAX_SIDE);
             }
             let overrides = overrides.into_iter().map(|o| o.arg).collect();
-            koparka::viewer::run(koparka::viewer::ViewArgs {
+            koparka_viewer::run(koparka_viewer::ViewArgs {
                 input,
                 overrides,
                 out,
@@ -124,7 +126,7 @@ fn run(cli: Cli) -> Result<()> {
     }
 }
 
-fn print_written(w: &koparka::sweep::Written) {
+fn print_written(w: &koparka_sweep::Written) {
     for f in &w.files {
         println!("{}", f.display());
     }
@@ -215,15 +217,15 @@ fn render(input: &Path, at: &str, size: (u32, u32), camera: &str, output: &Path,
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
     }
-    let layers = koparka::render::meshes::Layers { wireframe, ..Default::default() };
+    let layers = koparka_render::meshes::Layers { wireframe, ..Default::default() };
     let picture = renderer.picture_with(&model, &frame, view, first_impact, size, &layers)?;
-    render::save_png(&picture, output, &[input])?;
+    record::output::save_png(&picture, output, &[input])?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
 }
 
 /// The model, the frame to draw, and when the first impact was.
-type Moment = (koparka::model::Model, Frame, Option<f64>);
+type Moment = (koparka_model::Model, Frame, Option<f64>);
 
 fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let rec = Recording::open(path)?;
@@ -236,10 +238,10 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     if matches!(instant, PictureTime::Impact) && first.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    let index = koparka::frame::index_at(&rec.states, first, *instant)
+    let index = koparka_record::frame::index_at(&rec.states, first, *instant)
         .with_context(|| format!("{} holds no state for that instant", path.display()))?;
-    let frame =
-        koparka::frame::frame_at(&model, &rec.states, &impacts, index)?.with_context(|| format!("{} holds no state", path.display()))?;
+    let frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
+        .with_context(|| format!("{} holds no state", path.display()))?;
     Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 
@@ -251,7 +253,7 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     };
     let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1, wireframe: false };
     let mut shots = Snapshots::new(&model, vec![one]);
-    koparka::sim::run(&model, &mut shots)?;
+    koparka_sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;
     let m = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
     if matches!(instant, PictureTime::Impact) && m.impact.is_none() {
@@ -272,7 +274,7 @@ fn plot(
     (w, h): (u32, u32),
     output: &Path,
 ) -> Result<()> {
-    use koparka::series::Quantity;
+    use koparka_plot::series::Quantity;
     let Some(&quantity) = Quantity::ALL.iter().find(|q| q.name() == quantity) else {
         let names: Vec<&str> = Quantity::ALL.iter().map(|q| q.name()).collect();
         anyhow::bail!("--quantity {quantity}: give one of {}", names.join(", "));
@@ -287,13 +289,13 @@ fn plot(
         if let Some(w) = &rec.warning {
             eprintln!("warning: {w}");
         }
-        runs.push(koparka::plot::PlotRun::from_recording(&rec).with_context(|| format!("reading {}", p.display()))?);
+        runs.push(koparka_plot::PlotRun::from_recording(&rec).with_context(|| format!("reading {}", p.display()))?);
     }
     let choice =
-        koparka::plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
-    let figure = koparka::plot::figure(&runs, &choice)?;
-    let drawn = koparka::plot::draw(&figure, w, h)?;
-    koparka::plot::save(&drawn, output, &inputs)?;
+        koparka_plot::Choice { quantity, joint: (joint != "all").then(|| joint.to_string()), from_impact, window_s: window, title };
+    let figure = koparka_plot::figure(&runs, &choice)?;
+    let drawn = koparka_plot::draw(&figure, w, h)?;
+    koparka_plot::save(&drawn, output, &inputs)?;
     println!("{}: {} curves, {}×{}", output.display(), figure.series.len(), w, h);
     Ok(())
 }
@@ -330,8 +332,8 @@ fn check(paths: &[std::path::PathBuf]) -> Result<()> {
     let mut failed = 0;
     for path in paths {
         // A sweep file is checked as a sweep: its scenes, every axis value against them, its expectations.
-        if koparka::sweep::file::is_sweep(path) {
-            match koparka::sweep::Plan::load(path) {
+        if koparka_sweep::file::is_sweep(path) {
+            match koparka_sweep::Plan::load(path) {
                 Ok(plan) => println!("{}: ok — sweep `{}` of {} runs over {} axes", path.display(), plan.title, plan.runs, plan.axes.len()),
                 Err(e) => {
                     eprintln!("{e}");

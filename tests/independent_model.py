@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
-"""An independent implementation of ../shared/docs/MODEL.md for the paper's cases, in plain Python,
+"""An independent implementation of docs/model.md for the paper's cases, in plain Python,
 written from the spec and not from koparka's code: world-frame attachment points straight from the
-MODEL.md §4 table, Jacobians and velocity-product accelerations by finite differences, its own
+docs/model.md §4 table, Jacobians and velocity-product accelerations by finite differences, its own
 inverse kinematics, static balance, RK4, event location and impact map. It then compares with what
 koparka recorded for the same case.
 
@@ -38,7 +38,7 @@ def add(a, b, s=1.0):
 
 
 def points(q):
-    """Pins, centres of mass, the edge K and the cylinder ends, all in the world (MODEL.md §3-4)."""
+    """Pins, centres of mass, the edge K and the cylinder ends, all in the world (docs/model.md §3-4)."""
     t1 = q[0]
     t2 = t1 + q[1]
     t3 = t2 + q[2]
@@ -236,7 +236,7 @@ def main(case, summary_path, csv_path):
         checks.append((what, mine, theirs, err, err <= tol))
 
     close("impact time [s]", impact["t"], kop["t_s"], 1e-7)
-    # MODEL.md asks for agreement to a fraction of a percent; the two agree far closer, so hold them to 1e-6.
+    # docs/model.md asks for agreement to a fraction of a percent; the two agree far closer, so hold them to 1e-6.
     rel = lambda x: 1e-6 * abs(x)
     close("v_n before [m/s]", impact["vn"], kop["vn_before_m_per_s"], rel(impact["vn"]))
     close("impulse [N s]", impact["impulse"], kop["impulse_n_s"], rel(impact["impulse"]))

@@ -1,0 +1,199 @@
+//! The `koparka` command as a user runs it: `run` with `--set` and `--summary`, `check`, exit codes and messages.
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+use koparka_testkit::scenes_dir;
+use serde_json::Value;
+
+fn koparka(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_koparka")).args(args).current_dir(env!("CARGO_MANIFEST_DIR")).output().expect("the binary runs")
+}
+
+fn text(o: &Output) -> String {
+    format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+}
+
+fn temp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("koparka-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(name)
+}
+
+#[test]
+fn run_prints_a_summary_and_writes_the_json_with_the_agreed_keys() {
+    let json = temp("case_a.json");
+    let out = temp("runs");
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let printed = text(&o);
+    for needle in ["impact 1 on `face` at t = ", "impulse", "energy lost", "ledger", "boom", "arm", "bucket", "recorded to"] {
+        assert!(printed.contains(needle), "`{needle}` missing from:\n{printed}");
+    }
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    for key in ["scene", "duration_s", "dt_s", "steps", "impacts", "phidot_min_rad_per_s", "phidot_max_rad_per_s", "energy"] {
+        assert!(v.get(key).is_some(), "summary lacks `{key}`");
+    }
+    assert_eq!(v["steps"], 10000);
+    assert_eq!(v["dt_s"], 1e-5);
+    let imp = &v["impacts"][0];
+    for key in ["t_s", "vn_before_m_per_s", "vn_after_m_per_s", "impulse_n_s", "energy_lost_j"] {
+        assert!(imp[key].as_f64().is_some(), "impact lacks `{key}`");
+    }
+    for (key, len) in [("point_m", 3), ("normal", 3), ("phidot_jump_rad_per_s", 3)] {
+        assert_eq!(imp[key].as_array().map(Vec::len), Some(len), "impact `{key}`");
+    }
+    for key in ["phidot_min_rad_per_s", "phidot_max_rad_per_s"] {
+        assert_eq!(v[key].as_array().map(Vec::len), Some(3));
+    }
+    for key in ["initial_j", "final_j", "max_ledger_error_j"] {
+        assert!(v["energy"][key].as_f64().is_some(), "energy lacks `{key}`");
+    }
+    let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
+    assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.8 * vn).abs() < 1e-9 * vn.abs());
+    // Two pictures by default, side and contact at the first impact, next to the recording.
+    let pictures: Vec<&str> = v["pictures"].as_array().unwrap().iter().map(|p| p.as_str().unwrap()).collect();
+    assert_eq!(pictures.len(), 2, "{pictures:?}");
+    for (p, name) in pictures.iter().zip(["side", "contact"]) {
+        assert!(p.ends_with(&format!("krajewski2012_case_a-{name}.png")), "{p}");
+        let img = image::open(p).unwrap();
+        assert_eq!((img.width(), img.height()), (1280, 720));
+    }
+    // The run was recorded where --out says, and the summary says where.
+    let recording = out.join("krajewski2012_case_a.mcap");
+    assert_eq!(v["recording"].as_str(), Some(recording.to_str().unwrap()));
+    assert!(recording.exists());
+    let info = koparka(&["info", recording.to_str().unwrap()]);
+    assert!(info.status.success());
+    let t = text(&info);
+    // 0.1 s at the default 10 kHz, and the two states around the impact.
+    for needle in ["complete", "/state", "koparka.State", "1003 messages", "impacts: 1", "scene_sha256"] {
+        assert!(t.contains(needle), "`{needle}` missing from info:\n{t}");
+    }
+    // The adapter belongs to the pictures: in the summary, not in the recording.
+    assert!(!t.contains("renderer_adapter"), "{t}");
+    assert!(v["pictures_adapter"].as_str().is_some_and(|a| !a.is_empty()));
+    let csv = temp("a.csv");
+    let e = koparka(&["export", recording.to_str().unwrap(), "--csv", csv.to_str().unwrap()]);
+    assert!(e.status.success(), "{}", text(&e));
+    assert_eq!(std::fs::read_to_string(&csv).unwrap().lines().count(), 1003 + 1);
+}
+
+#[test]
+fn set_overrides_the_named_keys() {
+    let json = temp("overrides.json");
+    let out = temp("runs-overrides");
+    let o = koparka(&[
+        "run",
+        "scenes/krajewski2012_case_a.toml",
+        "--out",
+        out.to_str().unwrap(),
+        "--set",
+        "contact.restitution=0.6",
+        "--set",
+        "contact.strikes=all",
+        "--set",
+        "simulation.dt_s=2e-5",
+        "--set",
+        "simulation.duration_s=0.05",
+        "--set",
+        "machine.cylinder_law=linearized",
+        "--summary",
+        json.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let printed = text(&o);
+    assert!(printed.contains("linearized cylinders") && printed.contains("strikes = all") && printed.contains("k = 0.6"), "{printed}");
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["steps"], 2500);
+    assert_eq!(v["duration_s"], 0.05);
+    let imp = &v["impacts"][0];
+    let vn = imp["vn_before_m_per_s"].as_f64().unwrap();
+    assert!((imp["vn_after_m_per_s"].as_f64().unwrap() + 0.6 * vn).abs() < 1e-9 * vn.abs());
+}
+
+#[test]
+fn bad_input_exits_non_zero_with_a_message() {
+    let o = koparka(&["info", "scenes/krajewski2012_case_a.toml"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("not an MCAP file"), "{}", text(&o));
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--set", "contact.strikes=sometimes"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--set contact.strikes=sometimes"), "{}", text(&o));
+    let o = koparka(&["run", "scenes/krajewski2012_case_a.toml", "--set", "no-equals"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("KEY=VALUE"), "{}", text(&o));
+    let o = koparka(&["run", "scenes/does-not-exist.toml"]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("cannot read scene file scenes/does-not-exist.toml"), "{}", text(&o));
+    let bad = temp("bad.toml");
+    std::fs::write(&bad, "[simulation]\nduration_s = -1\n").unwrap();
+    let o = koparka(&["check", bad.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(text(&o).contains("bad.toml"), "{}", text(&o));
+}
+
+#[test]
+fn every_bundled_scene_passes_check() {
+    let mut args = vec!["check".to_string()];
+    for p in koparka_testkit::bundled_scenes() {
+        args.push(p.strip_prefix(env!("CARGO_MANIFEST_DIR")).unwrap().to_str().unwrap().trim_start_matches('/').to_string());
+    }
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let o = koparka(&args);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(text(&o).matches(": ok").count(), args.len() - 1);
+    assert!(scenes_dir().join("trench.obj").exists());
+}
+
+#[test]
+fn without_a_graphics_adapter_run_still_records_and_says_why_there_are_no_pictures() {
+    // A backend this build has not got: wgpu finds no adapter, as on a machine without Mesa.
+    let without = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_koparka"))
+            .args(args)
+            .env("WGPU_BACKEND", "metal")
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap()
+    };
+    let (json, out) = (temp("nogpu.json"), temp("nogpu"));
+    let o = without(&["run", "scenes/krajewski2012_case_a.toml", "--out", out.to_str().unwrap(), "--summary", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(out.join("krajewski2012_case_a.mcap").exists(), "the run is recorded");
+    assert!(text(&o).contains("pictures NOT drawn") && text(&o).contains("mesa-vulkan-drivers"), "{}", text(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["pictures"].as_array().map(Vec::len), Some(0));
+    assert!(v["pictures_not_drawn"].as_str().is_some_and(|w| w.contains("no graphics adapter")));
+    // Asking for a picture itself is an error naming the package.
+    let png = temp("nogpu.png");
+    let o = without(&["render", "recordings/example_case_a.mcap", "-o", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("mesa-vulkan-drivers") && !png.exists(), "{}", text(&o));
+}
+
+#[test]
+fn render_draws_a_recorded_instant_without_re_simulating() {
+    let png = temp("rendered.png");
+    for at in ["impact", "0.05"] {
+        let o = koparka(&["render", "recordings/example_case_a.mcap", "--at", at, "--size", "321x200", "-o", png.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", text(&o));
+        let t = if at == "impact" { "t = 0.008702 s" } else { "t = 0.050000 s" };
+        assert!(text(&o).contains(t), "--at {at}: {}", text(&o));
+        assert_eq!(image::open(&png).unwrap().to_rgba8().dimensions(), (321, 200));
+    }
+    // A recording without an impact, asked for its impact.
+    let out = temp("no-impact");
+    let o = koparka(&[
+        "run",
+        "scenes/boulder_off_centre.toml",
+        "--set",
+        "obstacle[0].offset_m=[0.0, 0.0, 3.0]",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = koparka(&["render", out.join("boulder_off_centre.mcap").to_str().unwrap(), "-o", png.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("has no impact; give --at a time"), "{}", text(&o));
+}
