@@ -112,10 +112,13 @@ pub struct Csv<W: Write> {
     out: W,
     links: Option<usize>,
     header: bool,
+    /// Rows written so far, the header not counted.
     pub rows: usize,
 }
 
 impl<W: Write> Csv<W> {
+    /// A table into `out`, nothing written yet; `links` fixes the per-link columns (a state with
+    /// fewer links leaves its extra cells empty).
     pub fn new(out: W, links: Option<usize>) -> Self {
         Self { out, links, header: false, rows: 0 }
     }
@@ -129,6 +132,7 @@ impl<W: Write> Csv<W> {
         Ok(())
     }
 
+    /// Writes `s` as the next row, the header first if none is written yet.
     pub fn row(&mut self, s: &StateRecord) -> std::io::Result<()> {
         self.header(s.q_rad.len())?;
         writeln!(self.out, "{}", row(s, self.links.unwrap_or(0)).join(","))?;

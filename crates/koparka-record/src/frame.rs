@@ -6,14 +6,20 @@ use koparka_model::{Model, Picture, PictureTime};
 use koparka_sim::collision::EdgePlace;
 use koparka_sim::{Cadence, ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_STEP, Sample, SimError, StateRecord};
 
+/// Everything drawn at one instant, built the same way from a live run's state or a recorded
+/// one ([`Frame::from_state`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
+    /// Time since the run's start, s.
     pub t_s: f64,
+    /// Each link where the tree's forward kinematics puts it, in link order (boom first).
     pub links: Vec<LinkFrame>,
     /// One per link; `None` for a free hinge.
     pub cylinders: Vec<Option<CylinderFrame>>,
     /// The cutting edge: its middle K and its axis (world).
     pub edge: EdgePlace,
+    /// The contact to draw: the impact this state directly follows, else the first holding
+    /// contact; `None` for neither.
     pub contact: Option<ContactFrame>,
     /// Where K has been, oldest first, up to this instant (empty when not known).
     pub trail_m: Vec<[f64; 3]>,
@@ -37,9 +43,11 @@ pub struct BaseFrame {
     pub undercarriage: Isometry3<f64>,
     /// The platform's frame in the world: origin O1, `x` along the manipulator.
     pub platform: Isometry3<f64>,
-    /// `a` along x, `b` along z, and `h1`.
+    /// The supports' spacing, m: `a` along the undercarriage's x, `b` along its z.
     pub spacing_m: [f64; 2],
+    /// `h1`: O1's height above the support points with the supports unloaded, m.
     pub com_height_m: f64,
+    /// Whether it stands on its stabilizers (pads let down) rather than its tyres.
     pub stabilizers: bool,
     /// Heave (m), roll and pitch (rad).
     pub coordinates: [f64; 3],
@@ -47,11 +55,12 @@ pub struct BaseFrame {
     pub supports: Vec<SupportFrame>,
 }
 
+/// One of the undercarriage's supports at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupportFrame {
     /// The support point (world).
     pub point_m: [f64; 3],
-    /// Its upward force; 0 when lifted.
+    /// Its upward force, N; 0 when lifted.
     pub force_n: f64,
 }
 
@@ -60,11 +69,29 @@ pub struct SupportFrame {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LinkBody {
     /// A box section from the proximal pin (`h0` deep, `z0` half-wide) tapering to the distal one (`h1`, `z1`).
-    Tapered { h0: f64, h1: f64, z0: f64, z1: f64 },
+    Tapered {
+        /// Depth at the proximal pin, along the link's y, m.
+        h0: f64,
+        /// Depth at the far end of the link line, m.
+        h1: f64,
+        /// Half-width along the pin at the proximal pin, m.
+        z0: f64,
+        /// Half-width along the pin at the far end, m.
+        z1: f64,
+    },
     /// The bucket's shell, bulging to `side` (±1 along the link's y), `z_half` half-wide.
-    Bucket { side: f64, z_half: f64 },
+    Bucket {
+        /// The side of the link line the shell bulges to, ±1 along the link's y: its centre of
+        /// mass's side.
+        side: f64,
+        /// Half its width along the pin (the edge's width), m.
+        z_half: f64,
+    },
     /// The bucket as the scene's mesh (`Machine::bucket_mesh`), `z_half` the edge's half-width.
-    BucketMesh { z_half: f64 },
+    BucketMesh {
+        /// Half the edge's width, m: the bucket pin is drawn across it.
+        z_half: f64,
+    },
 }
 
 /// How deep the links but the last are drawn along their pins, for an edge `width_m` wide.
@@ -137,18 +164,24 @@ pub fn bucket_profile(length_m: f64, side: f64) -> Vec<[f64; 2]> {
 /// A link's drawn body inside an obstacle: what the model does not see.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Overlap {
+    /// The link's name.
     pub link: String,
+    /// The obstacle's name.
     pub obstacle: String,
+    /// How deep the body's hull is inside the obstacle, m.
     pub depth_m: f64,
 }
 
 /// The shortest way from the edge to one obstacle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GapFrame {
+    /// The obstacle's name.
     pub obstacle: String,
-    /// The closest point of the edge's axis, and of the obstacle's surface (world).
+    /// The closest point of the edge's axis (world), m.
     pub from_m: [f64; 3],
+    /// The closest point of the obstacle's surface (world), m.
     pub to_m: [f64; 3],
+    /// The gap between them, m: more than 1 µm, within 1 m.
     pub gap_m: f64,
 }
 
@@ -159,18 +192,24 @@ const OVERLAP_SHOWN_M: f64 = 0.01;
 /// Gaps this small are a contact, not a gap to draw.
 const TOUCHING_M: f64 = 1e-6;
 
+/// How far the edge's axis is inside an obstacle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Penetration {
+    /// The obstacle's name.
     pub obstacle: String,
+    /// How deep the axis is inside it, m (positive).
     pub depth_m: f64,
 }
 
+/// One link at one instant.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinkFrame {
+    /// The link's name, as the scene gives it.
     pub name: String,
     /// The link's frame in the world, from the tree's forward kinematics: origin at the proximal
     /// pin, `x` along the link line, `z` along the pin.
     pub pose: Isometry3<f64>,
+    /// The link line's length `l`, m: from the proximal pin to [`LinkFrame::tip`].
     pub length_m: f64,
 }
 
@@ -192,19 +231,23 @@ impl LinkFrame {
     }
 }
 
+/// A link's cylinder at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderFrame {
     /// The attachment on the parent body (world).
     pub parent_end_m: [f64; 3],
     /// The attachment on the link (world).
     pub child_end_m: [f64; 3],
+    /// Extension `δ` beyond the rest length the drive sets, m: positive stretched.
     pub extension_m: f64,
+    /// Axial force, N: positive resists extension.
     pub force_n: f64,
 }
 
 /// A contact being drawn: an impact at its instant, or a holding contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactFrame {
+    /// The contact point on the obstacle (world), m.
     pub point_m: [f64; 3],
     /// Unit normal, obstacle towards edge.
     pub normal: [f64; 3],
@@ -321,10 +364,13 @@ pub struct Snapshots {
     caught: Vec<Option<Caught>>,
     last: Option<Sample>,
     trail: Trail,
+    /// The run's first impact's time, s, once it has come: the instant a picture `at = impact`
+    /// shows.
     pub first_impact_s: Option<f64>,
 }
 
 impl Snapshots {
+    /// Catches, in a run of `model`, the state each of `pictures` shows.
     pub fn new(model: &Model, pictures: Vec<Picture>) -> Self {
         let n = pictures.len();
         Self {
@@ -357,13 +403,18 @@ impl Snapshots {
 
 /// What one picture shows.
 pub struct Moment {
+    /// The picture, as the scene asks for it.
     pub picture: Picture,
+    /// The state it shows.
     pub state: StateRecord,
+    /// The impact that state directly follows, if it is the state just after one.
     pub impact: Option<ImpactEvent>,
+    /// Where K has been up to the state (world), m, oldest first, thinned as [`thin_trail`] does.
     pub trail: Vec<[f64; 3]>,
 }
 
 impl Moment {
+    /// The frame to draw: the state's, with its trail.
     pub fn frame(&self, model: &Model) -> Result<Frame, SimError> {
         let mut f = Frame::from_state(model, &self.state, self.impact.as_ref())?;
         f.trail_m = self.trail.clone();

@@ -1,5 +1,7 @@
 //! Recordings: every run written to MCAP (Foxglove's schemas and our own, protobuf throughout), read back, replayed as frames, exported.
 
+#![warn(missing_docs)]
+
 mod container;
 mod convert;
 pub mod export;
@@ -30,24 +32,63 @@ pub const SCENE_MEDIA_TYPE: &str = "application/toml";
 /// The metadata record written at the end: how the run ended.
 pub const METADATA_OUTCOME: &str = "koparka.outcome";
 
+/// Why a recording could not be written, read back or replayed.
 #[derive(Debug, thiserror::Error)]
 pub enum RecordError {
+    /// The recording could not be opened or read.
     #[error("cannot read {}: {source}", path.display())]
-    Read { path: PathBuf, source: std::io::Error },
+    Read {
+        /// The recording's path.
+        path: PathBuf,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// The recording could not be written (its recorder's thread not started, or a write failed).
     #[error("cannot write {}: {source}", path.display())]
-    Write { path: PathBuf, source: std::io::Error },
+    Write {
+        /// The recording's path.
+        path: PathBuf,
+        /// The system's error.
+        source: std::io::Error,
+    },
+    /// The bytes are not a recording, or are damaged where they were needed: nothing could be
+    /// read from them, or the summary, an index or the chunk it points to is unsound.
     #[error("{}: at byte {offset}: {what}", path.display())]
-    Damaged { path: PathBuf, offset: u64, what: String },
+    Damaged {
+        /// The recording's path.
+        path: PathBuf,
+        /// Where in the file the damage is, bytes from its start.
+        offset: u64,
+        /// What is wrong there.
+        what: String,
+    },
+    /// A write failed inside the recorder, which does not know the file's name;
+    /// [`run_recorded`] names it, as [`RecordError::Write`].
     #[error("writing the recording: {0}")]
     Writing(std::io::Error),
+    /// A message (an event, or one of Foxglove's) could not be encoded; the recorder writes no
+    /// message after it.
     #[error("a message could not be encoded")]
     Encode,
+    /// The recording has no scene attached, so no model to replay it with.
     #[error("{}: the recording holds no scene to replay it with", path.display())]
-    NoScene { path: PathBuf },
+    NoScene {
+        /// The recording's path.
+        path: PathBuf,
+    },
+    /// The attached scene, with the recorded overrides, no longer makes a model (the program
+    /// reading it is newer, or the file was altered).
     #[error("{}: its scene no longer loads: {source}", path.display())]
-    Scene { path: PathBuf, source: Box<scene::SceneError> },
+    Scene {
+        /// The recording's path.
+        path: PathBuf,
+        /// Why the scene was refused.
+        source: Box<scene::SceneError>,
+    },
+    /// The run failed, or a recorded state does not fit its model (a replay).
     #[error(transparent)]
     Sim(#[from] sim::SimError),
+    /// The output file was refused or could not be committed.
     #[error(transparent)]
     Output(#[from] output::OutputError),
 }

@@ -21,14 +21,23 @@ pub mod koparka {
 /// `koparka.State` is the recorded [`StateMsg`], `koparka.Event` the [`EventMsg`].
 pub use koparka::{Event as EventMsg, State as StateMsg};
 
+/// [`EventMsg::kind`] of an impact.
 pub const EVENT_IMPACT: u32 = 1;
+/// [`EventMsg::kind`] of a release: a holding contact let go because it would have had to pull.
 pub const EVENT_RELEASE: u32 = 2;
-/// The undercarriage's support events (docs/model.md §8).
+/// [`EventMsg::kind`] of a support's lift-off, one of the undercarriage's support events
+/// (docs/model.md §8).
 pub const EVENT_LIFT_OFF: u32 = 3;
+/// [`EventMsg::kind`] of a support's touch-down.
 pub const EVENT_TOUCH_DOWN: u32 = 4;
+/// [`EventMsg::kind`] of the machine tipping: both supports of a side, or of the front or the
+/// rear, off at once.
 pub const EVENT_TIPPING: u32 = 5;
 
+/// The schema name of `/state`'s messages, [`StateMsg`]'s full protobuf name: a reader decodes
+/// `/state` only under this schema.
 pub const STATE_SCHEMA: &str = "koparka.State";
+/// The schema name of `/events`' messages, [`EventMsg`]'s full protobuf name.
 pub const EVENT_SCHEMA: &str = "koparka.Event";
 
 /// The schema data for `koparka.State` and `koparka.Event`: the serialized FileDescriptorSet

@@ -13,12 +13,27 @@ use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
+/// Why a file could not be written.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    /// Nothing was written: the target names no file, is not a regular file, has no folder or
+    /// is one of the command's inputs; no temporary could be made beside it; or the bytes could
+    /// not be made (a picture that does not encode as PNG).
     #[error("{}: {what}", path.display())]
-    Refused { path: PathBuf, what: String },
+    Refused {
+        /// The target refused.
+        path: PathBuf,
+        /// Why, in words.
+        what: String,
+    },
+    /// Creating, writing, syncing or renaming failed.
     #[error("writing {}: {source}", path.display())]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file (or folder) the operation was on.
+        path: PathBuf,
+        /// The system's error.
+        source: io::Error,
+    },
 }
 
 /// A file being written: bytes go to a temporary beside the target, which [`Output::commit`]
@@ -130,6 +145,7 @@ impl Output {
         &self.temp
     }
 
+    /// The file the commit renames the temporary over.
     pub fn target(&self) -> &Path {
         &self.target
     }
@@ -202,10 +218,12 @@ pub struct Syncing {
 pub const SYNC_BYTES: u64 = 2 << 20;
 
 impl Syncing {
+    /// Writes to `file`, from its current position.
     pub fn new(file: File) -> Self {
         Self { file, unsynced: 0 }
     }
 
+    /// The file back, for [`Output::commit_file`] to sync and rename.
     pub fn into_file(self) -> File {
         self.file
     }

@@ -19,32 +19,43 @@ const MAX_CHUNK_BYTES: u64 = 256 << 20;
 /// A recording's channel and how many messages it holds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ChannelInfo {
+    /// The topic: `/tf`, `/scene`, `/contacts`, `/state`, `/events` or `/log` in koparka's files.
     pub topic: String,
+    /// Its schema's name (`koparka.State`, `foxglove.FrameTransforms`, …); empty if undeclared.
     pub schema: String,
+    /// Messages read on it.
     pub messages: u64,
 }
 
+/// A file attached to a recording: the scene, or a file it names (a mesh).
 #[derive(Clone, Debug, PartialEq)]
 pub struct AttachmentInfo {
+    /// The scene's file name, or a named file's name as the scene gives it.
     pub name: String,
+    /// [`crate::SCENE_MEDIA_TYPE`] for the scene, `model/obj` or `model/stl` for a mesh.
     pub media_type: String,
+    /// The file's bytes, exactly as read when the run was made.
     pub data: Vec<u8>,
 }
 
 /// A recording read back.
 #[derive(Clone, Debug, Default)]
 pub struct Recording {
+    /// The file it was read from.
     pub path: PathBuf,
     /// The file ends with its footer and magic: the run finished writing it.
     pub complete: bool,
     /// What is wrong with an incomplete or damaged file, with the byte offset; what came before is kept.
     pub warning: Option<String>,
+    /// Attached files in file order: the scene first, then the files it names.
     pub attachments: Vec<AttachmentInfo>,
     /// Metadata records by name.
     pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Channels by id.
     pub channels: BTreeMap<u16, ChannelInfo>,
     /// `/state` messages in file order, with their log times.
     pub states: Vec<StateRecord>,
+    /// `/events` messages in file order: impacts, releases, support events.
     pub events: Vec<RecordedEvent>,
     /// Earliest and latest message log times, ns.
     pub time_range_ns: Option<(u64, u64)>,
@@ -90,7 +101,7 @@ fn fill(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
 
 impl Recording {
     /// Reads `path` record by record, each bounded before it is read: never more than the
-    /// file holds (its size when opened), never one record over [`MAX_RECORD_BYTES`]; a pipe
+    /// file holds (its size when opened), never one record over 256 MiB (`MAX_RECORD_BYTES`); a pipe
     /// or a device that is not an MCAP file is refused at its first bytes. A damaged or cut
     /// file is an error only if nothing at all can be read from it; otherwise
     /// [`Recording::warning`] says where reading stopped.
@@ -128,6 +139,8 @@ impl Recording {
         Self::read_from(path, &mut src, size, &known, each)
     }
 
+    /// [`Recording::open`] of a file's bytes already in memory, `path` naming them in messages;
+    /// no summary is read first, so channels are known only as the records declare them.
     pub fn from_bytes(path: &Path, bytes: &[u8]) -> Result<Self, RecordError> {
         Self::read_from(path, &mut &bytes[..], Some(bytes.len() as u64), &[], None)
     }
@@ -307,6 +320,8 @@ impl Recording {
             .and_then(|a| std::str::from_utf8(&a.data).ok().map(|t| (a.name.as_str(), t)))
     }
 
+    /// One value of the run's metadata ([`crate::METADATA_RUN`]): `title`, `scene_path`,
+    /// `dt_s`, `output_interval_s`, `overrides`, ….
     pub fn run_metadata(&self, key: &str) -> Option<&str> {
         self.metadata.get(super::METADATA_RUN).and_then(|m| m.get(key)).map(String::as_str)
     }

@@ -1,25 +1,40 @@
 //! Colours, the colour map and the arrow scales, in one place for the pictures, the viewer and the recording's Foxglove scene alike.
 
+/// A colour: linear red, green and blue, and alpha (opacity), each in [0, 1]. The pictures
+/// encode it to sRGB per vertex (`shaders/mesh.wgsl`), [`srgb8`] for 8-bit pixels.
 pub type Rgba = [f32; 4];
 
+/// The links' box sections (the boom and the arm), and the stabilizers' pads and legs.
 pub const STEEL: Rgba = [0.93, 0.66, 0.12, 1.0];
+/// Pins, cylinder ends, wheel hubs, the bucket's wear strip and its teeth.
 pub const PIN: Rgba = [0.18, 0.18, 0.2, 1.0];
+/// The cutting edge, along its axis through K.
 pub const EDGE: Rgba = [0.85, 0.08, 0.08, 1.0];
+/// Obstacles with a body: cuboids, balls, convex polyhedra and meshes.
 pub const ROCK: Rgba = [0.56, 0.52, 0.47, 1.0];
+/// A half-space's face: a translucent patch, so that the machine behind it shows.
 pub const FACE: Rgba = [0.5, 0.46, 0.42, 0.45];
+/// The contact: its point, its arrow, a touched mesh face's outline; the supports' force arrows.
 pub const CONTACT: Rgba = [0.05, 0.75, 0.2, 1.0];
+/// Grid lines, 1 m apart.
 pub const GRID: Rgba = [0.78, 0.8, 0.84, 1.0];
+/// The cutting edge's trail.
 pub const TRAIL: Rgba = [0.45, 0.1, 0.55, 1.0];
-/// The undercarriage's body and counterweight, the platform's deck, the cab, the tyres.
+/// The undercarriage's body and the platform's counterweight.
 pub const CHASSIS: Rgba = [0.35, 0.36, 0.4, 1.0];
+/// The platform's deck.
 pub const STEEL_DARK: Rgba = [0.8, 0.56, 0.1, 1.0];
+/// The cab.
 pub const CAB: Rgba = [0.45, 0.6, 0.72, 1.0];
+/// The tyres.
 pub const TYRE: Rgba = [0.12, 0.12, 0.13, 1.0];
-/// The bucket's shell: its back plate and its side plates.
+/// The bucket's shell: its back plate.
 pub const BUCKET: Rgba = [0.86, 0.6, 0.1, 1.0];
+/// The bucket's side plates.
 pub const BUCKET_SIDE: Rgba = [0.74, 0.5, 0.08, 1.0];
-/// Obstacle meshes as wireframes: edges and face normals; a face wound against its neighbours.
+/// Obstacle meshes as wireframes: their edges and face normals.
 pub const WIRE: Rgba = [0.1, 0.1, 0.12, 1.0];
+/// A mesh face wound against its neighbours, filled translucent (its normal drawn in [`OVERLAP`]).
 pub const MISORIENTED: Rgba = [0.95, 0.1, 0.1, 0.6];
 /// A drawn body inside an obstacle: its outline.
 pub const OVERLAP: Rgba = [0.9, 0.08, 0.08, 1.0];
@@ -27,13 +42,15 @@ pub const OVERLAP: Rgba = [0.9, 0.08, 0.08, 1.0];
 pub const TANGENT: Rgba = [0.15, 0.15, 0.17, 1.0];
 /// The gap before contact: its line and label.
 pub const GAP_LINE: Rgba = [0.1, 0.35, 0.85, 1.0];
-/// An obstacle's section in the side views: its cut solid, and the cut's outline.
+/// An obstacle's section in the side views: its cut solid.
 pub const SECTION: Rgba = [0.62, 0.55, 0.47, 1.0];
+/// The outline of an obstacle's section in the side views.
 pub const SECTION_LINE: Rgba = [0.2, 0.16, 0.12, 1.0];
-/// The ground's section (earth below y = 0) and its surface line.
+/// The ground's section in the side views: earth below y = 0.
 pub const EARTH: Rgba = [0.76, 0.66, 0.5, 1.0];
 /// The ground in perspective: see-through, for a bucket working below it.
 pub const EARTH_SEE_THROUGH: Rgba = [0.76, 0.66, 0.5, 0.45];
+/// The ground's surface line over its section in the side views.
 pub const GROUND_LINE: Rgba = [0.42, 0.3, 0.18, 1.0];
 
 /// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
@@ -52,8 +69,11 @@ pub fn diverging(x: f64) -> Rgba {
     if x >= 0.0 { [1.0, 1.0 - 0.8 * x, 1.0 - 0.85 * x, 1.0] } else { [1.0 + 0.85 * x, 1.0 + 0.6 * x, 1.0, 1.0] }
 }
 
-/// Impulses are drawn 1 m long per this many N·s, forces per this many N (capped to stay in the picture).
+/// An impact's arrow is drawn 1 m long per this many N·s of impulse (capped to stay in the
+/// picture: [`arrow_length`]).
 pub const IMPULSE_PER_M: f64 = 2.0e3;
+/// A holding contact's arrow is drawn 1 m long per this many N of normal force (capped as
+/// [`IMPULSE_PER_M`]'s).
 pub const FORCE_PER_M: f64 = 2.0e5;
 /// A cylinder's colour is fully saturated at this extension, either way.
 pub const EXTENSION_SCALE_M: f64 = 2.0e-3;

@@ -41,8 +41,9 @@ const ZSTD_LEVEL: i32 = -7;
 /// What the recording says about how it was made.
 #[derive(Clone, Debug)]
 pub struct RecordInfo {
-    /// The scene file's path as given, and its text exactly as read.
+    /// The scene file's path as given.
     pub scene_path: std::path::PathBuf,
+    /// The scene file's text exactly as read: attached, and hashed into the metadata.
     pub scene_text: String,
     /// The `--set` arguments, in order.
     pub overrides: Vec<String>,
@@ -60,7 +61,9 @@ struct Channels {
 /// What a recorder writes, handed on as it is written: the viewer follows a live run this way,
 /// so what it shows is exactly what the file holds. Called on the recorder's thread.
 pub trait Tap: Send {
+    /// A state as written to `/state`, its obstacle gaps filled in.
     fn state(&mut self, s: &StateRecord);
+    /// An event as written to `/events` (an impact's after the states either side of it).
     fn event(&mut self, e: &RecordedEvent);
 }
 
@@ -70,8 +73,11 @@ pub trait Tap: Send {
 pub enum Note {
     /// A state to record, in its phase.
     State(Sample, u32),
+    /// An impact, with the states just before and just after it.
     Impact(Box<(ImpactEvent, Sample, Sample)>),
+    /// A holding contact let go.
     Release(ReleaseEvent),
+    /// A support's lift-off or touch-down, or the machine tipping, with the state at its instant.
     Support(Box<(SupportEvent, Sample)>),
 }
 
@@ -138,6 +144,8 @@ impl Observer for Feed {
     }
 }
 
+/// The writing side, on a thread of its own: encodes what it is handed, states and events, into
+/// the MCAP container over `W` in the order handed over, and finishes the file.
 pub struct Recorder<'m, W: Write> {
     model: &'m Model,
     tap: Option<&'m mut dyn Tap>,
