@@ -1,5 +1,7 @@
 //! Helpers shared by the integration tests of every crate: the repository's folders, bundled and inline scenes, runs that keep their samples.
 
+#![warn(missing_docs)]
+
 use std::path::{Path, PathBuf};
 
 use koparka_model::Model;
@@ -30,10 +32,13 @@ pub fn bundled_scenes() -> Vec<PathBuf> {
     v
 }
 
+/// `--set` overrides parsed from their command-line form (`KEY=VALUE`); panics on a bad one.
 pub fn overrides(list: &[&str]) -> Vec<Override> {
     list.iter().map(|s| s.parse().expect("valid override")).collect()
 }
 
+/// The bundled scene `name` (a file in scenes/) under the overrides `sets`; panics, naming the
+/// scene, if it does not load.
 pub fn load(name: &str, sets: &[&str]) -> Model {
     scene::load(&scenes_dir().join(name), &overrides(sets)).unwrap_or_else(|e| panic!("{name}: {e}"))
 }
@@ -43,13 +48,19 @@ pub fn inline(text: &str) -> Result<Model, SceneError> {
     scene::from_source(&Source::file(text, &scenes_dir().join("inline-test.toml")), &[])
 }
 
+/// Runs `model` to its end with no observer; panics, naming the scene, if the run fails.
 pub fn run(model: &Model) -> RunOutput {
     sim::run(model, &mut NoObserver).unwrap_or_else(|e| panic!("{}: {e}", model.name))
 }
 
 /// Keeps every sample in the order the recorder sees them: steps, and the pair around each impact.
 #[derive(Default)]
-pub struct Seen(pub Vec<Sample>, pub Vec<ImpactEvent>);
+pub struct Seen(
+    /// The samples, in that order.
+    pub Vec<Sample>,
+    /// The impacts, in order.
+    pub Vec<ImpactEvent>,
+);
 impl Observer for Seen {
     fn sample(&mut self, s: &Sample) {
         self.0.push(*s);
