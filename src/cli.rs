@@ -4,6 +4,8 @@ use std::path::PathBuf;
 
 use clap::{Parser, Subcommand};
 
+use koparka_model::{PictureTime, View};
+use koparka_render::MAX_SIDE;
 use koparka_scene::Override;
 
 #[derive(Debug, Parser)]
@@ -35,26 +37,30 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         summary: Option<PathBuf>,
     },
-    /// Check scene files without simulating; prints every problem found.
+    /// Check scene and sweep files without simulating; prints every problem found in each.
     Check {
-        #[arg(required = true)]
+        /// Scene or sweep files (TOML); a sweep file is checked with its base scenes and every axis value.
+        #[arg(required = true, value_name = "FILE")]
         scenes: Vec<PathBuf>,
     },
     /// Describe a recording: scene, duration, topics and message counts, impacts, metadata.
-    Info { recording: PathBuf },
+    Info {
+        /// The recording (.mcap); a cut-short one (`.partial`) is read as far as it is sound.
+        recording: PathBuf,
+    },
     /// Draw one instant of a recording (or of a scene, simulated to that instant) to PNG.
     Render {
         /// A recording (.mcap) or a scene (.toml).
         input: PathBuf,
-        /// `impact` (just after the first impact) or a time in seconds.
-        #[arg(long, default_value = "impact")]
-        at: String,
-        /// Picture size, WIDTHxHEIGHT.
+        /// `impact` (just after the first impact) or a time in seconds, inside the run.
+        #[arg(long, default_value = "impact", value_parser = parse_at)]
+        at: PictureTime,
+        /// Picture size, WIDTHxHEIGHT, 1 to 8192 pixels a side.
         #[arg(long, default_value = "1280x720", value_parser = parse_size)]
         size: (u32, u32),
         /// `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]`.
-        #[arg(long, default_value = "side")]
-        camera: String,
+        #[arg(long, default_value = "side", value_parser = parse_camera)]
+        camera: View,
         /// The PNG to write.
         #[arg(short = 'o', long = "output", value_name = "PNG")]
         output: PathBuf,
@@ -81,14 +87,14 @@ pub enum Command {
         #[arg(long, value_name = "PNG")]
         screenshot: Option<PathBuf>,
         /// With --screenshot: `impact` (just after the first impact) or a time in seconds.
-        #[arg(long, default_value = "impact")]
-        at: String,
-        /// The window's size in pixels, WIDTHxHEIGHT.
+        #[arg(long, default_value = "impact", value_parser = parse_at)]
+        at: PictureTime,
+        /// The window's size in pixels, WIDTHxHEIGHT, 1 to 8192 a side.
         #[arg(long, default_value = "1600x900", value_parser = parse_size)]
         size: (u32, u32),
-        /// The 3D view's camera to start with: `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG`.
-        #[arg(long, default_value = "side")]
-        camera: String,
+        /// The 3D view's camera to start with: `side`, `contact`, `orbit` or `orbit:AZIMUTH_DEG,ELEVATION_DEG[,DISTANCE_M]`.
+        #[arg(long, default_value = "side", value_parser = parse_camera)]
+        camera: View,
         /// Print the graphics adapter used.
         #[arg(long)]
         verbose: bool,
@@ -96,7 +102,8 @@ pub enum Command {
     /// Plot recordings against time as a PNG figure: one curve per recording (and per joint),
     /// legend from each run's restitution and overrides, impacts dashed.
     Plot {
-        #[arg(required = true)]
+        /// Recordings (.mcap), one curve each (and per joint).
+        #[arg(required = true, value_name = "RECORDING")]
         recordings: Vec<PathBuf>,
         /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension`, `energy`, or on an undercarriage
         /// `heave`, `roll-pitch`, `support-force`; `gap` (to each obstacle within 1 m).
@@ -114,7 +121,7 @@ pub enum Command {
         /// The figure's title (default: the scenes and the quantity).
         #[arg(long)]
         title: Option<String>,
-        /// Figure size, WIDTHxHEIGHT.
+        /// Figure size, WIDTHxHEIGHT, 1 to 8192 pixels a side.
         #[arg(long, default_value = "1200x750", value_parser = parse_size)]
         size: (u32, u32),
         /// The PNG to write.
@@ -126,6 +133,7 @@ pub enum Command {
     /// machine as its Figures 4–21 (each coordinate, its rate and acceleration, damped and
     /// undamped), with an index comparing them with the papers.
     PaperFigures {
+        /// Where the figures and their index go.
         #[arg(long, value_name = "DIR", default_value = "figures")]
         out: PathBuf,
         /// Shorten every run to this many seconds (the default is each scene's 0.1 s).
@@ -134,7 +142,7 @@ pub enum Command {
         /// The time after the impact each figure shows.
         #[arg(long, value_name = "SECONDS", default_value = "0.03")]
         window: f64,
-        /// Figure size, WIDTHxHEIGHT.
+        /// Figure size, WIDTHxHEIGHT, 1 to 8192 pixels a side.
         #[arg(long, default_value = "1200x750", value_parser = parse_size)]
         size: (u32, u32),
     },
@@ -151,9 +159,9 @@ pub enum Command {
         /// Where the results go (default: recordings/<sweep's stem>).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
-        /// Runs at once (default: every core).
-        #[arg(long, value_name = "N")]
-        jobs: Option<usize>,
+        /// Runs at once, 1 or more (default: every core; never more than the runs).
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..))]
+        jobs: Option<u32>,
         /// Run only every N-th run from I (I from 0), writing results-I-of-N.csv; `env` takes I and N
         /// from a Kubernetes Indexed Job (JOB_COMPLETION_INDEX, with --shards N) or a Slurm array.
         #[arg(long, value_name = "I/N|env")]
@@ -164,10 +172,24 @@ pub enum Command {
     },
     /// Export a recording's /state time series.
     Export {
+        /// The recording (.mcap).
         recording: PathBuf,
         /// Write CSV here (one row per recorded sample, named columns with units).
         #[arg(long, value_name = "FILE")]
         csv: PathBuf,
+    },
+    /// Print a completion script for a shell (bash, zsh, fish, elvish, powershell) to stdout,
+    /// e.g. `koparka completions bash > ~/.local/share/bash-completion/completions/koparka`.
+    Completions {
+        /// The shell to complete in.
+        shell: clap_complete::Shell,
+    },
+    /// Write koparka's manual pages (roff): koparka.1 and one per command (koparka-run.1, …)
+    /// into DIR; `man -l DIR/koparka.1` reads one.
+    Man {
+        /// The folder to write them into (made if missing).
+        #[arg(long, value_name = "DIR", default_value = "man")]
+        out: PathBuf,
     },
 }
 
@@ -175,15 +197,63 @@ pub enum Command {
 pub enum SweepAction {
     /// Check that the shards' results in DIR are of one sweep, join them into the results.csv an
     /// unsharded run writes (with its JSON, maps and index), and name any runs still missing.
-    Merge { dir: PathBuf },
+    Merge {
+        /// The sweep's results folder, where the shards wrote their `results-I-of-N.csv`.
+        dir: PathBuf,
+    },
 }
 
 fn parse_override(s: &str) -> Result<Override, String> {
     s.parse()
 }
 
+/// WIDTHxHEIGHT, each 1 to [`MAX_SIDE`]: a bad one is refused by clap as a usage error (exit status 2).
 fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s.split_once(['x', 'X']).ok_or_else(|| format!("`{s}` is not WIDTHxHEIGHT (for example 1280x720)"))?;
-    let n = |v: &str| v.trim().parse::<u32>().map_err(|_| format!("`{v}` in `{s}` is not a whole number of pixels"));
+    let n = |v: &str| match v.trim().parse::<u32>() {
+        Ok(n) if (1..=MAX_SIDE).contains(&n) => Ok(n),
+        Ok(n) => Err(format!("{n} in `{s}`: a side is 1 to {MAX_SIDE} pixels")),
+        Err(_) => Err(format!("`{v}` in `{s}` is not a whole number of pixels")),
+    };
     Ok((n(w)?, n(h)?))
+}
+
+fn parse_at(s: &str) -> Result<PictureTime, String> {
+    s.parse()
+}
+
+fn parse_camera(s: &str) -> Result<View, String> {
+    s.parse()
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    use super::Cli;
+
+    /// clap's own consistency checks, and a help line for every argument of every command,
+    /// positionals included: `--help` and the man pages say what each one is.
+    #[test]
+    fn every_argument_of_every_command_says_what_it_is() {
+        let cli = Cli::command();
+        cli.clone().debug_assert();
+        fn walk(cmd: &clap::Command, path: &str, missing: &mut Vec<String>) {
+            for arg in cmd.get_arguments().filter(|a| !matches!(a.get_id().as_str(), "help" | "version")) {
+                if arg.get_help().is_none() {
+                    missing.push(format!("{path} {}", arg.get_id()));
+                }
+            }
+            for sub in cmd.get_subcommands() {
+                if sub.get_about().is_none() {
+                    missing.push(format!("{path} {} (the command)", sub.get_name()));
+                }
+                walk(sub, &format!("{path} {}", sub.get_name()), missing);
+            }
+        }
+        let mut missing = Vec::new();
+        walk(&cli, "koparka", &mut missing);
+        assert!(missing.is_empty(), "without help: {missing:?}");
+        assert!(cli.get_subcommands().count() >= 11, "every command walked");
+    }
 }

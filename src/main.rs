@@ -4,7 +4,7 @@ use std::path::Path;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
-use clap::Parser;
+use clap::{CommandFactory, Parser};
 
 mod cli;
 
@@ -18,6 +18,7 @@ use koparka_scene::summary::expect::BrokenExpectations;
 use koparka_scene::{self as scene, Override};
 
 fn main() -> ExitCode {
+    quiet_on_closed_pipe();
     private_runtime_dir();
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -46,8 +47,22 @@ fn main() -> ExitCode {
     }
 }
 
+/// `koparka … | head` closes the pipe early: like every Unix tool, end quietly there rather than
+/// panic in `println!` (Rust ignores SIGPIPE, so every write would fail with EPIPE). A run's
+/// recording is still being written to its temporary, which is left as `.partial`, never renamed
+/// into place as if complete.
+#[cfg(unix)]
+fn quiet_on_closed_pipe() {
+    // SAFETY: called first thing in main, before any other thread exists; SIG_DFL is always valid.
+    unsafe { libc::signal(libc::SIGPIPE, libc::SIG_DFL) };
+}
+
+#[cfg(not(unix))]
+fn quiet_on_closed_pipe() {}
+
 /// Mesa's software Vulkan driver complains on every device unless `XDG_RUNTIME_DIR` names a
 /// private folder; give it one when the environment has none.
+#[cfg(unix)]
 fn private_runtime_dir() {
     use std::os::unix::fs::PermissionsExt;
     if std::env::var_os("XDG_RUNTIME_DIR").is_some() {
@@ -61,6 +76,10 @@ fn private_runtime_dir() {
     }
 }
 
+/// Elsewhere there is no Mesa to quiet.
+#[cfg(not(unix))]
+fn private_runtime_dir() {}
+
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { scene, out, overrides, summary } => run_scene(&scene, &out, &overrides, summary.as_deref()),
@@ -68,7 +87,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
         Command::Render { input, at, size, camera, output, verbose, wireframe } => {
-            render(&input, &at, size, &camera, &output, verbose, wireframe)
+            render(&input, at, size, camera, &output, verbose, wireframe)
         }
         Command::Plot { recordings, quantity, joint, from_impact, window, title, size, output } => {
             plot(&recordings, &quantity, &joint, from_impact, window, title, size, &output)
@@ -96,9 +115,9 @@ fn run(cli: Cli) -> Result<()> {
                 None if shards.is_some() => anyhow::bail!("--shards N goes with --shard env"),
                 None => None,
             };
+            // clap has refused 0; a count beyond the runs or the cores is the sweep's to clamp.
             let jobs = match jobs {
-                Some(0) => anyhow::bail!("--jobs 0: give the number of runs at once, 1 or more"),
-                Some(n) => n,
+                Some(n) => n as usize,
                 None => std::thread::available_parallelism().map_or(1, |n| n.get()),
             };
             let out = out.unwrap_or_else(|| koparka_sweep::default_out(&sweep));
@@ -108,22 +127,43 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::View { input, overrides, out, screenshot, at, size, camera, verbose } => {
-            let at: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
-            if size.0 == 0 || size.1 == 0 || size.0 > render::MAX_SIDE || size.1 > render::MAX_SIDE {
-                anyhow::bail!("--size {}x{}: a window is 1 to {} pixels a side", size.0, size.1, render::MAX_SIDE);
-            }
             let overrides = overrides.into_iter().map(|o| o.arg).collect();
             koparka_viewer::run(koparka_viewer::ViewArgs {
                 input,
                 overrides,
                 out,
-                view: camera_arg(&camera)?,
+                view: camera,
                 size,
                 screenshot: screenshot.map(|p| (p, at)),
                 verbose,
             })
         }
+        Command::Completions { shell } => {
+            clap_complete::generate(shell, &mut Cli::command(), "koparka", &mut std::io::stdout());
+            Ok(())
+        }
+        Command::Man { out } => man_pages(&out),
     }
+}
+
+/// koparka.1 and a page per command (koparka-run.1, koparka-sweep-merge.1, …), each written
+/// through `record::output` like every other file.
+fn man_pages(out: &Path) -> Result<()> {
+    record::output::out_dir(out)?;
+    fn write(out: &Path, name: &str, cmd: clap::Command) -> Result<()> {
+        let mut page = Vec::new();
+        clap_mangen::Man::new(cmd.clone()).title(name.to_uppercase()).render(&mut page)?;
+        let path = out.join(format!("{name}.1"));
+        record::output::write_file(&path, &[], &page)?;
+        println!("{}", path.display());
+        for sub in cmd.get_subcommands().filter(|s| s.get_name() != "help") {
+            write(out, &format!("{name}-{}", sub.get_name()), sub.clone().name(format!("{name}-{}", sub.get_name())))?;
+        }
+        Ok(())
+    }
+    let mut cli = Cli::command();
+    cli.build();
+    write(out, "koparka", cli)
 }
 
 fn print_written(w: &koparka_sweep::Written) {
@@ -165,8 +205,10 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     };
     let adapter = renderer.as_ref().map(|r| r.adapter.clone());
     let mut shots = Snapshots::new(&model, model.pictures.clone());
-    let run = record::run_recorded(&model, &info, &recording, &mut shots, None)
+    let mut progress = RunProgress::new(&model);
+    let run = record::run_recorded(&model, &info, &recording, &mut koparka_sim::Both(&mut shots, &mut progress), None)
         .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
+    progress.bar.finish_and_clear();
     let pictures = renderer
         .map_or(Ok(Vec::new()), |mut r| render::pictures::render_all(&mut r, &model, shots, out))
         .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
@@ -190,6 +232,53 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     Ok(())
 }
 
+/// A run's progress on a terminal: a bar over simulated time, shown once the run has taken a
+/// second (a short run prints nothing extra), never when stderr is piped or a file.
+struct RunProgress {
+    bar: indicatif::ProgressBar,
+    started: std::time::Instant,
+    shown: bool,
+    /// The bar moves in two-hundredths of the run: a sample costs most of a kilobyte, so the
+    /// observer asks for one that often, not every step.
+    every_s: f64,
+    next_s: f64,
+}
+
+impl RunProgress {
+    fn new(model: &koparka_model::Model) -> Self {
+        let duration = model.sim.duration_s;
+        let bar = indicatif::ProgressBar::with_draw_target(Some(1_000_000), indicatif::ProgressDrawTarget::hidden());
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:30}] {percent:>3}% {elapsed} elapsed, {eta} left")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+                .progress_chars("=> "),
+        );
+        bar.set_message(format!("simulating {} s of {}", duration, model.name));
+        Self { bar, started: std::time::Instant::now(), shown: false, every_s: duration / 200.0, next_s: 0.0 }
+    }
+}
+
+impl koparka_sim::Observer for RunProgress {
+    fn wants(&self, t_s: f64) -> bool {
+        t_s >= self.next_s
+    }
+    fn sample(&mut self, s: &koparka_sim::Sample) {
+        if s.t_s < self.next_s {
+            return;
+        }
+        self.next_s = s.t_s + self.every_s;
+        if !self.shown && self.started.elapsed() >= std::time::Duration::from_secs(1) {
+            use std::io::IsTerminal;
+            self.shown = true;
+            if std::io::stderr().is_terminal() {
+                self.bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            }
+        }
+        let duration = self.every_s * 200.0;
+        self.bar.set_position((s.t_s / duration * 1e6).clamp(0.0, 1e6) as u64);
+    }
+}
+
 fn info(path: &Path) -> Result<()> {
     // Every record checked, no state kept: a recording of any length in a chunk's memory.
     let rec = Recording::survey(path)?;
@@ -200,15 +289,8 @@ fn info(path: &Path) -> Result<()> {
     Ok(())
 }
 
-/// `--camera`, as `render` and `view` take it.
-fn camera_arg(s: &str) -> Result<View> {
-    s.parse().map_err(|e| anyhow::anyhow!("--camera {e}"))
-}
-
-fn render(input: &Path, at: &str, size: (u32, u32), camera: &str, output: &Path, verbose: bool, wireframe: bool) -> Result<()> {
+fn render(input: &Path, instant: PictureTime, size: (u32, u32), view: View, output: &Path, verbose: bool, wireframe: bool) -> Result<()> {
     let (width, height) = size;
-    let instant: PictureTime = at.parse().map_err(anyhow::Error::msg)?;
-    let view = camera_arg(camera)?;
     // Refused before the work: writing the picture over what it is drawn from would destroy it.
     record::output::check_target(output, &[input])?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
@@ -238,6 +320,16 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     if matches!(instant, PictureTime::Impact) && first.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
+    if let (PictureTime::Seconds(t), Some(start), Some(end)) = (instant, rec.states.first(), rec.states.last()) {
+        if *t > end.t_s + 1e-12 || *t < start.t_s - 1e-12 {
+            anyhow::bail!(
+                "--at {t} s is outside {}, which holds {} to {} s: give a time in that range, or `impact`",
+                path.display(),
+                start.t_s,
+                end.t_s
+            );
+        }
+    }
     let index = koparka_record::frame::index_at(&rec.states, first, *instant)
         .with_context(|| format!("{} holds no state for that instant", path.display()))?;
     let frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
@@ -247,11 +339,16 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
 
 fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let model = scene::load(path, &[])?;
-    let at = match instant {
-        PictureTime::Impact => PictureTime::Impact,
-        PictureTime::Seconds(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
-    };
-    let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1, wireframe: false };
+    if let PictureTime::Seconds(t) = instant {
+        if *t > model.sim.duration_s {
+            anyhow::bail!(
+                "--at {t} s is past the end of {}, which runs 0 to {} s: give a time in that range, or `impact`",
+                path.display(),
+                model.sim.duration_s
+            );
+        }
+    }
+    let one = Picture { name: String::new(), at: *instant, camera: View::Side, width: 1, height: 1, wireframe: false };
     let mut shots = Snapshots::new(&model, vec![one]);
     koparka_sim::run(&model, &mut shots)?;
     let first = shots.first_impact_s;

@@ -197,3 +197,71 @@ fn render_draws_a_recorded_instant_without_re_simulating() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).contains("has no impact; give --at a time"), "{}", text(&o));
 }
+
+#[test]
+fn a_bad_option_value_is_a_usage_error_with_status_2() {
+    let png = temp("never.png");
+    let png = png.to_str().unwrap();
+    for (args, says) in [
+        (vec!["render", "scenes/krajewski2012_case_a.toml", "--camera", "foo", "-o", png], "--camera"),
+        (vec!["render", "scenes/krajewski2012_case_a.toml", "--size", "0x0", "-o", png], "a side is 1 to 8192 pixels"),
+        (vec!["render", "scenes/krajewski2012_case_a.toml", "--at", "abc", "-o", png], "--at"),
+        (vec!["view", "scenes/krajewski2012_case_a.toml", "--size", "9000x10"], "a side is 1 to 8192 pixels"),
+        (vec!["sweep", "sweeps/restitution.toml", "--jobs", "0"], "--jobs"),
+        (vec!["completions", "tcsh"], "tcsh"),
+    ] {
+        let o = koparka(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", text(&o));
+        assert!(text(&o).contains(says), "{args:?} says `{says}`: {}", text(&o));
+    }
+    assert!(!PathBuf::from(png).exists(), "nothing drawn for a refused command");
+}
+
+#[test]
+fn render_at_a_time_outside_the_run_names_its_range() {
+    let png = temp("late.png");
+    for input in ["recordings/example_case_a.mcap", "scenes/krajewski2012_case_a.toml"] {
+        let o = koparka(&["render", input, "--at", "5", "-o", png.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        let said = text(&o);
+        assert!(said.contains("--at 5 s") && said.contains("0.1 s") && said.contains(input), "{said}");
+    }
+    assert!(!png.exists());
+}
+
+#[test]
+fn check_names_every_problem_in_a_file_in_the_file_s_order() {
+    let scene = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml")).unwrap();
+    let bad = scene.replacen("restitution = 0.8", "restitution = \"x\"", 1).replacen("dt_s = 1e-5", "dt_s = \"fast\"", 1).replacen(
+        "duration_s = 0.1",
+        "duration_s = 0.1\nspeed = 3",
+        1,
+    );
+    assert_ne!(bad, scene);
+    let path = temp("three-problems.toml");
+    std::fs::write(&path, &bad).unwrap();
+    let o = koparka(&["check", path.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(1));
+    let said = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(said.contains("3 problems"), "{said}");
+    let at = |key: &str| said.find(key).unwrap_or_else(|| panic!("`{key}` not named in:\n{said}"));
+    // The file's order: simulation.duration_s's neighbour `speed`, then dt_s, then the contact's restitution.
+    assert!(at("`simulation.speed`") < at("`simulation.dt_s`") && at("`simulation.dt_s`") < at("`contact.restitution`"), "{said}");
+}
+
+#[test]
+fn completions_and_man_pages_come_from_the_same_definitions_as_the_parser() {
+    let o = koparka(&["completions", "bash"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let script = String::from_utf8_lossy(&o.stdout);
+    for word in ["koparka", "sweep", "paper-figures", "--camera"] {
+        assert!(script.contains(word), "the bash completion lacks `{word}`");
+    }
+    let dir = temp("man");
+    let o = koparka(&["man", "--out", dir.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let page = std::fs::read_to_string(dir.join("koparka-render.1")).unwrap();
+    assert!(page.starts_with(".ie") || page.contains(".TH"), "roff: {}", &page[..page.len().min(200)]);
+    assert!(page.contains("camera") && page.contains("8192"), "the render page documents its options");
+    assert!(dir.join("koparka.1").exists() && dir.join("koparka-sweep-merge.1").exists());
+}

@@ -121,31 +121,6 @@ pub fn run_recorded(
     if let Some(t) = tap {
         rec = rec.tap(t);
     }
-    struct Both<'a, 'b> {
-        a: &'a mut dyn Observer,
-        b: &'b mut dyn Observer,
-    }
-    impl Observer for Both<'_, '_> {
-        fn wants(&self, t_s: f64) -> bool {
-            self.a.wants(t_s) || self.b.wants(t_s)
-        }
-        fn sample(&mut self, s: &sim::Sample) {
-            self.a.sample(s);
-            self.b.sample(s);
-        }
-        fn impact(&mut self, e: &ImpactEvent, before: &sim::Sample, after: &sim::Sample) {
-            self.a.impact(e, before, after);
-            self.b.impact(e, before, after);
-        }
-        fn release(&mut self, e: &sim::ReleaseEvent) {
-            self.a.release(e);
-            self.b.release(e);
-        }
-        fn support(&mut self, e: &sim::SupportEvent, at: &sim::Sample) {
-            self.a.support(e, at);
-            self.b.support(e, at);
-        }
-    }
     // The run steps on this thread; the recorder encodes, compresses and writes on its own, fed
     // in batches through a bounded channel: the two go on side by side, in the same order as one.
     let (result, rec) = std::thread::scope(|scope| -> Result<_, RecordError> {
@@ -159,7 +134,7 @@ pub fn run_recorded(
             })
             .map_err(write_err)?;
         let mut feed = Feed::new(model, to_writer, spare);
-        let result = sim::run(model, &mut Both { a: &mut feed, b: extra });
+        let result = sim::run(model, &mut sim::Both(&mut feed, extra));
         feed.flush();
         drop(feed);
         let rec = writer.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic));

@@ -205,6 +205,29 @@ fn step<'v>(node: &'v mut Value, seg: &Seg) -> Result<&'v mut Value, String> {
     }
 }
 
+/// Takes the value at `path` out of `table`; `false` when there is none there. An array's
+/// element is taken out of the array, so the elements after it move up.
+pub fn remove(table: &mut Table, path: &KeyPath) -> bool {
+    fn remove_in(node: &mut Value, segs: &[Seg]) -> bool {
+        match (segs, node) {
+            ([Seg::Key(k)], Value::Table(t)) => t.remove(k).is_some(),
+            ([Seg::Index(i)], Value::Array(a)) if *i < a.len() => {
+                a.remove(*i);
+                true
+            }
+            ([Seg::Key(k), rest @ ..], Value::Table(t)) => t.get_mut(k).is_some_and(|v| remove_in(v, rest)),
+            ([Seg::Index(i), rest @ ..], Value::Array(a)) => a.get_mut(*i).is_some_and(|v| remove_in(v, rest)),
+            _ => false,
+        }
+    }
+    let mut root = Value::Table(std::mem::take(table));
+    let removed = remove_in(&mut root, &path.0);
+    if let Value::Table(t) = root {
+        *table = t;
+    }
+    removed
+}
+
 /// Byte range of the value at `path` in the original text, or of the deepest part of it that exists.
 pub fn locate(text: &str, path: &KeyPath) -> Option<Range<usize>> {
     let doc = DeTable::parse(text).ok()?;

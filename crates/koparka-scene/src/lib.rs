@@ -219,10 +219,31 @@ impl<'a> Parsed<'a> {
         // Expectations are about a run's summary, not the machine: checked here, kept out of the model.
         let links = link_names(&table);
         expectations_in(src, &mut table, overrides, &links)?;
-        serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
-            let key = serde_path(e.path());
-            invalid(src, vec![locate(src, overrides, &key, serde_message(e.inner().message()))])
-        })
+        // serde stops at the first bad value. Each one found is taken out and the rest read again,
+        // so that `check` names every problem in the file at once rather than one per try; a
+        // problem that taking a value out caused (the key now missing) is not the file's, and
+        // ends the search, as does a problem that cannot be taken out.
+        let mut problems: Vec<Problem> = Vec::new();
+        while problems.len() < MAX_PROBLEMS {
+            match serde_path_to_error::deserialize::<_, file::SceneFile>(Value::Table(table.clone())) {
+                Ok(parsed) if problems.is_empty() => return Ok(parsed),
+                Ok(_) => break,
+                Err(e) => {
+                    let key = serde_path(e.path());
+                    let message = serde_message(e.inner().message());
+                    if !problems.is_empty() && message.starts_with("missing field") {
+                        break;
+                    }
+                    problems.push(locate(src, overrides, &key, message));
+                    if key.0.is_empty() || !keys::remove(&mut table, &key) {
+                        break;
+                    }
+                }
+            }
+        }
+        // Said in the file's order, as an editor would walk them.
+        problems.sort_by_key(|p| p.line_col.unwrap_or((usize::MAX, 0)));
+        Err(invalid(src, problems))
     }
 
     /// The scene's `[[expect]]` entries, with `overrides` applied, each quantity checked against
@@ -257,6 +278,9 @@ pub fn key_place(text: &str, key: &str) -> Option<(usize, usize)> {
 pub fn offset_place(text: &str, offset: usize) -> (usize, usize) {
     keys::line_col(text, offset)
 }
+
+/// The most problems one file is reported with: past that, the rest are likely one mistake's echoes.
+const MAX_PROBLEMS: usize = 32;
 
 fn invalid(src: &Source<'_>, problems: Vec<Problem>) -> SceneError {
     SceneError::Invalid { file: src.path.display().to_string(), problems }

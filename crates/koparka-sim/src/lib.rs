@@ -19,7 +19,7 @@ use chain::Chain;
 use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, SUPPORTS, State, SupportModes, Supports, System, Work};
 use mechanism::{General, Mechanism};
 pub use output::{
-    BaseSample, Cadence, CoordinateStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP,
+    BaseSample, Both, Cadence, CoordinateStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP,
     RecordedEvent, ReleaseEvent, RunOutput, Sample, StateRecord, SupportEvent, SupportEventKind, SupportStats, TIPPING_PAIRS,
 };
 

@@ -226,6 +226,32 @@ pub trait Observer {
     fn support(&mut self, _event: &SupportEvent, _at: &Sample) {}
 }
 
+/// Two observers watching one run, each handed every sample either wants (so each may be
+/// handed more than it wanted, as [`Observer::sample`] allows), and every event.
+pub struct Both<'a, 'b>(pub &'a mut dyn Observer, pub &'b mut dyn Observer);
+
+impl Observer for Both<'_, '_> {
+    fn wants(&self, t_s: f64) -> bool {
+        self.0.wants(t_s) || self.1.wants(t_s)
+    }
+    fn sample(&mut self, s: &Sample) {
+        self.0.sample(s);
+        self.1.sample(s);
+    }
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.0.impact(e, before, after);
+        self.1.impact(e, before, after);
+    }
+    fn release(&mut self, e: &ReleaseEvent) {
+        self.0.release(e);
+        self.1.release(e);
+    }
+    fn support(&mut self, e: &SupportEvent, at: &Sample) {
+        self.0.support(e, at);
+        self.1.support(e, at);
+    }
+}
+
 /// One coordinate over a run (docs/model.md §8): its value after the static start, its range and its rate's.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CoordinateStats {
