@@ -320,15 +320,15 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     if matches!(instant, PictureTime::Impact) && first.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    if let (PictureTime::Seconds(t), Some(start), Some(end)) = (instant, rec.states.first(), rec.states.last()) {
-        if *t > end.t_s + 1e-12 || *t < start.t_s - 1e-12 {
-            anyhow::bail!(
-                "--at {t} s is outside {}, which holds {} to {} s: give a time in that range, or `impact`",
-                path.display(),
-                start.t_s,
-                end.t_s
-            );
-        }
+    if let (PictureTime::Seconds(t), Some(start), Some(end)) = (instant, rec.states.first(), rec.states.last())
+        && (*t > end.t_s + 1e-12 || *t < start.t_s - 1e-12)
+    {
+        anyhow::bail!(
+            "--at {t} s is outside {}, which holds {} to {} s: give a time in that range, or `impact`",
+            path.display(),
+            start.t_s,
+            end.t_s
+        );
     }
     let index = koparka_record::frame::index_at(&rec.states, first, *instant)
         .with_context(|| format!("{} holds no state for that instant", path.display()))?;
@@ -339,14 +339,14 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
 
 fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let model = scene::load(path, &[])?;
-    if let PictureTime::Seconds(t) = instant {
-        if *t > model.sim.duration_s {
-            anyhow::bail!(
-                "--at {t} s is past the end of {}, which runs 0 to {} s: give a time in that range, or `impact`",
-                path.display(),
-                model.sim.duration_s
-            );
-        }
+    if let PictureTime::Seconds(t) = instant
+        && *t > model.sim.duration_s
+    {
+        anyhow::bail!(
+            "--at {t} s is past the end of {}, which runs 0 to {} s: give a time in that range, or `impact`",
+            path.display(),
+            model.sim.duration_s
+        );
     }
     let one = Picture { name: String::new(), at: *instant, camera: View::Side, width: 1, height: 1, wireframe: false };
     let mut shots = Snapshots::new(&model, vec![one]);
