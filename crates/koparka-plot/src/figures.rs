@@ -29,6 +29,7 @@ const CASES: [(&str, &str); 3] = [
     ("b", include_str!("../../../scenes/krajewski2012_case_b.toml")),
     ("c", include_str!("../../../scenes/krajewski2012_case_c.toml")),
 ];
+/// The restitutions `k` each case is run at, the paper's three.
 pub const RESTITUTIONS: [f64; 3] = [0.6, 0.8, 1.0];
 /// The paper's figure order within a case: bucket, arm, boom ("extension arm").
 const JOINTS: [&str; 3] = ["bucket", "arm", "boom"];
@@ -50,8 +51,13 @@ const MAX_DURATION_S: f64 = 1e4;
 
 /// What was written.
 pub struct Written {
+    /// Every recording made, in `<out>/recordings/`: the nine cases' in order, then the kick's,
+    /// damped and undamped.
     pub recordings: Vec<PathBuf>,
+    /// Every figure drawn (PNG, in `out`), in the index's order.
     pub figures: Vec<PathBuf>,
+    /// `<out>/index.md`: the figures with the findings beside them, and the command that makes
+    /// each run again.
     pub index: PathBuf,
 }
 

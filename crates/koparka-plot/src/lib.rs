@@ -1,5 +1,7 @@
 //! Figures as PNG (plotters into an RGB buffer, text in the bundled Ubuntu font egui ships): curves of recorded runs against time, their impacts marked, and `koparka plot`'s choice of them.
 
+#![warn(missing_docs)]
+
 pub mod figures;
 pub mod series;
 
@@ -13,12 +15,16 @@ use koparka_model::Model;
 use koparka_record::Recording;
 use koparka_sim::StateRecord;
 
+/// Why a figure could not be made.
 #[derive(Debug, thiserror::Error)]
 pub enum PlotError {
+    /// The size asked for, width × height in pixels, is outside 200 to 8192 a side.
     #[error("a figure is 200 to 8192 pixels a side, not {0}×{1}")]
     Size(u32, u32),
+    /// plotters failed to draw; its message.
     #[error("drawing the figure failed: {0}")]
     Draw(String),
+    /// No finite point in the span shown, or the joint asked for is not the machine's: which.
     #[error("nothing to plot: {0}")]
     Empty(String),
 }
@@ -26,16 +32,25 @@ pub enum PlotError {
 /// One curve, with the impacts of its run (seconds, on the curve's time axis).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Series {
+    /// Its entry in the legend.
     pub label: String,
+    /// `[t, value]` in drawing order: time, s, and the value in the y axis's unit; a value that
+    /// is not finite is skipped.
     pub points: Vec<[f64; 2]>,
+    /// Its run's impacts, s on the curve's time axis: each drawn as a dashed line.
     pub impacts_s: Vec<f64>,
 }
 
+/// A figure to draw: curves against time, a caption and the axes' labels.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Figure {
+    /// The caption above the plot.
     pub title: String,
+    /// The time axis's label, with its unit.
     pub x_label: String,
+    /// The value axis's label, with its unit.
     pub y_label: String,
+    /// The curves, each in the next of [`colour`]'s eight colours, dashed for the second eight.
     pub series: Vec<Series>,
     /// The time span shown; all the data when `None`.
     pub x_range: Option<(f64, f64)>,
@@ -43,10 +58,13 @@ pub struct Figure {
 
 /// A drawn figure and where its plotting area and data ranges lie, so that a value's pixel can be found.
 pub struct Drawn {
+    /// The figure's pixels.
     pub image: image::RgbImage,
     /// The plotting area in pixels: left, top, right, bottom.
     pub area: [i32; 4],
+    /// The time span at the plotting area's left and right edges, s.
     pub x: (f64, f64),
+    /// The value span at its bottom and top edges: the points' own, padded.
     pub y: (f64, f64),
 }
 
@@ -187,13 +205,20 @@ pub fn save(drawn: &Drawn, path: &Path, inputs: &[&Path]) -> Result<(), koparka_
 /// A run to plot: its model, states, impacts and how it differs from the scene.
 #[derive(Clone)]
 pub struct PlotRun {
+    /// The model the run was made from.
     pub model: Model,
+    /// Its recorded states, in order.
     pub states: Vec<StateRecord>,
+    /// Its impacts' times, s, in order.
     pub impacts_s: Vec<f64>,
+    /// The `--set` overrides it was made with, as given: the legend names those that change the
+    /// physics.
     pub overrides: Vec<String>,
 }
 
 impl PlotRun {
+    /// The run a recording holds, its model made again from the attached scene
+    /// ([`Recording::model`]).
     pub fn from_recording(rec: &Recording) -> Result<Self, koparka_record::RecordError> {
         Ok(Self {
             model: rec.model()?,
@@ -226,6 +251,7 @@ impl PlotRun {
 
 /// What `koparka plot` draws.
 pub struct Choice {
+    /// What to plot.
     pub quantity: Quantity,
     /// A link's name, or `None` for all.
     pub joint: Option<String>,
@@ -233,6 +259,7 @@ pub struct Choice {
     pub from_impact: bool,
     /// Show this many seconds from (a twentieth before) the first impact.
     pub window_s: Option<f64>,
+    /// The figure's caption; `None` for one made of the scenes' titles and the quantity.
     pub title: Option<String>,
 }
 

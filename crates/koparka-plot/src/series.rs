@@ -27,6 +27,8 @@ pub enum Quantity {
 }
 
 impl Quantity {
+    /// Every quantity, in the order they are offered: `koparka plot`'s names, the viewer's
+    /// menu and its plots.
     pub const ALL: [Quantity; 9] = [
         Quantity::PhiDot,
         Quantity::Phi,
@@ -75,10 +77,13 @@ impl Quantity {
     }
 }
 
-/// One curve: its name and (t [s], value) points.
+/// One curve: its name and its points.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
+    /// Whose it is: a link's, an obstacle's or a support's name, an undercarriage coordinate's
+    /// (heave, roll, pitch) or a ledger term's.
     pub name: String,
+    /// `[t, value]`: time, s, and the value in the quantity's unit ([`Quantity::label`]).
     pub points: Vec<[f64; 2]>,
 }
 
