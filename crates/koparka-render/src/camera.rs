@@ -10,13 +10,18 @@ use koparka_model::View;
 use koparka_record::frame::Frame;
 use nalgebra::{Isometry3, Point3};
 
+/// One view of one frame for a picture of one size: where it looks from, how it projects, and
+/// where the light is.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
+    /// World to clip space, projection after view, with wgpu's depth from 0 to 1.
     pub view_proj: Mat4,
     /// Direction towards the light, world.
     pub light: Vec3,
-    /// The world rectangle (x, y) the picture shows.
+    /// The rectangle the picture shows, in the plane of motion's x–y, m: its lower left corner.
+    /// In perspective, the bounds of what the camera is framed on.
     pub min: [f64; 2],
+    /// Its upper right corner, m.
     pub max: [f64; 2],
     /// Perspective (the orbit) rather than orthographic on the plane of motion.
     pub perspective: bool,
@@ -118,7 +123,10 @@ fn bounds(frame: &Frame) -> ([f64; 2], [f64; 2]) {
 /// of the point looked at, in metres.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Adjust {
+    /// Magnification: 1 as framed, 2 showing half the span (kept within 10⁻³ to 10⁴).
     pub zoom: f64,
+    /// Shift of the point looked at, m, in the plane of motion's frame: x and y in its plane,
+    /// z across it (the orbit alone uses z).
     pub pan_m: [f64; 3],
 }
 
@@ -129,6 +137,7 @@ impl Default for Adjust {
 }
 
 impl Camera {
+    /// The camera `view` frames on `frame` for a `width × height` picture, with no adjustment.
     pub fn new(view: View, frame: &Frame, width: u32, height: u32) -> Self {
         Self::adjusted(view, frame, width, height, Adjust::default())
     }

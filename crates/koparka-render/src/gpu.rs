@@ -412,10 +412,12 @@ impl Renderer {
         }
     }
 
+    /// The device it draws on (the viewer's window's, when it was given one).
     pub fn device(&self) -> &wgpu::Device {
         &self.device
     }
 
+    /// The queue its uploads and draws are submitted to.
     pub fn queue(&self) -> &wgpu::Queue {
         &self.queue
     }

@@ -1,5 +1,7 @@
 //! The renderer: a wgpu device (Mesa's software driver where there is no GPU), lit 4× MSAA meshes drawn into any texture view (`Renderer::draw_to`: the viewer's window) or read back as pictures and PNG; a model's obstacles stay on the device, the moving rest is written every frame.
 
+#![warn(missing_docs)]
+
 pub mod camera;
 mod gpu;
 pub mod meshes;
@@ -18,20 +20,32 @@ use meshes::{Layers, Mesh};
 /// The largest picture side; wgpu's downlevel limits allow this much on every backend.
 pub const MAX_SIDE: u32 = 8192;
 
+/// Why a picture could not be drawn or written.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
+    /// wgpu found no graphics adapter; its message (which backends it tried).
     #[error(
         "no graphics adapter: install Mesa's software driver (Debian: `apt-get install mesa-vulkan-drivers libvulkan1`, or for GL `libegl1 libegl-mesa0 libgl1-mesa-dri`), or check WGPU_BACKEND ({0})"
     )]
     NoAdapter(String),
+    /// The adapter found would not open a device with the limits the renderer needs.
     #[error("the graphics device could not be opened on {adapter}: {message}")]
-    Device { adapter: String, message: String },
+    Device {
+        /// The adapter: its name and backend.
+        adapter: String,
+        /// wgpu's message.
+        message: String,
+    },
+    /// The picture asked for, width × height in pixels, is outside 1 to [`MAX_SIDE`] a side.
     #[error("a picture is 1 to {MAX_SIDE} pixels a side, not {0}×{1}")]
     Size(u32, u32),
+    /// The drawn picture could not be copied back from the device; why.
     #[error("reading the picture back from the device failed: {0}")]
     Readback(String),
+    /// A caught state does not fit the model it is drawn with.
     #[error(transparent)]
     Frame(#[from] koparka_sim::SimError),
+    /// The PNG could not be written.
     #[error(transparent)]
     Output(#[from] koparka_record::output::OutputError),
 }

@@ -6,11 +6,15 @@ use koparka_model::{Model, Obstacle};
 use koparka_record::frame::Frame;
 use koparka_record::style::*;
 
+/// One vertex, laid out as `shaders/mesh.wgsl` reads it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Vertex {
+    /// Position (world), m.
     pub position: [f32; 3],
+    /// Unit normal (world) for the lighting; zero on a degenerate triangle.
     pub normal: [f32; 3],
+    /// Linear RGBA ([`Rgba`]); alpha below 1 puts its triangle among the translucent.
     pub color: [f32; 4],
 }
 
@@ -18,8 +22,11 @@ pub struct Vertex {
 /// them, blended (opaque triangles skip blending, which the software driver pays for per sample).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
+    /// Every vertex, for both lists.
     pub vertices: Vec<Vertex>,
+    /// The opaque triangles: three indices into `vertices` each.
     pub indices: Vec<u32>,
+    /// The translucent triangles (alpha below 1), likewise: drawn after the opaque, blended.
     pub translucent: Vec<u32>,
 }
 
@@ -28,10 +35,12 @@ impl Mesh {
         if color[3] < 1.0 { &mut self.translucent } else { &mut self.indices }
     }
 
+    /// Whether it has no triangle.
     pub fn is_empty(&self) -> bool {
         self.indices.is_empty() && self.translucent.is_empty()
     }
 
+    /// How many triangles it has, opaque and translucent.
     pub fn triangles(&self) -> usize {
         (self.indices.len() + self.translucent.len()) / 3
     }
@@ -141,6 +150,7 @@ impl Mesh {
         self.list(color).extend([0, 1, 2, 0, 2, 3].map(|q| base + q));
     }
 
+    /// A sphere round `c` of radius `r`: 8 rings of 16 segments.
     pub fn sphere(&mut self, c: Vec3, r: f32, color: Rgba) {
         let (rings, segs) = (8, 16);
         let base = self.vertices.len() as u32;
@@ -183,10 +193,15 @@ fn quat(pose: &nalgebra::Isometry3<f64>) -> Quat {
 /// What a picture may leave out (the viewer's toggles); pictures from the command line show all.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Layers {
+    /// The 1 m grid: a backdrop in the side views, a floor in perspective.
     pub grid: bool,
+    /// The edge's trail.
     pub trail: bool,
+    /// The contact's point, arrow and frame, the gap lines, and the supports' force arrows.
     pub contact: bool,
+    /// Cylinders coloured by their extension ([`diverging`]); plain grey without.
     pub cylinder_colours: bool,
+    /// The obstacles, and in the side views their sections.
     pub obstacles: bool,
     /// Obstacle meshes as wireframes with their face normals, faces wound against a neighbour in red.
     pub wireframe: bool,
@@ -198,8 +213,10 @@ impl Default for Layers {
     }
 }
 
-/// The chassis block round the boom foot pin (world x, y corners).
+/// The chassis block round the boom foot pin, drawn for a machine without an undercarriage: its
+/// lower left corner (world x, y), m.
 pub const CHASSIS_MIN: [f64; 2] = [-1.4, -0.7];
+/// The chassis block's upper right corner (world x, y), m.
 pub const CHASSIS_MAX: [f64; 2] = [0.2, 0.3];
 const BARREL_PLAIN: Rgba = [0.62, 0.64, 0.7, 1.0];
 
@@ -755,6 +772,7 @@ impl Mesh {
         }
     }
 
+    /// Adds `other`'s vertices and triangles to its own, opaque and translucent alike.
     pub fn append(&mut self, other: &Mesh) {
         let base = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);
