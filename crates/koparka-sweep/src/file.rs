@@ -71,17 +71,23 @@ pub enum Combine {
 
 /// One base scene: its path as the sweep names it, where it is, its text and its hash.
 pub struct SceneEntry {
+    /// Its path as the sweep file gives it, from the sweep file's folder.
     pub name: String,
     /// Its title up to the first colon (`Krajewski 2012, case a`), for legends; its name if it has none.
     pub short_title: String,
+    /// Where it is: the sweep file's folder joined with `name`, `..` taken out where that names
+    /// the same file.
     pub path: PathBuf,
+    /// Its text, as read.
     pub text: String,
+    /// Its text's SHA-256, in hex.
     pub sha256: String,
 }
 
 /// One value of an axis: as the results and `--set` write it, and the override it makes.
 #[derive(Clone, Debug)]
 pub struct AxisValue {
+    /// The value's text: its results cell, and what its `--set` gives after `KEY=`.
     pub text: String,
     /// The number, when it is one (for maps and JSON).
     pub number: Option<f64>,
@@ -89,14 +95,17 @@ pub struct AxisValue {
     pub set: Option<Override>,
 }
 
+/// One axis of the sweep: a key and the values the runs give it.
 #[derive(Clone, Debug)]
 pub struct Axis {
     /// The `--set` key, or `scene`.
     pub key: String,
+    /// Its values, in order.
     pub values: Vec<AxisValue>,
 }
 
 impl Axis {
+    /// Whether it is the `scene` axis, whose values pick the base scene rather than set a key.
     pub fn is_scene(&self) -> bool {
         self.values.first().is_some_and(|v| v.set.is_none())
     }
@@ -109,16 +118,28 @@ impl Axis {
 
 /// A sweep ready to run.
 pub struct Plan {
+    /// The sweep file's path, as given.
     pub path: PathBuf,
+    /// Its text, as read.
     pub text: String,
+    /// Its text's SHA-256, in hex: a journal or a shard of another sweep file is refused by it.
     pub sha256: String,
+    /// Its `title`, or the file's stem.
     pub title: String,
+    /// The base scenes, in the sweep file's order.
     pub scenes: Vec<SceneEntry>,
+    /// The fixed overrides (`set`), which every run takes before its axes'.
     pub sets: Vec<Override>,
+    /// What each run leaves besides its row.
     pub record: Record,
+    /// How the axes make the runs.
     pub combine: Combine,
+    /// The axes: `scene` first where the sweep gives `scenes`, then its `[[axis]]` tables in order.
     pub axes: Vec<Axis>,
+    /// The sweep's own expectations (`[[expect]]`), checked on every run beside its scene's.
     pub expect: Vec<Expect>,
+    /// How many runs: the product of the axes' lengths, or under `zip` their common length; 1
+    /// without axes.
     pub runs: usize,
     /// The links' names of the first scene: the results' per-link columns.
     pub links: Vec<String>,
@@ -126,7 +147,9 @@ pub struct Plan {
 
 /// One run: its number and the index of its value on each axis.
 pub struct RunPoint {
+    /// The run's number, from 0.
     pub run: usize,
+    /// The index of its value on each axis, in [`Plan::axes`] order.
     pub at: Vec<usize>,
 }
 
@@ -138,6 +161,7 @@ pub fn is_sweep(path: &Path) -> bool {
     table.is_ok_and(|t| (t.contains_key("scene") || t.contains_key("scenes")) && !t.contains_key("machine"))
 }
 
+/// The SHA-256 of `bytes`, as 64 lowercase hex digits.
 pub fn sha256_hex(bytes: &[u8]) -> String {
     Sha256::digest(bytes).iter().map(|b| format!("{b:02x}")).collect()
 }

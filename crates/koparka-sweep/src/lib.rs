@@ -1,5 +1,7 @@
 //! `koparka sweep`: many runs of base scenes under `--set` overrides on every core, their results as CSV and JSON, maps of them, expectations checked on each, resumable after a stop, and sharded over a cluster's job array and merged back.
 
+#![warn(missing_docs)]
+
 pub mod file;
 mod maps;
 mod progress;
@@ -28,15 +30,20 @@ use koparka_sim::{self as sim, NoObserver};
     journal.display()
 )]
 pub struct Stopped {
+    /// Runs finished, of this process's share (the whole sweep, or its shard).
     pub done: usize,
+    /// Runs in that share.
     pub total: usize,
+    /// The journal that holds the finished rows, which the same command goes on from.
     pub journal: PathBuf,
 }
 
 /// Which share of the runs this process does.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Shard {
+    /// This shard's number, from 0: it does every `count`-th run from run `index`.
     pub index: usize,
+    /// How many shards the runs are split into.
     pub count: usize,
 }
 
@@ -88,16 +95,23 @@ impl Shard {
 
 /// How a sweep is run.
 pub struct Options {
+    /// The folder the results go to (`--out`); each run's files go to its `runs/`.
     pub out: PathBuf,
+    /// How many runs go on at once (`--jobs`): the threads of the sweep's pool.
     pub jobs: usize,
+    /// The share of the runs to do; `None` for all of them.
     pub shard: Option<Shard>,
 }
 
 /// What a finished sweep wrote.
 pub struct Written {
+    /// The files written: the results' CSV and JSON, then (unsharded) the maps and the index.
     pub files: Vec<PathBuf>,
+    /// Rows in the results: every run of the sweep, or of the shard.
     pub rows: usize,
+    /// Of them, the runs that could not be set up or failed (their error in the last cell).
     pub failed: usize,
+    /// Of them, the rows taken from the journal of an earlier, stopped sweep (0 for a merge).
     pub resumed: usize,
 }
 

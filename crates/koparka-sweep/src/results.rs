@@ -13,8 +13,11 @@ use koparka_scene::summary::expect::Broken;
 /// A run's row: its number, its cells in column order, and the expectations it broke.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Row {
+    /// The run's number, from 0.
     pub run: usize,
+    /// Its cells, in [`columns`] order; the last is its error, empty when it ran.
     pub cells: Vec<String>,
+    /// The expectations it broke (none for a run that failed).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub broken: Vec<Broken>,
 }
@@ -93,30 +96,47 @@ pub fn csv(columns: &[String], rows: &[Row]) -> String {
 /// The sweep's own metadata, as `results.json` and every shard file carry it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Meta {
+    /// The program that ran it: `koparka <version>`.
     pub program: String,
+    /// The sweep file's path as given: `sweep merge` reads it again from there.
     pub sweep: String,
+    /// The sweep file's SHA-256, in hex: shards of another sweep file are not merged.
     pub sweep_sha256: String,
+    /// The sweep's title.
     pub title: String,
+    /// Its base scenes, in order.
     pub scenes: Vec<SceneMeta>,
+    /// Its fixed overrides (`set`), as written.
     pub sets: Vec<String>,
+    /// What each run left besides its row.
     pub record: super::file::Record,
+    /// How the axes made the runs.
     pub combine: super::file::Combine,
+    /// Its axes, in column order.
     pub axes: Vec<AxisMeta>,
+    /// How many runs the whole sweep has, every shard's together.
     pub runs: usize,
 }
 
+/// A base scene, as the metadata names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SceneMeta {
+    /// Its path as the sweep file gives it, from the sweep file's folder.
     pub path: String,
+    /// Its text's SHA-256, in hex.
     pub sha256: String,
 }
 
+/// An axis, as the metadata names it.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AxisMeta {
+    /// The `--set` key, or `scene`.
     pub key: String,
+    /// Its values, as the results' cells write them.
     pub values: Vec<String>,
 }
 
+/// The metadata of `plan`'s results.
 pub fn meta(plan: &Plan) -> Meta {
     Meta {
         program: format!("koparka {}", env!("CARGO_PKG_VERSION")),
@@ -183,8 +203,11 @@ pub fn json(plan: &Plan, rows: &[Row]) -> String {
 /// is, and its rows, from which `sweep merge` makes the same results an unsharded run writes.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ShardFile {
+    /// The sweep's metadata.
     pub meta: Meta,
+    /// `[index, count]`: shard `index`, from 0, of `count`.
     pub shard: [usize; 2],
+    /// The shard's rows, in run order.
     pub rows: Vec<Row>,
 }
 
@@ -271,6 +294,7 @@ impl Journal {
         self.file.flush()
     }
 
+    /// Appends `row` as a line and flushes it: a sweep stopped after this keeps it.
     pub fn push(&mut self, row: &Row) -> anyhow::Result<()> {
         let text = serde_json::to_string(row)?;
         self.line(&text).map_err(|e| anyhow::anyhow!("writing the journal {}: {e}", self.path.display()))
