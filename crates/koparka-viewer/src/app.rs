@@ -24,6 +24,7 @@ pub struct Options {
     pub overrides: Vec<String>,
     /// Where runs made in the viewer are recorded.
     pub out: PathBuf,
+    /// The 3D view's camera to start with.
     pub view: View,
     /// The recent-files list's file; `None` keeps no list (tests).
     pub recent_file: Option<PathBuf>,
@@ -34,22 +35,31 @@ pub type Shot = (PathBuf, Arc<egui::ColorImage>);
 
 /// Everything the window shows and remembers between frames.
 pub struct App {
+    /// The runs shown: the one opened, then each re-run, in order.
     pub runs: Vec<Run>,
     /// The run shown in the 3D view and on the timeline.
     pub active: usize,
+    /// Where in the active run the view is: the cursor, playback, the loop.
     pub timeline: Timeline,
     /// The camera (the presets' keys and buttons, and the mouse's orbit, set it).
     pub preset: View,
+    /// The mouse's zoom and pan of that camera.
     pub adjust: Adjust,
+    /// What the 3D view draws: the layers' toggles.
     pub layers: Layers,
+    /// The edit panel's values for a re-run; `None` until a run is open.
     pub edits: Option<Edits>,
     /// Plots show time from each run's first impact.
     pub align_on_impact: bool,
+    /// The quantities plotted, in order.
     pub plots: Vec<Quantity>,
+    /// What the command line asked for.
     pub options: Options,
     /// The last message for the status line, and whether it is an error.
     pub message: Option<(String, bool)>,
+    /// Recently opened files, newest first.
     pub recent: Vec<PathBuf>,
+    /// The scripted screenshot (`--screenshot`), if one was asked for.
     pub script: Option<Script>,
     /// The 3D view's rectangle in window pixels (x, y, width, height), as last drawn.
     pub view_rect_px: Option<[u32; 4]>,
@@ -57,6 +67,7 @@ pub struct App {
     pub screenshot_to: Option<PathBuf>,
     /// A finished screenshot handed back by the painter, and where it goes.
     pub shot: Arc<Mutex<Option<Shot>>>,
+    /// The window's device and the 3D view's texture on it; `None` without a device (headless).
     pub gpu: Option<Gpu>,
     pub(super) browser: Option<Browser>,
     wake: Option<egui::Context>,
@@ -65,6 +76,8 @@ pub struct App {
 }
 
 impl App {
+    /// Nothing open yet: the camera `options` asks for, the default plots and layers, and the
+    /// recent files from its list.
     pub fn new(options: Options, script: Option<Script>) -> Self {
         let preset = options.view;
         let recent = recent::load(options.recent_file.as_deref());
@@ -93,6 +106,7 @@ impl App {
         }
     }
 
+    /// The active run, if one is open.
     pub fn run(&self) -> Option<&Run> {
         self.runs.get(self.active)
     }

@@ -5,9 +5,13 @@ use koparka_model::{CylinderLaw, Model, Strikes};
 /// What the viewer lets a person change before a re-run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Edits {
+    /// Newton's restitution `k` (`contact.restitution`).
     pub restitution: f64,
+    /// Which contacts strike (`contact.strikes`): the first only, or every one.
     pub strikes: Strikes,
+    /// The cylinders' law, exact or linearized (`machine.cylinder_law`).
     pub law: CylinderLaw,
+    /// The integration step, s (`simulation.dt_s`).
     pub dt_s: f64,
     /// Each driven link's rates scaled by this factor (link name, factor).
     pub rate_scale: Vec<(String, f64)>,

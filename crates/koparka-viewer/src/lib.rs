@@ -8,6 +8,8 @@
 //! simulated or read), `timeline`, `edits`, `browser` and `recent` (opening files), and
 //! `window` (winit and the egui painter).
 
+#![warn(missing_docs)]
+
 pub mod app;
 mod browser;
 pub mod edits;
@@ -29,13 +31,19 @@ use koparka_model::View;
 
 /// What `koparka view` was asked for.
 pub struct ViewArgs {
+    /// The scene (.toml) or recording (.mcap) to open; `None` opens an empty window.
     pub input: Option<PathBuf>,
+    /// `--set` overrides (`KEY=VALUE`) for that scene's first run.
     pub overrides: Vec<String>,
+    /// Where runs made in the viewer are recorded and screenshots saved (`--out`).
     pub out: PathBuf,
+    /// The 3D view's camera to start with.
     pub view: View,
+    /// The window's size in pixels, width × height.
     pub size: (u32, u32),
     /// Draw this instant, save the window here, and exit.
     pub screenshot: Option<(PathBuf, PictureTime)>,
+    /// Print the graphics adapter the window draws with.
     pub verbose: bool,
 }
 

@@ -14,34 +14,47 @@ use koparka_sim::{ImpactEvent, NoObserver, RecordedEvent, StateRecord};
 pub struct Base {
     /// The scene's path as given (recorded in the metadata, named in the command line).
     pub scene_path: PathBuf,
+    /// The scene's text, exactly as read or as the recording attached it.
     pub scene_text: String,
     /// The files the scene names, when they come from a recording rather than the scene's folder.
     pub files: Option<Vec<SceneFileData>>,
 }
 
+/// Where a run stands.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Status {
     /// Simulating; its states arrive as they are recorded.
     Running,
     /// A large recording shown from its index (its first state) while the rest is read.
     Loading,
+    /// Every state is in.
     Done,
+    /// The run or the read failed, or the recording says its run did; why.
     Failed(String),
 }
 
+/// One run shown: its model, states and impacts, read from a recording or arriving from a live
+/// simulation.
 pub struct Run {
+    /// Its name in the panels: the scene's and what its overrides change ([`label`]).
     pub label: String,
+    /// Where its scene comes from, for a re-run.
     pub base: Base,
+    /// The model it was made from.
     pub model: Model,
     /// The `--set` overrides the run was made with.
     pub overrides: Vec<String>,
     /// The MCAP file it was read from or is being written to.
     pub recording: PathBuf,
+    /// Its recorded states, in order; they grow while it is busy.
     pub states: Vec<StateRecord>,
     /// The states' times, for the timeline.
     pub times: Vec<f64>,
+    /// Its impacts, in order.
     pub impacts: Vec<ImpactEvent>,
+    /// Their times, s.
     pub impacts_s: Vec<f64>,
+    /// Whether it is still running or being read, done, or failed.
     pub status: Status,
     /// Drawn in the plots beside the run being viewed.
     pub overlay: bool,
@@ -85,11 +98,13 @@ pub fn label(model: &Model, overrides: &[String]) -> String {
 }
 
 impl Base {
+    /// The scene file at `path`; the files it names are read from its folder.
     pub fn from_file(path: &Path) -> Result<Self, String> {
         let scene_text = scene::read(path).map_err(|e| e.to_string())?;
         Ok(Self { scene_path: path.to_path_buf(), scene_text, files: None })
     }
 
+    /// Its model under `overrides` (`KEY=VALUE`, as `--set` takes them); the error as text.
     pub fn model(&self, overrides: &[String]) -> Result<Model, String> {
         let parsed: Vec<Override> = overrides.iter().map(|o| o.parse::<Override>()).collect::<Result<_, _>>()?;
         let files = match &self.files {
@@ -255,6 +270,7 @@ impl Run {
         matches!(self.status, Status::Running | Status::Loading)
     }
 
+    /// The frame of state `i`, with the edge's trail up to it; `None` past the last state.
     pub fn frame(&self, i: usize) -> Result<Option<Frame>, String> {
         koparka_record::frame::frame_at(&self.model, &self.states, &self.impacts, i).map_err(|e| e.to_string())
     }

@@ -8,7 +8,9 @@ use koparka_model::PictureTime;
 
 /// The scripted screenshot: draw an instant, save the window, exit.
 pub struct Script {
+    /// The PNG the window is saved to.
     pub output: PathBuf,
+    /// The instant drawn: just after the first impact, or a time.
     pub at: PictureTime,
     stage: Stage,
 }
@@ -25,6 +27,7 @@ enum Stage {
 }
 
 impl Script {
+    /// Saves the window to `output`, instant `at` drawn, once the run is in.
     pub fn new(output: PathBuf, at: PictureTime) -> Self {
         Self { output, at, stage: Stage::Waiting }
     }

@@ -9,6 +9,7 @@ pub const SPEEDS: [f64; 13] = [1e-3, 2e-3, 5e-3, 1e-2, 2e-2, 5e-2, 0.1, 0.2, 0.5
 pub struct Timeline {
     /// The state shown, an index into the run's states.
     pub cursor: usize,
+    /// Playing: the cursor follows a clock running at `speed`.
     pub playing: bool,
     /// Simulated seconds per wall second, within [`SPEEDS`]' range.
     pub speed: f64,
@@ -27,6 +28,7 @@ impl Default for Timeline {
 }
 
 impl Timeline {
+    /// The time of the state shown, s; `None` for a run without states.
     pub fn time(&self, times: &[f64]) -> Option<f64> {
         times.get(self.cursor).copied()
     }
@@ -78,6 +80,7 @@ impl Timeline {
         Some(self.time(times)? - impacts_s.get(self.selected_impact?)?)
     }
 
+    /// Sets the speed, kept within [`SPEEDS`]' range; one that is not finite is ignored.
     pub fn set_speed(&mut self, speed: f64) {
         if speed.is_finite() {
             self.speed = speed.clamp(SPEEDS[0], SPEEDS[SPEEDS.len() - 1]);
@@ -96,6 +99,7 @@ impl Timeline {
         }
     }
 
+    /// Plays or pauses; play from the last state starts again at the first (or the loop's start).
     pub fn toggle_play(&mut self, times: &[f64]) {
         self.playing = !self.playing;
         if self.playing {

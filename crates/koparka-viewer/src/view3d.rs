@@ -35,12 +35,14 @@ struct DrawKey {
 }
 
 impl Gpu {
+    /// The 3D view on the window's device, with a renderer that shares it.
     pub fn new(state: egui_wgpu::RenderState) -> Self {
         let adapter = render::adapter_name(&state.adapter);
         let renderer = Renderer::with_device(state.device.clone(), state.queue.clone(), adapter);
         Self { state, renderer, target: None }
     }
 
+    /// The adapter it draws with: its name and backend.
     pub fn adapter(&self) -> &str {
         &self.renderer.adapter
     }
