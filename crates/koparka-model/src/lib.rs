@@ -261,18 +261,21 @@ pub struct Undercarriage {
     pub inertia_kg_m2: [f64; 3],
     /// `h1`: O1's height with the supports unloaded.
     pub com_height_m: f64,
-    /// `a` along x, `b` along z.
-    pub support_spacing_m: [f64; 2],
+    /// The kind it stands on; each kind has its own law and contour.
     pub supports: SupportKind,
     pub tyres: SupportLaw,
     pub stabilizers: SupportLaw,
 }
 
-/// One support's unilateral spring and damper: `f = max(0, −c y − d ẏ)` below the ground.
+/// One kind of support (docs/model.md §8): each support's unilateral spring and damper,
+/// `f = max(0, −c y − d ẏ)` below the ground, and where the four stand: stabilizers and a dozer
+/// blade spread wider than the wheels, so each kind has its own contour.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupportLaw {
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
+    /// `[a, b]`: the supports' spacing along the undercarriage's x and along its z.
+    pub spacing_m: [f64; 2],
 }
 
 named! {
@@ -308,10 +311,12 @@ impl Base {
         }
     }
 
-    /// Each support's point in the undercarriage's frame (origin O1), in [`SUPPORT_NAMES`] order.
+    /// Each support's point in the undercarriage's frame (origin O1), in [`SUPPORT_NAMES`] order:
+    /// at the contour of the kind in use.
     pub fn support_points(&self) -> [[f64; 3]; 4] {
         let u = &self.undercarriage;
-        let (a, b, h) = (0.5 * u.support_spacing_m[0], 0.5 * u.support_spacing_m[1], u.com_height_m);
+        let spacing = self.law().spacing_m;
+        let (a, b, h) = (0.5 * spacing[0], 0.5 * spacing[1], u.com_height_m);
         [[a, -h, -b], [a, -h, b], [-a, -h, -b], [-a, -h, b]]
     }
 

@@ -167,26 +167,36 @@ pub fn scene(model: &Model) -> SceneUpdate {
         entities.push(e);
     }
     if let Some(b) = &model.machine.base {
-        // The undercarriage in its own frame (origin O1), its wheels at the supports; the
+        // The undercarriage in its own frame (origin O1), its wheels at the tyres' contour and,
+        // let down, the stabilizers' pads at theirs (each kind its own, docs/model.md §8); the
         // platform's deck, counterweight and cab in the platform's.
         let u = &b.undercarriage;
         let mut e = entity(0.0, &model.machine.tree.bodies()[koparka_model::CHASSIS_BODY].name, "undercarriage");
         let grey = color(0.35, 0.36, 0.4, 1.0);
-        let (ha, hb, h1) = (0.5 * u.support_spacing_m[0], 0.5 * u.support_spacing_m[1], u.com_height_m);
+        let (ha, hb, h1) = (0.5 * u.tyres.spacing_m[0], 0.5 * u.tyres.spacing_m[1], u.com_height_m);
         e.cubes.push(CubePrimitive {
             pose: pose(v3(0.0, -h1 + 0.55, 0.0), about_z(0.0)),
-            size: Some(v3(2.0 * ha + 1.2, 0.56, 2.0 * hb - 0.6)),
+            size: Some(v3(2.0 * ha + 1.2, 0.56, (2.0 * hb - 0.6).max(0.6))),
             color: grey,
         });
-        for p in b.support_points() {
+        for [sx, sz] in [[1.0, -1.0], [1.0, 1.0], [-1.0, -1.0], [-1.0, 1.0]] {
             // A wheel: a short cylinder about z (Foxglove's cylinders stand along their z).
             e.cylinders.push(foxglove::schemas::CylinderPrimitive {
-                pose: pose(v3(p[0], p[1] + 0.5, p[2]), about_z(0.0)),
+                pose: pose(v3(sx * ha, -h1 + 0.5, sz * hb), about_z(0.0)),
                 size: Some(v3(1.0, 1.0, 0.45)),
                 bottom_scale: 1.0,
                 top_scale: 1.0,
                 color: color(0.12, 0.12, 0.13, 1.0),
             });
+        }
+        if u.supports == koparka_model::SupportKind::Stabilizers {
+            for p in b.support_points() {
+                e.cubes.push(CubePrimitive {
+                    pose: pose(v3(p[0], p[1] + 0.04, p[2]), about_z(0.0)),
+                    size: Some(v3(0.6, 0.08, 0.6)),
+                    color: grey,
+                });
+            }
         }
         entities.push(e);
         let mut e = entity(0.0, PLATFORM, "platform");

@@ -37,8 +37,10 @@ pub struct BaseFrame {
     pub undercarriage: Isometry3<f64>,
     /// The platform's frame in the world: origin O1, `x` along the manipulator.
     pub platform: Isometry3<f64>,
-    /// `a` along x, `b` along z, and `h1`.
+    /// The contour of the supports in use, `a` along x and `b` along z; the tyres' (where the
+    /// wheels are drawn, whatever stands); and `h1`.
     pub spacing_m: [f64; 2],
+    pub tyre_spacing_m: [f64; 2],
     pub com_height_m: f64,
     pub stabilizers: bool,
     /// Heave (m), roll and pitch (rad).
@@ -449,7 +451,8 @@ impl Frame {
             BaseFrame {
                 undercarriage,
                 platform: undercarriage * b.platform_frame(),
-                spacing_m: b.undercarriage.support_spacing_m,
+                spacing_m: b.law().spacing_m,
+                tyre_spacing_m: b.undercarriage.tyres.spacing_m,
                 com_height_m: b.undercarriage.com_height_m,
                 stabilizers: b.undercarriage.supports == koparka_model::SupportKind::Stabilizers,
                 coordinates: std::array::from_fn(|k| q[k]),

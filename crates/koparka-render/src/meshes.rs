@@ -394,7 +394,9 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
         let w = pose * nalgebra::Point3::from(p);
         Vec3::new(w.x as f32, w.y as f32, w.z as f32)
     };
-    let (ha, hb, h1) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1], b.com_height_m);
+    // The wheels at the tyres' contour; stabilizers' pads at theirs, wider (docs/model.md §8).
+    let (ha, hb, h1) = (0.5 * b.tyre_spacing_m[0], 0.5 * b.tyre_spacing_m[1], b.com_height_m);
+    let (pa, pb) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1]);
     let body_y = -h1 + WHEEL_RADIUS_M + 0.05;
     m.cuboid(
         at(u, [0.0, body_y, 0.0]),
@@ -404,12 +406,13 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
     );
     for (k, s) in b.supports.iter().enumerate() {
         let side = if k % 2 == 0 { -1.0 } else { 1.0 };
-        let x = if k < 2 { ha } else { -ha };
+        let (x, px) = if k < 2 { (ha, pa) } else { (-ha, -pa) };
         if b.stabilizers {
-            // Pads let down beside the wheels, the wheels just clear of the ground.
-            let pad = at(u, [x, -h1 + 0.04, side * hb]);
+            // Pads let down at their own contour, each on an outrigger from the body; the wheels
+            // just clear of the ground.
+            let pad = at(u, [px, -h1 + 0.04, side * pb]);
             m.cuboid(pad, quat(u), Vec3::new(0.3, 0.04, 0.3), STEEL);
-            m.cylinder(pad, at(u, [x, body_y, side * (hb - 0.3)]), 0.08, 0.08, STEEL);
+            m.cylinder(pad, at(u, [px.clamp(-ha - 0.5, ha + 0.5), body_y, side * (hb - 0.5 * WHEEL_WIDTH_M - 0.1)]), 0.08, 0.08, STEEL);
         }
         let lift = if b.stabilizers { 0.12 } else { 0.0 };
         let axle = [x, -h1 + WHEEL_RADIUS_M + lift, side * hb];

@@ -402,20 +402,32 @@ fn base(c: &mut Check, m: &MachineSection) -> Option<Base> {
             Some(l) => SupportLaw {
                 stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), l.stiffness_n_per_m),
                 damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), l.damping_n_s_per_m),
+                spacing_m: l.spacing_m.map(|x| c.positive(&at.key("spacing_m"), x)),
             },
             None => {
                 if chosen {
-                    c.push(&at, format!("supports = \"{key}\" needs {key} = {{ stiffness_n_per_m = …, damping_n_s_per_m = … }}"));
+                    c.push(
+                        &at,
+                        format!(
+                            "supports = \"{key}\" needs {key} = {{ stiffness_n_per_m = …, damping_n_s_per_m = …, spacing_m = [a, b] }}"
+                        ),
+                    );
                 }
-                SupportLaw { stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0 }
+                SupportLaw { stiffness_n_per_m: 0.0, damping_n_s_per_m: 0.0, spacing_m: [0.0; 2] }
             }
         }
     };
+    if u.support_spacing_m.is_some() {
+        c.push(
+            &ua.key("support_spacing_m"),
+            "support_spacing_m is gone: each kind of support has its own contour (docs/model.md §8); give \
+             tyres.spacing_m = [a, b] and stabilizers.spacing_m = [a, b] (a along x, b along z) in its place",
+        );
+    }
     let undercarriage = Undercarriage {
         mass_kg: c.positive(&ua.key("mass_kg"), u.mass_kg),
         inertia_kg_m2: principal_inertia(c, &ua.key("inertia_kg_m2"), u.inertia_kg_m2),
         com_height_m: c.positive(&ua.key("com_height_m"), u.com_height_m),
-        support_spacing_m: u.support_spacing_m.map(|x| c.positive(&ua.key("support_spacing_m"), x)),
         supports: u.supports,
         tyres: law(c, "tyres", &u.tyres, u.supports == SupportKind::Tyres),
         stabilizers: law(c, "stabilizers", &u.stabilizers, u.supports == SupportKind::Stabilizers),

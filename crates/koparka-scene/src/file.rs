@@ -125,7 +125,9 @@ pub struct UndercarriageSection {
     pub mass_kg: f64,
     pub inertia_kg_m2: [f64; 3],
     pub com_height_m: f64,
-    pub support_spacing_m: [f64; 2],
+    /// Gone: each kind of support has its own `spacing_m`. Read as anything, so that a scene
+    /// that still has it is told which keys took its place rather than that it is unknown.
+    pub support_spacing_m: Option<serde::de::IgnoredAny>,
     #[serde(default)]
     pub supports: SupportKind,
     pub tyres: Option<SupportLawSection>,
@@ -137,6 +139,8 @@ pub struct UndercarriageSection {
 pub struct SupportLawSection {
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
+    /// `[a, b]`: this kind's contour, along x and along z.
+    pub spacing_m: [f64; 2],
 }
 
 #[derive(Debug, Deserialize)]

@@ -111,7 +111,7 @@ proptest! {
     #[test]
     fn any_set_line_on_the_wheeled_machine_is_an_error_or_a_run(key in prop::sample::select(vec![
         "machine.undercarriage.mass_kg", "machine.undercarriage.inertia_kg_m2", "machine.undercarriage.inertia_kg_m2[1]",
-        "machine.undercarriage.com_height_m", "machine.undercarriage.support_spacing_m[0]", "machine.undercarriage.supports",
+        "machine.undercarriage.com_height_m", "machine.undercarriage.tyres.spacing_m[0]", "machine.undercarriage.supports",
         "machine.undercarriage.tyres.stiffness_n_per_m", "machine.undercarriage.tyres.damping_n_s_per_m", "machine.undercarriage.stabilizers",
         "machine.platform.swing_rad", "machine.platform.mass_kg", "machine.platform.com_m[1]", "machine.platform.boom_pin_m",
         "machine.platform.inertia_kg_m2[2]", "machine.links[0].inertia_3d_kg_m2", "machine.undercarriage", "machine.platform",

@@ -174,7 +174,7 @@ fn bad_undercarriage_values_are_refused_by_name() {
     let cases = [
         ("mass_kg = 8500", "mass_kg = -1", "machine.undercarriage.mass_kg"),
         ("supports = \"tyres\"", "supports = \"wheels\"", "supports"),
-        ("support_spacing_m = [2.6, 2.4]", "support_spacing_m = [2.6, 0]", "machine.undercarriage.support_spacing_m"),
+        ("spacing_m = [2.6, 2.4]", "spacing_m = [2.6, 0]", "machine.undercarriage.tyres.spacing_m"),
         ("inertia_kg_m2 = [6000, 9000, 8000]", "inertia_kg_m2 = [6000, 90000, 8000]", "machine.platform.inertia_kg_m2"),
         ("swing_deg = 90", "swing_deg = nan", "machine.platform.swing_rad"),
     ];
@@ -188,6 +188,29 @@ fn bad_undercarriage_values_are_refused_by_name() {
     assert!(e.contains("[machine.platform]"), "{e}");
     let e = inline(&text.replace("tyres = {", "#")).expect_err("no tyre law").to_string();
     assert!(e.contains("machine.undercarriage.tyres"), "{e}");
+    // A kind given without its contour is refused by its key.
+    let e = inline(&text.replacen(", spacing_m = [3.0, 3.6]", "", 1)).expect_err("no stabilizers' contour").to_string();
+    assert!(e.contains("machine.undercarriage.stabilizers") && e.contains("spacing_m"), "{e}");
+}
+
+#[test]
+fn the_old_support_spacing_is_refused_with_the_keys_that_took_its_place() {
+    let text = std::fs::read_to_string(scenes_dir().join(KICK)).unwrap();
+    let old = text.replacen("supports = ", "support_spacing_m = [2.6, 2.4]\nsupports = ", 1);
+    let e = inline(&old).expect_err("support_spacing_m is gone").to_string();
+    let line = old.lines().position(|l| l.starts_with("support_spacing_m")).unwrap() + 1;
+    assert!(e.contains(&format!("inline-test.toml:{line}:")), "file, line and column: {e}");
+    assert!(e.contains("machine.undercarriage.support_spacing_m"), "{e}");
+    assert!(e.contains("tyres.spacing_m") && e.contains("stabilizers.spacing_m"), "names both new keys: {e}");
+}
+
+#[test]
+fn each_kind_of_support_stands_on_its_own_contour() {
+    let tyres = load(KICK, &["machine.undercarriage.supports=tyres"]);
+    let stabilizers = load(KICK, &["machine.undercarriage.supports=stabilizers"]);
+    let points = |m: &koparka_model::Model| m.machine.base.as_ref().unwrap().support_points();
+    assert_eq!(points(&tyres)[1], [1.3, -0.95, 1.2], "front right wheel at (a/2, −h1, b/2) of 2.6 × 2.4 m");
+    assert_eq!(points(&stabilizers)[1], [1.5, -0.95, 1.8], "front right pad at (a/2, −h1, b/2) of 3.0 × 3.6 m");
 }
 
 /// A deterministic stream of numbers in [−1, 1).
