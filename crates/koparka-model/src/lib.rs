@@ -291,10 +291,13 @@ named! {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Platform {
-    /// `ψ`, right-handed about the undercarriage's y through O1.
+    /// `ψ`, right-handed about the undercarriage's y, about the swing axis.
     pub swing_rad: f64,
+    /// `[s_x, s_z]`: where the swing axis (the slew ring's) passes, in the undercarriage's frame;
+    /// `[0, 0]` through O1 (docs/model.md §8).
+    pub swing_axis_m: [f64; 2],
     pub mass_kg: f64,
-    /// In the platform frame (x along the manipulator, y up, origin O1).
+    /// In the platform frame (x along the manipulator, y up, origin on the swing axis at O1's height).
     pub com_m: [f64; 3],
     /// Principal inertia about its centre of mass, in the platform frame.
     pub inertia_kg_m2: [f64; 3],
@@ -320,9 +323,11 @@ impl Base {
         [[a, -h, -b], [a, -h, b], [-a, -h, -b], [-a, -h, b]]
     }
 
-    /// The platform's frame in the undercarriage's: turned by the swing about y through O1.
+    /// The platform's frame in the undercarriage's: its origin on the swing axis at O1's height,
+    /// turned by the swing about that axis (docs/model.md §8).
     pub fn platform_frame(&self) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.platform.swing_rad))
+        let [sx, sz] = self.platform.swing_axis_m;
+        Isometry3::from_parts(Translation3::new(sx, 0.0, sz), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.platform.swing_rad))
     }
 
     /// The linkage's frame in the undercarriage's: the platform's axes, origin at the boom pin O.
@@ -349,8 +354,9 @@ impl Base {
         let heave = frame("heave", None, Isometry3::translation(0.0, u.com_height_m, 0.0), JointKind::Prismatic, Vector3::y());
         let roll = frame("roll", Some(0), Isometry3::identity(), JointKind::Revolute, Vector3::x());
         // The composite of the undercarriage (its centre at O1) and the platform, about their common centre.
-        let r = self.platform_frame().rotation.to_rotation_matrix();
-        let cp = r * Vector3::from(p.com_m);
+        let placed = self.platform_frame();
+        let r = placed.rotation.to_rotation_matrix();
+        let cp = (placed * nalgebra::Point3::from(p.com_m)).coords;
         let m = u.mass_kg + p.mass_kg;
         let com = cp * (p.mass_kg / m);
         let shift = |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * mass;

@@ -435,6 +435,7 @@ fn base(c: &mut Check, m: &MachineSection) -> Option<Base> {
     let pa = at.key("platform");
     let platform = Platform {
         swing_rad: c.finite(&pa.key("swing_rad"), p.swing_rad),
+        swing_axis_m: c.finite_all(&pa.key("swing_axis_m"), p.swing_axis_m),
         mass_kg: c.positive(&pa.key("mass_kg"), p.mass_kg),
         com_m: c.finite_all(&pa.key("com_m"), p.com_m),
         inertia_kg_m2: principal_inertia(c, &pa.key("inertia_kg_m2"), p.inertia_kg_m2),

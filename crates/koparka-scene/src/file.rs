@@ -147,6 +147,9 @@ pub struct SupportLawSection {
 #[serde(deny_unknown_fields)]
 pub struct PlatformSection {
     pub swing_rad: f64,
+    /// `[s_x, s_z]` in the undercarriage's frame; through O1 unless given.
+    #[serde(default)]
+    pub swing_axis_m: [f64; 2],
     pub mass_kg: f64,
     pub com_m: [f64; 3],
     pub inertia_kg_m2: [f64; 3],

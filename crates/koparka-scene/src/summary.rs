@@ -219,11 +219,13 @@ impl Summary {
             let (u, p) = (&b.undercarriage, &b.platform);
             let _ = writeln!(
                 s,
-                "  on {} ({} kg undercarriage, {} kg platform at swing {}°): over the run, from the static start",
+                "  on {} ({} kg undercarriage, {} kg platform at swing {}° about the axis at x = {} m, z = {} m): over the run, from the static start",
                 u.supports.name(),
                 koparka_model::units::number(u.mass_kg),
                 koparka_model::units::number(p.mass_kg),
-                koparka_model::units::number(p.swing_rad.to_degrees())
+                koparka_model::units::number(p.swing_rad.to_degrees()),
+                koparka_model::units::number(p.swing_axis_m[0]),
+                koparka_model::units::number(p.swing_axis_m[1])
             );
             for c in self.coordinates.iter().take(BASE_COORDINATES.len()) {
                 // Millimetres and milliradians: the undercarriage moves little.

@@ -194,6 +194,31 @@ fn bad_undercarriage_values_are_refused_by_name() {
 }
 
 #[test]
+fn the_swing_axis_carries_the_platform_and_a_kick_across_an_axis_ahead_of_o1_pitches_the_machine() {
+    let run_with = |axis: &str| {
+        let sets = ["machine.undercarriage.supports=tyres", "simulation.duration_s=0.05", axis];
+        let model = load(KICK, &sets);
+        let out = run(&model);
+        (model, out)
+    };
+    let (through, out_through) = run_with("machine.platform.swing_axis_m=[0, 0]");
+    let (ahead, out_ahead) = run_with("machine.platform.swing_axis_m=[0.35, 0]");
+    // The platform frame's origin on the axis at O1's height, so its mass centre and the boom pin move with it.
+    let frame = |m: &koparka_model::Model| m.machine.base.as_ref().unwrap().platform_frame();
+    assert_eq!(frame(&through).translation.vector, Vector3::zeros());
+    assert_eq!(frame(&ahead).translation.vector, Vector3::new(0.35, 0.0, 0.0));
+    let pin = |m: &koparka_model::Model| m.machine.base.as_ref().unwrap().linkage_frame().translation.vector;
+    assert!((pin(&ahead) - pin(&through) - Vector3::new(0.35, 0.0, 0.0)).norm() < 1e-15, "the boom pin moves with the axis");
+    // Swung across (90°) through O1 the kick rolls the machine and pitch stays zero by symmetry;
+    // with the axis 0.35 m ahead of O1 the linkage's weight and the kick pitch it too.
+    let pitch = |o: &koparka_sim::RunOutput| (o.coordinates[2].start, o.coordinates[2].max - o.coordinates[2].min);
+    let (start, range) = pitch(&out_through);
+    assert!(start.abs() < 1e-12 && range < 1e-12, "through O1: no pitch ({start}, range {range})");
+    let (start, range) = pitch(&out_ahead);
+    assert!(start.abs() > 1e-4 && range > 1e-5, "ahead of O1: it pitches (static {start} rad, range {range} rad)");
+}
+
+#[test]
 fn the_old_support_spacing_is_refused_with_the_keys_that_took_its_place() {
     let text = std::fs::read_to_string(scenes_dir().join(KICK)).unwrap();
     let old = text.replacen("supports = ", "support_spacing_m = [2.6, 2.4]\nsupports = ", 1);
