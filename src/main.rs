@@ -240,8 +240,9 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     }
     let index = koparka_record::frame::index_at(&rec.states, first, *instant)
         .with_context(|| format!("{} holds no state for that instant", path.display()))?;
-    let frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
+    let mut frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
         .with_context(|| format!("{} holds no state", path.display()))?;
+    frame.tipped = koparka_record::frame::tipped_by(&rec.events, frame.t_s);
     Ok((model, frame, impacts.first().map(|e| e.t_s)))
 }
 

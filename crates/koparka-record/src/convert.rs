@@ -1,6 +1,8 @@
 //! Between the simulation's own records and the wire: `StateRecord` ⇄ `koparka.State`, `RecordedEvent` ⇄ `koparka.Event`.
 
-use super::messages::{EVENT_IMPACT, EVENT_LIFT_OFF, EVENT_RELEASE, EVENT_TIPPING, EVENT_TOUCH_DOWN, EventMsg, StateMsg};
+use super::messages::{
+    EVENT_IMPACT, EVENT_LIFT_OFF, EVENT_PAIR_LIFT_OFF, EVENT_RELEASE, EVENT_TIPPING, EVENT_TOUCH_DOWN, EventMsg, StateMsg,
+};
 use koparka_sim::output::support_name;
 use koparka_sim::{ImpactEvent, RecordedEvent, ReleaseEvent, StateRecord, SupportEvent, SupportEventKind};
 
@@ -66,6 +68,8 @@ mirror!(
     support_spring_j = 31,
     support_loss_j = 32,
     obstacle_gap_m = 33,
+    stability_margin_m = 34,
+    mass_centre_m = 35,
 );
 
 /// A field's protobuf encoding as proto3 gives it: nothing for a default (zero, or empty), else
@@ -218,6 +222,7 @@ impl From<&RecordedEvent> for EventMsg {
                 kind: match e.kind {
                     SupportEventKind::LiftOff => EVENT_LIFT_OFF,
                     SupportEventKind::TouchDown => EVENT_TOUCH_DOWN,
+                    SupportEventKind::PairLiftOff => EVENT_PAIR_LIFT_OFF,
                     SupportEventKind::Tipping => EVENT_TIPPING,
                 },
                 support: e.support.to_string(),
@@ -267,10 +272,11 @@ pub fn recorded_event(m: EventMsg) -> Option<RecordedEvent> {
         EVENT_RELEASE => {
             Some(RecordedEvent::Release { event: ReleaseEvent { t_s: m.t_s, obstacle: m.obstacle_index as usize }, obstacle: m.obstacle })
         }
-        EVENT_LIFT_OFF | EVENT_TOUCH_DOWN | EVENT_TIPPING => {
+        EVENT_LIFT_OFF | EVENT_TOUCH_DOWN | EVENT_PAIR_LIFT_OFF | EVENT_TIPPING => {
             let kind = match m.kind {
                 EVENT_LIFT_OFF => SupportEventKind::LiftOff,
                 EVENT_TOUCH_DOWN => SupportEventKind::TouchDown,
+                EVENT_PAIR_LIFT_OFF => SupportEventKind::PairLiftOff,
                 _ => SupportEventKind::Tipping,
             };
             Some(RecordedEvent::Support(SupportEvent { t_s: m.t_s, kind, support: support_name(&m.support)? }))
@@ -324,6 +330,8 @@ mod tests {
             support_spring_j: 28.0,
             support_loss_j: 29.0,
             obstacle_gap_m: vec![f64::INFINITY, -0.5, f64::MIN_POSITIVE],
+            stability_margin_m: v(4, 0.125),
+            mass_centre_m: v(3, -0.5),
         };
         let check = |r: &StateRecord| {
             let mut ours = Vec::new();
@@ -343,6 +351,8 @@ mod tests {
             |r: &mut StateRecord| r.contact_point_m.clear(),
             |r: &mut StateRecord| r.kinetic_j = 0.0,
             |r: &mut StateRecord| r.obstacle_gap_m.clear(),
+            |r: &mut StateRecord| r.stability_margin_m.clear(),
+            |r: &mut StateRecord| r.mass_centre_m.clear(),
         ];
         for clear in defaults {
             let mut r = full.clone();
@@ -392,10 +402,17 @@ mod tests {
             RecordedEvent::Impact { obstacle: "rock".into(), event: impact },
             RecordedEvent::Release { obstacle: "rock".into(), event: ReleaseEvent { t_s: 0.5, obstacle: 1 } },
             RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::LiftOff, support: "rear_left" }),
-            RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::Tipping, support: "left" }),
+            RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::PairLiftOff, support: "left" }),
+            RecordedEvent::Support(SupportEvent { t_s: 0.7, kind: SupportEventKind::Tipping, support: "rear" }),
         ] {
             assert_eq!(recorded_event(EventMsg::from(&e)), Some(e));
         }
+        // A recording made before tipping was the mass centre's: its kind 5 was a pair's lift-off, and reads back as one.
+        let old = EventMsg { t_s: 0.6, kind: 5, support: "left".into(), ..Default::default() };
+        assert_eq!(
+            recorded_event(old),
+            Some(RecordedEvent::Support(SupportEvent { t_s: 0.6, kind: SupportEventKind::PairLiftOff, support: "left" }))
+        );
         assert_eq!(recorded_event(EventMsg { kind: 99, ..Default::default() }), None, "a future kind is skipped");
     }
 }

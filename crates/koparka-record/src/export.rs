@@ -46,6 +46,9 @@ pub fn header(n: usize) -> Vec<String> {
     h.extend(["heave_m", "roll_rad", "pitch_rad", "heave_rate_m_per_s", "roll_rate_rad_per_s", "pitch_rate_rad_per_s"].map(String::from));
     h.extend(SUPPORT_NAMES.iter().map(|n| format!("{n}_force_n")));
     h.extend(["support_spring_j", "support_loss_j"].map(String::from));
+    // The mass centre's margin to each tipping line (docs/model.md §10); empty on a fixed chassis
+    // and for a recording made before they were recorded.
+    h.extend(koparka_sim::stability::LINES.iter().map(|(n, _)| format!("margin_{n}_m")));
     h
 }
 
@@ -90,6 +93,7 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
     r.extend((0..3).map(|i| cell(&s.base_qd, i)));
     r.extend((0..SUPPORT_NAMES.len()).map(|i| cell(&s.support_force_n, i)));
     r.extend([s.support_spring_j, s.support_loss_j].map(|x| if base { f(x) } else { String::new() }));
+    r.extend((0..koparka_sim::stability::LINES.len()).map(|i| cell(&s.stability_margin_m, i)));
     r
 }
 

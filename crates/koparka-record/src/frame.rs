@@ -28,6 +28,9 @@ pub struct Frame {
     /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
     /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
     pub plane: Isometry3<f64>,
+    /// When and over which tipping line the run first tipped, if it had by this instant and
+    /// whoever built the frame knows (a run's pictures, a recording's).
+    pub tipped: Option<(f64, String)>,
 }
 
 /// The undercarriage, its platform and its supports at one instant (docs/model.md §8).
@@ -47,6 +50,12 @@ pub struct BaseFrame {
     pub coordinates: [f64; 3],
     /// Each support, in [`koparka_model::SUPPORT_NAMES`] order.
     pub supports: Vec<SupportFrame>,
+    /// The support polygon: each support point's ground projection (world, `y = 0`), in
+    /// [`koparka_model::SUPPORT_NAMES`] order; the whole machine's mass centre (world); and its
+    /// margin to each tipping line, front, rear, left, right (docs/model.md §10).
+    pub polygon_m: [[f64; 3]; 4],
+    pub mass_centre_m: [f64; 3],
+    pub margins_m: [f64; 4],
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -266,7 +275,7 @@ pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], 
 }
 
 /// A picture's state, the impact it directly follows, and the edge's trail up to it.
-type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>);
+type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>, Option<(f64, String)>);
 
 /// Where the edge has been, kept to a bounded number of evenly spaced points however long the
 /// run: memory stays flat, and a picture's trail is thinned from it to [`TRAIL_POINTS`] anyway.
@@ -324,6 +333,8 @@ pub struct Snapshots {
     last: Option<Sample>,
     trail: Trail,
     pub first_impact_s: Option<f64>,
+    /// When and over which line the run first tipped (docs/model.md §10).
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Snapshots {
@@ -338,6 +349,7 @@ impl Snapshots {
             last: None,
             trail: Trail::default(),
             first_impact_s: None,
+            tipped: None,
         }
     }
 
@@ -348,11 +360,13 @@ impl Snapshots {
     /// Each picture with the state it shows, the impact that state directly follows, and the
     /// edge's trail up to it. A picture `at = impact` of a run without one shows its end.
     pub fn into_moments(self) -> Vec<Moment> {
-        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned()));
+        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
         self.pictures
             .into_iter()
             .zip(self.caught)
-            .filter_map(|(p, c)| c.or_else(|| last.clone()).map(|(s, e, t)| Moment { picture: p, state: s, impact: e, trail: t }))
+            .filter_map(|(p, c)| {
+                c.or_else(|| last.clone()).map(|(s, e, t, tipped)| Moment { picture: p, state: s, impact: e, trail: t, tipped })
+            })
             .collect()
     }
 }
@@ -363,14 +377,27 @@ pub struct Moment {
     pub state: StateRecord,
     pub impact: Option<ImpactEvent>,
     pub trail: Vec<[f64; 3]>,
+    /// When and over which line the run had tipped by then.
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Moment {
     pub fn frame(&self, model: &Model) -> Result<Frame, SimError> {
         let mut f = Frame::from_state(model, &self.state, self.impact.as_ref())?;
         f.trail_m = self.trail.clone();
+        f.tipped = self.tipped.clone();
         Ok(f)
     }
+}
+
+/// The first tipping among `events` at or before `t_s`: when and over which line.
+pub fn tipped_by(events: &[koparka_sim::RecordedEvent], t_s: f64) -> Option<(f64, String)> {
+    events.iter().find_map(|e| match e {
+        koparka_sim::RecordedEvent::Support(s) if s.kind == koparka_sim::SupportEventKind::Tipping && s.t_s <= t_s + 1e-12 => {
+            Some((s.t_s, s.support.to_string()))
+        }
+        _ => None,
+    })
 }
 
 impl Snapshots {
@@ -400,7 +427,7 @@ impl Observer for Snapshots {
         self.trail_points.taken(s.t_s);
         for i in 0..self.pictures.len() {
             if self.picture_due(i, s.t_s) {
-                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
+                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
             }
         }
         // The last state stands in for a picture not caught; once every one is, it is not kept
@@ -419,8 +446,14 @@ impl Observer for Snapshots {
         self.trail.push(after.edge_m);
         for i in 0..self.pictures.len() {
             if self.caught[i].is_none() && self.pictures[i].at == PictureTime::Impact {
-                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned()));
+                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned(), self.tipped.clone()));
             }
+        }
+    }
+
+    fn support(&mut self, e: &koparka_sim::SupportEvent, _at: &Sample) {
+        if e.kind == koparka_sim::SupportEventKind::Tipping && self.tipped.is_none() {
+            self.tipped = Some((e.t_s, e.support.to_string()));
         }
     }
 }
@@ -439,7 +472,7 @@ impl Frame {
             .collect();
         let base = machine.base.as_ref().map(|b| {
             let undercarriage = poses[koparka_model::CHASSIS_BODY];
-            let supports = b
+            let supports: Vec<SupportFrame> = b
                 .support_points()
                 .iter()
                 .enumerate()
@@ -448,6 +481,16 @@ impl Frame {
                     SupportFrame { point_m: [w.x, w.y, w.z], force_n: s.support_force_n.get(k).copied().unwrap_or(0.0) }
                 })
                 .collect();
+            // The whole machine's mass centre from every body's pose, and the margins as the run
+            // takes them (docs/model.md §10): a recording made before they were recorded draws them too.
+            let bodies = machine.tree.bodies();
+            let mass: f64 = bodies.iter().map(|b| b.mass_kg).sum();
+            let moment =
+                bodies.iter().zip(&poses).fold(nalgebra::Vector3::zeros(), |m, (b, p)| m + (p * Point3::from(b.com_m)).coords * b.mass_kg);
+            let centre = moment / mass.max(f64::MIN_POSITIVE);
+            let mass_centre_m = [centre.x, centre.y, centre.z];
+            let points: [[f64; 3]; 4] = std::array::from_fn(|k| supports.get(k).map_or([0.0; 3], |s| s.point_m));
+            let margins_m = koparka_sim::stability::margins(&points, mass_centre_m);
             BaseFrame {
                 undercarriage,
                 platform: undercarriage * b.platform_frame(),
@@ -457,6 +500,9 @@ impl Frame {
                 stabilizers: b.undercarriage.supports == koparka_model::SupportKind::Stabilizers,
                 coordinates: std::array::from_fn(|k| q[k]),
                 supports,
+                polygon_m: points.map(|p| [p[0], 0.0, p[2]]),
+                mass_centre_m,
+                margins_m,
             }
         });
         let cylinders = machine
@@ -545,6 +591,7 @@ impl Frame {
             plane,
             gaps,
             overlaps,
+            tipped: None,
         })
     }
 }

@@ -26,7 +26,11 @@ pub const EVENT_RELEASE: u32 = 2;
 /// The undercarriage's support events (docs/model.md §8).
 pub const EVENT_LIFT_OFF: u32 = 3;
 pub const EVENT_TOUCH_DOWN: u32 = 4;
-pub const EVENT_TIPPING: u32 = 5;
+/// Both supports of a pair off at once; recordings made before [`EVENT_TIPPING`] existed
+/// recorded this kind under the name tipping, and it reads back as what it was.
+pub const EVENT_PAIR_LIFT_OFF: u32 = 5;
+/// The mass centre leaving the support polygon (docs/model.md §10).
+pub const EVENT_TIPPING: u32 = 6;
 
 pub const STATE_SCHEMA: &str = "koparka.State";
 pub const EVENT_SCHEMA: &str = "koparka.Event";
@@ -52,7 +56,7 @@ mod tests {
         let set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
         let [file] = &set.file[..] else { panic!("one file, no imports: {} files", set.file.len()) };
         assert_eq!((file.package(), file.syntax()), ("koparka", "proto3"));
-        for (schema, len) in [(STATE_SCHEMA, 33), (EVENT_SCHEMA, 21)] {
+        for (schema, len) in [(STATE_SCHEMA, 35), (EVENT_SCHEMA, 21)] {
             let name = schema.strip_prefix("koparka.").unwrap();
             let msg = file.message_type.iter().find(|m| m.name() == name).unwrap_or_else(|| panic!("{schema} missing"));
             let mut numbers: Vec<i32> = msg.field.iter().map(|f| f.number()).collect();

@@ -35,6 +35,11 @@ pub const EARTH: Rgba = [0.76, 0.66, 0.5, 1.0];
 /// The ground in perspective: see-through, for a bucket working below it.
 pub const EARTH_SEE_THROUGH: Rgba = [0.76, 0.66, 0.5, 0.45];
 pub const GROUND_LINE: Rgba = [0.42, 0.3, 0.18, 1.0];
+/// The support polygon's tipping lines on the ground, and the whole machine's mass centre with
+/// its plumb line to the ground (docs/model.md §10); a line it is outside of, and the centre
+/// then, in [`OVERLAP`]'s red.
+pub const SUPPORT_POLYGON: Rgba = [0.0, 0.55, 0.6, 1.0];
+pub const MASS_CENTRE: Rgba = [0.05, 0.1, 0.45, 1.0];
 
 /// Linear light to the sRGB curve, as `encode_srgb` in `mesh.wgsl`.
 pub fn encode_srgb(c: f64) -> f64 {

@@ -370,13 +370,20 @@ impl<W: Write> Recorder<'_, W> {
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 
-    /// A support event, with the state at its instant (where a support's force reaches zero, or starts).
+    /// A support event, with the state at its instant (where a support's force reaches zero, or
+    /// starts; where the mass centre crosses a tipping line). A pair's lift-off is at the
+    /// instant of its second support's, whose state is already recorded.
     fn support(&mut self, e: &SupportEvent, at: &Sample) {
-        if e.kind != SupportEventKind::Tipping {
+        if e.kind != SupportEventKind::PairLiftOff {
             self.state(at, PHASE_STEP);
         }
         self.event(RecordedEvent::Support(e.clone()));
-        let text = format!("{} of {} at t = {:.9} s", e.kind.name().replace('_', "-"), e.support, e.t_s);
+        let text = match e.kind {
+            SupportEventKind::Tipping => {
+                format!("tipping: the mass centre left the support polygon over its {} line at t = {:.9} s", e.support, e.t_s)
+            }
+            kind => format!("{} of {} at t = {:.9} s", kind.name().replace('_', "-"), e.support, e.t_s),
+        };
         let level = if e.kind == SupportEventKind::Tipping { Level::Warning } else { Level::Info };
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, level, text));
     }

@@ -169,6 +169,23 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         let (heave, roll, pitch) = (signed(heave * 1e3, 1), signed(roll * 1e3, 2), signed(pitch * 1e3, 2));
         lines.push(format!("undercarriage: heave {heave} mm, roll {roll} mrad, pitch {pitch} mrad"));
         lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));
+        let margins: Vec<String> =
+            koparka_sim::stability::LINES.iter().zip(&b.margins_m).map(|((n, _), m)| format!("{n} {}", signed(*m, 3))).collect();
+        lines.push(format!(
+            "stability margins [m] (teal support polygon, dark blue mass centre over its ground projection): {}",
+            margins.join(", ")
+        ));
+        let (line, margin) = koparka_sim::stability::smallest(&b.margins_m);
+        if margin < 0.0 {
+            lines.push(format!(
+                "OUTSIDE THE SUPPORT POLYGON (red): the mass centre is {:.3} m beyond its {} tipping line",
+                -margin,
+                koparka_sim::stability::line_name(line)
+            ));
+        }
+    }
+    if let Some((t, line)) = &frame.tipped {
+        lines.push(format!("TIPPED over the {line} tipping line at t = {t:.6} s (docs/model.md §10)"));
     }
     // Which obstacle is touched, and every other's gap at this instant.
     let gaps: Vec<String> = frame.gaps.iter().map(|g| format!("`{}` {:.1} mm", g.obstacle, g.gap_m * 1e3)).collect();

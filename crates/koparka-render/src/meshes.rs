@@ -436,6 +436,21 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
             m.sphere(p, 0.12, [0.9, 0.05, 0.05, 1.0]);
         }
     }
+    // The support polygon on the ground, its tipping lines in the order front, rear, left, right
+    // (docs/model.md §10), one the mass centre is outside of in red; the mass centre itself,
+    // with its plumb line down to its ground projection.
+    let lift = |p: [f64; 3]| Vec3::new(p[0] as f32, 0.012, p[2] as f32);
+    for (k, (_, [i, j])) in koparka_sim::stability::LINES.iter().enumerate() {
+        let colour = if b.margins_m[k] < 0.0 { OVERLAP } else { SUPPORT_POLYGON };
+        m.cylinder(lift(b.polygon_m[*i]), lift(b.polygon_m[*j]), 0.03, 0.03, colour);
+    }
+    let outside = b.margins_m.iter().any(|&x| x < 0.0);
+    let colour = if outside { OVERLAP } else { MASS_CENTRE };
+    let c = b.mass_centre_m;
+    let (top, foot) = (p3(c), lift(c));
+    m.sphere(top, 0.14, colour);
+    m.cylinder(top, foot, 0.02, 0.02, colour);
+    m.cylinder(foot, foot + Vec3::Y * 0.02, 0.16, 0.16, colour);
     let pf = &b.platform;
     m.cuboid(at(pf, [-0.4, 0.45, 0.0]), quat(pf), Vec3::new(1.7, 0.3, 1.15), STEEL_DARK);
     // Counterweight at the back, cab on the right of the boom.

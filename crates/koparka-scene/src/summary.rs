@@ -28,6 +28,9 @@ pub struct Summary {
     /// The undercarriage's supports (empty on a fixed chassis).
     pub supports: Vec<SupportSummary>,
     pub support_events: Vec<SupportEventSummary>,
+    /// On an undercarriage, the mass centre's margins to tipping over the run (docs/model.md §10).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stability: Option<StabilitySummary>,
     pub energy: EnergySummary,
     /// Where the run was recorded, if it was.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -77,8 +80,40 @@ pub struct SupportSummary {
 pub struct SupportEventSummary {
     pub t_s: f64,
     pub support: String,
-    /// `lift_off`, `touch_down` or `tipping`.
+    /// `lift_off`, `touch_down`, `pair_lift_off` (`support` the pair) or `tipping` (`support`
+    /// the tipping line crossed).
     pub event: String,
+}
+
+/// The run's stability (docs/model.md §10): the margin of the whole machine's mass centre to
+/// each tipping line, m, positive inside the support polygon.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct StabilitySummary {
+    pub start_margin_m: Margins,
+    /// The smallest margin over every step, its line and when.
+    pub min_margin_m: f64,
+    pub min_line: String,
+    pub min_at_s: f64,
+    /// Whether the mass centre left the polygon, and when and over which line it first did.
+    pub tipped: bool,
+    pub tipped_at_s: Option<f64>,
+    pub tipped_line: Option<String>,
+}
+
+/// A margin to each tipping line (docs/model.md §10), m, positive inside the support polygon.
+#[derive(Clone, Copy, Debug, Serialize, PartialEq)]
+pub struct Margins {
+    pub front: f64,
+    pub rear: f64,
+    pub left: f64,
+    pub right: f64,
+}
+
+impl Margins {
+    /// From the margins in [`stability::LINES`] order (front, rear, left, right).
+    pub fn of(m: [f64; 4]) -> Self {
+        Self { front: m[0], rear: m[1], left: m[2], right: m[3] }
+    }
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -158,6 +193,15 @@ impl Summary {
                 .iter()
                 .map(|e| SupportEventSummary { t_s: e.t_s, support: e.support.to_string(), event: e.kind.name().to_string() })
                 .collect(),
+            stability: out.stability.as_ref().map(|st| StabilitySummary {
+                start_margin_m: Margins::of(st.start_margins_m),
+                min_margin_m: st.min_margin_m,
+                min_line: st.min_line.to_string(),
+                min_at_s: st.min_at_s,
+                tipped: st.tipped.is_some(),
+                tipped_at_s: st.tipped.map(|t| t.0),
+                tipped_line: st.tipped.map(|t| t.1.to_string()),
+            }),
             energy: EnergySummary {
                 initial_j: out.initial.ledger.total_j(),
                 final_j: last.total_j(),
@@ -189,6 +233,18 @@ impl Summary {
         let mut s = String::new();
         let (law, strikes) = (model.machine.cylinder_law.name(), model.contact.strikes.name());
         let _ = writeln!(s, "{} — {}", self.scene, self.title);
+        // A machine that tips says so before anything else.
+        if let Some(st) = &self.stability
+            && let (Some(t), Some(line)) = (st.tipped_at_s, &st.tipped_line)
+        {
+            let _ = writeln!(
+                s,
+                "  TIPPED: the mass centre left the support polygon over its {line} tipping line at t = {t:.6} s (docs/model.md §10); its smallest margin over the run {} m ({}) at t = {:.6} s",
+                signed(st.min_margin_m, 3),
+                st.min_line,
+                st.min_at_s
+            );
+        }
         let _ = writeln!(
             s,
             "  {} links ({}), {law} cylinders; RK4, dt = {:e} s, {} steps over {} s; restitution k = {}, strikes = {strikes}",
@@ -242,7 +298,23 @@ impl Summary {
                 let _ = writeln!(s, "    {:<11} force ≤ {:.4e} N{lifted}", sup.name, sup.force_max_n);
             }
             for e in &self.support_events {
-                let _ = writeln!(s, "    {} of {} at t = {:.9} s", e.event.replace('_', "-"), e.support, e.t_s);
+                if e.event == "tipping" {
+                    let _ = writeln!(s, "    TIPPING over the {} line at t = {:.9} s", e.support, e.t_s);
+                } else {
+                    let _ = writeln!(s, "    {} of {} at t = {:.9} s", e.event.replace('_', "-"), e.support, e.t_s);
+                }
+            }
+            if let Some(st) = &self.stability {
+                let m = &st.start_margin_m;
+                let [f, r, l, rt] = [m.front, m.rear, m.left, m.right].map(|v| signed(v, 4));
+                let _ = writeln!(
+                    s,
+                    "    stability margins [m] (the mass centre inside each tipping line, docs/model.md §10): at the start front {f}, rear {r}, left {l}, right {rt}; smallest over the run {} ({}) at t = {:.6} s{}",
+                    signed(st.min_margin_m, 4),
+                    st.min_line,
+                    st.min_at_s,
+                    if st.tipped { "" } else { ": it stands" }
+                );
             }
         }
         let _ = writeln!(s, "  deflection rate φ̇ over the run [rad/s], and peak cylinder force:");

@@ -272,6 +272,13 @@ impl<const N: usize> Chain<N> {
     pub fn gravity_energy(&self, k: &Kinematics<N>) -> f64 {
         (0..N).map(|i| self.mass[i] * self.gravity * k.com[i][1]).sum()
     }
+
+    /// The links' common mass centre (world x, y).
+    pub fn mass_centre(&self, k: &Kinematics<N>) -> [f64; 2] {
+        let m: f64 = self.mass.iter().sum();
+        let moment = |c: usize| (0..N).map(|i| self.mass[i] * k.com[i][c]).sum::<f64>() / m;
+        [moment(0), moment(1)]
+    }
 }
 
 #[cfg(test)]

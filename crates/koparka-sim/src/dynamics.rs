@@ -76,6 +76,14 @@ impl Supports {
     }
 }
 
+/// The whole machine's mass centre and its margin to each tipping line of the support polygon,
+/// in [`crate::stability::LINES`] order (docs/model.md §10); all zero on a fixed chassis.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Stability {
+    pub margins_m: [f64; SUPPORTS],
+    pub mass_centre_m: [f64; 3],
+}
+
 /// At most this many contacts hold at once: two normals span every constraint an edge held at
 /// one point of its axis has in the plane of motion.
 pub const MAX_HOLDS: usize = 2;
@@ -194,6 +202,8 @@ pub struct Derivative<const N: usize, K> {
     /// The supports' states (all zero without an undercarriage), and their spring energy.
     pub supports: [SupportState; SUPPORTS],
     pub support_energy_j: f64,
+    /// The margins to tipping (taken by [`System::derivative`], not by the inner stages' [`System::rates`]).
+    pub stability: Stability,
     pub kin: K,
     pub kinetic_j: f64,
     /// The drive the derivative was taken with.
@@ -433,7 +443,23 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         modes: &SupportModes,
         near: Option<&M::Kin>,
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
-        self.evaluate(drive, y, holds, modes, near)
+        let mut d = self.evaluate(drive, y, holds, modes, near)?;
+        if self.supports.is_some() {
+            d.stability = self.stability(&d.kin);
+        }
+        Ok(d)
+    }
+
+    /// The mass centre and its margins to the tipping lines at configuration `k`: the support
+    /// polygon is the ground projection of the four support points where they are now, turned
+    /// with the undercarriage (docs/model.md §10); zero without supports.
+    pub fn stability(&self, k: &M::Kin) -> Stability {
+        let Some(s) = &self.supports else {
+            return Stability::default();
+        };
+        let centre = self.mech.mass_centre(k);
+        let points = s.points.map(|p| self.mech.body_point(k, CHASSIS_BODY, p));
+        Stability { margins_m: crate::stability::margins(&points, centre), mass_centre_m: centre }
     }
 
     /// The rates alone, for the inner stages of a step, with the trigonometry taken from the
@@ -509,6 +535,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
             cylinders,
             supports,
             support_energy_j,
+            stability: Stability::default(),
             kin,
             kinetic_j,
             drive: *drive,

@@ -10,6 +10,7 @@ mod impact;
 pub mod mechanism;
 pub mod output;
 mod rootfind;
+pub mod stability;
 pub mod statics;
 pub mod tree;
 
@@ -20,7 +21,7 @@ use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, SUPPORTS, Sta
 use mechanism::{General, Mechanism};
 pub use output::{
     BaseSample, Cadence, CoordinateStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP,
-    RecordedEvent, ReleaseEvent, RunOutput, Sample, StateRecord, SupportEvent, SupportEventKind, SupportStats, TIPPING_PAIRS,
+    RecordedEvent, ReleaseEvent, RunOutput, Sample, StabilityStats, StateRecord, SupportEvent, SupportEventKind, SupportStats,
 };
 
 use crate::collision::{Edge, EdgePlace, UnsupportedShape};
@@ -36,6 +37,14 @@ pub fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// The first contact is located to this gap.
 pub const GAP_TOL_M: f64 = 1e-10;
+
+/// A tipping (a margin turning negative) is located to this margin.
+const MARGIN_TOL_M: f64 = 1e-12;
+
+/// A mass centre that has left the polygon over a line is back inside it once its margin is
+/// more than this: well above the located instant's leftover, so that the instant a tipping is
+/// located at cannot count as a way back in.
+const BACK_INSIDE_M: f64 = 1e-9;
 
 /// Most impacts allowed inside one step before the run is called chattering.
 const MAX_EVENTS_PER_STEP: usize = 32;
@@ -78,9 +87,11 @@ pub enum SimError {
     #[error("{got} joint values given for a machine of {expected} coordinates")]
     JointCount { expected: usize, got: usize },
     #[error(
-        "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; move the load in over the supports, or let the stabilizers down"
+        "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; standing level, its mass centre is {} its {line} tipping line, the nearest (smallest margin {margin}, docs/model.md §10); move the load in over the supports, or let the stabilizers down",
+        if *margin_m < 0.0 { format!("{} outside", koparka_model::units::length(-*margin_m)) } else { format!("{} inside", koparka_model::units::length(*margin_m)) },
+        margin = koparka_model::units::length(*margin_m)
     )]
-    Tips { residual_n_m: f64 },
+    Tips { residual_n_m: f64, margin_m: f64, line: &'static str },
     #[error("the edge starts {depth} inside obstacle `{obstacle}`: move the obstacle or the pose", depth = koparka_model::units::length(*depth_m))]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
@@ -101,6 +112,8 @@ enum Found {
     Contact(usize),
     /// A support's law changes branch.
     Support(usize),
+    /// The mass centre leaves the support polygon over a tipping line.
+    Tipping(usize),
 }
 
 /// What must stay positive for support `state` to stay in its branch (`pressing` or not), in
@@ -308,8 +321,12 @@ fn balance<const N: usize, M: Mechanism<N>>(model: &Model, system: &System<N, M>
         statics::BalanceError::Collapsed(i) => SimError::CylinderWithoutLength { link: link(i) },
     });
     match q {
-        // On supports the usual reason: too few of them press to hold the machine up.
-        Err(SimError::NoBalance { residual_n_m }) if base > 0 => Err(SimError::Tips { residual_n_m }),
+        // On supports the usual reason: too few of them press to hold the machine up. How far
+        // from standing it is, said by its margins standing level at the working angles.
+        Err(SimError::NoBalance { residual_n_m }) if base > 0 => {
+            let (line, margin_m) = stability::smallest(&system.stability(&system.mech.kinematics(a)).margins_m);
+            Err(SimError::Tips { residual_n_m, margin_m, line: stability::line_name(line) })
+        }
         q => q,
     }
 }
@@ -341,6 +358,9 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     /// How long each support has carried nothing, and when it last switched (so that it cannot switch back at the same instant).
     lifted_s: [f64; SUPPORTS],
     switched_at: [f64; SUPPORTS],
+    /// The tipping lines the mass centre is outside of now (each tipping over one, located,
+    /// sets it; coming back inside by [`BACK_INSIDE_M`] clears it).
+    outside: [bool; SUPPORTS],
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
     /// The last gap to each obstacle computed exactly, and where the edge was then: the gap can
@@ -365,6 +385,10 @@ struct Extremes {
     support_force: [f64; SUPPORTS],
     max_error_j: f64,
     scale_j: f64,
+    /// The smallest margin to tipping so far, its line and when (docs/model.md §10).
+    margin_min_m: f64,
+    margin_line: usize,
+    margin_at_s: f64,
 }
 
 impl Extremes {
@@ -408,6 +432,16 @@ impl Extremes {
         upper(&mut self.max_error_j, (ledger.total_j() - initial_total_j).abs());
         upper(&mut self.scale_j, ledger.scale_j());
     }
+
+    /// Widens the smallest margin by those at `t_s`.
+    #[inline(always)]
+    fn widen_stability(&mut self, t_s: f64, margins_m: &[f64; SUPPORTS]) {
+        for (line, &m) in margins_m.iter().enumerate() {
+            if m < self.margin_min_m {
+                (self.margin_min_m, self.margin_line, self.margin_at_s) = (m, line, t_s);
+            }
+        }
+    }
 }
 
 impl Default for Extremes {
@@ -419,6 +453,9 @@ impl Default for Extremes {
             support_force: [0.0; SUPPORTS],
             max_error_j: 0.0,
             scale_j: 0.0,
+            margin_min_m: f64::INFINITY,
+            margin_line: 0,
+            margin_at_s: 0.0,
         }
     }
 }
@@ -463,6 +500,7 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             modes,
             lifted_s: [0.0; SUPPORTS],
             switched_at: [f64::NEG_INFINITY; SUPPORTS],
+            outside: [false; SUPPORTS],
             retired: vec![false; model.obstacles.len()],
             gaps: vec![GapRef { gap_m: f64::INFINITY, edge: EdgePlace::default() }; model.obstacles.len()],
             impact_loss_j: 0.0,
@@ -594,6 +632,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 let done = match found {
                     Found::Contact(obstacle) => self.strike(&trial, obstacle, tau, observer)?,
                     Found::Support(k) => self.switch(&trial, k, tau, observer)?,
+                    Found::Tipping(line) => self.tip(&trial, line, tau, observer)?,
                 };
                 if done {
                     return Ok(());
@@ -628,16 +667,59 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok(Trial { t_end, h, next })
     }
 
-    /// Locate: the earliest event inside the trial step — an obstacle it passes into, or a
-    /// support that lifts off or touches down — and how far into the step.
+    /// Locate: the earliest event inside the trial step — an obstacle it passes into, a
+    /// support that lifts off or touches down, or the mass centre leaving the support polygon —
+    /// and how far into the step.
     #[inline(always)]
     fn locate(&mut self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
         let contact = self.first_crossing(&trial.next, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
         let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
-        Ok(match (contact, support) {
-            (Some(c), Some(s)) => Some(if s.1 < c.1 { s } else { c }),
-            (c, s) => c.or(s),
-        })
+        let tipping = self.first_tipping(trial)?.map(|(l, t)| (Found::Tipping(l), t));
+        Ok([contact, support, tipping].into_iter().flatten().fold(None, |best: Option<(Found, f64)>, e| match best {
+            Some(b) if b.1 <= e.1 => Some(b),
+            _ => Some(e),
+        }))
+    }
+
+    /// The earliest tipping line the mass centre passes outside of inside the trial step, and
+    /// when: its margin, positive at the step's start and negative at its end, located to
+    /// [`MARGIN_TOL_M`] on true RK4 sub-steps as a support's switch is.
+    #[inline(always)]
+    fn first_tipping(&self, trial: &Trial<N>) -> Result<Option<(usize, f64)>, SimError> {
+        if self.system.supports.is_none() {
+            return Ok(None);
+        }
+        let mut best: Option<(usize, f64)> = None;
+        for line in 0..SUPPORTS {
+            let end = self.end.stability.margins_m[line];
+            if self.outside[line] || !(end < 0.0) {
+                continue;
+            }
+            let start = self.here.stability.margins_m[line];
+            let tau = if start > 0.0 {
+                let at = |s: f64| -> Result<f64, SimError> {
+                    let (y, _) = self.rk4(self.t, &self.y, &self.here, s, Some(&self.here.drive))?;
+                    Ok(self.system.stability(&self.system.mech.kinematics(&y.q)).margins_m[line])
+                };
+                rootfind::illinois(at, (0.0, start), (trial.h, end), None, MARGIN_TOL_M)?
+            } else {
+                0.0
+            };
+            if best.is_none_or(|(_, b)| tau < b) {
+                best = Some((line, tau));
+            }
+        }
+        Ok(best)
+    }
+
+    /// The mass centre leaves the support polygon over `line` `tau` into the trial: steps there
+    /// and reports the tipping (docs/model.md §10); `true` when that finished the step.
+    fn tip(&mut self, trial: &Trial<N>, line: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
+        self.outside[line] = true;
+        let at = self.sample()?;
+        observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: stability::line_name(line) }, &at);
+        self.end_split(trial, tau, observer)
     }
 
     /// The earliest support whose law changes branch inside the trial step, and when.
@@ -679,7 +761,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Support `k` changes branch `tau` into the trial: steps there, switches it, and reports it
-    /// (and a tipping, if its pair is now off); `true` when that finished the step.
+    /// (and a pair lift-off, if its pair is now off); `true` when that finished the step.
     fn switch(&mut self, trial: &Trial<N>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         self.step_into(tau)?;
         let was = self.modes;
@@ -689,9 +771,9 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let kind = if self.modes[k] { SupportEventKind::TouchDown } else { SupportEventKind::LiftOff };
         observer.support(&SupportEvent { t_s: self.t, kind, support: SUPPORT_NAMES[k] }, &at);
         let off = |m: &SupportModes, pair: &[usize; 2]| pair.iter().all(|&i| !m[i]);
-        for (name, pair) in &TIPPING_PAIRS {
+        for (name, pair) in &stability::LINES {
             if off(&self.modes, pair) && !off(&was, pair) {
-                observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: name }, &at);
+                observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::PairLiftOff, support: name }, &at);
             }
         }
         self.end_split(trial, tau, observer)
@@ -766,6 +848,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let ledger = self.ledger_of(d);
         let (base, supports) = (self.model.machine.base_dof(), self.system.supports.is_some());
         self.extremes.widen(&self.y, d, &ledger, self.initial_total_j, base, supports);
+        if supports {
+            let margins = &d.stability.margins_m;
+            self.extremes.widen_stability(self.t, margins);
+            for (outside, &m) in self.outside.iter_mut().zip(margins) {
+                *outside &= !(m > BACK_INSIDE_M);
+            }
+        }
         if observer.wants(self.t) {
             observer.sample(&self.sample_of(d));
         }
@@ -934,6 +1023,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 qd: std::array::from_fn(|i| self.y.qd[i]),
                 supports: d.supports,
                 pressing: self.modes,
+                mass_centre_m: d.stability.mass_centre_m,
+                margins_m: d.stability.margins_m,
             }),
         };
         for i in base..N {
@@ -994,10 +1085,18 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             None => Vec::new(),
         };
         let links = self.model.n_links();
+        let stability = self.system.supports.map(|_| StabilityStats {
+            start_margins_m: initial.base.map_or([0.0; SUPPORTS], |b| b.margins_m),
+            min_margin_m: x.margin_min_m,
+            min_line: stability::line_name(x.margin_line),
+            min_at_s: x.margin_at_s,
+            tipped: c.support_events.iter().find(|e| e.kind == SupportEventKind::Tipping).map(|e| (e.t_s, e.support)),
+        });
         Ok(RunOutput {
             coordinates,
             supports,
             support_events: c.support_events,
+            stability,
             steps: self.step,
             impacts: c.impacts,
             releases: c.releases,

@@ -31,6 +31,8 @@ pub trait Mechanism<const N: usize> {
     fn edge_bias_accel(&self, k: &Self::Kin, qd: &Vector<N>, p: [f64; 3]) -> [f64; 3];
     /// Gravity potential, zero at the world origin's height.
     fn gravity_energy(&self, k: &Self::Kin) -> f64;
+    /// The whole machine's mass centre (world): what its stability is judged by (docs/model.md §10).
+    fn mass_centre(&self, k: &Self::Kin) -> [f64; 3];
     /// A point given in `body`'s frame, in the world.
     fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3];
     /// Velocity Jacobian of the point of `body` at `p` (world).
@@ -84,6 +86,10 @@ impl<const N: usize> Mechanism<N> for Chain<N> {
     #[inline]
     fn gravity_energy(&self, k: &Self::Kin) -> f64 {
         Chain::gravity_energy(self, k)
+    }
+    fn mass_centre(&self, k: &Self::Kin) -> [f64; 3] {
+        let [x, y] = Chain::mass_centre(self, k);
+        [x, y, 0.0]
     }
     fn body_point(&self, k: &Self::Kin, body: usize, [x, y, z]: [f64; 3]) -> [f64; 3] {
         let ([ox, oy], (s, c)) = (k.joint[body], k.sc[body]);
@@ -145,6 +151,10 @@ impl<const N: usize> Mechanism<N> for General<N> {
     }
     fn gravity_energy(&self, k: &Self::Kin) -> f64 {
         self.dynamics.gravity_energy(k)
+    }
+    fn mass_centre(&self, k: &Self::Kin) -> [f64; 3] {
+        let c = self.dynamics.mass_centre(k);
+        [c.x, c.y, c.z]
     }
     fn body_point(&self, k: &Self::Kin, body: usize, local: [f64; 3]) -> [f64; 3] {
         let p = k.point(body, &local.into());

@@ -2,6 +2,7 @@
 
 use super::cylinder::CylinderState;
 use super::dynamics::{SUPPORTS, SupportState};
+use super::stability::LINES;
 use koparka_model::{BASE_DOF, MAX_LINKS, Model, SUPPORT_NAMES};
 
 /// The energy ledger at one instant (docs/model.md §5). `total` must stay equal to its initial value.
@@ -57,6 +58,10 @@ pub struct BaseSample {
     pub supports: [SupportState; SUPPORTS],
     /// Whether each support presses (its law's pressing branch is in force).
     pub pressing: [bool; SUPPORTS],
+    /// The whole machine's mass centre (world), and its margin to each tipping line in
+    /// [`LINES`] order (docs/model.md §10): positive inside the support polygon.
+    pub mass_centre_m: [f64; 3],
+    pub margins_m: [f64; SUPPORTS],
 }
 
 /// An event kind named by a word in summaries and recordings.
@@ -191,22 +196,25 @@ named_kind! {
         LiftOff = "lift_off",
         /// A support's force became positive.
         TouchDown = "touch_down",
-        /// Both supports of a side, or of the front or the rear, are off at once.
+        /// Both supports of a side, or of the front or the rear, are off at once (docs/model.md §8):
+        /// worth reporting, but it is the mass centre that decides whether the machine tips.
+        PairLiftOff = "pair_lift_off",
+        /// The whole machine's mass centre left the support polygon over one of its tipping
+        /// lines: a margin turned negative (docs/model.md §10).
         Tipping = "tipping",
     }
 }
 
-/// A support's lift-off or touch-down, or the machine tipping, at the instant located inside its step.
+/// A support's lift-off or touch-down, a pair's lift-off, or the machine tipping, at the instant
+/// located inside its step.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SupportEvent {
     pub t_s: f64,
     pub kind: SupportEventKind,
-    /// The support ([`SUPPORT_NAMES`]), or for tipping the pair that is off: `left`, `right`, `front`, `rear`.
+    /// The support ([`SUPPORT_NAMES`]); for a pair lift-off the pair, for tipping the line:
+    /// `front`, `rear`, `left` or `right` ([`LINES`]).
     pub support: &'static str,
 }
-
-/// The pairs of supports whose lifting together tips the machine, by the name of the pair.
-pub const TIPPING_PAIRS: [(&str, [usize; 2]); 4] = [("left", [0, 2]), ("right", [1, 3]), ("front", [0, 1]), ("rear", [2, 3])];
 
 /// Receives the run as it happens.
 pub trait Observer {
@@ -234,6 +242,19 @@ pub struct CoordinateStats {
     pub max: f64,
     pub rate_min: f64,
     pub rate_max: f64,
+}
+
+/// The run's stability (docs/model.md §10): the margins at the start, the smallest over every
+/// step, and the first tipping.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StabilityStats {
+    /// In [`LINES`] order.
+    pub start_margins_m: [f64; SUPPORTS],
+    pub min_margin_m: f64,
+    pub min_line: &'static str,
+    pub min_at_s: f64,
+    /// When and over which line the mass centre first left the polygon.
+    pub tipped: Option<(f64, &'static str)>,
 }
 
 /// One support over a run.
@@ -312,6 +333,8 @@ pub struct RunOutput {
     /// Each support, in [`SUPPORT_NAMES`] order (empty without an undercarriage).
     pub supports: Vec<SupportStats>,
     pub support_events: Vec<SupportEvent>,
+    /// On an undercarriage, the margins to tipping over the run.
+    pub stability: Option<StabilityStats>,
 }
 
 impl RunOutput {
@@ -372,6 +395,11 @@ pub struct StateRecord {
     /// The gap from the edge's axis to each obstacle, in the scene's order; `+∞` for one farther
     /// than 1 m (the collision layer's prediction distance). Empty when not taken.
     pub obstacle_gap_m: Vec<f64>,
+    /// The mass centre's margin to each tipping line (front, rear, left, right; docs/model.md
+    /// §10), and the mass centre (world x, y, z); empty on a fixed chassis and in recordings made
+    /// before they were recorded.
+    pub stability_margin_m: Vec<f64>,
+    pub mass_centre_m: Vec<f64>,
 }
 
 impl StateRecord {
@@ -428,7 +456,9 @@ impl StateRecord {
         put(&mut self.base_q, base.clone().flat_map(|b| b.q));
         put(&mut self.base_qd, base.clone().flat_map(|b| b.qd));
         put(&mut self.support_force_n, base.clone().flat_map(|b| b.supports.map(|x| x.force_n)));
-        put(&mut self.support_height_m, base.flat_map(|b| b.supports.map(|x| x.height_m)));
+        put(&mut self.support_height_m, base.clone().flat_map(|b| b.supports.map(|x| x.height_m)));
+        put(&mut self.stability_margin_m, base.clone().flat_map(|b| b.margins_m));
+        put(&mut self.mass_centre_m, base.flat_map(|b| b.mass_centre_m));
         self.support_spring_j = s.ledger.support_spring_j;
         self.support_loss_j = s.ledger.support_loss_j;
     }
@@ -486,7 +516,7 @@ impl RecordedEvent {
     }
 }
 
-/// A support's or pair's name as `&'static str`, from a recording's text; `None` if unknown.
+/// A support's, pair's or line's name as `&'static str`, from a recording's text; `None` if unknown.
 pub fn support_name(name: &str) -> Option<&'static str> {
-    SUPPORT_NAMES.iter().chain(TIPPING_PAIRS.iter().map(|(n, _)| n)).find(|n| **n == name).copied()
+    SUPPORT_NAMES.iter().chain(LINES.iter().map(|(n, _)| n)).find(|n| **n == name).copied()
 }

@@ -428,6 +428,12 @@ impl<const N: usize> TreeDynamics<N> {
         (0..N).map(|i| 0.5 * v[i].dot(&k.inertia[i].apply(&v[i]))).sum()
     }
 
+    /// The whole tree's mass centre (world): the sum of its first moments `h_i = m_i c_i` over its mass.
+    pub fn mass_centre(&self, k: &TreeKinematics<N>) -> Vector3<f64> {
+        let moment = (0..N).fold(Vector3::zeros(), |s, i| s + k.inertia[i].h);
+        moment / self.mass.iter().sum::<f64>()
+    }
+
     /// Gravity potential −Σ m_i g·c_i = −Σ g·h_i (the first moments), zero with every mass centre at the world origin.
     pub fn gravity_energy(&self, k: &TreeKinematics<N>) -> f64 {
         (0..N).map(|i| -self.gravity.dot(&k.inertia[i].h)).sum()

@@ -370,3 +370,41 @@ fn chunks_are_compressed_as_the_scene_asks_and_read_back_alike() {
     let bad = koparka_scene::load(&scenes_dir().join(scene), &["recording.compression=lz4".parse().unwrap()]).unwrap_err().to_string();
     assert!(bad.contains("recording.compression") && bad.contains("lz4") && bad.contains("none") && bad.contains("zstd"), "{bad}");
 }
+
+#[test]
+fn a_recording_carries_the_margins_to_tipping_and_the_tipping_event() {
+    // The kick on tyres tips the machine over its left line (docs/model.md §10).
+    let path = tempdir("tipping").join("kick.mcap");
+    let sets = [
+        "machine.undercarriage.supports=tyres",
+        "machine.platform.swing_axis_m=[0, 0]",
+        "simulation.duration_s=2",
+        "recording.interval_s=1e-3",
+    ];
+    let seen = record("vujic2017_kick.toml", &sets, &path);
+    let rec = Recording::open(&path).unwrap();
+    // The first state as simulated: the static balance's margins and mass centre, bit for bit.
+    let (r, b) = (&rec.states[0], seen.0[0].base.unwrap());
+    assert_eq!(r.stability_margin_m, b.margins_m.to_vec());
+    assert_eq!(r.mass_centre_m, b.mass_centre_m.to_vec());
+    assert!(rec.states.iter().all(|s| s.stability_margin_m.len() == 4 && s.mass_centre_m.len() == 3));
+    let tip = rec
+        .events
+        .iter()
+        .find_map(|e| match e {
+            koparka_sim::RecordedEvent::Support(s) if s.kind == koparka_sim::SupportEventKind::Tipping => Some(s.clone()),
+            _ => None,
+        })
+        .expect("the tipping is recorded");
+    assert_eq!(tip.support, "left");
+    // Its instant's state is recorded too, on the line.
+    let at = rec.states.iter().find(|s| s.t_s == tip.t_s).expect("the state at the tipping");
+    assert!(at.stability_margin_m[2].abs() < 1e-9, "{:?}", at.stability_margin_m);
+    // A frame of the end says it had tipped, from the recording's events.
+    let model = rec.model().unwrap();
+    let last = rec.states.len() - 1;
+    let mut frame = koparka_record::frame::frame_at(&model, &rec.states, &[], last).unwrap().unwrap();
+    frame.tipped = koparka_record::frame::tipped_by(&rec.events, frame.t_s);
+    assert_eq!(frame.tipped, Some((tip.t_s, "left".to_string())));
+    assert!(frame.base.unwrap().margins_m[2] < 0.0, "outside the left line at the end");
+}

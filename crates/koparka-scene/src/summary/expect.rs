@@ -42,6 +42,8 @@ const RELEASE: [&str; 1] = ["t_s"];
 const COORDINATE: [&str; 5] = ["start", "min", "max", "rate_min", "rate_max"];
 const SUPPORT: [&str; 2] = ["force_max_n", "time_lifted_s"];
 const SUPPORT_EVENT: [&str; 1] = ["t_s"];
+const STABILITY: [&str; 3] = ["min_margin_m", "min_at_s", "tipped_at_s"];
+const LINES: [&str; 4] = ["front", "rear", "left", "right"];
 const ENERGY: [&str; 13] = [
     "initial_j",
     "final_j",
@@ -71,6 +73,8 @@ pub fn valid_quantities() -> String {
     v.extend(SUPPORT.iter().map(|s| format!("supports.<support>.{s}")));
     v.extend(SUPPORT_EVENT.iter().map(|s| format!("support_events[<i>].{s}")));
     v.extend(ENERGY.iter().map(|s| format!("energy.{s}")));
+    v.extend(STABILITY.iter().map(|s| format!("stability.{s}")));
+    v.push(format!("stability.start_margin_m.<{}>", LINES.join("|")));
     format!(
         "{} (<link> a link's name or index; <coordinate> {} or a link's name, or an index; <support> {} or an index; <i> an index from 0)",
         v.join(", "),
@@ -162,6 +166,8 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
         [Step::Key(k), c, f] if k == "supports" && key(f, &SUPPORT) => Ok(vec![s[0].clone(), named(c, &supports, "support")?, f.clone()]),
         [Step::Key(k), i, f] if k == "support_events" && index(i) && key(f, &SUPPORT_EVENT) => Ok(s),
         [Step::Key(k), f] if k == "energy" && key(f, &ENERGY) => Ok(s),
+        [Step::Key(k), f] if k == "stability" && key(f, &STABILITY) => Ok(s),
+        [Step::Key(k), Step::Key(f), l] if k == "stability" && f == "start_margin_m" && key(l, &LINES) => Ok(s),
         _ => Err(bad()),
     }
 }

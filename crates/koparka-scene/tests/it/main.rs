@@ -1,4 +1,4 @@
-//! The simulation's integration tests (one binary): the paper's cases, physics invariants, actuators, the six-coordinate machine against MuJoCo, scene errors, the tree core against the planar fast path.
+//! The simulation's integration tests (one binary): the paper's cases, physics invariants, actuators, the modes, the six-coordinate machine against MuJoCo, scene errors, the tree core against the planar fast path.
 
 mod actuators;
 mod paper_cases;

@@ -78,12 +78,14 @@ fn lift_off_is_located_inside_the_step_where_the_force_reaches_zero() {
     // The pressing branch's force at the located instant: zero to within the root finder's tolerance (c × 1e-12 m).
     assert!(s.pressing_n.abs() < 1e-5, "force at lift-off {} N", s.pressing_n);
     assert!(first.t_s > 0.0 && (first.t_s / 1e-5).fract().abs() > 1e-6, "inside a step, not on its end: t = {}", first.t_s);
-    // Both supports of the left side lift: the machine is tipping, reported at that instant.
+    // Both supports of the left side lift: a pair lift-off, reported at that instant; the mass
+    // centre is still inside the polygon, so it is not a tipping.
     assert!(
-        events.iter().any(|(e, _)| e.kind == SupportEventKind::Tipping && e.support == "left"),
+        events.iter().any(|(e, _)| e.kind == SupportEventKind::PairLiftOff && e.support == "left"),
         "{:?}",
         events.iter().map(|e| &e.0).collect::<Vec<_>>()
     );
+    assert!(!events.iter().any(|(e, _)| e.kind == SupportEventKind::Tipping), "it has not tipped by 0.3 s");
     // The instant converges in dt: halving the step moves it by far less than 1e-8 s.
     let fine = support_events(&load(KICK, &["simulation.duration_s=0.3", "simulation.dt_s=5e-6"]));
     let t_fine = fine.iter().find(|(e, _)| e.kind == SupportEventKind::LiftOff && e.support == first.support).unwrap().0.t_s;
@@ -364,4 +366,111 @@ fn write_rate_tree(model: &koparka_model::Model, mut doc: serde_json::Value, q_s
     doc["states"] = serde_json::json!([{"q": q_static, "qdot": [0.0, 0.0, 0.0, 0.5, 0.0, 0.0]}]);
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("six_coordinates_rate.json");
     std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
+}
+
+/// The kick on tyres, as the issue found it: the run that tips.
+const ON_TYRES: [&str; 1] = ["machine.undercarriage.supports=tyres"];
+
+#[test]
+fn the_kick_on_tyres_tips_over_its_left_line_at_an_instant_located_inside_the_step() {
+    let events = support_events(&load(KICK, &[ON_TYRES[0], "simulation.duration_s=2"]));
+    let (tip, at) = events.iter().find(|(e, _)| e.kind == SupportEventKind::Tipping).expect("the kick on tyres tips the machine");
+    let until = format!("simulation.duration_s={}", tip.t_s + 0.01);
+    let sets = [ON_TYRES[0], until.as_str()];
+    eprintln!("the kick on tyres tips over the {} line at t = {} s", tip.support, tip.t_s);
+    // The boom is on the left (−z): the right wheels lift and the mass centre leaves over the left line.
+    assert_eq!(tip.support, "left");
+    let right_off = events.iter().find(|(e, _)| e.kind == SupportEventKind::PairLiftOff && e.support == "right").expect("right wheels up");
+    assert!(right_off.0.t_s < tip.t_s, "the right wheels lift ({} s) before it tips ({} s)", right_off.0.t_s, tip.t_s);
+    let b = at.base.unwrap();
+    assert!(b.margins_m[2].abs() < 1e-9, "the left margin at the located instant: {} m", b.margins_m[2]);
+    assert!(b.margins_m.iter().enumerate().all(|(k, m)| k == 2 || *m > 0.0), "inside every other line: {:?}", b.margins_m);
+    assert!((tip.t_s / 1e-5).fract().abs() > 1e-6, "inside a step, not on its end: t = {}", tip.t_s);
+    // The instant converges in dt.
+    let fine = support_events(&load(KICK, &[sets[0], sets[1], "simulation.dt_s=5e-6"]));
+    let t_fine = fine.iter().find(|(e, _)| e.kind == SupportEventKind::Tipping).unwrap().0.t_s;
+    assert!((t_fine - tip.t_s).abs() < 1e-8, "tipping at {} s with dt 1e-5, {t_fine} s with 5e-6", tip.t_s);
+    // Each located once: not again at the instant it was located at.
+    assert_eq!(events.iter().filter(|(e, _)| e.kind == SupportEventKind::Tipping).count(), 1);
+    // The summary says so in its first lines, and in its JSON.
+    let model = load(KICK, &sets);
+    let out = run(&model);
+    let summary = koparka_scene::summary::Summary::new(KICK, &model, &out);
+    let st = summary.stability.as_ref().unwrap();
+    assert!(st.tipped && st.tipped_line.as_deref() == Some("left") && st.tipped_at_s == Some(tip.t_s), "{st:?}");
+    assert!(st.start_margin_m.left > 0.1 && st.start_margin_m.left < 0.3, "the left tyres carry most of it: {st:?}");
+    assert!(st.min_margin_m < 0.0 && st.min_line == "left", "{st:?}");
+    let text = summary.to_text(&model);
+    let second = text.lines().nth(1).unwrap();
+    assert!(second.contains("TIPPED") && second.contains("left tipping line"), "{text}");
+    let json = serde_json::to_value(&summary).unwrap();
+    for key in ["start_margin_m", "min_margin_m", "min_line", "min_at_s", "tipped", "tipped_at_s"] {
+        assert!(json["stability"].get(key).is_some(), "stability.{key} in the JSON");
+    }
+    assert!(json["stability"]["start_margin_m"]["front"].is_number());
+    let expect: koparka_scene::summary::expect::Expect =
+        serde_json::from_value(serde_json::json!({"quantity": "stability.min_margin_m", "above": 0.0})).unwrap();
+    assert!(expect.broken_by(&summary).is_some(), "an expectation on the margin sees it tip");
+}
+
+#[test]
+fn the_margins_are_the_mass_centres_distance_to_each_line_by_a_second_reckoning() {
+    // The sample's margins (the mass centre from the tree's first moments) against the picture's
+    // (from every body's pose), and against the rectangle at the start with the boom ahead: there
+    // the machine is symmetric left to right.
+    let model = load(KICK, &[ON_TYRES[0], "simulation.duration_s=0.2"]);
+    let (_, samples) = run_samples(&model);
+    for s in samples.iter().step_by(200) {
+        let record = koparka_sim::StateRecord::from_sample(s, 0, model.sim.dt_s, 0.0);
+        let frame = koparka_record::frame::Frame::from_state(&model, &record, None).unwrap();
+        let b = frame.base.unwrap();
+        for k in 0..4 {
+            assert!((b.margins_m[k] - s.base.unwrap().margins_m[k]).abs() < 1e-12, "t = {}: {:?} vs {:?}", s.t_s, b.margins_m, s.base);
+            assert_eq!(record.stability_margin_m[k], s.base.unwrap().margins_m[k]);
+        }
+    }
+    // The boom ahead: no roll, the polygon a rectangle along the world's axes (pitched, its front
+    // sunk), each margin a difference of coordinates.
+    let ahead =
+        load(KICK, &[ON_TYRES[0], "machine.platform.swing_deg=0", "pose.phidot_rad_per_s=[0, 0, 0]", "simulation.duration_s=0.001"]);
+    let out = run(&ahead);
+    let m = out.stability.unwrap().start_margins_m;
+    let record = koparka_sim::StateRecord::from_sample(&out.initial, 0, ahead.sim.dt_s, 0.0);
+    let frame = koparka_record::frame::Frame::from_state(&ahead, &record, None).unwrap();
+    let p: Vec<[f64; 3]> = frame.base.unwrap().supports.iter().map(|s| s.point_m).collect();
+    let c = out.initial.base.unwrap().mass_centre_m;
+    let want = [p[0][0] - c[0], c[0] - p[2][0], c[2] - p[0][2], p[1][2] - c[2]];
+    for k in 0..4 {
+        assert!((m[k] - want[k]).abs() < 1e-12, "{m:?} vs {want:?}");
+    }
+    assert!((m[2] - m[3]).abs() < 1e-9 && (m[2] - 1.2).abs() < 1e-3, "left and right alike, b/2 = 1.2 m: {m:?}");
+}
+
+#[test]
+fn the_kick_on_stabilizers_stands_and_a_fixed_chassis_has_no_stability() {
+    let model = load(KICK, &["machine.undercarriage.supports=stabilizers", "simulation.duration_s=1"]);
+    let out = run(&model);
+    let st = out.stability.unwrap();
+    assert!(st.tipped.is_none() && st.min_margin_m > 0.3, "{st:?}");
+    assert!(!out.support_events.iter().any(|e| e.kind == SupportEventKind::Tipping));
+    let case_a = load("krajewski2012_case_a.toml", &["simulation.duration_s=0.01"]);
+    let out = run(&case_a);
+    assert!(out.stability.is_none());
+    let json = serde_json::to_value(koparka_scene::summary::Summary::new("a", &case_a, &out)).unwrap();
+    assert!(json.get("stability").is_none(), "no stability on a fixed chassis");
+}
+
+#[test]
+fn a_machine_that_cannot_stand_is_refused_with_its_smallest_margin_and_line() {
+    // The platform's mass moved out over the boom's side, 3 m along the manipulator: its mass
+    // centre is outside the left wheel line, and no balance on the tyres exists.
+    let text = std::fs::read_to_string(scenes_dir().join(KICK)).unwrap();
+    let heavy = text.replacen("supports = \"stabilizers\"", "supports = \"tyres\"", 1).replacen(
+        "com_m = [-0.9, 0.8, 0.0]",
+        "com_m = [3.0, 0.8, 0.0]",
+        1,
+    );
+    let e = inline(&heavy).expect_err("it cannot stand").to_string();
+    assert!(e.contains("tips over") && e.contains("outside its left tipping line"), "{e}");
+    assert!(e.contains("smallest margin -"), "the margin, negative: {e}");
 }
