@@ -261,18 +261,21 @@ pub struct Undercarriage {
     pub inertia_kg_m2: [f64; 3],
     /// `h1`: O1's height with the supports unloaded.
     pub com_height_m: f64,
-    /// `a` along x, `b` along z.
-    pub support_spacing_m: [f64; 2],
+    /// The kind it stands on; each kind has its own law and contour.
     pub supports: SupportKind,
     pub tyres: SupportLaw,
     pub stabilizers: SupportLaw,
 }
 
-/// One support's unilateral spring and damper: `f = max(0, −c y − d ẏ)` below the ground.
+/// One kind of support (docs/model.md §8): each support's unilateral spring and damper,
+/// `f = max(0, −c y − d ẏ)` below the ground, and where the four stand: stabilizers and a dozer
+/// blade spread wider than the wheels, so each kind has its own contour.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupportLaw {
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
+    /// `[a, b]`: the supports' spacing along the undercarriage's x and along its z.
+    pub spacing_m: [f64; 2],
 }
 
 named! {
@@ -288,10 +291,13 @@ named! {
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct Platform {
-    /// `ψ`, right-handed about the undercarriage's y through O1.
+    /// `ψ`, right-handed about the undercarriage's y, about the swing axis.
     pub swing_rad: f64,
+    /// `[s_x, s_z]`: where the swing axis (the slew ring's) passes, in the undercarriage's frame;
+    /// `[0, 0]` through O1 (docs/model.md §8).
+    pub swing_axis_m: [f64; 2],
     pub mass_kg: f64,
-    /// In the platform frame (x along the manipulator, y up, origin O1).
+    /// In the platform frame (x along the manipulator, y up, origin on the swing axis at O1's height).
     pub com_m: [f64; 3],
     /// Principal inertia about its centre of mass, in the platform frame.
     pub inertia_kg_m2: [f64; 3],
@@ -308,16 +314,20 @@ impl Base {
         }
     }
 
-    /// Each support's point in the undercarriage's frame (origin O1), in [`SUPPORT_NAMES`] order.
+    /// Each support's point in the undercarriage's frame (origin O1), in [`SUPPORT_NAMES`] order:
+    /// at the contour of the kind in use.
     pub fn support_points(&self) -> [[f64; 3]; 4] {
         let u = &self.undercarriage;
-        let (a, b, h) = (0.5 * u.support_spacing_m[0], 0.5 * u.support_spacing_m[1], u.com_height_m);
+        let spacing = self.law().spacing_m;
+        let (a, b, h) = (0.5 * spacing[0], 0.5 * spacing[1], u.com_height_m);
         [[a, -h, -b], [a, -h, b], [-a, -h, -b], [-a, -h, b]]
     }
 
-    /// The platform's frame in the undercarriage's: turned by the swing about y through O1.
+    /// The platform's frame in the undercarriage's: its origin on the swing axis at O1's height,
+    /// turned by the swing about that axis (docs/model.md §8).
     pub fn platform_frame(&self) -> Isometry3<f64> {
-        Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.platform.swing_rad))
+        let [sx, sz] = self.platform.swing_axis_m;
+        Isometry3::from_parts(Translation3::new(sx, 0.0, sz), UnitQuaternion::from_axis_angle(&Vector3::y_axis(), self.platform.swing_rad))
     }
 
     /// The linkage's frame in the undercarriage's: the platform's axes, origin at the boom pin O.
@@ -344,8 +354,9 @@ impl Base {
         let heave = frame("heave", None, Isometry3::translation(0.0, u.com_height_m, 0.0), JointKind::Prismatic, Vector3::y());
         let roll = frame("roll", Some(0), Isometry3::identity(), JointKind::Revolute, Vector3::x());
         // The composite of the undercarriage (its centre at O1) and the platform, about their common centre.
-        let r = self.platform_frame().rotation.to_rotation_matrix();
-        let cp = r * Vector3::from(p.com_m);
+        let placed = self.platform_frame();
+        let r = placed.rotation.to_rotation_matrix();
+        let cp = (placed * nalgebra::Point3::from(p.com_m)).coords;
         let m = u.mass_kg + p.mass_kg;
         let com = cp * (p.mass_kg / m);
         let shift = |mass: f64, d: Vector3<f64>| (Matrix3::identity() * d.norm_squared() - d * d.transpose()) * mass;

@@ -34,6 +34,9 @@ pub struct Frame {
     /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
     /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
     pub plane: Isometry3<f64>,
+    /// When and over which tipping line the run first tipped, if it had by this instant and
+    /// whoever built the frame knows (a run's pictures, a recording's).
+    pub tipped: Option<(f64, String)>,
 }
 
 /// The undercarriage, its platform and its supports at one instant (docs/model.md §8).
@@ -43,8 +46,10 @@ pub struct BaseFrame {
     pub undercarriage: Isometry3<f64>,
     /// The platform's frame in the world: origin O1, `x` along the manipulator.
     pub platform: Isometry3<f64>,
-    /// The supports' spacing, m: `a` along the undercarriage's x, `b` along its z.
+    /// The contour of the supports in use, m: `a` along the undercarriage's x, `b` along its z.
     pub spacing_m: [f64; 2],
+    /// The tyres' contour, m, where the wheels are drawn whatever the machine stands on.
+    pub tyre_spacing_m: [f64; 2],
     /// `h1`: O1's height above the support points with the supports unloaded, m.
     pub com_height_m: f64,
     /// Whether it stands on its stabilizers (pads let down) rather than its tyres.
@@ -53,6 +58,13 @@ pub struct BaseFrame {
     pub coordinates: [f64; 3],
     /// Each support, in [`koparka_model::SUPPORT_NAMES`] order.
     pub supports: Vec<SupportFrame>,
+    /// The support polygon: each support point's ground projection (world, `y = 0`), m, in
+    /// [`koparka_model::SUPPORT_NAMES`] order (docs/model.md §10).
+    pub polygon_m: [[f64; 3]; 4],
+    /// The whole machine's mass centre (world), m.
+    pub mass_centre_m: [f64; 3],
+    /// Its margin to each tipping line, front, rear, left, right, m (negative outside).
+    pub margins_m: [f64; 4],
 }
 
 /// One of the undercarriage's supports at one instant.
@@ -307,7 +319,7 @@ pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], 
 }
 
 /// A picture's state, the impact it directly follows, and the edge's trail up to it.
-type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>);
+type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>, Option<(f64, String)>);
 
 /// Where the edge has been, kept to a bounded number of evenly spaced points however long the
 /// run: memory stays flat, and a picture's trail is thinned from it to [`TRAIL_POINTS`] anyway.
@@ -367,6 +379,8 @@ pub struct Snapshots {
     /// The run's first impact's time, s, once it has come: the instant a picture `at = impact`
     /// shows.
     pub first_impact_s: Option<f64>,
+    /// When and over which line the run first tipped (docs/model.md §10).
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Snapshots {
@@ -382,6 +396,7 @@ impl Snapshots {
             last: None,
             trail: Trail::default(),
             first_impact_s: None,
+            tipped: None,
         }
     }
 
@@ -392,11 +407,13 @@ impl Snapshots {
     /// Each picture with the state it shows, the impact that state directly follows, and the
     /// edge's trail up to it. A picture `at = impact` of a run without one shows its end.
     pub fn into_moments(self) -> Vec<Moment> {
-        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned()));
+        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
         self.pictures
             .into_iter()
             .zip(self.caught)
-            .filter_map(|(p, c)| c.or_else(|| last.clone()).map(|(s, e, t)| Moment { picture: p, state: s, impact: e, trail: t }))
+            .filter_map(|(p, c)| {
+                c.or_else(|| last.clone()).map(|(s, e, t, tipped)| Moment { picture: p, state: s, impact: e, trail: t, tipped })
+            })
             .collect()
     }
 }
@@ -411,6 +428,8 @@ pub struct Moment {
     pub impact: Option<ImpactEvent>,
     /// Where K has been up to the state (world), m, oldest first, thinned as [`thin_trail`] does.
     pub trail: Vec<[f64; 3]>,
+    /// When and over which line the run had tipped by then.
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Moment {
@@ -418,8 +437,19 @@ impl Moment {
     pub fn frame(&self, model: &Model) -> Result<Frame, SimError> {
         let mut f = Frame::from_state(model, &self.state, self.impact.as_ref())?;
         f.trail_m = self.trail.clone();
+        f.tipped = self.tipped.clone();
         Ok(f)
     }
+}
+
+/// The first tipping among `events` at or before `t_s`: when and over which line.
+pub fn tipped_by(events: &[koparka_sim::RecordedEvent], t_s: f64) -> Option<(f64, String)> {
+    events.iter().find_map(|e| match e {
+        koparka_sim::RecordedEvent::Support(s) if s.kind == koparka_sim::SupportEventKind::Tipping && s.t_s <= t_s + 1e-12 => {
+            Some((s.t_s, s.support.to_string()))
+        }
+        _ => None,
+    })
 }
 
 impl Snapshots {
@@ -449,7 +479,7 @@ impl Observer for Snapshots {
         self.trail_points.taken(s.t_s);
         for i in 0..self.pictures.len() {
             if self.picture_due(i, s.t_s) {
-                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
+                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
             }
         }
         // The last state stands in for a picture not caught; once every one is, it is not kept
@@ -468,8 +498,14 @@ impl Observer for Snapshots {
         self.trail.push(after.edge_m);
         for i in 0..self.pictures.len() {
             if self.caught[i].is_none() && self.pictures[i].at == PictureTime::Impact {
-                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned()));
+                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned(), self.tipped.clone()));
             }
+        }
+    }
+
+    fn support(&mut self, e: &koparka_sim::SupportEvent, _at: &Sample) {
+        if e.kind == koparka_sim::SupportEventKind::Tipping && self.tipped.is_none() {
+            self.tipped = Some((e.t_s, e.support.to_string()));
         }
     }
 }
@@ -488,7 +524,7 @@ impl Frame {
             .collect();
         let base = machine.base.as_ref().map(|b| {
             let undercarriage = poses[koparka_model::CHASSIS_BODY];
-            let supports = b
+            let supports: Vec<SupportFrame> = b
                 .support_points()
                 .iter()
                 .enumerate()
@@ -497,14 +533,28 @@ impl Frame {
                     SupportFrame { point_m: [w.x, w.y, w.z], force_n: s.support_force_n.get(k).copied().unwrap_or(0.0) }
                 })
                 .collect();
+            // The whole machine's mass centre from every body's pose, and the margins as the run
+            // takes them (docs/model.md §10): a recording made before they were recorded draws them too.
+            let bodies = machine.tree.bodies();
+            let mass: f64 = bodies.iter().map(|b| b.mass_kg).sum();
+            let moment =
+                bodies.iter().zip(&poses).fold(nalgebra::Vector3::zeros(), |m, (b, p)| m + (p * Point3::from(b.com_m)).coords * b.mass_kg);
+            let centre = moment / mass.max(f64::MIN_POSITIVE);
+            let mass_centre_m = [centre.x, centre.y, centre.z];
+            let points: [[f64; 3]; 4] = std::array::from_fn(|k| supports.get(k).map_or([0.0; 3], |s| s.point_m));
+            let margins_m = koparka_sim::stability::margins(&points, mass_centre_m);
             BaseFrame {
                 undercarriage,
                 platform: undercarriage * b.platform_frame(),
-                spacing_m: b.undercarriage.support_spacing_m,
+                spacing_m: b.law().spacing_m,
+                tyre_spacing_m: b.undercarriage.tyres.spacing_m,
                 com_height_m: b.undercarriage.com_height_m,
                 stabilizers: b.undercarriage.supports == koparka_model::SupportKind::Stabilizers,
                 coordinates: std::array::from_fn(|k| q[k]),
                 supports,
+                polygon_m: points.map(|p| [p[0], 0.0, p[2]]),
+                mass_centre_m,
+                margins_m,
             }
         });
         let cylinders = machine
@@ -593,6 +643,7 @@ impl Frame {
             plane,
             gaps,
             overlaps,
+            tipped: None,
         })
     }
 }

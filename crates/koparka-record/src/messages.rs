@@ -30,9 +30,13 @@ pub const EVENT_RELEASE: u32 = 2;
 pub const EVENT_LIFT_OFF: u32 = 3;
 /// [`EventMsg::kind`] of a support's touch-down.
 pub const EVENT_TOUCH_DOWN: u32 = 4;
-/// [`EventMsg::kind`] of the machine tipping: both supports of a side, or of the front or the
-/// rear, off at once.
-pub const EVENT_TIPPING: u32 = 5;
+/// [`EventMsg::kind`] of a pair lift-off: both supports of a side, or of the front or the rear,
+/// off at once. Recordings made before [`EVENT_TIPPING`] existed recorded this kind under the
+/// name tipping, and it reads back as what it was.
+pub const EVENT_PAIR_LIFT_OFF: u32 = 5;
+/// [`EventMsg::kind`] of the machine tipping: its mass centre leaving the support polygon
+/// (docs/model.md §10).
+pub const EVENT_TIPPING: u32 = 6;
 
 /// The schema name of `/state`'s messages, [`StateMsg`]'s full protobuf name: a reader decodes
 /// `/state` only under this schema.
@@ -61,7 +65,7 @@ mod tests {
         let set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
         let [file] = &set.file[..] else { panic!("one file, no imports: {} files", set.file.len()) };
         assert_eq!((file.package(), file.syntax()), ("koparka", "proto3"));
-        for (schema, len) in [(STATE_SCHEMA, 33), (EVENT_SCHEMA, 21)] {
+        for (schema, len) in [(STATE_SCHEMA, 35), (EVENT_SCHEMA, 21)] {
             let name = schema.strip_prefix("koparka.").unwrap();
             let msg = file.message_type.iter().find(|m| m.name() == name).unwrap_or_else(|| panic!("{schema} missing"));
             let mut numbers: Vec<i32> = msg.field.iter().map(|f| f.number()).collect();

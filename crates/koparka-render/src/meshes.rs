@@ -411,7 +411,9 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
         let w = pose * nalgebra::Point3::from(p);
         Vec3::new(w.x as f32, w.y as f32, w.z as f32)
     };
-    let (ha, hb, h1) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1], b.com_height_m);
+    // The wheels at the tyres' contour; stabilizers' pads at theirs, wider (docs/model.md §8).
+    let (ha, hb, h1) = (0.5 * b.tyre_spacing_m[0], 0.5 * b.tyre_spacing_m[1], b.com_height_m);
+    let (pa, pb) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1]);
     let body_y = -h1 + WHEEL_RADIUS_M + 0.05;
     m.cuboid(
         at(u, [0.0, body_y, 0.0]),
@@ -421,12 +423,13 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
     );
     for (k, s) in b.supports.iter().enumerate() {
         let side = if k % 2 == 0 { -1.0 } else { 1.0 };
-        let x = if k < 2 { ha } else { -ha };
+        let (x, px) = if k < 2 { (ha, pa) } else { (-ha, -pa) };
         if b.stabilizers {
-            // Pads let down beside the wheels, the wheels just clear of the ground.
-            let pad = at(u, [x, -h1 + 0.04, side * hb]);
+            // Pads let down at their own contour, each on an outrigger from the body; the wheels
+            // just clear of the ground.
+            let pad = at(u, [px, -h1 + 0.04, side * pb]);
             m.cuboid(pad, quat(u), Vec3::new(0.3, 0.04, 0.3), STEEL);
-            m.cylinder(pad, at(u, [x, body_y, side * (hb - 0.3)]), 0.08, 0.08, STEEL);
+            m.cylinder(pad, at(u, [px.clamp(-ha - 0.5, ha + 0.5), body_y, side * (hb - 0.5 * WHEEL_WIDTH_M - 0.1)]), 0.08, 0.08, STEEL);
         }
         let lift = if b.stabilizers { 0.12 } else { 0.0 };
         let axle = [x, -h1 + WHEEL_RADIUS_M + lift, side * hb];
@@ -450,6 +453,21 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
             m.sphere(p, 0.12, [0.9, 0.05, 0.05, 1.0]);
         }
     }
+    // The support polygon on the ground, its tipping lines in the order front, rear, left, right
+    // (docs/model.md §10), one the mass centre is outside of in red; the mass centre itself,
+    // with its plumb line down to its ground projection.
+    let lift = |p: [f64; 3]| Vec3::new(p[0] as f32, 0.012, p[2] as f32);
+    for (k, (_, [i, j])) in koparka_sim::stability::LINES.iter().enumerate() {
+        let colour = if b.margins_m[k] < 0.0 { OVERLAP } else { SUPPORT_POLYGON };
+        m.cylinder(lift(b.polygon_m[*i]), lift(b.polygon_m[*j]), 0.03, 0.03, colour);
+    }
+    let outside = b.margins_m.iter().any(|&x| x < 0.0);
+    let colour = if outside { OVERLAP } else { MASS_CENTRE };
+    let c = b.mass_centre_m;
+    let (top, foot) = (p3(c), lift(c));
+    m.sphere(top, 0.14, colour);
+    m.cylinder(top, foot, 0.02, 0.02, colour);
+    m.cylinder(foot, foot + Vec3::Y * 0.02, 0.16, 0.16, colour);
     let pf = &b.platform;
     m.cuboid(at(pf, [-0.4, 0.45, 0.0]), quat(pf), Vec3::new(1.7, 0.3, 1.15), STEEL_DARK);
     // Counterweight at the back, cab on the right of the boom.
