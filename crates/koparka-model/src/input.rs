@@ -71,20 +71,56 @@ pub fn kind(meta: &Metadata) -> &'static str {
 pub struct Opened {
     pub file: File,
     pub size: Option<u64>,
+    /// Whether it is a FIFO (a named pipe, or a pipe named by `/dev/fd/N`).
+    pub fifo: bool,
 }
 
 /// Opens `path` for reading as `what` ("a recording"), refusing a folder by name. Symbolic links
-/// are followed. A FIFO opens as any program would open it: waiting for its writer.
+/// are followed. A FIFO is opened without waiting for a writer (opening one blocks until a writer
+/// comes, which may be never, and no signal ends that wait cleanly): with a writer there, it is
+/// read as a pipe is, as the writer writes; with none, [`read_opened`] says so.
 pub fn open(path: &Path, what: &str) -> io::Result<Opened> {
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
         return Err(invalid(format!("it is a folder, not {what}: give the path of the file inside it")));
     }
-    let file = File::open(path)?;
+    let file = open_without_waiting(path)?;
     // The size of what was opened, not of what the path named a moment before.
     let meta = file.metadata()?;
     let size = meta.is_file().then_some(meta.len());
-    Ok(Opened { file, size })
+    Ok(Opened { file, size, fifo: is_fifo(&meta) })
+}
+
+#[cfg(unix)]
+fn open_without_waiting(path: &Path) -> io::Result<File> {
+    use std::os::fd::AsRawFd;
+    use std::os::unix::fs::OpenOptionsExt;
+    let file = std::fs::OpenOptions::new().read(true).custom_flags(libc::O_NONBLOCK).open(path)?;
+    // Opened: reads wait for data again, as a pipe's reader expects (a FIFO's writer may be slow).
+    // SAFETY: plain fcntl calls on a descriptor `file` owns and keeps open for the calls.
+    let flags = unsafe { libc::fcntl(file.as_raw_fd(), libc::F_GETFL) };
+    if flags < 0 || unsafe { libc::fcntl(file.as_raw_fd(), libc::F_SETFL, flags & !libc::O_NONBLOCK) } < 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(file)
+}
+
+#[cfg(not(unix))]
+fn open_without_waiting(path: &Path) -> io::Result<File> {
+    File::open(path)
+}
+
+fn is_fifo(meta: &Metadata) -> bool {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileTypeExt;
+        meta.file_type().is_fifo()
+    }
+    #[cfg(not(unix))]
+    {
+        let _ = meta;
+        false
+    }
 }
 
 /// Opens `path` as a regular file only: a pipe, a device or a folder is refused before it is
@@ -109,6 +145,13 @@ pub fn read_opened(opened: Opened, limit: &Limit) -> io::Result<Vec<u8>> {
     opened.file.take(limit.bytes.saturating_add(1)).read_to_end(&mut out)?;
     if out.len() as u64 > limit.bytes {
         return Err(limit.exceeded(opened.size.filter(|&s| s > limit.bytes)));
+    }
+    if out.is_empty() && opened.fifo {
+        return Err(invalid(format!(
+            "it is a FIFO (named pipe) and nothing was written to it (no program had it open to write): \
+             start the program that writes {}, or give a regular file",
+            limit.what
+        )));
     }
     Ok(out)
 }
@@ -148,6 +191,11 @@ mod tests {
             assert!(e.contains("larger than the 8-byte limit (it goes on past that)"), "{e}");
             let e = open_regular(Path::new("/dev/zero"), "a test file").err().unwrap().to_string();
             assert!(e.contains("a character device"), "{e}");
+            // A FIFO with no writer is not waited for.
+            let fifo = dir.join("fifo");
+            assert!(std::process::Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+            let e = read(&fifo, &TINY).unwrap_err().to_string();
+            assert!(e.contains("FIFO") && e.contains("nothing was written"), "{e}");
         }
         std::fs::remove_dir_all(&dir).unwrap();
         assert_eq!(limit_words(4 << 20), "4194304-byte (4 MiB)");
