@@ -206,8 +206,22 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     let adapter = renderer.as_ref().map(|r| r.adapter.clone());
     let mut shots = Snapshots::new(&model, model.pictures.clone());
     let mut progress = RunProgress::new(&model);
-    let run = record::run_recorded(&model, &info, &recording, &mut koparka_sim::Both(&mut shots, &mut progress), None)
-        .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
+    let earlier = recording.exists();
+    let run = record::run_recorded(&model, &info, &recording, &mut koparka_sim::Both(&mut shots, &mut progress), None).map_err(|e| {
+        // A run that failed is recorded up to its failure; a recording that could not be made
+        // or written is not there at all, and the file at its name, if any, is an earlier run's.
+        let what = match &e {
+            record::RecordError::Sim(_) => format!("simulating {} (what was simulated is in {})", path.display(), recording.display()),
+            _ if earlier => format!(
+                "recording {} to {}: no recording of this run was kept ({} is an earlier run's, left as it was)",
+                path.display(),
+                recording.display(),
+                recording.display()
+            ),
+            _ => format!("recording {} to {}: no recording of this run was kept", path.display(), recording.display()),
+        };
+        anyhow::Error::new(e).context(what)
+    })?;
     progress.bar.finish_and_clear();
     let pictures = renderer
         .map_or(Ok(Vec::new()), |mut r| render::pictures::render_all(&mut r, &model, shots, out))

@@ -139,3 +139,35 @@ fn exporting_an_mcap_that_is_not_ours_says_so() {
     refused(&koparka(&["export", s(&path), "--csv", s(&dir.join("x.csv"))]), "not a koparka recording");
     assert!(!dir.join("x.csv").exists());
 }
+
+#[test]
+fn a_recording_that_cannot_be_written_is_named_as_it_is() {
+    let dir = tempdir("out-unwritable");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    // A folder no file can be made in, even by root: nothing is simulated.
+    let o = koparka(&["run", s(&scene), "--out", "/proc", "--set", "simulation.duration_s=0.02"]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("what was simulated"), "nothing was: {err}");
+    assert!(err.contains("/proc") && err.contains("no recording of this run was kept"), "{err}");
+    // A write that fails part way (the file-size limit): the earlier recording at the target is not
+    // this run's, and the message says which file the write was to.
+    let o = koparka(&["run", s(&scene), "--out", s(&dir), "--set", "simulation.duration_s=0.02"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new("sh")
+        .arg("-c")
+        .arg(format!(
+            "trap '' XFSZ; ulimit -f 64; exec {} run {} --out {} --set simulation.duration_s=0.5 --set recording.interval_s=1e-5",
+            env!("CARGO_BIN_EXE_koparka"),
+            s(&scene),
+            s(&dir)
+        ))
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(!err.contains("what was simulated"), "{err}");
+    assert!(err.contains(".partial") && err.contains("no recording of this run was kept") && err.contains("an earlier run's"), "{err}");
+    no_temporaries_left(&dir);
+}

@@ -112,9 +112,11 @@ pub fn run_recorded(
     // leaves its prefix in the hidden `.<name>.<pid>-….partial`, readable by `info` and `export`.
     let mut out = output::Output::create(path, &[info.scene_path.as_path()])?;
     let file = out.take_file().ok_or_else(|| write_err(std::io::Error::other("the output's file was already taken")))?;
-    // The recorder's write errors, named by the file they were for.
+    // The recorder's write errors, named by the file they were to: the temporary, which is
+    // removed when the write fails (what `path` holds, if anything, is an earlier run's).
+    let temp = out.temp_path().to_path_buf();
     let named = |e| match e {
-        RecordError::Writing(source) => RecordError::Write { path: path.to_path_buf(), source },
+        RecordError::Writing(source) => RecordError::Write { path: temp.clone(), source },
         e => e,
     };
     let mut rec = Recorder::new(model, info, output::Syncing::new(file)).map_err(named)?;

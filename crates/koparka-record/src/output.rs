@@ -134,7 +134,13 @@ impl Output {
             match OpenOptions::new().write(true).create_new(true).open(&temp) {
                 Ok(file) => return Ok(Self { target: target.to_path_buf(), temp, file: Some(file) }),
                 Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
-                Err(e) => return Err(OutputError::Io { path: target.to_path_buf(), source: e }),
+                // Nothing was written: the folder is what refused (read-only, full, not ours).
+                Err(e) => {
+                    return Err(OutputError::Refused {
+                        path: target.to_path_buf(),
+                        what: format!("no file can be made in its folder {}: {e}", folder.display()),
+                    });
+                }
             }
         }
         Err(OutputError::Refused { path: target.to_path_buf(), what: "no unique temporary name could be made beside it".into() })
@@ -166,8 +172,9 @@ impl Output {
     /// renames the temporary over it.
     pub fn commit(mut self) -> Result<PathBuf, OutputError> {
         let io_err = |path: &Path, source| OutputError::Io { path: path.to_path_buf(), source };
+        // The bytes are in the temporary until the rename: an error before it is the temporary's.
         if let Some(mut f) = self.file.take() {
-            f.flush().and_then(|_| f.sync_all()).map_err(|e| io_err(&self.target, e))?;
+            f.flush().and_then(|_| f.sync_all()).map_err(|e| io_err(&self.temp, e))?;
         }
         // Something may have been put there while we wrote.
         check_target(&self.target, &[])?;
@@ -197,7 +204,7 @@ pub fn append_file(target: &Path, inputs: &[&Path]) -> Result<File, OutputError>
 pub fn write_file(target: &Path, inputs: &[&Path], bytes: &[u8]) -> Result<PathBuf, OutputError> {
     let mut out = Output::create(target, inputs)?;
     let mut file = out.take_file().ok_or_else(|| OutputError::Refused { path: target.to_path_buf(), what: "already written".into() })?;
-    file.write_all(bytes).map_err(|e| OutputError::Io { path: target.to_path_buf(), source: e })?;
+    file.write_all(bytes).map_err(|e| OutputError::Io { path: out.temp_path().to_path_buf(), source: e })?;
     out.commit_file(file)
 }
 
