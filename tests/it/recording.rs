@@ -103,3 +103,21 @@ fn a_flipped_byte_inside_a_chunk_costs_that_chunk_only() {
         assert!(text.contains("DAMAGED") && !text.contains("INCOMPLETE"), "{text}");
     }
 }
+
+#[test]
+fn a_complete_recording_with_bytes_after_it_is_complete() {
+    let dir = tempdir("appended");
+    let made = dir.join("r.mcap");
+    record("krajewski2012_case_a.toml", &["simulation.duration_s=0.02"], &made);
+    let mut bytes = std::fs::read(&made).unwrap();
+    let whole = bytes.len();
+    bytes.extend_from_slice(b"appended by something else\n");
+    std::fs::write(&made, &bytes).unwrap();
+    let rec = Recording::open(&made).unwrap();
+    assert!(rec.complete, "{:?}", rec.warning);
+    let w = rec.warning.clone().unwrap_or_default();
+    assert!(w.contains(&format!("{} bytes after its end at byte {whole}", bytes.len() - whole)), "{w}");
+    let o = Command::new(env!("CARGO_BIN_EXE_koparka")).args(["info", made.to_str().unwrap()]).output().unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success() && !text.contains("INCOMPLETE"), "{text}");
+}

@@ -168,6 +168,7 @@ impl Recording {
         let mut body = Vec::new();
         let cut =
             |remain: u64| format!("a record is cut off ({remain} bytes remain): the run that wrote it did not finish, or the file was cut");
+        let mut trailing: Option<String> = None;
         let stop = loop {
             let mut head = [0u8; 9];
             let got = fill(src, &mut head).map_err(io)?;
@@ -204,9 +205,22 @@ impl Recording {
             };
             match record {
                 Record::Footer(_) => {
-                    // The closing magic, and then the end of the file.
-                    let mut tail = [0u8; MAGIC.len() + 1];
-                    if fill(src, &mut tail).map_err(io)? == MAGIC.len() && &tail[..MAGIC.len()] == MAGIC {
+                    // The closing magic ends the recording. Bytes after it (something appended to
+                    // the file) are not part of it: the recording is complete, and they are said.
+                    let mut tail = [0u8; MAGIC.len()];
+                    if fill(src, &mut tail).map_err(io)? == MAGIC.len() && &tail == MAGIC {
+                        let end = next + MAGIC.len() as u64;
+                        let after = match size {
+                            Some(s) => s.saturating_sub(end),
+                            None => std::io::copy(&mut (&mut *src).take(1 << 20), &mut std::io::sink()).map_err(io)?,
+                        };
+                        if after > 0 {
+                            trailing = Some(format!(
+                                "{}: {after} bytes after its end at byte {end} are not part of the recording (something was appended \
+                                 to the file) and are ignored",
+                                path.display()
+                            ));
+                        }
                         break None;
                     }
                     break Some(Stop { offset: next, what: "the footer is not followed by the closing magic bytes".into() });
@@ -246,7 +260,10 @@ impl Recording {
         match stop {
             None => {
                 rec.complete = true;
-                rec.warning = damaged;
+                rec.warning = match (damaged, trailing) {
+                    (Some(d), Some(t)) => Some(format!("{d}; {t}")),
+                    (d, t) => d.or(t),
+                };
             }
             Some(s) if rec.channels.is_empty() && rec.state_count == 0 => {
                 return Err(bad(s.offset, s.what));
