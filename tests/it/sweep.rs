@@ -479,3 +479,16 @@ fn a_scene_with_a_mesh_sweeps_reading_its_mesh_once() {
     assert_eq!(rows.len(), 3);
     assert!(rows[1..].iter().all(|r| r.last().unwrap().is_empty()), "every run set up from the mesh read once: {rows:?}");
 }
+
+#[test]
+fn a_swing_of_1e308_degrees_is_refused() {
+    let dir = fresh("swing");
+    let wheeled = std::fs::read_to_string(scenes_dir().join("wheeled_case_a_boulder.toml")).unwrap();
+    let scene = dir.join("wheeled.toml");
+    let huge = wheeled.replacen("swing_deg = 90 ", "swing_deg = 1e308 ", 1);
+    assert_ne!(huge, wheeled);
+    std::fs::write(&scene, huge).unwrap();
+    let o = koparka(&["check", s(&scene)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("swing_deg") && text(&o).contains("360"), "{}", text(&o));
+}

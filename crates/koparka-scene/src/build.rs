@@ -422,13 +422,29 @@ fn base(c: &mut Check, m: &MachineSection) -> Option<Base> {
     };
     let pa = at.key("platform");
     let platform = Platform {
-        swing_rad: c.finite(&pa.key("swing_rad"), p.swing_rad),
+        swing_rad: swing(c, &pa.key("swing_rad"), p.swing_rad),
         mass_kg: c.positive(&pa.key("mass_kg"), p.mass_kg),
         com_m: c.finite_all(&pa.key("com_m"), p.com_m),
         inertia_kg_m2: principal_inertia(c, &pa.key("inertia_kg_m2"), p.inertia_kg_m2),
         boom_pin_m: c.finite_all(&pa.key("boom_pin_m"), p.boom_pin_m),
     };
     Some(Base { undercarriage, platform })
+}
+
+/// The platform's swing about the vertical: at most a turn either way. A larger angle names the
+/// same pose less exactly (1e308° is finite, and its sine is noise), so it is a mistake, not a pose.
+fn swing(c: &mut Check, at: &KeyPath, rad: f64) -> f64 {
+    let turn = std::f64::consts::TAU;
+    if !(rad.is_finite() && rad.abs() <= turn * (1.0 + 1e-12)) {
+        c.push(
+            at,
+            format!(
+                "the platform's swing is an angle within a turn: give `swing_deg` from −360 to 360 (or `swing_rad` from −2π to 2π), not {}°",
+                units::number(rad.to_degrees())
+            ),
+        );
+    }
+    rad
 }
 
 fn contact(c: &mut Check, s: &ContactSection) -> ContactSettings {
