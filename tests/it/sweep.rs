@@ -492,3 +492,18 @@ fn a_swing_of_1e308_degrees_is_refused() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("swing_deg") && text(&o).contains("360"), "{}", text(&o));
 }
+
+#[test]
+fn a_set_of_more_than_one_value_is_refused() {
+    let dir = fresh("multi-line-set");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    let o = koparka(&["run", s(&scene), "--out", s(&dir), "--set", "contact.restitution=0.5\n[machine]\nbucket_width_m=2"]);
+    assert_eq!(o.status.code(), Some(2), "a usage error: {}", text(&o));
+    assert!(text(&o).contains("one TOML value"), "{}", text(&o));
+    let file = dir.join("set.toml");
+    std::fs::write(&file, format!("scene = \"{}\"\nset = [\"contact.restitution = 0.5\\nsimulation.dt_s = 1\"]\n", scene.display()))
+        .unwrap();
+    let o = koparka(&["check", s(&file)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("`set[0]`") && text(&o).contains("one TOML value"), "{}", text(&o));
+}

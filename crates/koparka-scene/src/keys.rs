@@ -138,8 +138,21 @@ pub fn to_radians(v: &mut Value) -> Result<(), ()> {
 }
 
 /// Reads a `--set` value as TOML; anything that is not valid TOML is taken as a bare string.
-pub fn parse_override_value(text: &str) -> Value {
-    toml::from_str::<Table>(&format!("v = {text}")).ok().and_then(|mut t| t.remove("v")).unwrap_or_else(|| Value::String(text.to_string()))
+/// What reads as more than one value is refused: `0.5\n[machine]\nbucket_width_m = 2` is TOML
+/// for 0.5 and a table after it, and taking the 0.5 alone would drop the rest without a word.
+pub fn parse_override_value(text: &str) -> Result<Value, String> {
+    let not_one = || {
+        "is not one TOML value (it has a line break, and more after it): give one value, such as 0.6, \"text\" or [1, 2], \
+         and one --set for each key"
+            .to_string()
+    };
+    match toml::from_str::<Table>(&format!("v = {text}")) {
+        Ok(mut t) if t.len() == 1 => t.remove("v").ok_or_else(not_one),
+        Ok(_) => Err(not_one()),
+        // A bare word is one line: a line break in it is a second line of something else.
+        Err(_) if text.contains(['\n', '\r']) => Err(not_one()),
+        Err(_) => Ok(Value::String(text.to_string())),
+    }
 }
 
 /// Puts `value` at `path`, creating tables on the way.
@@ -291,9 +304,9 @@ mod tests {
     #[test]
     fn set_creates_tables_and_rejects_bad_indices() {
         let mut t: Table = toml::from_str("[[l]]\nm = 1\n").unwrap();
-        set(&mut t, &KeyPath::parse("l[0].m").unwrap(), parse_override_value("2.5")).unwrap();
+        set(&mut t, &KeyPath::parse("l[0].m").unwrap(), parse_override_value("2.5").unwrap()).unwrap();
         assert_eq!(t["l"][0]["m"].as_float(), Some(2.5));
-        set(&mut t, &KeyPath::parse("c.strikes").unwrap(), parse_override_value("all")).unwrap();
+        set(&mut t, &KeyPath::parse("c.strikes").unwrap(), parse_override_value("all").unwrap()).unwrap();
         assert_eq!(t["c"]["strikes"].as_str(), Some("all"));
         assert!(set(&mut t, &KeyPath::parse("l[3].m").unwrap(), Value::Integer(1)).is_err());
     }

@@ -35,7 +35,8 @@ impl FromStr for Override {
             return Err(format!("`{arg}` is not KEY=VALUE (for example contact.restitution=0.6)"));
         };
         let key = KeyPath::parse(key.trim())?;
-        Ok(Self { arg: arg.to_string(), key, value: keys::parse_override_value(value.trim()) })
+        let value = keys::parse_override_value(value.trim()).map_err(|e| format!("{arg:?}: the value {e}"))?;
+        Ok(Self { arg: arg.to_string(), key, value })
     }
 }
 
@@ -43,7 +44,7 @@ impl Override {
     /// Whether `s` written bare after `KEY=` reads back as the string `s` (not a number, a
     /// boolean or an array).
     pub fn bare_string(s: &str) -> bool {
-        s.trim() == s && keys::parse_override_value(s) == Value::String(s.to_string())
+        s.trim() == s && keys::parse_override_value(s) == Ok(Value::String(s.to_string()))
     }
 }
 

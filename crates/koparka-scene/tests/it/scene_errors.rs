@@ -298,3 +298,14 @@ fn garbage_and_truncated_files_never_panic() {
     let missing = scene::load(&scenes_dir().join("no-such-scene.toml"), &[]).unwrap_err().to_string();
     assert!(missing.contains("cannot read scene file") && missing.contains("no-such-scene.toml"), "{missing}");
 }
+
+#[test]
+fn a_set_value_is_one_toml_value() {
+    let e = "contact.restitution=0.5\n[machine]\nbucket_width_m=2".parse::<scene::Override>().unwrap_err();
+    assert!(e.contains("not one TOML value"), "{e}");
+    assert!("contact.restitution=0.5\nsimulation.dt_s=1".parse::<scene::Override>().is_err());
+    assert!("obstacle[0].name=two\nlines".parse::<scene::Override>().is_err(), "a bare word is one line");
+    for ok in ["contact.restitution=0.5", "contact.strikes=all", "pose.q_deg=[0, -90, 0]", "contact.restitution = 0.5 # a note"] {
+        assert!(ok.parse::<scene::Override>().is_ok(), "{ok}");
+    }
+}
