@@ -480,17 +480,309 @@ fn a_scene_with_a_mesh_sweeps_reading_its_mesh_once() {
     assert!(rows[1..].iter().all(|r| r.last().unwrap().is_empty()), "every run set up from the mesh read once: {rows:?}");
 }
 
+/// The binary run with `args` (and `env`), killed and the test failed if it has not ended within
+/// `secs`: what these tests guard against is a sweep that never ends.
+fn within(secs: u64, args: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_koparka"));
+    c.args(args).current_dir(env!("CARGO_MANIFEST_DIR"));
+    for (k, v) in env {
+        c.env(k, v);
+    }
+    wait_within(secs, c.output_spawned(), &format!("koparka {}", args.join(" ")))
+}
+
+fn wait_within(secs: u64, mut child: std::process::Child, what: &str) -> Output {
+    let start = std::time::Instant::now();
+    while child.try_wait().unwrap().is_none() {
+        if start.elapsed() > std::time::Duration::from_secs(secs) {
+            let _ = child.kill();
+            let o = child.wait_with_output().unwrap();
+            panic!("{what} did not end within {secs} s: {}", text(&o));
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    child.wait_with_output().unwrap()
+}
+
+/// The same through `sh -c`, for a limit set with `ulimit` first.
+fn within_sh(secs: u64, script: &str) -> Output {
+    let mut c = Command::new("sh");
+    c.arg("-c").arg(script).current_dir(env!("CARGO_MANIFEST_DIR"));
+    wait_within(secs, c.output_spawned(), script)
+}
+
+/// A sweep of `scene` (a file in `dir`) over three restitutions, 20 ms runs.
+fn sweep_of(dir: &Path, scene: &str) -> PathBuf {
+    let path = dir.join("of.toml");
+    std::fs::write(
+        &path,
+        format!(
+            "scene = \"{scene}\"\nset = [\"simulation.duration_s=0.02\"]\n[[axis]]\nkey = \"contact.restitution\"\nvalues = [0.2, 0.5, 0.8]\n"
+        ),
+    )
+    .unwrap();
+    path
+}
+
 #[test]
-fn a_swing_of_1e308_degrees_is_refused() {
-    let dir = fresh("swing");
-    let wheeled = std::fs::read_to_string(scenes_dir().join("wheeled_case_a_boulder.toml")).unwrap();
-    let scene = dir.join("wheeled.toml");
-    let huge = wheeled.replacen("swing_deg = 90 ", "swing_deg = 1e308 ", 1);
-    assert_ne!(huge, wheeled);
-    std::fs::write(&scene, huge).unwrap();
-    let o = koparka(&["check", s(&scene)]);
+fn resume_and_merge_refuse_a_changed_scene_or_mesh_naming_it() {
+    let dir = fresh("identity");
+    let scene = dir.join("case_a.toml");
+    std::fs::copy(scenes_dir().join("krajewski2012_case_a.toml"), &scene).unwrap();
+    let file = sweep_of(&dir, "case_a.toml");
+    let out = dir.join("out");
+    let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"], &[("KOPARKA_SWEEP_STOP_AFTER", "1")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    // The base scene edited between the stop and the resume: its runs would mix two machines.
+    let original = std::fs::read_to_string(&scene).unwrap();
+    std::fs::write(&scene, original.replacen("[pose.impact]", "[pose.impact]\n# edited", 1)).unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
-    assert!(text(&o).contains("swing_deg") && text(&o).contains("360"), "{}", text(&o));
+    assert!(text(&o).contains("case_a.toml") && text(&o).contains("has changed"), "{}", text(&o));
+    assert_eq!(std::fs::read_to_string(out.join("results.journal")).unwrap().lines().count(), 2, "the journal is kept as it was");
+    // Put back, the resume goes on.
+    std::fs::write(&scene, &original).unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]);
+    assert!(o.status.success() && text(&o).contains("1 of 3 runs already done"), "{}", text(&o));
+
+    // Shards of one sweep run on two versions of the scene are not merged.
+    let sharded = dir.join("sharded");
+    let o = koparka(&["sweep", s(&file), "--out", s(&sharded), "--jobs", "1", "--shard", "0/2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    std::fs::write(&scene, original.replacen("[pose.impact]", "[pose.impact]\n# edited", 1)).unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&sharded), "--jobs", "1", "--shard", "1/2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let o = koparka(&["sweep", "merge", s(&sharded)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("case_a.toml"), "{}", text(&o));
+    assert!(!sharded.join("results.csv").exists());
+
+    // A mesh the scene reads counts as much as the scene.
+    for f in ["trench_wall_mesh.toml", "trench.obj"] {
+        std::fs::copy(scenes_dir().join(f), dir.join(f)).unwrap();
+    }
+    let file = sweep_of(&dir, "trench_wall_mesh.toml");
+    let out = dir.join("mesh");
+    let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"], &[("KOPARKA_SWEEP_STOP_AFTER", "1")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let mut obj = std::fs::read_to_string(dir.join("trench.obj")).unwrap();
+    obj.push_str("# edited\n");
+    std::fs::write(dir.join("trench.obj"), obj).unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("trench.obj") && text(&o).contains("has changed"), "{}", text(&o));
+}
+
+#[test]
+fn a_journal_is_bounded_by_its_plan_and_never_deleted_for_its_size() {
+    let dir = fresh("journal-size");
+    let file = small_sweep(&dir, "");
+    let out = dir.join("out");
+    let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"], &[("KOPARKA_SWEEP_STOP_AFTER", "2")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    // Far more than sixteen rows could take: not this sweep's journal, whatever its first line says.
+    let journal = out.join("results.journal");
+    let mut bytes = read(&journal);
+    bytes.extend(std::iter::repeat_n(b'x', 40 << 20));
+    bytes.push(b'\n');
+    std::fs::write(&journal, &bytes).unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let t = text(&o);
+    assert!(t.contains("results.journal") && t.contains("16 runs") && t.contains("limit"), "{t}");
+    assert!(!t.contains("delete it"), "the journal's rows are someone's work: {t}");
+    assert_eq!(read(&journal).len(), bytes.len(), "the journal is kept as it was");
+}
+
+#[test]
+fn too_many_runs_are_counted_and_refused_before_any_value_is_made() {
+    let dir = fresh("count-first");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    let axis = |key: &str, steps: &str| format!("[[axis]]\nkey = \"{key}\"\nfrom = 0\nto = 1\nsteps = {steps}\n");
+    let over = dir.join("over.toml");
+    std::fs::write(
+        &over,
+        format!("scene = \"{}\"\n{}{}", scene.display(), axis("contact.restitution", "4000000"), axis("simulation.dt_s", "4000000")),
+    )
+    .unwrap();
+    // Under a 1 GiB address space: values made before the count would not fit.
+    let o = within_sh(
+        60,
+        &format!("ulimit -v 1048576; exec {} sweep {} --out {} --jobs 1", env!("CARGO_BIN_EXE_koparka"), s(&over), s(&dir.join("out"))),
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("16000000000000 runs") && text(&o).contains("10000000"), "{}", text(&o));
+    // One axis of the most steps allowed checks at once, in little memory.
+    let most = dir.join("most.toml");
+    std::fs::write(&most, format!("scene = \"{}\"\n{}", scene.display(), axis("contact.restitution", "10000000"))).unwrap();
+    let o = within_sh(60, &format!("ulimit -v 1048576; exec {} check {}", env!("CARGO_BIN_EXE_koparka"), s(&most)));
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("of 10000000 runs"), "{}", text(&o));
+    // `steps` past the most runs a sweep may have: the message says the real limit.
+    for steps in ["1000000000000", "1e12"] {
+        std::fs::write(&most, format!("scene = \"{}\"\n{}", scene.display(), axis("contact.restitution", steps))).unwrap();
+        let o = koparka(&["check", s(&most)]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        let t = text(&o);
+        assert!(t.contains("`axis[0].steps`") && t.contains("10000000") && !t.contains("(2 or more)"), "{steps}: {t}");
+    }
+}
+
+#[test]
+fn more_jobs_than_runs_are_clamped_with_a_note() {
+    let dir = fresh("many-jobs");
+    let file = small_sweep(&dir, "");
+    let o = within(120, &["sweep", s(&file), "--out", s(&dir.join("out")), "--jobs", "100000"], &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--jobs 100000") && err.contains("at once"), "{err}");
+    sweep(&file, &dir.join("one"), "1");
+    assert_eq!(read(&dir.join("out/results.csv")), read(&dir.join("one/results.csv")));
+}
+
+#[test]
+fn shards_are_no_more_than_runs() {
+    let dir = fresh("shard-count");
+    let file = small_sweep(&dir, "");
+    let out = dir.join("out");
+    let o = within(60, &["sweep", s(&file), "--out", s(&out), "--jobs", "1", "--shard", "0/18446744073709551615"], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("16 runs") && text(&o).contains("at most 16 shards"), "{}", text(&o));
+    // A shard file that claims such a split (made by an older koparka, or by hand) is refused by name.
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "1", "--shard", "0/4"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let forged = String::from_utf8(read(&out.join("results-0-of-4.json"))).unwrap().replacen(
+        "\"shard\": [\n    0,\n    4\n  ]",
+        "\"shard\": [\n    0,\n    18446744073709551615\n  ]",
+        1,
+    );
+    assert!(forged.contains("18446744073709551615"));
+    std::fs::remove_file(out.join("results-0-of-4.json")).unwrap();
+    let name = "results-0-of-18446744073709551615.json";
+    std::fs::write(out.join(name), forged).unwrap();
+    let o = within(60, &["sweep", "merge", s(&out)], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains(name) && text(&o).contains("16 runs"), "{}", text(&o));
+}
+
+#[test]
+fn a_map_that_cannot_be_written_is_refused_before_the_first_run() {
+    let dir = fresh("map-target");
+    let file = small_sweep(&dir, "");
+    let out = dir.join("out");
+    for map in ["pose_map.png", "map_impulse_n_s.png"] {
+        let _ = std::fs::remove_dir_all(&out);
+        std::fs::create_dir_all(out.join(map)).unwrap();
+        let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "2"]);
+        assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+        assert!(text(&o).contains(map) && text(&o).contains("is a folder"), "{}", text(&o));
+        assert!(!out.join("results.journal").exists() && !out.join("results.csv").exists(), "no run was made");
+    }
+}
+
+#[test]
+fn maps_draw_axes_that_span_the_doubles() {
+    let dir = fresh("huge-axis");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    let file = dir.join("huge.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "scene = \"{}\"\nset = [\"simulation.duration_s=0.02\"]\n[[axis]]\nkey = \"pose.impact.edge_m[0]\"\nvalues = [-1.7e308, 1.2, 1.7e308]\n[[axis]]\nkey = \"pose.impact.edge_m[1]\"\nvalues = [-4.0, -3.7]\n",
+            scene.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let o = within(120, &["sweep", s(&file), "--out", s(&out), "--jobs", "2"], &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    for m in ["map_boom_force_max_n.png", "map_impulse_n_s.png", "pose_map.png"] {
+        assert_eq!(&read(&out.join(m))[1..4], b"PNG", "{m}");
+    }
+    // One numeric axis: a line plot along it.
+    std::fs::write(
+        &file,
+        format!(
+            "scene = \"{}\"\nset = [\"simulation.duration_s=0.02\"]\n[[axis]]\nkey = \"pose.impact.edge_m[0]\"\nvalues = [-1.7e308, 1.2, 1.3, 1.7e308]\n",
+            scene.display()
+        ),
+    )
+    .unwrap();
+    let o = within(120, &["sweep", s(&file), "--out", s(&out), "--jobs", "2"], &[]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(&read(&out.join("plot_impulse_n_s.png"))[1..4], b"PNG");
+}
+
+#[test]
+fn journal_and_shard_rows_that_do_not_fit_the_sweep_are_redone_or_refused() {
+    let dir = fresh("rows");
+    let file = small_sweep(&dir, "");
+    sweep(&file, &dir.join("whole"), "2");
+    let out = dir.join("out");
+    let o = koparka_env(&["sweep", s(&file), "--out", s(&out), "--jobs", "1"], &[("KOPARKA_SWEEP_STOP_AFTER", "5")]);
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    // Run 3's row with one cell, run 4's with another run's axis values.
+    let journal = String::from_utf8(read(&out.join("results.journal"))).unwrap();
+    let lines: Vec<String> = journal
+        .lines()
+        .map(|l| {
+            if l.starts_with("{\"run\":3,") {
+                "{\"run\":3,\"cells\":[\"3\"]}".to_string()
+            } else if l.starts_with("{\"run\":4,") {
+                l.replacen("\"1.2\"", "\"0.9\"", 1)
+            } else {
+                l.to_string()
+            }
+        })
+        .collect();
+    assert!(lines.iter().any(|l| l == "{\"run\":3,\"cells\":[\"3\"]}") && lines.join("\n") != journal.trim_end(), "{journal}");
+    std::fs::write(out.join("results.journal"), lines.join("\n") + "\n").unwrap();
+    let o = koparka(&["sweep", s(&file), "--out", s(&out), "--jobs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        text(&o).contains("results.journal:5") && text(&o).contains("results.journal:6") && text(&o).contains("3 of 16 runs already done"),
+        "{}",
+        text(&o)
+    );
+    assert_eq!(read(&out.join("results.csv")), read(&dir.join("whole/results.csv")));
+    // A shard's row of the wrong width: the merge names the file and the row.
+    let sharded = dir.join("sharded");
+    for i in 0..2 {
+        let o = koparka(&["sweep", s(&file), "--out", s(&sharded), "--jobs", "1", "--shard", &format!("{i}/2")]);
+        assert!(o.status.success(), "{}", text(&o));
+    }
+    let shard = sharded.join("results-1-of-2.json");
+    let mut json: serde_json::Value = serde_json::from_slice(&read(&shard)).unwrap();
+    json["rows"][2]["cells"] = serde_json::json!(["5"]);
+    std::fs::write(&shard, serde_json::to_string_pretty(&json).unwrap()).unwrap();
+    let o = koparka(&["sweep", "merge", s(&sharded)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("results-1-of-2.json") && text(&o).contains("rows[2]") && text(&o).contains("run 5"), "{}", text(&o));
+    assert!(!sharded.join("results.csv").exists());
+}
+
+#[test]
+fn degrees_and_radians_of_one_key_are_one_axis() {
+    let dir = fresh("deg-rad");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    let file = dir.join("twice.toml");
+    for (a, b) in [("pose.impact.bucket_angle_deg", "pose.impact.bucket_angle_rad"), ("pose.impact.edge_m", "pose.impact.edge_m[0]")] {
+        std::fs::write(
+            &file,
+            format!(
+                "scene = \"{}\"\n[[axis]]\nkey = \"{a}\"\nvalues = [-150, -155]\n[[axis]]\nkey = \"{b}\"\nvalues = [-2.6]\n",
+                scene.display()
+            )
+            .replace(
+                "values = [-150, -155]\n[[axis]]\nkey = \"pose.impact.edge_m[0]\"",
+                "values = [[1.2, -4.0]]\n[[axis]]\nkey = \"pose.impact.edge_m[0]\"",
+            ),
+        )
+        .unwrap();
+        let o = koparka(&["check", s(&file)]);
+        assert_eq!(o.status.code(), Some(1), "{a} and {b}: {}", text(&o));
+        assert!(text(&o).contains("`axis[1].key`") && text(&o).contains(a), "{}", text(&o));
+    }
 }
 
 #[test]
@@ -506,4 +798,110 @@ fn a_set_of_more_than_one_value_is_refused() {
     let o = koparka(&["check", s(&file)]);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert!(text(&o).contains("`set[0]`") && text(&o).contains("one TOML value"), "{}", text(&o));
+}
+
+#[test]
+fn a_fifo_as_a_base_scene_does_not_block_and_sigterm_ends_the_wait() {
+    let dir = fresh("fifo");
+    let fifo = dir.join("scene.toml");
+    assert!(Command::new("mkfifo").arg(&fifo).status().unwrap().success());
+    let file = sweep_of(&dir, "scene.toml");
+    // No writer: refused at once, by name.
+    let o = within(30, &["sweep", s(&file), "--out", s(&dir.join("out")), "--jobs", "1"], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("scene.toml") && text(&o).contains("FIFO"), "{}", text(&o));
+    // A writer that never writes: the read waits, as a pipe's does, and SIGTERM ends it.
+    let writer = std::fs::OpenOptions::new().read(true).write(true).open(&fifo).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["sweep", s(&file), "--out", s(&dir.join("out")), "--jobs", "1"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output_spawned();
+    std::thread::sleep(std::time::Duration::from_millis(500));
+    assert!(Command::new("kill").args(["-TERM", &child.id().to_string()]).status().unwrap().success());
+    let o = wait_within(30, child, "a sweep reading a FIFO, after SIGTERM");
+    assert_ne!(o.status.code(), Some(0), "{}", text(&o));
+    drop(writer);
+}
+
+#[test]
+fn ctrl_c_says_what_it_waits_for_and_a_second_leaves_no_partial_files() {
+    let dir = fresh("sigint-twice");
+    let scene = scenes_dir().join("krajewski2012_case_a.toml");
+    let file = dir.join("slow.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "scene = \"{}\"\nrecord = \"full\"\nset = [\"simulation.duration_s=1.0\", \"recording.interval_s=1e-5\"]\n[[axis]]\nkey = \"contact.restitution\"\nfrom = 0.1\nto = 0.9\nsteps = 10\n",
+            scene.display()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let runs = out.join("runs");
+    let child = Command::new(env!("CARGO_BIN_EXE_koparka"))
+        .args(["sweep", s(&file), "--out", s(&out), "--jobs", "1"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output_spawned();
+    let partial = || {
+        std::fs::read_dir(&runs)
+            .map_or(0, |d| d.filter(|e| e.as_ref().unwrap().file_name().to_string_lossy().ends_with(".partial")).count())
+    };
+    let start = std::time::Instant::now();
+    while partial() == 0 {
+        assert!(start.elapsed().as_secs() < 120, "no run started recording");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    let int = || assert!(Command::new("kill").args(["-INT", &child.id().to_string()]).status().unwrap().success());
+    int();
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    int();
+    let o = wait_within(60, child, "a sweep after two Ctrl-C");
+    assert_eq!(o.status.code(), Some(130), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("waiting for 1 run under way"), "{err}");
+    assert_eq!(partial(), 0, "{:?}", std::fs::read_dir(&runs).unwrap().map(|e| e.unwrap().file_name()).collect::<Vec<_>>());
+}
+
+#[test]
+fn expectations_of_a_base_the_machine_lacks_are_refused_at_check() {
+    let dir = fresh("fixed-base");
+    let text_a = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml")).unwrap();
+    for q in ["coordinates.heave.max", "supports.0.force_max_n", "impacts[0].coordinate_rate_jump.pitch"] {
+        let scene = dir.join("fixed.toml");
+        std::fs::write(&scene, format!("{text_a}\n[[expect]]\nquantity = \"{q}\"\nbelow = 1\n")).unwrap();
+        let o = koparka(&["check", s(&scene)]);
+        assert_eq!(o.status.code(), Some(1), "{q}: {}", text(&o));
+        assert!(text(&o).contains("`expect[0].quantity`") && text(&o).contains("undercarriage"), "{q}: {}", text(&o));
+        let file = dir.join("sweep.toml");
+        std::fs::write(
+            &file,
+            format!(
+                "scene = \"{}\"\n[[expect]]\nquantity = \"{q}\"\nbelow = 1\n",
+                scenes_dir().join("krajewski2012_case_a.toml").display()
+            ),
+        )
+        .unwrap();
+        let o = koparka(&["check", s(&file)]);
+        assert_eq!(o.status.code(), Some(1), "{q}: {}", text(&o));
+        assert!(text(&o).contains("`expect[0].quantity`") && text(&o).contains("undercarriage"), "{q}: {}", text(&o));
+    }
+    // On an undercarriage they are quantities like any other.
+    let wheeled = std::fs::read_to_string(scenes_dir().join("wheeled_case_a_boulder.toml")).unwrap();
+    let scene = dir.join("wheeled.toml");
+    std::fs::write(&scene, format!("{wheeled}\n[[expect]]\nquantity = \"coordinates.heave.max\"\nbelow = 1\n")).unwrap();
+    let o = koparka(&["check", s(&scene)]);
+    assert!(o.status.success(), "{}", text(&o));
+}
+
+#[test]
+fn a_swing_of_1e308_degrees_is_refused() {
+    let dir = fresh("swing");
+    let wheeled = std::fs::read_to_string(scenes_dir().join("wheeled_case_a_boulder.toml")).unwrap();
+    let scene = dir.join("wheeled.toml");
+    let huge = wheeled.replacen("swing_deg = 90 ", "swing_deg = 1e308 ", 1);
+    assert_ne!(huge, wheeled);
+    std::fs::write(&scene, huge).unwrap();
+    let o = koparka(&["check", s(&scene)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("swing_deg") && text(&o).contains("360"), "{}", text(&o));
 }

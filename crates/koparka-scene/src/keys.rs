@@ -155,6 +155,12 @@ pub fn parse_override_value(text: &str) -> Result<Value, String> {
     }
 }
 
+/// Whether two `--set` keys set one value, or one of them a part of the other's: the same key
+/// (its degrees and its radians alike), or a table or array and a key inside it.
+pub fn overlap(a: &KeyPath, b: &KeyPath) -> bool {
+    a.covers(b) || b.covers(a)
+}
+
 /// Puts `value` at `path`, creating tables on the way.
 pub fn set(table: &mut Table, path: &KeyPath, value: Value) -> Result<(), String> {
     if path.0.is_empty() {

@@ -46,6 +46,12 @@ impl Override {
     pub fn bare_string(s: &str) -> bool {
         s.trim() == s && keys::parse_override_value(s) == Ok(Value::String(s.to_string()))
     }
+
+    /// Whether this override and `other` set one value (`q_deg` and `q_rad`, say), or one sets a
+    /// part of what the other sets (`edge_m` and `edge_m[0]`): of two such axes the later would win.
+    pub fn overlaps(&self, other: &Override) -> bool {
+        keys::overlap(&self.key, &other.key)
+    }
 }
 
 /// The key of a `KEY=VALUE` override, trimmed.
@@ -219,7 +225,8 @@ impl<'a> Parsed<'a> {
         }
         // Expectations are about a run's summary, not the machine: checked here, kept out of the model.
         let links = link_names(&table);
-        expectations_in(src, &mut table, overrides, &links)?;
+        let base = has_undercarriage(&table);
+        expectations_in(src, &mut table, overrides, &links, base)?;
         // serde stops at the first bad value. Each one found is taken out and the rest read again,
         // so that `check` names every problem in the file at once rather than one per try; a
         // problem that taking a value out caused (the key now missing) is not the file's, and
@@ -259,12 +266,38 @@ impl<'a> Parsed<'a> {
             apply_override(&mut table, o)?;
         }
         let links = link_names(&table);
-        expectations_in(self.src, &mut table, overrides, &links)
+        let base = has_undercarriage(&table);
+        expectations_in(self.src, &mut table, overrides, &links, base)
     }
 
     /// The links' names as the file gives them (`machine.links[*].name`), without building the machine.
     pub fn link_names(&self) -> Vec<String> {
         link_names(&self.table)
+    }
+
+    /// Whether the machine stands on an undercarriage (`[machine.undercarriage]`), so that it
+    /// has the base's coordinates and supports; without one the chassis is fixed.
+    pub fn has_undercarriage(&self) -> bool {
+        has_undercarriage(&self.table)
+    }
+
+    /// The names of the files (meshes) the scene with `overrides` names, each once, as it names
+    /// them: its structure checked as [`Parsed::check_keys`] does, nothing read.
+    pub fn file_names(&self, overrides: &[Override]) -> Result<Vec<String>, SceneError> {
+        let parsed = self.scene_file(overrides)?;
+        let bucket = parsed.machine.bucket.as_ref().and_then(|b| b.mesh.clone());
+        let mut names: Vec<String> = Vec::new();
+        for n in bucket.into_iter().chain(parsed.obstacle.iter().filter_map(|o| o.file.clone())) {
+            if !names.contains(&n) {
+                names.push(n);
+            }
+        }
+        Ok(names)
+    }
+
+    /// Reads the file `name` the scene names, as building it would (beside the scene, bounded).
+    pub fn read_file(&self, name: &str) -> Result<Vec<u8>, String> {
+        self.src.files.read(name)
     }
 }
 
@@ -296,13 +329,23 @@ fn locate(src: &Source<'_>, overrides: &[Override], key: &KeyPath, message: Stri
     Problem { line_col, key: key.to_string(), message, set_by }
 }
 
+fn has_undercarriage(table: &Table) -> bool {
+    table.get("machine").and_then(|m| m.get("undercarriage")).is_some()
+}
+
 fn link_names(table: &Table) -> Vec<String> {
     let links = table.get("machine").and_then(|m| m.get("links")).and_then(Value::as_array);
     links.map_or_else(Vec::new, |l| l.iter().map(|l| l.get("name").and_then(Value::as_str).unwrap_or("").to_string()).collect())
 }
 
 /// Takes `expect` out of `table` and reads it, each problem at its place in the file.
-fn expectations_in(src: &Source<'_>, table: &mut Table, overrides: &[Override], links: &[String]) -> Result<Vec<Expect>, SceneError> {
+fn expectations_in(
+    src: &Source<'_>,
+    table: &mut Table,
+    overrides: &[Override],
+    links: &[String],
+    base: bool,
+) -> Result<Vec<Expect>, SceneError> {
     let Some(value) = table.remove("expect") else {
         return Ok(Vec::new());
     };
@@ -314,7 +357,7 @@ fn expectations_in(src: &Source<'_>, table: &mut Table, overrides: &[Override], 
     let problems: Vec<Problem> = list
         .iter()
         .enumerate()
-        .filter_map(|(i, x)| x.check(links).err().map(|(field, m)| locate(src, overrides, &at.index(i).key(field), m)))
+        .filter_map(|(i, x)| x.check(links, base).err().map(|(field, m)| locate(src, overrides, &at.index(i).key(field), m)))
         .collect();
     if problems.is_empty() { Ok(list) } else { Err(invalid(src, problems)) }
 }

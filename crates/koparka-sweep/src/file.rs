@@ -6,6 +6,7 @@ use serde::Deserialize;
 use sha2::{Digest, Sha256};
 use toml::Value;
 
+use koparka_model::SceneFileData;
 use koparka_model::input::{self, Limit};
 use koparka_scene::summary::expect::Expect;
 use koparka_scene::{self as scene, Override, Problem, SceneError};
@@ -42,7 +43,8 @@ struct AxisSection {
     values: Option<Vec<Value>>,
     from: Option<f64>,
     to: Option<f64>,
-    steps: Option<i64>,
+    /// Read as any value, so that `1e12` (a float) is told the limit rather than its type.
+    steps: Option<Value>,
 }
 
 /// What each run leaves besides its row.
@@ -69,7 +71,8 @@ pub enum Combine {
     Zip,
 }
 
-/// One base scene: its path as the sweep names it, where it is, its text and its hash.
+/// One base scene: its path as the sweep names it, where it is, its text and its hash, and the
+/// files (meshes) it names, read once here so that every run takes the same bytes.
 pub struct SceneEntry {
     pub name: String,
     /// Its title up to the first colon (`Krajewski 2012, case a`), for legends; its name if it has none.
@@ -77,6 +80,17 @@ pub struct SceneEntry {
     pub path: PathBuf,
     pub text: String,
     pub sha256: String,
+    /// Every file the scene names, with the sweep's `set` and with any one axis value.
+    pub files: Vec<SceneFileData>,
+    /// Each file's SHA-256, in the order of `files`.
+    pub file_sha256: Vec<String>,
+}
+
+impl SceneEntry {
+    /// Where the file `name` the scene names is, for messages.
+    pub fn file_path(&self, name: &str) -> PathBuf {
+        self.path.parent().map_or_else(|| PathBuf::from(name), |d| d.join(name))
+    }
 }
 
 /// One value of an axis: as the results and `--set` write it, and the override it makes.
@@ -89,22 +103,100 @@ pub struct AxisValue {
     pub set: Option<Override>,
 }
 
+/// An axis's values: given one by one, or `steps` of them from `from` to `to`, each made from its
+/// index when it is wanted: an axis of ten million steps takes no memory until a run takes a value.
+#[derive(Clone, Debug)]
+enum Values {
+    List(Vec<AxisValue>),
+    Range { from: f64, to: f64, steps: usize },
+}
+
 #[derive(Clone, Debug)]
 pub struct Axis {
     /// The `--set` key, or `scene`.
     pub key: String,
-    pub values: Vec<AxisValue>,
+    values: Values,
+    scene: bool,
 }
 
 impl Axis {
     pub fn is_scene(&self) -> bool {
-        self.values.first().is_some_and(|v| v.set.is_none())
+        self.scene
+    }
+
+    /// How many values it has.
+    pub fn len(&self) -> usize {
+        match &self.values {
+            Values::List(v) => v.len(),
+            Values::Range { steps, .. } => *steps,
+        }
+    }
+
+    /// Whether it has no values (a sweep file's axis always has one).
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Its value `i`; `None` past the last.
+    pub fn value(&self, i: usize) -> Option<AxisValue> {
+        match &self.values {
+            Values::List(v) => v.get(i).cloned(),
+            Values::Range { .. } => {
+                let x = self.number(i)?;
+                let text = value_text(&Value::Float(x));
+                let set = format!("{}={text}", self.key).parse::<Override>().ok()?;
+                Some(AxisValue { text, number: Some(x), set: Some(set) })
+            }
+        }
+    }
+
+    /// Its value `i` as the results write it; empty past the last.
+    pub fn text(&self, i: usize) -> String {
+        match &self.values {
+            Values::List(v) => v.get(i).map_or_else(String::new, |v| v.text.clone()),
+            Values::Range { .. } => self.number(i).map_or_else(String::new, |x| value_text(&Value::Float(x))),
+        }
+    }
+
+    /// Its value `i` as a number, when it is one.
+    pub fn number(&self, i: usize) -> Option<f64> {
+        match &self.values {
+            Values::List(v) => v.get(i)?.number,
+            &Values::Range { from, to, steps } if i < steps => Some(range_value(from, to, steps, i)),
+            Values::Range { .. } => None,
+        }
+    }
+
+    /// Every value in order, each made as it is reached.
+    pub fn values(&self) -> impl Iterator<Item = AxisValue> + '_ {
+        (0..self.len()).filter_map(|i| self.value(i))
     }
 
     /// Whether every value is a number (so the axis can be drawn along).
     pub fn numeric(&self) -> bool {
-        self.values.iter().all(|v| v.number.is_some())
+        match &self.values {
+            Values::List(v) => v.iter().all(|v| v.number.is_some()),
+            Values::Range { .. } => true,
+        }
     }
+
+    /// The most bytes any value's text takes (a range's numbers at most 24).
+    pub fn longest_text(&self) -> usize {
+        match &self.values {
+            Values::List(v) => v.iter().map(|v| v.text.len()).max().unwrap_or(0),
+            Values::Range { .. } => 24,
+        }
+    }
+}
+
+/// Value `i` of `steps` from `from` to `to`, both ends exact. A span past the largest double
+/// (−1e308 to 1e308) is weighed end by end, so that no value overflows to infinity.
+fn range_value(from: f64, to: f64, steps: usize, i: usize) -> f64 {
+    if i + 1 == steps {
+        return to;
+    }
+    let f = i as f64 / (steps - 1).max(1) as f64;
+    if (to - from).is_finite() { from + (to - from) * f } else { from * (1.0 - f) + to * f }
 }
 
 /// A sweep ready to run.
@@ -122,6 +214,9 @@ pub struct Plan {
     pub runs: usize,
     /// The links' names of the first scene: the results' per-link columns.
     pub links: Vec<String>,
+    /// The most expectations one run is held to (the sweep's and its base scene's), for the
+    /// bound on a row.
+    pub most_expectations: usize,
 }
 
 /// One run: its number and the index of its value on each axis.
@@ -199,7 +294,15 @@ impl Plan {
                     let title = toml::from_str::<toml::Table>(&t).ok().and_then(|t| t.get("title")?.as_str().map(str::to_string));
                     let short = title.as_deref().and_then(|t| t.split(':').next()).map(str::trim).filter(|t| !t.is_empty());
                     let short_title = short.map_or_else(|| name.clone(), str::to_string);
-                    scenes.push(SceneEntry { name: name.clone(), short_title, sha256: sha256_hex(t.as_bytes()), path: p, text: t })
+                    scenes.push(SceneEntry {
+                        name: name.clone(),
+                        short_title,
+                        sha256: sha256_hex(t.as_bytes()),
+                        path: p,
+                        text: t,
+                        files: Vec::new(),
+                        file_sha256: Vec::new(),
+                    })
                 }
                 Err(e) => problems.push(at(key, format!("{e}: give a scene file's path from the sweep file's folder"))),
             }
@@ -211,47 +314,87 @@ impl Plan {
                 Err(e) => problems.push(at(&format!("set[{i}]"), e)),
             }
         }
-        let mut axes = Vec::new();
+        let mut axes: Vec<Axis> = Vec::new();
         if scenes.len() > 1 || file.scenes.is_some() {
             let values = scenes.iter().map(|s| AxisValue { text: s.name.clone(), number: None, set: None }).collect();
-            axes.push(Axis { key: "scene".into(), values });
+            axes.push(Axis { key: "scene".into(), values: Values::List(values), scene: true });
         }
+        // Each axis's key as an override, to tell two axes that set one value apart.
+        let mut probes: Vec<(usize, Override)> = Vec::new();
         for (i, a) in file.axis.iter().enumerate() {
             if axes.iter().any(|x| x.key == a.key) {
                 problems.push(at(&format!("axis[{i}].key"), format!("`{}` is already an axis: give each key one axis", a.key)));
                 continue;
             }
+            // `q_deg` and `q_rad`, or `edge_m` and `edge_m[0]`: the later axis would win, and the
+            // results would show both columns, one of them not what the run used.
+            let probe = format!("{}=0", a.key).parse::<Override>().ok();
+            if let Some((j, _)) = probe.as_ref().and_then(|p| probes.iter().find(|(_, q)| q.overlaps(p))) {
+                let other = &file.axis[*j].key;
+                problems.push(at(
+                    &format!("axis[{i}].key"),
+                    format!(
+                        "`{}` sets what the axis `{other}` (axis[{j}]) sets: one value in degrees and in radians, or a table or \
+                         array and a key inside it; of the two the later would win, and the results would show both: give each \
+                         value one axis",
+                        a.key
+                    ),
+                ));
+                continue;
+            }
             match axis(a) {
-                Ok(values) => axes.push(Axis { key: a.key.clone(), values }),
+                Ok(values) => {
+                    probes.extend(probe.map(|p| (i, p)));
+                    axes.push(Axis { key: a.key.clone(), values, scene: false });
+                }
                 Err((field, m)) => problems.push(at(&format!("axis[{i}]{field}"), m)),
             }
         }
         if !problems.is_empty() {
             return Err(invalid(problems));
         }
-        let lengths: Vec<usize> = axes.iter().map(|a| a.values.len()).collect();
+        // Counted before any value is made or tried: a mistake in `steps` is said at once.
+        let lengths: Vec<usize> = axes.iter().map(Axis::len).collect();
         let runs = match file.combine {
-            Combine::Product => lengths.iter().try_fold(1usize, |n, &l| n.checked_mul(l).filter(|&n| n <= MAX_RUNS)),
+            Combine::Product => {
+                let count = lengths.iter().try_fold(1u128, |n, &l| n.checked_mul(l as u128));
+                match count {
+                    Some(n) if n <= MAX_RUNS as u128 => n as usize,
+                    _ => {
+                        let said: Vec<String> = axes.iter().map(|a| format!("`{}` {}", a.key, a.len())).collect();
+                        let count = count.map_or_else(|| format!("more than {}", u128::MAX), |n| n.to_string());
+                        return Err(invalid(vec![at(
+                            "axis",
+                            format!(
+                                "makes {count} runs (the product of the axes' lengths: {}), more than the {MAX_RUNS} a sweep may have: \
+                                 fewer values or steps",
+                                said.join(" × ")
+                            ),
+                        )]));
+                    }
+                }
+            }
             Combine::Zip => match lengths.first() {
-                Some(&n) if lengths.iter().all(|&l| l == n) => Some(n),
+                Some(&n) if lengths.iter().all(|&l| l == n) => n,
                 Some(_) => {
-                    let said: Vec<String> = axes.iter().map(|a| format!("`{}` {}", a.key, a.values.len())).collect();
+                    let said: Vec<String> = axes.iter().map(|a| format!("`{}` {}", a.key, a.len())).collect();
                     return Err(invalid(vec![at(
                         "combine",
                         format!("zipped axes must have as many values each; these have {}", said.join(", ")),
                     )]));
                 }
-                None => Some(1),
+                None => 1,
             },
         };
-        let Some(runs) = runs else {
-            return Err(invalid(vec![at("axis", format!("makes more than {MAX_RUNS} runs: fewer values or steps"))]));
-        };
         // Each value is tried on each base scene's structure now, so that a key the scene lacks
-        // or a value of the wrong type is a problem of the sweep file, not a column of errors.
+        // or a value of the wrong type is a problem of the sweep file, not a column of errors. A
+        // range's values are all floats: its ends stand for the rest. The files the scene names
+        // with any of them are gathered on the way, to be read once.
         let sources: Vec<scene::Source> = scenes.iter().map(|s| scene::Source::file(&s.text, &s.path)).collect();
         let mut links = Vec::new();
-        let mut expect_links: Vec<Vec<String>> = Vec::new();
+        let mut expect_links: Vec<(Vec<String>, bool)> = Vec::new();
+        let mut most_expectations = 0;
+        let mut read: Vec<(usize, Vec<SceneFileData>, Vec<String>)> = Vec::new();
         for (si, src) in sources.iter().enumerate() {
             let parsed = match scene::Parsed::new(src) {
                 Ok(p) => p,
@@ -260,22 +403,51 @@ impl Plan {
                     continue;
                 }
             };
-            if let Err(e) = parsed.check_keys(&sets) {
-                problems.push(at("set", format!("does not fit {}: {e}", scenes[si].name)));
-                continue;
-            }
+            let mut file_names = match parsed.file_names(&sets) {
+                Ok(n) => n,
+                Err(e) => {
+                    problems.push(at("set", format!("does not fit {}: {e}", scenes[si].name)));
+                    continue;
+                }
+            };
             for (ai, a) in file.axis.iter().enumerate() {
-                let axis_index = axes.iter().position(|x| x.key == a.key).unwrap_or(0);
-                for (vi, v) in axes[axis_index].values.iter().enumerate() {
-                    let Some(o) = &v.set else { continue };
+                let Some(axis) = axes.iter().find(|x| !x.scene && x.key == a.key) else { continue };
+                let tried: Vec<usize> = match &axis.values {
+                    Values::List(v) => (0..v.len()).collect(),
+                    Values::Range { steps, .. } => vec![0, steps - 1],
+                };
+                for vi in tried {
+                    let Some(o) = axis.value(vi).and_then(|v| v.set) else { continue };
                     let with: Vec<Override> = sets.iter().cloned().chain([o.clone()]).collect();
-                    if let Err(e) = parsed.check_keys(&with) {
-                        let field = if a.values.is_some() { format!("axis[{ai}].values[{vi}]") } else { format!("axis[{ai}].key") };
-                        problems.push(at(&field, format!("`{}` does not fit {}: {e}", o.arg, scenes[si].name)));
-                        break;
+                    match parsed.file_names(&with) {
+                        Ok(more) => more.into_iter().for_each(|n| {
+                            if !file_names.contains(&n) {
+                                file_names.push(n);
+                            }
+                        }),
+                        Err(e) => {
+                            let field = if a.values.is_some() { format!("axis[{ai}].values[{vi}]") } else { format!("axis[{ai}].key") };
+                            problems.push(at(&field, format!("`{}` does not fit {}: {e}", o.arg, scenes[si].name)));
+                            break;
+                        }
                     }
                 }
             }
+            let mut files = Vec::new();
+            let mut hashes = Vec::new();
+            for n in file_names {
+                match parsed.read_file(&n) {
+                    Ok(data) => {
+                        hashes.push(sha256_hex(&data));
+                        files.push(SceneFileData { name: n, data });
+                    }
+                    Err(e) => {
+                        problems.push(at(&names[si].0, format!("{}: the scene names a file that cannot be read: {e}", scenes[si].name)))
+                    }
+                }
+            }
+            read.push((si, files, hashes));
+            most_expectations = most_expectations.max(parsed.expectations(&sets).map_or(0, |e| e.len()));
             let names = parsed.link_names();
             if si == 0 {
                 links = names.clone();
@@ -289,10 +461,15 @@ impl Plan {
                     ),
                 ));
             }
-            expect_links.push(names);
+            expect_links.push((names, parsed.has_undercarriage()));
+        }
+        drop(sources);
+        for (si, files, hashes) in read {
+            scenes[si].files = files;
+            scenes[si].file_sha256 = hashes;
         }
         for (i, x) in file.expect.iter().enumerate() {
-            if let Some(Err((field, m))) = expect_links.first().map(|l| x.check(l)) {
+            if let Some(Err((field, m))) = expect_links.first().map(|(l, base)| x.check(l, *base)) {
                 problems.push(at(&format!("expect[{i}].{field}"), m));
             }
         }
@@ -310,6 +487,7 @@ impl Plan {
             record: file.record,
             combine: file.combine,
             axes,
+            most_expectations: most_expectations + file.expect.len(),
             expect: file.expect,
             runs,
             links,
@@ -324,7 +502,7 @@ impl Plan {
                 let mut rest = run;
                 let mut at = vec![0; self.axes.len()];
                 for (i, a) in self.axes.iter().enumerate().rev() {
-                    let n = a.values.len().max(1);
+                    let n = a.len().max(1);
                     at[i] = rest % n;
                     rest /= n;
                 }
@@ -340,55 +518,86 @@ impl Plan {
     }
 
     /// Every override of a run: the sweep's `set`, then one per axis.
-    pub fn overrides(&self, p: &RunPoint) -> Vec<Override> {
-        let axis_sets = self.axes.iter().zip(&p.at).filter_map(|(a, &i)| a.values.get(i).and_then(|v| v.set.clone()));
-        self.sets.iter().cloned().chain(axis_sets).collect()
+    pub fn overrides(&self, p: &RunPoint) -> Result<Vec<Override>, String> {
+        let mut out = self.sets.clone();
+        for (a, &i) in self.axes.iter().zip(&p.at).filter(|(a, _)| !a.is_scene()) {
+            // Every value was made once when the file was checked: this is for a bug, not an input.
+            let v =
+                a.value(i).and_then(|v| v.set).ok_or_else(|| format!("the axis `{}` has no value {i} (a bug: please report it)", a.key))?;
+            out.push(v);
+        }
+        Ok(out)
+    }
+
+    /// Every input a run reads, with its SHA-256: the sweep file, each base scene and each file a
+    /// scene names. A resume or a merge goes on only where all of them are as they were.
+    pub fn inputs(&self) -> Vec<(String, String)> {
+        let mut v = vec![(self.path.display().to_string(), self.sha256.clone())];
+        for s in &self.scenes {
+            v.push((s.path.display().to_string(), s.sha256.clone()));
+            for (f, h) in s.files.iter().zip(&s.file_sha256) {
+                v.push((s.file_path(&f.name).display().to_string(), h.clone()));
+            }
+        }
+        v
     }
 }
 
-/// An axis's values, or the field that is wrong (`.values`, `.steps`, …) and why.
-fn axis(a: &AxisSection) -> Result<Vec<AxisValue>, (String, String)> {
+/// An axis's values, or the field that is wrong (`.values`, `.steps`, …) and why. A range is
+/// kept as its ends and its steps: its values are made from their index when wanted.
+fn axis(a: &AxisSection) -> Result<Values, (String, String)> {
     if a.key == "scene" {
         return Err((".key".into(), "`scene` is the axis `scenes = [...]` makes: give the base scenes there".into()));
     }
     format!("{}=0", a.key).parse::<Override>().map_err(|e| (".key".to_string(), format!("{e}: give a `--set` key")))?;
-    let values: Vec<Value> = match (&a.values, a.from, a.to, a.steps) {
-        (Some(v), None, None, None) if v.is_empty() => return Err((".values".into(), "is empty: give at least one value".into())),
-        (Some(v), None, None, None) => v.clone(),
+    match (&a.values, a.from, a.to, &a.steps) {
+        (Some(v), None, None, None) if v.is_empty() => Err((".values".into(), "is empty: give at least one value".into())),
+        (Some(v), None, None, None) => v
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                let text = value_text(v);
+                let set = format!("{}={text}", a.key).parse::<Override>().map_err(|e| (format!(".values[{i}]"), e))?;
+                let number = match v {
+                    Value::Float(x) => Some(*x),
+                    Value::Integer(n) => Some(*n as f64),
+                    _ => None,
+                };
+                Ok(AxisValue { text, number, set: Some(set) })
+            })
+            .collect::<Result<_, _>>()
+            .map(Values::List),
         (None, Some(from), Some(to), Some(steps)) => {
             if !(from.is_finite() && to.is_finite()) {
                 return Err((".from".into(), "`from` and `to` must be finite numbers".into()));
             }
-            if !(1..=MAX_RUNS as i64).contains(&steps) || (steps == 1 && from != to) {
-                return Err((
-                    ".steps".into(),
-                    format!("is {steps}: give the number of values from `from` to `to`, both included (2 or more)"),
-                ));
-            }
-            let n = steps as usize;
-            (0..n).map(|i| Value::Float(if i + 1 == n { to } else { from + (to - from) * i as f64 / (n - 1).max(1) as f64 })).collect()
-        }
-        _ => {
-            return Err((
-                String::new(),
-                "give `values = [...]`, or all of `from`, `to` and `steps` (steps values, both ends included), and not both".into(),
-            ));
-        }
-    };
-    values
-        .into_iter()
-        .enumerate()
-        .map(|(i, v)| {
-            let text = value_text(&v);
-            let set = format!("{}={text}", a.key).parse::<Override>().map_err(|e| (format!(".values[{i}]"), e))?;
-            let number = match v {
-                Value::Float(x) => Some(x),
-                Value::Integer(n) => Some(n as f64),
-                _ => None,
+            let most = format!("a sweep has at most {MAX_RUNS} runs, so an axis at most {MAX_RUNS} values");
+            let steps = match steps {
+                Value::Integer(n) if *n > MAX_RUNS as i64 => return Err((".steps".into(), format!("is {n}: {most}"))),
+                Value::Integer(n) if *n >= 2 || (*n == 1 && from == to) => *n as usize,
+                Value::Integer(n) => {
+                    return Err((
+                        ".steps".into(),
+                        format!(
+                            "is {n}: give the number of values from `from` to `to`, both ends included: 2 to {MAX_RUNS} (1 only when \
+                             `from = to`)"
+                        ),
+                    ));
+                }
+                other => {
+                    return Err((
+                        ".steps".into(),
+                        format!("is {}: give a whole number of values, 2 to {MAX_RUNS} ({most})", value_text(other)),
+                    ));
+                }
             };
-            Ok(AxisValue { text, number, set: Some(set) })
-        })
-        .collect()
+            Ok(Values::Range { from, to, steps })
+        }
+        _ => Err((
+            String::new(),
+            "give `values = [...]`, or all of `from`, `to` and `steps` (steps values, both ends included), and not both".into(),
+        )),
+    }
 }
 
 /// A value as a `--set` takes it and a results cell shows it: numbers so that they read back to
@@ -439,13 +648,33 @@ mod tests {
         )
         .unwrap();
         assert_eq!(p.runs, 6);
-        let texts: Vec<&str> = p.axes[0].values.iter().map(|v| v.text.as_str()).collect();
+        let texts: Vec<String> = p.axes[0].values().map(|v| v.text).collect();
         assert_eq!(texts, ["0.0", "0.5", "1.0"]);
         assert_eq!(p.point(1).at, [0, 1]);
         assert_eq!(p.point(2).at, [1, 0]);
-        let sets: Vec<String> = p.overrides(&p.point(5)).iter().map(|o| o.arg.clone()).collect();
+        let sets: Vec<String> = p.overrides(&p.point(5)).unwrap().iter().map(|o| o.arg.clone()).collect();
         assert_eq!(sets, ["contact.restitution=1.0", "contact.strikes=all"]);
         assert_eq!(shard_runs(10, 1, 4).collect::<Vec<_>>(), [1, 5, 9]);
+    }
+
+    #[test]
+    fn a_range_of_ten_million_steps_is_counted_not_made() {
+        let p = plan(
+            "scene = \"../scenes/krajewski2012_case_a.toml\"\n[[axis]]\nkey = \"contact.restitution\"\nfrom = 0\nto = 1\nsteps = 10000000\n",
+        )
+        .unwrap();
+        assert_eq!((p.runs, p.axes[0].len()), (10_000_000, 10_000_000));
+        assert_eq!(p.axes[0].text(9_999_999), "1.0");
+        assert_eq!(p.axes[0].text(5_000_000).parse::<f64>().unwrap(), 5_000_000.0 / 9_999_999.0);
+        // A journal of all its rows fits its limit: ten million rows of this sweep, and more.
+        assert!(crate::results::journal_bound(&p, p.runs) > 10_000_000 * 300);
+        // A range over the doubles' whole span makes no infinity.
+        let p = plan(
+            "scene = \"../scenes/krajewski2012_case_a.toml\"\n[[axis]]\nkey = \"contact.restitution\"\nfrom = -1.7e308\nto = 1.7e308\nsteps = 5\n",
+        )
+        .unwrap();
+        assert!((0..5).all(|i| p.axes[0].number(i).is_some_and(f64::is_finite)));
+        assert_eq!(p.axes[0].number(2), Some(0.0));
     }
 
     #[test]

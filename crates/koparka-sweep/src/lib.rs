@@ -107,23 +107,57 @@ pub fn default_out(sweep: &Path) -> PathBuf {
     PathBuf::from("recordings").join(stem)
 }
 
+/// How many runs at once, for each core: more only wait their turn (runs are pure computation),
+/// and each is a thread with its stack; a few more than the cores keep them busy while one writes.
+pub const JOBS_PER_CORE: usize = 4;
+
+/// The runs at once for `asked`: at most the runs to do and [`JOBS_PER_CORE`] per core, with a
+/// note on stderr when that is fewer than asked (a thread for each of 100 000 would not start).
+fn jobs_for(asked: usize, todo: usize, cores: usize) -> usize {
+    let per_cores = cores.max(1).saturating_mul(JOBS_PER_CORE);
+    let most = todo.max(1).min(per_cores);
+    if asked > most {
+        let why = if most == todo.max(1) {
+            format!("the {} runs to do", todo.max(1))
+        } else {
+            format!("{JOBS_PER_CORE} per core ({cores} cores here), which keep every core busy")
+        };
+        eprintln!("note: --jobs {asked} is more than {why}: running {most} at once");
+    }
+    asked.clamp(1, most)
+}
+
 /// Runs the sweep at `path`: all of it, or one shard.
 pub fn run(path: &Path, opt: &Options) -> Result<Written> {
     let plan = Plan::load(path)?;
+    if let Some(s) = opt.shard
+        && s.count > plan.runs
+    {
+        bail!(
+            "--shard {}/{}: {} has {} runs, so at most {} shards (a shard of no runs is a mistake in N): give N from 1 to {}",
+            s.index,
+            s.count,
+            plan.path.display(),
+            plan.runs,
+            plan.runs,
+            plan.runs
+        );
+    }
     record::output::out_dir(&opt.out)?;
     let stem = opt.shard.map_or_else(|| "results".to_string(), |s| s.stem());
-    let inputs: Vec<&Path> = std::iter::once(path).chain(plan.scenes.iter().map(|s| s.path.as_path())).collect();
+    let input_paths = input_paths(&plan);
+    let inputs: Vec<&Path> = input_paths.iter().map(PathBuf::as_path).collect();
     // Every output checked before a run, so that a bad one does not cost the sweep.
-    for name in outputs(&stem, opt.shard.is_some()) {
+    for name in outputs(&plan, &stem, opt.shard.is_some()) {
         record::output::check_target(&opt.out.join(name), &inputs)?;
     }
     let shard = opt.shard.map(|s| [s.index, s.count]);
-    let journal_path = opt.out.join(format!("{stem}.journal"));
-    let (journal, mut rows) = Journal::open(&journal_path, &plan, shard, &inputs)?;
     let mine: Vec<usize> = match opt.shard {
         Some(s) => file::shard_runs(plan.runs, s.index, s.count).collect(),
         None => (0..plan.runs).collect(),
     };
+    let journal_path = opt.out.join(format!("{stem}.journal"));
+    let (journal, mut rows) = Journal::open(&journal_path, &plan, shard, mine.len(), &inputs)?;
     rows.retain(|r| mine.binary_search(&r.run).is_ok());
     let resumed = rows.len();
     if resumed > 0 {
@@ -136,34 +170,31 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
     if plan.record != Record::None {
         record::output::out_dir(&runs_dir)?;
     }
-    // Each base scene's mesh files read once, by building it with the sweep's own overrides: every
-    // run takes them from there (one that names another file reads that from the folder).
-    let read: Vec<Vec<koparka_model::SceneFileData>> = plan
-        .scenes
-        .iter()
-        .map(|s| scene::from_source(&Source::file(&s.text, &s.path), &plan.sets).map_or_else(|_| Vec::new(), |m| m.scene_files))
-        .collect();
+    // What a second Ctrl-C removes: the temporaries this process was writing there.
+    progress::clean_on_stop(vec![opt.out.clone(), runs_dir.clone()]);
+    // Each base scene's files were read once, when the plan was made (and hashed for the
+    // journal): every run takes them from there, so all of them read the same bytes.
     let sources: Vec<Source> = plan
         .scenes
         .iter()
-        .zip(&read)
-        .map(|(s, files)| {
+        .map(|s| {
             let dir = s.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
-            Source { text: &s.text, path: &s.path, files: scene::Files::Read(dir, files) }
+            Source { text: &s.text, path: &s.path, files: scene::Files::Read(dir, &s.files) }
         })
         .collect();
     let parsed: Vec<scene::Parsed> = sources.iter().map(scene::Parsed::new).collect::<Result<_, _>>()?;
     let ctx = RunContext { plan: &plan, parsed: &parsed, runs_dir: &runs_dir, digits: plan.runs.saturating_sub(1).to_string().len() };
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    let jobs = jobs_for(opt.jobs, todo.len(), cores);
     let progress = progress::Progress::new(mine.len(), resumed);
     let stop_after: Option<usize> = std::env::var("KOPARKA_SWEEP_STOP_AFTER").ok().and_then(|v| v.parse().ok());
     let shared = Mutex::new((journal, Vec::new(), 0usize, None::<anyhow::Error>));
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(opt.jobs).build().context("starting the sweep's threads")?;
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().context("starting the sweep's threads")?;
+    progress::runs_begin();
     pool.install(|| {
         use rayon::prelude::*;
         todo.par_iter().with_max_len(1).for_each(|&run| {
-            if progress::stopping() {
-                return;
-            }
+            let Some(_under_way) = progress::start_run() else { return };
             let row = ctx.run(run);
             let Ok(mut s) = shared.lock() else { return };
             if s.3.is_none()
@@ -181,6 +212,7 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
             progress.tick();
         });
     });
+    progress::runs_end();
     progress.finish();
     let (journal, new_rows, _, failure) = shared.into_inner().map_err(|_| anyhow::anyhow!("a run's thread failed"))?;
     if let Some(e) = failure {
@@ -202,12 +234,26 @@ pub fn run(path: &Path, opt: &Options) -> Result<Written> {
     Ok(written)
 }
 
-/// The files a sweep (or one shard) writes into its folder.
-fn outputs(stem: &str, shard: bool) -> Vec<String> {
+/// Every file a run reads: the sweep file, the base scenes, the files they name. None of them
+/// may be written over.
+fn input_paths(plan: &Plan) -> Vec<PathBuf> {
+    let mut v = vec![plan.path.clone()];
+    for s in &plan.scenes {
+        v.push(s.path.clone());
+        v.extend(s.files.iter().map(|f| s.file_path(&f.name)));
+    }
+    v
+}
+
+/// The files a sweep (or one shard) writes into its folder: its results, and for a whole sweep
+/// its index and every map it may draw.
+fn outputs(plan: &Plan, stem: &str, shard: bool) -> Vec<String> {
     if shard {
         vec![format!("{stem}.csv"), format!("{stem}.json")]
     } else {
-        vec!["results.csv".into(), "results.json".into(), "index.md".into()]
+        let mut v = vec!["results.csv".to_string(), "results.json".to_string(), "index.md".to_string()];
+        v.extend(maps::planned(plan));
+        v
     }
 }
 
@@ -226,10 +272,11 @@ impl RunContext<'_> {
         let plan = self.plan;
         let point = plan.point(run);
         let si = plan.scene_of(&point);
-        let overrides = plan.overrides(&point);
         // A panic would be a bug in the program; it is reported in the row, and the sweep goes on.
-        let outcome = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.simulate(si, run, &overrides)))
-            .unwrap_or_else(|_| Err("the run stopped on an internal error (a bug: please report it with this row's overrides)".into()));
+        let outcome = plan.overrides(&point).and_then(|overrides| {
+            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| self.simulate(si, run, &overrides)))
+                .unwrap_or_else(|_| Err("the run stopped on an internal error (a bug: please report it with this row's overrides)".into()))
+        });
         let broken = match &outcome {
             Ok((summary, expect)) => expect.iter().filter_map(|x| x.broken_by(summary)).collect(),
             Err(_) => Vec::new(),
@@ -284,8 +331,11 @@ fn write_shard(plan: &Plan, s: Shard, rows: &[Row], out: &Path, inputs: &[&Path]
     Ok(vec![csv, json])
 }
 
-/// Writes a whole sweep's results, maps and index.
+/// Writes a whole sweep's results, maps and index, every target checked before the first is written.
 fn finish(plan: &Plan, rows: &[Row], out: &Path, inputs: &[&Path]) -> Result<Vec<PathBuf>> {
+    for name in outputs(plan, "results", false) {
+        record::output::check_target(&out.join(name), inputs)?;
+    }
     let csv = out.join("results.csv");
     let json = out.join("results.json");
     record::output::write_file(&csv, inputs, results::csv(&results::columns(plan), rows).as_bytes())?;
@@ -319,8 +369,7 @@ fn report_broken(plan: &Plan, rows: &[Row]) -> Result<()> {
 /// A run's axis values: `contact.restitution=0.6, scene=…`.
 pub fn describe_run(plan: &Plan, run: usize) -> String {
     let p = plan.point(run);
-    let parts: Vec<String> =
-        plan.axes.iter().zip(&p.at).map(|(a, &i)| format!("{}={}", a.key, a.values.get(i).map_or("", |v| v.text.as_str()))).collect();
+    let parts: Vec<String> = plan.axes.iter().zip(&p.at).map(|(a, &i)| format!("{}={}", a.key, a.text(i))).collect();
     parts.join(", ")
 }
 
@@ -329,7 +378,7 @@ pub fn remake_command(plan: &Plan, run: usize) -> String {
     let p = plan.point(run);
     let scene = &plan.scenes[plan.scene_of(&p)];
     let mut s = format!("koparka run {}", shell_word(&scene.path.display().to_string()));
-    for o in plan.overrides(&p) {
+    for o in plan.overrides(&p).unwrap_or_default() {
         let _ = write!(s, " --set {}", shell_word(&o.arg));
     }
     s
@@ -341,53 +390,47 @@ fn shell_word(w: &str) -> String {
     if !w.is_empty() && w.chars().all(safe) { w.to_string() } else { format!("'{}'", w.replace('\'', "'\\''")) }
 }
 
+/// A shard file's metadata and split, its rows skipped unread: what the merge needs to find the
+/// sweep file, which sets the limit on the rows.
+#[derive(serde::Deserialize)]
+struct ShardHead {
+    meta: results::Meta,
+    shard: [usize; 2],
+}
+
+/// `results-I-of-N.json` → (I, N); `None` for any other name.
+fn shard_name(name: &str) -> Option<(usize, usize)> {
+    let (i, n) = name.strip_prefix("results-")?.strip_suffix(".json")?.split_once("-of-")?;
+    Some((i.parse().ok()?, n.parse().ok()?))
+}
+
 /// `koparka sweep merge DIR`: joins the shards' results into the results an unsharded run writes.
 pub fn merge(dir: &Path) -> Result<Written> {
-    let mut shards = Vec::new();
     let entries = std::fs::read_dir(dir).with_context(|| format!("cannot read the folder {}", dir.display()))?;
-    let limit = koparka_model::input::Limit {
-        what: "a shard's results",
-        bytes: 1 << 30,
-        fix: "it is written by `koparka sweep --shard`; remake it with fewer runs per shard",
-    };
     let mut names: Vec<PathBuf> = entries.filter_map(|e| e.ok().map(|e| e.path())).collect();
     names.sort();
+    let mut found: Vec<(PathBuf, usize, usize)> = Vec::new();
     for p in names {
         let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let Some(mid) = name.strip_prefix("results-").and_then(|n| n.strip_suffix(".json")) else { continue };
-        if !mid.contains("-of-") {
+        if !(name.starts_with("results-") && name.ends_with(".json") && name.contains("-of-")) {
             continue;
         }
-        let bytes = koparka_model::input::read(&p, &limit).with_context(|| format!("cannot read {}", p.display()))?;
-        let shard: ShardFile = serde_json::from_slice(&bytes)
-            .with_context(|| format!("{} is not a shard's results (as `koparka sweep --shard` writes them): move it away", p.display()))?;
-        shards.push((p, shard));
+        let Some((i, n)) = shard_name(&name) else {
+            bail!("{}: not a shard's name (results-I-of-N.json, I and N whole numbers): move it away", p.display());
+        };
+        found.push((p, i, n));
     }
-    let Some((first_path, first)) = shards.first() else {
+    let Some((first_path, _, _)) = found.first() else {
         bail!("{} holds no shard results (results-I-of-N.json, as `koparka sweep --shard I/N --out {0}` writes them)", dir.display());
     };
-    let (meta, count) = (first.meta.clone(), first.shard[1]);
-    for (p, s) in &shards {
-        if s.meta.sweep_sha256 != meta.sweep_sha256 {
-            bail!(
-                "{} is of another sweep file (SHA-256 {}) than {} ({}): merge the shards of one sweep only",
-                p.display(),
-                s.meta.sweep_sha256,
-                first_path.display(),
-                meta.sweep_sha256
-            );
-        }
-        if s.shard[1] != count {
-            bail!(
-                "{} is shard {} of {}, {} of {}: merge shards of one split only",
-                p.display(),
-                s.shard[0],
-                s.shard[1],
-                first_path.display(),
-                count
-            );
-        }
-    }
+    // The first shard's metadata names the sweep file: read without its rows (they are skipped
+    // as they stream by), since how many bytes its rows may take is the sweep's to say.
+    let opened = koparka_model::input::open_regular(first_path, "a shard's results")
+        .with_context(|| format!("cannot read {}", first_path.display()))?;
+    let head: ShardHead = serde_json::from_reader(std::io::BufReader::new(opened.file)).with_context(|| {
+        format!("{} is not a shard's results (as `koparka sweep --shard` writes them): move it away", first_path.display())
+    })?;
+    let (meta, count) = (head.meta, head.shard[1]);
     let sweep = PathBuf::from(&meta.sweep);
     let plan = Plan::load(&sweep).with_context(|| {
         format!(
@@ -403,13 +446,83 @@ pub fn merge(dir: &Path) -> Result<Written> {
             meta.sweep_sha256
         );
     }
-    let mut rows: Vec<Row> = shards.into_iter().flat_map(|(_, s)| s.rows).filter(|r| r.run < plan.runs).collect();
+    if let Some(what) = results::changed(&meta.inputs(), &results::meta(&plan).inputs()) {
+        bail!(
+            "{what} since the shards ran (as {} says): the results would describe other inputs than the runs read; put back the \
+             file the shards read, or run the shards again",
+            first_path.display()
+        );
+    }
+    let width = results::columns(&plan).len();
+    let mut rows: Vec<Row> = Vec::new();
+    for (p, i, n) in &found {
+        // The split bounds every loop below and the file's size: no more shards than runs.
+        if *n == 0 || *n > plan.runs || i >= n {
+            bail!(
+                "{}: shard {i} of {n} does not exist for {}, which has {} runs (so at most {} shards, I from 0 to N − 1): move it away",
+                p.display(),
+                sweep.display(),
+                plan.runs,
+                plan.runs
+            );
+        }
+        if *n != count {
+            bail!("{} is shard {i} of {n}, {} of {count}: merge shards of one split only", p.display(), first_path.display());
+        }
+        let runs = file::shard_runs(plan.runs, *i, *n).count();
+        let limit = results::shard_bound(&plan, runs);
+        let opened = koparka_model::input::open_regular(p, "a shard's results").with_context(|| format!("cannot read {}", p.display()))?;
+        if let Some(size) = opened.size.filter(|&s| s > limit) {
+            bail!(
+                "{}: it holds {size} bytes, more than the {} limit that its {runs} runs of {} set: it is not this sweep's shard as it \
+                 stands; move it away and run the shard again",
+                p.display(),
+                koparka_model::input::limit_words(limit),
+                sweep.display()
+            );
+        }
+        let reader = std::io::BufReader::new(std::io::Read::take(opened.file, limit));
+        let shard: ShardFile = serde_json::from_reader(reader)
+            .with_context(|| format!("{} is not a shard's results (as `koparka sweep --shard` writes them): move it away", p.display()))?;
+        if shard.shard != [*i, *n] {
+            bail!("{}: it says it is shard {} of {}, and its name {i} of {n}: move it away", p.display(), shard.shard[0], shard.shard[1]);
+        }
+        if shard.meta.sweep_sha256 != meta.sweep_sha256 {
+            bail!(
+                "{} is of another sweep file (SHA-256 {}) than {} ({}): merge the shards of one sweep only",
+                p.display(),
+                shard.meta.sweep_sha256,
+                first_path.display(),
+                meta.sweep_sha256
+            );
+        }
+        if let Some(what) = results::changed(&meta.inputs(), &shard.meta.inputs()) {
+            bail!(
+                "{}: {what}, against {}: the shards were run on different inputs; run them again on one version",
+                p.display(),
+                first_path.display()
+            );
+        }
+        let remake = format!("run the shard again (`koparka sweep {} --shard {i}/{n} --out {}`)", sweep.display(), dir.display());
+        for (k, r) in shard.rows.iter().enumerate() {
+            if let Some(why) = results::misfit(&plan, r, width) {
+                bail!("{}: rows[{k}]: {why}: the file is damaged or of another version of the sweep; {remake}", p.display());
+            }
+            if r.run % n != *i {
+                bail!("{}: rows[{k}]: run {} is not shard {i} of {n}'s: the file is damaged; {remake}", p.display(), r.run);
+            }
+        }
+        rows.extend(shard.rows);
+    }
     rows.sort_by_key(|r| r.run);
     rows.dedup_by_key(|r| r.run);
     if rows.len() < plan.runs {
         let missing: Vec<usize> = (0..plan.runs).filter(|r| rows.binary_search_by_key(r, |x| x.run).is_err()).collect();
-        let shards_missing: Vec<String> =
-            (0..count).filter(|i| missing.iter().any(|r| r % count == *i)).map(|i| format!("results-{i}-of-{count}")).collect();
+        // The shards of the missing runs, from the runs (never a loop over the shard count).
+        let mut of: Vec<usize> = missing.iter().map(|r| r % count).collect();
+        of.sort_unstable();
+        of.dedup();
+        let shards_missing: Vec<String> = of.iter().map(|i| format!("results-{i}-of-{count}")).collect();
         bail!(
             "{} of {} runs are missing: {} (from {}); run those shards, then merge again",
             missing.len(),
@@ -418,7 +531,8 @@ pub fn merge(dir: &Path) -> Result<Written> {
             shards_missing.join(", ")
         );
     }
-    let inputs: Vec<&Path> = std::iter::once(sweep.as_path()).chain(plan.scenes.iter().map(|s| s.path.as_path())).collect();
+    let input_paths = input_paths(&plan);
+    let inputs: Vec<&Path> = input_paths.iter().map(PathBuf::as_path).collect();
     let failed = rows.iter().filter(|r| r.cells.last().is_some_and(|e| !e.is_empty())).count();
     let files = finish(&plan, &rows, dir, &inputs)?;
     let written = Written { files, rows: rows.len(), failed, resumed: 0 };
@@ -461,6 +575,16 @@ mod tests {
             _ => None,
         };
         assert_eq!(Shard::parse("env", None, &slurm).unwrap(), Shard { index: 2, count: 4 });
+    }
+
+    #[test]
+    fn jobs_are_no_more_than_the_runs_and_four_per_core() {
+        assert_eq!(jobs_for(100_000, 16, 2), 8);
+        assert_eq!(jobs_for(100_000, 16, 64), 16);
+        assert_eq!(jobs_for(3, 16, 2), 3);
+        assert_eq!(jobs_for(5, 0, 2), 1, "nothing to do: one thread, not none");
+        assert_eq!(shard_name("results-3-of-18446744073709551615.json"), Some((3, usize::MAX)));
+        assert_eq!(shard_name("results-x-of-4.json"), None);
     }
 
     #[test]

@@ -51,22 +51,57 @@ fn value(plan: &Plan, row: &Row, column: usize) -> Option<f64> {
 
 const SIZE: (u32, u32) = (1100, 820);
 
+/// Which kind of maps a sweep's axes make.
+enum Kind {
+    /// Two numeric axes: heatmaps over both.
+    Heatmaps,
+    /// One numeric axis (this one) and few combinations of the others: line plots along it.
+    Lines(usize),
+    None,
+}
+
+fn kind(plan: &Plan) -> Kind {
+    let numeric: Vec<usize> = (0..plan.axes.len()).filter(|&i| plan.axes[i].numeric()).collect();
+    if plan.axes.len() == 2 && numeric.len() == 2 {
+        return Kind::Heatmaps;
+    }
+    if numeric.len() == 1 {
+        let along = numeric[0];
+        let combos = plan.axes.iter().enumerate().filter(|(i, _)| *i != along).fold(1usize, |n, (_, a)| n.saturating_mul(a.len()));
+        if combos <= 16 {
+            return Kind::Lines(along);
+        }
+    }
+    Kind::None
+}
+
+/// The file names of every map the sweep may draw (a line plot is left out when nothing struck,
+/// the pose map when no run was set up): checked as outputs before the first run.
+pub fn planned(plan: &Plan) -> Vec<String> {
+    let cols = columns(plan);
+    let mut names: Vec<String> = match kind(plan) {
+        Kind::Heatmaps => quantities(plan).iter().map(|q| format!("map_{}.png", cols[q.column])).collect(),
+        Kind::Lines(_) => quantities(plan).iter().map(|q| format!("plot_{}.png", cols[q.column])).collect(),
+        Kind::None => Vec::new(),
+    };
+    names.push("pose_map.png".into());
+    names
+}
+
 /// Draws the sweep's maps into `out`.
 pub fn draw(plan: &Plan, rows: &[Row], out: &Path, inputs: &[&Path]) -> Result<Vec<Map>> {
-    let numeric: Vec<usize> = (0..plan.axes.len()).filter(|&i| plan.axes[i].numeric()).collect();
     let mut maps = Vec::new();
-    if plan.axes.len() == 2 && numeric.len() == 2 {
-        let linkage = linkage_at(plan, rows);
-        for q in quantities(plan) {
-            let name = format!("map_{}.png", columns(plan)[q.column]);
-            let path = out.join(&name);
-            heatmap(plan, rows, &q, linkage.as_ref().filter(|_| is_edge_plane(plan)), &path, inputs)?;
-            maps.push(Map { path, caption: format!("{} [{}] over {} and {}", q.words, q.unit, plan.axes[0].key, plan.axes[1].key) });
+    match kind(plan) {
+        Kind::Heatmaps => {
+            let linkage = linkage_at(plan, rows);
+            for q in quantities(plan) {
+                let name = format!("map_{}.png", columns(plan)[q.column]);
+                let path = out.join(&name);
+                heatmap(plan, rows, &q, linkage.as_ref().filter(|_| is_edge_plane(plan)), &path, inputs)?;
+                maps.push(Map { path, caption: format!("{} [{}] over {} and {}", q.words, q.unit, plan.axes[0].key, plan.axes[1].key) });
+            }
         }
-    } else if numeric.len() == 1 {
-        let along = numeric[0];
-        let combos: usize = plan.axes.iter().enumerate().filter(|(i, _)| *i != along).map(|(_, a)| a.values.len()).product();
-        if combos <= 16 {
+        Kind::Lines(along) => {
             for q in quantities(plan) {
                 let name = format!("plot_{}.png", columns(plan)[q.column]);
                 let path = out.join(&name);
@@ -75,6 +110,7 @@ pub fn draw(plan: &Plan, rows: &[Row], out: &Path, inputs: &[&Path]) -> Result<V
                 }
             }
         }
+        Kind::None => {}
     }
     if let Some(l) = linkage_at(plan, rows) {
         let path = out.join("pose_map.png");
@@ -128,7 +164,9 @@ fn linkage_at(plan: &Plan, rows: &[Row]) -> Option<Linkage> {
 fn model_of(plan: &Plan, run: usize) -> Option<Model> {
     let p = plan.point(run);
     let s = &plan.scenes[plan.scene_of(&p)];
-    scene::from_source(&Source::file(&s.text, &s.path), &plan.overrides(&p)).ok()
+    let dir = s.path.parent().map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from("."));
+    let src = Source { text: &s.text, path: &s.path, files: scene::Files::Read(dir, &s.files) };
+    scene::from_source(&src, &plan.overrides(&p).ok()?).ok()
 }
 
 /// The run with the largest peak cylinder force of any cylinder.
@@ -164,6 +202,57 @@ fn edges(centres: &[f64]) -> Vec<f64> {
     e
 }
 
+/// How values are drawn along an axis: as they are, or as (value − offset) / unit where they are
+/// too large or too close together for the drawing's arithmetic (its range, its ticks, its cell
+/// edges) to stay finite and distinct: an axis from −1.7e308 to 1.7e308 spans more than the
+/// largest double, and plotting it as it is never ends. The labels still say the values.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Scale {
+    offset: f64,
+    unit: f64,
+}
+
+impl Scale {
+    const PLAIN: Scale = Scale { offset: 0.0, unit: 1.0 };
+
+    /// For finite values from `lo` to `hi`.
+    fn of(lo: f64, hi: f64) -> Self {
+        let size = lo.abs().max(hi.abs());
+        let span = hi - lo;
+        if size <= 1e12 && (span == 0.0 || span >= size.max(1.0) * 1e-9) {
+            return Self::PLAIN;
+        }
+        let offset = lo / 2.0 + hi / 2.0;
+        let half = (hi / 2.0 - lo / 2.0).max(size * 1e-9).max(1e-300);
+        Self { offset, unit: 10f64.powi(half.log10().floor() as i32) }
+    }
+
+    fn to(&self, x: f64) -> f64 {
+        if *self == Self::PLAIN {
+            return x;
+        }
+        let d = x - self.offset;
+        if d.is_finite() { d / self.unit } else { (x / 2.0 - self.offset / 2.0) / (self.unit / 2.0) }
+    }
+
+    /// A drawn coordinate's value, as a label says it.
+    fn label(&self, v: f64) -> String {
+        let x = self.offset + v * self.unit;
+        if x.is_finite() { format!("{x:.4e}") } else { format!("{:e} + {v:.3}·{:e}", self.offset, self.unit) }
+    }
+
+    /// What an axis's description adds: nothing for values drawn as they are.
+    fn note(&self) -> String {
+        if *self == Self::PLAIN { String::new() } else { format!(" (drawn as (value − {:e}) / {:e})", self.offset, self.unit) }
+    }
+}
+
+/// The range of finite `values`, or `None` without one.
+fn span(values: impl Iterator<Item = f64>) -> Option<(f64, f64)> {
+    let (lo, hi) = values.filter(|x| x.is_finite()).fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| (a.min(x), b.max(x)));
+    (lo <= hi).then_some((lo, hi))
+}
+
 fn draw_err(e: impl std::fmt::Display) -> anyhow::Error {
     anyhow::anyhow!("drawing a sweep's map failed: {e}")
 }
@@ -171,20 +260,38 @@ fn draw_err(e: impl std::fmt::Display) -> anyhow::Error {
 fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, path: &Path, inputs: &[&Path]) -> Result<()> {
     koparka_plot::register_font();
     let (ax, ay) = (&plan.axes[0], &plan.axes[1]);
-    let xs: Vec<f64> = ax.values.iter().filter_map(|v| v.number).collect();
-    let ys: Vec<f64> = ay.values.iter().filter_map(|v| v.number).collect();
-    // Values in the order given; cells drawn between sorted neighbours.
-    let sorted = |v: &[f64]| {
-        let mut s = v.to_vec();
+    let numbers = |a: &crate::file::Axis| (0..a.len()).filter_map(|i| a.number(i)).filter(|x| x.is_finite()).collect::<Vec<f64>>();
+    let (xs, ys) = (numbers(ax), numbers(ay));
+    let scale = |v: &[f64]| span(v.iter().copied()).map_or(Scale::PLAIN, |(lo, hi)| Scale::of(lo, hi));
+    let (scx, scy) = (scale(&xs), scale(&ys));
+    // Values in the order given; cells drawn between sorted neighbours, in drawn units.
+    let sorted = |v: &[f64], sc: Scale| {
+        let mut s: Vec<f64> = v.iter().map(|&x| sc.to(x)).collect();
         s.sort_by(f64::total_cmp);
         s
     };
-    let (sx, sy) = (sorted(&xs), sorted(&ys));
-    let (ex, ey) = (edges(&sx), edges(&sy));
-    let cell = |e: &[f64], s: &[f64], v: f64| s.iter().position(|x| *x == v).map(|i| (e[i], e[i + 1]));
+    let (sx, sy) = (sorted(&xs, scx), sorted(&ys, scy));
+    if sx.is_empty() || sy.is_empty() {
+        return Ok(());
+    }
+    let (mut ex, mut ey) = (edges(&sx), edges(&sy));
+    // Values all alike (`values = [2.0, 2.0]`) give cells of no width: the range is opened round them.
+    for e in [&mut ex, &mut ey] {
+        let last = e.len() - 1;
+        if e[last] <= e[0] {
+            (e[0], e[last]) = (e[0] - 0.5, e[last] + 0.5);
+        }
+    }
+    // Found by bisection: an axis of many values is not searched from its start for each run.
+    let cell = |e: &[f64], s: &[f64], v: f64| {
+        let i = s.partition_point(|x| *x < v);
+        (s.get(i) == Some(&v)).then(|| (e[i], e[i + 1]))
+    };
     let values: Vec<(usize, f64)> = rows.iter().filter_map(|r| Some((r.run, value(plan, r, q.column)? * q.scale))).collect();
     let (lo, hi) = values.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), (_, v)| (a.min(*v), b.max(*v)));
-    let (lo, hi) = if lo.is_finite() { if hi > lo { (lo, hi) } else { (lo - 0.5, hi + 0.5) } } else { (0.0, 1.0) };
+    // One value only: a bar about it, wide enough to stay a range at any size of value.
+    let pad = if lo.abs() < 1e12 { 0.5 } else { lo.abs() * 1e-6 };
+    let (lo, hi) = if lo.is_finite() && hi.is_finite() { if hi > lo { (lo, hi) } else { (lo - pad, hi + pad) } } else { (0.0, 1.0) };
     let (w, h) = SIZE;
     let mut buf = vec![255u8; w as usize * h as usize * 3];
     {
@@ -199,31 +306,32 @@ fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, p
             .y_label_area_size(90)
             .build_cartesian_2d(ex[0]..ex[ex.len() - 1], ey[0]..ey[ey.len() - 1])
             .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc(&ax.key)
-            .y_desc(&ay.key)
-            .label_style(("sans-serif", 16))
-            .axis_desc_style(("sans-serif", 18))
-            .draw()
-            .map_err(draw_err)?;
+        let (fx, fy) = (|v: &f64| scx.label(*v), |v: &f64| scy.label(*v));
+        let (dx, dy) = (format!("{}{}", ax.key, scx.note()), format!("{}{}", ay.key, scy.note()));
+        let mut mesh = chart.configure_mesh();
+        mesh.disable_mesh().x_desc(&dx).y_desc(&dy).label_style(("sans-serif", 16)).axis_desc_style(("sans-serif", 18));
+        if scx != Scale::PLAIN {
+            mesh.x_label_formatter(&fx);
+        }
+        if scy != Scale::PLAIN {
+            mesh.y_label_formatter(&fy);
+        }
+        mesh.draw().map_err(draw_err)?;
         let mut cells = Vec::new();
         for (run, v) in &values {
             let p = plan.point(*run);
-            let (Some(x), Some(y)) = (ax.values[p.at[0]].number, ay.values[p.at[1]].number) else { continue };
-            let (Some((x0, x1)), Some((y0, y1))) = (cell(&ex, &sx, x), cell(&ey, &sy, y)) else { continue };
+            let (Some(x), Some(y)) = (ax.number(p.at[0]), ay.number(p.at[1])) else { continue };
+            let (Some((x0, x1)), Some((y0, y1))) = (cell(&ex, &sx, scx.to(x)), cell(&ey, &sy, scy.to(y))) else { continue };
             cells.push(Rectangle::new([(x0, y0), (x1, y1)], sequential((v - lo) / (hi - lo)).filled()));
         }
         chart.draw_series(cells).map_err(draw_err)?;
         if let Some(l) = linkage {
             let line = ShapeStyle { color: BLACK.to_rgba(), filled: false, stroke_width: 3 };
+            let points: Vec<(f64, f64)> = l.points.iter().map(|&(x, y)| (scx.to(x), scy.to(y))).collect();
             let inside = |p: &(f64, f64)| p.0 >= ex[0] && p.0 <= ex[ex.len() - 1] && p.1 >= ey[0] && p.1 <= ey[ey.len() - 1];
-            chart.draw_series(LineSeries::new(l.points.clone(), line)).map_err(draw_err)?;
-            chart.draw_series(l.points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, WHITE.filled()))).map_err(draw_err)?;
-            chart
-                .draw_series(l.points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, BLACK.stroke_width(2))))
-                .map_err(draw_err)?;
+            chart.draw_series(LineSeries::new(points.clone(), line)).map_err(draw_err)?;
+            chart.draw_series(points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, WHITE.filled()))).map_err(draw_err)?;
+            chart.draw_series(points.iter().filter(|p| inside(p)).map(|p| Circle::new(*p, 5, BLACK.stroke_width(2)))).map_err(draw_err)?;
         }
         let note = if linkage.is_some() {
             format!("white: no strike or not set up; the linkage at run {}'s pose", linkage.map_or(0, |l| l.run))
@@ -262,20 +370,20 @@ fn heatmap(plan: &Plan, rows: &[Row], q: &Quantity, linkage: Option<&Linkage>, p
 
 /// One curve per combination of the other axes' values; `false` when nothing struck.
 fn line_plot(plan: &Plan, rows: &[Row], q: &Quantity, along: usize, path: &Path, inputs: &[&Path]) -> Result<bool> {
+    let axis = &plan.axes[along];
+    let scale = span((0..axis.len()).filter_map(|i| axis.number(i))).map_or(Scale::PLAIN, |(lo, hi)| Scale::of(lo, hi));
     let mut series: Vec<koparka_plot::Series> = Vec::new();
     for r in rows {
         let p = plan.point(r.run);
-        let label: Vec<String> =
-            plan.axes
-                .iter()
-                .enumerate()
-                .filter(|(i, _)| *i != along)
-                .map(|(i, a)| {
-                    if a.is_scene() { plan.scenes[p.at[i]].short_title.clone() } else { format!("{} = {}", a.key, a.values[p.at[i]].text) }
-                })
-                .collect();
+        let label: Vec<String> = plan
+            .axes
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| *i != along)
+            .map(|(i, a)| if a.is_scene() { plan.scenes[p.at[i]].short_title.clone() } else { format!("{} = {}", a.key, a.text(p.at[i])) })
+            .collect();
         let label = if label.is_empty() { q.words.clone() } else { label.join(", ") };
-        let Some(x) = plan.axes[along].values[p.at[along]].number else { continue };
+        let Some(x) = axis.number(p.at[along]).filter(|x| x.is_finite()).map(|x| scale.to(x)) else { continue };
         let y = value(plan, r, q.column).map_or(f64::NAN, |v| v * q.scale);
         match series.iter_mut().find(|s| s.label == label) {
             Some(s) => s.points.push([x, y]),
@@ -290,7 +398,7 @@ fn line_plot(plan: &Plan, rows: &[Row], q: &Quantity, along: usize, path: &Path,
     }
     let figure = koparka_plot::Figure {
         title: format!("{} — {}", q.words, plan.title),
-        x_label: plan.axes[along].key.clone(),
+        x_label: format!("{}{}", axis.key, scale.note()),
         y_label: format!("{} [{}]", q.words, q.unit),
         series,
         x_range: None,
@@ -303,9 +411,31 @@ fn line_plot(plan: &Plan, rows: &[Row], q: &Quantity, along: usize, path: &Path,
 /// The linkage at a reachable pose in the plane of motion, with where each run's edge was.
 fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Path]) -> Result<()> {
     koparka_plot::register_font();
-    let all = l.points.iter().copied().chain(l.edges.iter().map(|e| (e.0, e.1)));
+    let all = || l.points.iter().copied().chain(l.edges.iter().map(|e| (e.0, e.1))).filter(|p| p.0.is_finite() && p.1.is_finite());
+    // Equal scales on both axes: one unit for both, where either needs one.
+    let (sx, sy) = match (span(all().map(|p| p.0)), span(all().map(|p| p.1))) {
+        (Some((a, b)), Some((c, d))) => (Scale::of(a, b), Scale::of(c, d)),
+        _ => (Scale::PLAIN, Scale::PLAIN),
+    };
+    let (sx, sy) = if sx == Scale::PLAIN && sy == Scale::PLAIN {
+        (sx, sy)
+    } else {
+        let unit = sx.unit.max(sy.unit);
+        (Scale { unit, ..sx }, Scale { unit, ..sy })
+    };
+    let to = |p: (f64, f64)| (sx.to(p.0), sy.to(p.1));
+    let points: Vec<(f64, f64)> = l.points.iter().map(|&p| to(p)).collect();
+    let edges: Vec<(f64, f64, Option<bool>)> = l
+        .edges
+        .iter()
+        .filter(|e| e.0.is_finite() && e.1.is_finite())
+        .map(|e| {
+            let (x, y) = to((e.0, e.1));
+            (x, y, e.2)
+        })
+        .collect();
     let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-    for (x, y) in all {
+    for (x, y) in points.iter().copied().chain(edges.iter().map(|e| (e.0, e.1))) {
         (x0, x1, y0, y1) = (x0.min(x), x1.max(x), y0.min(y), y1.max(y));
     }
     // Equal scales on both axes, so the linkage is not distorted.
@@ -324,16 +454,19 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
             .y_label_area_size(70)
             .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
             .map_err(draw_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("x [m]")
-            .y_desc("y [m]")
+        let (fx, fy) = (|v: &f64| sx.label(*v), |v: &f64| sy.label(*v));
+        let (dx, dy) = (format!("x [m]{}", sx.note()), format!("y [m]{}", sy.note()));
+        let mut mesh = chart.configure_mesh();
+        mesh.x_desc(&dx)
+            .y_desc(&dy)
             .label_style(("sans-serif", 16))
             .axis_desc_style(("sans-serif", 18))
             .light_line_style(RGBColor(238, 238, 238))
-            .bold_line_style(RGBColor(210, 210, 210))
-            .draw()
-            .map_err(draw_err)?;
+            .bold_line_style(RGBColor(210, 210, 210));
+        if sx != Scale::PLAIN {
+            mesh.x_label_formatter(&fx).y_label_formatter(&fy);
+        }
+        mesh.draw().map_err(draw_err)?;
         let colour = |s: Option<bool>| match s {
             Some(true) => RGBColor(0, 114, 178),
             Some(false) => RGBColor(230, 159, 0),
@@ -342,7 +475,7 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
         for (state, label) in
             [(Some(true), "edge of a run that struck"), (Some(false), "no strike"), (None, "not set up (unreachable) or failed")]
         {
-            let pts: Vec<(f64, f64)> = l.edges.iter().filter(|e| e.2 == state).map(|e| (e.0, e.1)).collect();
+            let pts: Vec<(f64, f64)> = edges.iter().filter(|e| e.2 == state).map(|e| (e.0, e.1)).collect();
             if pts.is_empty() {
                 continue;
             }
@@ -355,11 +488,11 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
         }
         let steel = RGBColor(200, 130, 20);
         chart
-            .draw_series(LineSeries::new(l.points.clone(), ShapeStyle { color: steel.to_rgba(), filled: false, stroke_width: 6 }))
+            .draw_series(LineSeries::new(points.clone(), ShapeStyle { color: steel.to_rgba(), filled: false, stroke_width: 6 }))
             .map_err(draw_err)?
             .label("boom, arm, bucket")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], steel.stroke_width(4)));
-        chart.draw_series(l.points.iter().map(|p| Circle::new(*p, 6, BLACK.filled()))).map_err(draw_err)?;
+        chart.draw_series(points.iter().map(|p| Circle::new(*p, 6, BLACK.filled()))).map_err(draw_err)?;
         chart
             .configure_series_labels()
             .label_font(("sans-serif", 16))
@@ -398,9 +531,8 @@ pub fn index(plan: &Plan, rows: &[Row], maps: &[Map]) -> String {
     }
     let _ = writeln!(s, "\nAxes:");
     for a in &plan.axes {
-        let first = a.values.first().map_or("", |v| v.text.as_str());
-        let last = a.values.last().map_or("", |v| v.text.as_str());
-        let _ = writeln!(s, "- `{}`: {} values, {first} … {last}", a.key, a.values.len());
+        let (first, last) = (a.text(0), a.text(a.len().saturating_sub(1)));
+        let _ = writeln!(s, "- `{}`: {} values, {first} … {last}", a.key, a.len());
     }
     if !plan.sets.is_empty() {
         let sets: Vec<String> = plan.sets.iter().map(|o| format!("`{}`", o.arg)).collect();
@@ -467,4 +599,22 @@ pub fn index(plan: &Plan, rows: &[Row], maps: &[Map]) -> String {
         }
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn any_finite_span_is_drawn_in_finite_distinct_units() {
+        assert_eq!(Scale::of(-1.0, 7.0), Scale::PLAIN, "a workspace is drawn as it is");
+        for (lo, hi) in [(-1.7e308, 1.7e308), (f64::MAX, f64::MAX), (1.0, 1.0 + 1e-15), (0.0, 5e-324), (-f64::MAX, 0.0)] {
+            let s = Scale::of(lo, hi);
+            let (a, b) = (s.to(lo), s.to(hi));
+            assert!(a.is_finite() && b.is_finite() && a.abs() < 1e3 && b.abs() < 1e3, "{lo} {hi}: {s:?} {a} {b}");
+            let e = edges(&[a, b]);
+            assert!(e.iter().all(|x| x.is_finite()), "{lo} {hi}: {e:?}");
+            assert!(!s.label(a).is_empty());
+        }
+    }
 }

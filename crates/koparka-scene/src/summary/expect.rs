@@ -115,7 +115,7 @@ fn steps(quantity: &str) -> Option<Vec<Step>> {
 }
 
 /// The quantity's path in the summary JSON, a link named by its name turned into its index.
-fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
+fn resolve(quantity: &str, links: &[String], base: bool) -> Result<Vec<Step>, String> {
     let bad = || format!("`{quantity}` is not a summary quantity; the valid ones are {}", valid_quantities());
     let s = steps(quantity).ok_or_else(bad)?;
     let link = |step: &Step| -> Result<Step, String> {
@@ -139,8 +139,32 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
             Step::Named(n) => Ok(Step::Named(n.clone())),
         }
     };
-    let coordinates: Vec<String> = BASE_COORDINATES.iter().map(|s| s.to_string()).chain(links.iter().cloned()).collect();
+    // A fixed chassis has no base coordinates and no supports: a bound on one would break every
+    // run (the summary has no such number), so it is the file's problem, said at `check`.
+    let fixed = |what: &str| {
+        format!(
+            "`{quantity}`: this machine stands on a fixed chassis (it has no [machine.undercarriage]), so it has no {what}; \
+             give an undercarriage, or a quantity of its links ({})",
+            links.join(", ")
+        )
+    };
+    let base_coordinates: &[&str] = if base { &BASE_COORDINATES } else { &[] };
+    let coordinates: Vec<String> = base_coordinates.iter().map(|s| s.to_string()).chain(links.iter().cloned()).collect();
+    let coordinate = |step: &Step| -> Result<Step, String> {
+        match step {
+            Step::Key(n) if !base && BASE_COORDINATES.contains(&n.as_str()) => Err(fixed(&format!("`{n}` coordinate"))),
+            Step::Index(i) if *i >= coordinates.len() => Err(format!(
+                "`{quantity}`: coordinate index {i} is past the machine's {} coordinates ({})",
+                coordinates.len(),
+                coordinates.join(", ")
+            )),
+            s => named(s, &coordinates, "coordinate"),
+        }
+    };
     let supports: Vec<String> = SUPPORT_NAMES.iter().map(|s| s.to_string()).collect();
+    if !base && matches!(s.first(), Some(Step::Key(k)) if k == "supports" || k == "support_events") {
+        return Err(fixed("supports"));
+    }
     let key = |s: &Step, list: &[&str]| matches!(s, Step::Key(k) if list.contains(&k.as_str()));
     let index = |s: &Step| matches!(s, Step::Index(_));
     let three = |s: &Step| matches!(s, Step::Index(i) if *i < 3);
@@ -153,12 +177,10 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
             Ok(vec![s[0].clone(), i.clone(), f.clone(), link(l)?])
         }
         [Step::Key(k), i, f, c] if k == "impacts" && index(i) && key(f, &IMPACT_PER_COORDINATE) => {
-            Ok(vec![s[0].clone(), i.clone(), f.clone(), named(c, &coordinates, "coordinate")?])
+            Ok(vec![s[0].clone(), i.clone(), f.clone(), coordinate(c)?])
         }
         [Step::Key(k), i, f] if k == "releases" && index(i) && key(f, &RELEASE) => Ok(s),
-        [Step::Key(k), c, f] if k == "coordinates" && key(f, &COORDINATE) => {
-            Ok(vec![s[0].clone(), named(c, &coordinates, "coordinate")?, f.clone()])
-        }
+        [Step::Key(k), c, f] if k == "coordinates" && key(f, &COORDINATE) => Ok(vec![s[0].clone(), coordinate(c)?, f.clone()]),
         [Step::Key(k), c, f] if k == "supports" && key(f, &SUPPORT) => Ok(vec![s[0].clone(), named(c, &supports, "support")?, f.clone()]),
         [Step::Key(k), i, f] if k == "support_events" && index(i) && key(f, &SUPPORT_EVENT) => Ok(s),
         [Step::Key(k), f] if k == "energy" && key(f, &ENERGY) => Ok(s),
@@ -168,8 +190,9 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
 
 impl Expect {
     /// Whether the entry makes sense for a machine with these links: `Err((field, message))`.
-    pub fn check(&self, links: &[String]) -> Result<(), (&'static str, String)> {
-        resolve(&self.quantity, links).map_err(|m| ("quantity", m))?;
+    /// `base`: whether the machine stands on an undercarriage (has the base's coordinates and supports).
+    pub fn check(&self, links: &[String], base: bool) -> Result<(), (&'static str, String)> {
+        resolve(&self.quantity, links, base).map_err(|m| ("quantity", m))?;
         let fix = "give one of `below = X`, `above = X` or `between = [LOW, HIGH]`";
         match (self.below, self.above, self.between) {
             (Some(x), None, None) | (None, Some(x), None) if x.is_finite() => Ok(()),
@@ -216,7 +239,9 @@ impl Expect {
 
 /// The number at `quantity` in the summary, or why there is none (no impact, say).
 pub fn value_of(quantity: &str, summary: &Summary) -> Result<f64, String> {
-    let path = resolve(quantity, &summary.links)?;
+    // The base's coordinates come before the links' when there is an undercarriage.
+    let base = summary.coordinates.len() > summary.links.len();
+    let path = resolve(quantity, &summary.links, base)?;
     let json = serde_json::to_value(summary).map_err(|e| e.to_string())?;
     let mut node = &json;
     for (depth, step) in path.iter().enumerate() {
@@ -279,32 +304,41 @@ mod tests {
 
     #[test]
     fn paths_resolve_links_by_name_or_index() {
-        assert_eq!(resolve("cylinder_force_max_n.bucket", &links()).unwrap(), resolve("cylinder_force_max_n[2]", &links()).unwrap());
-        assert!(resolve("impacts[0].impulse_n_s", &links()).is_ok());
-        assert!(resolve("impacts[3].phidot_jump_rad_per_s.arm", &links()).is_ok());
-        assert!(resolve("impacts[0].point_m[2]", &links()).is_ok());
-        assert!(resolve("energy.max_ledger_error_relative", &links()).is_ok());
-        let e = resolve("cylinder_force_max_n.stick", &links()).unwrap_err();
+        assert_eq!(
+            resolve("cylinder_force_max_n.bucket", &links(), true).unwrap(),
+            resolve("cylinder_force_max_n[2]", &links(), true).unwrap()
+        );
+        assert!(resolve("impacts[0].impulse_n_s", &links(), true).is_ok());
+        assert!(resolve("impacts[3].phidot_jump_rad_per_s.arm", &links(), true).is_ok());
+        assert!(resolve("impacts[0].point_m[2]", &links(), true).is_ok());
+        assert!(resolve("energy.max_ledger_error_relative", &links(), true).is_ok());
+        let e = resolve("cylinder_force_max_n.stick", &links(), true).unwrap_err();
         assert!(e.contains("`stick` is not a link") && e.contains("boom, arm, bucket"), "{e}");
-        let e = resolve("peak_force", &links()).unwrap_err();
+        let e = resolve("peak_force", &links(), true).unwrap_err();
         assert!(e.contains("valid ones are") && e.contains("cylinder_force_max_n.<link>"), "{e}");
-        assert!(resolve("impacts[x].t_s", &links()).is_err());
-        assert!(resolve("impacts[0].point_m[3]", &links()).is_err());
-        assert!(resolve("coordinates.pitch.max", &links()).is_ok());
-        assert!(resolve("coordinates.bucket.rate_max", &links()).is_ok());
-        assert!(resolve("supports.front_left.force_max_n", &links()).is_ok());
-        assert!(resolve("supports[3].time_lifted_s", &links()).is_ok());
-        assert!(resolve("supports.middle.force_max_n", &links()).unwrap_err().contains("front_left"));
+        assert!(resolve("impacts[x].t_s", &links(), true).is_err());
+        assert!(resolve("impacts[0].point_m[3]", &links(), true).is_err());
+        assert!(resolve("coordinates.pitch.max", &links(), true).is_ok());
+        assert!(resolve("coordinates.bucket.rate_max", &links(), true).is_ok());
+        assert!(resolve("supports.front_left.force_max_n", &links(), true).is_ok());
+        assert!(resolve("supports[3].time_lifted_s", &links(), true).is_ok());
+        assert!(resolve("supports.middle.force_max_n", &links(), true).unwrap_err().contains("front_left"));
+        // On a fixed chassis there is no base to bound.
+        for q in ["coordinates.heave.max", "impacts[0].coordinate_rate_jump.pitch", "supports[0].force_max_n", "support_events[0].t_s"] {
+            assert!(resolve(q, &links(), false).unwrap_err().contains("fixed chassis"), "{q}");
+        }
+        assert!(resolve("coordinates.bucket.max", &links(), false).is_ok());
+        assert!(resolve("coordinates[5].max", &links(), false).unwrap_err().contains("past the machine's 3 coordinates"));
     }
 
     #[test]
     fn bounds_are_one_of_three_kinds() {
         let e = |below, above, between| Expect { quantity: "steps".into(), below, above, between };
-        assert!(e(Some(1.0), None, None).check(&links()).is_ok());
-        assert!(e(None, None, Some([1.0, 2.0])).check(&links()).is_ok());
-        assert!(e(None, None, Some([2.0, 1.0])).check(&links()).is_err());
-        assert!(e(Some(1.0), Some(0.0), None).check(&links()).unwrap_err().1.contains("more than one bound"));
-        assert!(e(None, None, None).check(&links()).unwrap_err().1.contains("no bound"));
-        assert!(e(Some(f64::NAN), None, None).check(&links()).is_err());
+        assert!(e(Some(1.0), None, None).check(&links(), true).is_ok());
+        assert!(e(None, None, Some([1.0, 2.0])).check(&links(), true).is_ok());
+        assert!(e(None, None, Some([2.0, 1.0])).check(&links(), true).is_err());
+        assert!(e(Some(1.0), Some(0.0), None).check(&links(), true).unwrap_err().1.contains("more than one bound"));
+        assert!(e(None, None, None).check(&links(), true).unwrap_err().1.contains("no bound"));
+        assert!(e(Some(f64::NAN), None, None).check(&links(), true).is_err());
     }
 }

@@ -308,4 +308,9 @@ fn a_set_value_is_one_toml_value() {
     for ok in ["contact.restitution=0.5", "contact.strikes=all", "pose.q_deg=[0, -90, 0]", "contact.restitution = 0.5 # a note"] {
         assert!(ok.parse::<scene::Override>().is_ok(), "{ok}");
     }
+    let deg = "pose.impact.bucket_angle_deg=1".parse::<scene::Override>().unwrap();
+    let rad = "pose.impact.bucket_angle_rad=1".parse::<scene::Override>().unwrap();
+    let whole = "pose.impact=1".parse::<scene::Override>().unwrap();
+    let other = "pose.impact.edge_m=1".parse::<scene::Override>().unwrap();
+    assert!(deg.overlaps(&rad) && whole.overlaps(&deg) && !other.overlaps(&rad));
 }
