@@ -202,18 +202,20 @@ fn edges(centres: &[f64]) -> Vec<f64> {
     e
 }
 
-/// How values are drawn along an axis: as they are, or as (value − offset) / unit where they are
-/// too large or too close together for the drawing's arithmetic (its range, its ticks, its cell
-/// edges) to stay finite and distinct: an axis from −1.7e308 to 1.7e308 spans more than the
-/// largest double, and plotting it as it is never ends. The labels still say the values.
+/// How values are drawn along an axis: as they are, or as (value − offset) / 10^exp where they
+/// are too large or too close together for the drawing's arithmetic (its range, its ticks, its
+/// cell edges) to stay finite and distinct: an axis from −1.7e308 to 1.7e308 spans more than the
+/// largest double, and plotting it as it is never ended. Without an offset the labels still say
+/// the values (`2.5e307`); with one, the axis's description says how to read them.
 #[derive(Clone, Copy, Debug, PartialEq)]
 struct Scale {
     offset: f64,
     unit: f64,
+    exp: i32,
 }
 
 impl Scale {
-    const PLAIN: Scale = Scale { offset: 0.0, unit: 1.0 };
+    const PLAIN: Scale = Scale { offset: 0.0, unit: 1.0, exp: 0 };
 
     /// For finite values from `lo` to `hi`.
     fn of(lo: f64, hi: f64) -> Self {
@@ -222,9 +224,14 @@ impl Scale {
         if size <= 1e12 && (span == 0.0 || span >= size.max(1.0) * 1e-9) {
             return Self::PLAIN;
         }
-        let offset = lo / 2.0 + hi / 2.0;
-        let half = (hi / 2.0 - lo / 2.0).max(size * 1e-9).max(1e-300);
-        Self { offset, unit: 10f64.powi(half.log10().floor() as i32) }
+        // About zero when the values straddle it or reach it: then no offset is needed.
+        let centred = lo <= 0.0 && hi >= 0.0 || (hi / 2.0 - lo / 2.0) >= size * 0.25;
+        let offset = if centred { 0.0 } else { lo / 2.0 + hi / 2.0 };
+        let half = if centred { size } else { (hi / 2.0 - lo / 2.0).max(size * 1e-9) }.max(1e-300);
+        let exp = half.log10().floor() as i32;
+        // `1e{exp}` read as a double is the nearest to the power of ten, where `powi` drifts.
+        let unit = format!("1e{exp}").parse::<f64>().unwrap_or(1.0);
+        Self { offset, unit, exp }
     }
 
     fn to(&self, x: f64) -> f64 {
@@ -235,15 +242,26 @@ impl Scale {
         if d.is_finite() { d / self.unit } else { (x / 2.0 - self.offset / 2.0) / (self.unit / 2.0) }
     }
 
-    /// A drawn coordinate's value, as a label says it.
+    /// A drawn coordinate as a label says it: the value, its exponent shifted in the text (so that
+    /// an edge past the largest double still reads right), or the coordinate itself after an offset.
     fn label(&self, v: f64) -> String {
-        let x = self.offset + v * self.unit;
-        if x.is_finite() { format!("{x:.4e}") } else { format!("{:e} + {v:.3}·{:e}", self.offset, self.unit) }
+        if self.offset != 0.0 || v == 0.0 {
+            return format!("{v}");
+        }
+        let text = format!("{v:e}");
+        match text.split_once('e').map(|(m, e)| (m, e.parse::<i32>())) {
+            Some((m, Ok(e))) => format!("{m}e{}", e + self.exp),
+            _ => text,
+        }
     }
 
     /// What an axis's description adds: nothing for values drawn as they are.
     fn note(&self) -> String {
-        if *self == Self::PLAIN { String::new() } else { format!(" (drawn as (value − {:e}) / {:e})", self.offset, self.unit) }
+        match (*self == Self::PLAIN, self.offset == 0.0) {
+            (true, _) => String::new(),
+            (false, true) => format!(" (drawn in units of 1e{})", self.exp),
+            (false, false) => format!(" (drawn as (value − {:e}) / 1e{})", self.offset, self.exp),
+        }
     }
 }
 
@@ -420,8 +438,8 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
     let (sx, sy) = if sx == Scale::PLAIN && sy == Scale::PLAIN {
         (sx, sy)
     } else {
-        let unit = sx.unit.max(sy.unit);
-        (Scale { unit, ..sx }, Scale { unit, ..sy })
+        let (unit, exp) = if sx.exp >= sy.exp { (sx.unit, sx.exp) } else { (sy.unit, sy.exp) };
+        (Scale { unit, exp, ..sx }, Scale { unit, exp, ..sy })
     };
     let to = |p: (f64, f64)| (sx.to(p.0), sy.to(p.1));
     let points: Vec<(f64, f64)> = l.points.iter().map(|&p| to(p)).collect();
@@ -463,7 +481,7 @@ fn pose_map(plan: &Plan, _rows: &[Row], l: &Linkage, path: &Path, inputs: &[&Pat
             .axis_desc_style(("sans-serif", 18))
             .light_line_style(RGBColor(238, 238, 238))
             .bold_line_style(RGBColor(210, 210, 210));
-        if sx != Scale::PLAIN {
+        if sx != Scale::PLAIN || sy != Scale::PLAIN {
             mesh.x_label_formatter(&fx).y_label_formatter(&fy);
         }
         mesh.draw().map_err(draw_err)?;
@@ -616,5 +634,11 @@ mod tests {
             assert!(e.iter().all(|x| x.is_finite()), "{lo} {hi}: {e:?}");
             assert!(!s.label(a).is_empty());
         }
+        let s = Scale::of(-1.7e308, 1.7e308);
+        assert_eq!((s.offset, s.unit, s.to(1.7e308)), (0.0, 1e308, 1.7));
+        assert_eq!((s.label(2.5), s.label(-1.0), s.label(0.0)), ("2.5e308".to_string(), "-1e308".to_string(), "0".to_string()));
+        assert_eq!(s.note(), " (drawn in units of 1e308)");
+        let s = Scale::of(1e308, 1.7e308);
+        assert_eq!((s.offset, s.exp), (1.35e308, 307));
     }
 }
