@@ -35,6 +35,19 @@ pub enum Command {
         #[arg(long, value_name = "FILE")]
         summary: Option<PathBuf>,
     },
+    /// The machine's modes at its static balance (docs/model.md §10): undamped frequencies, each
+    /// damped mode's natural frequency, damping ratio, damped frequency, dominant coordinate and
+    /// shape, the overdamped roots apart, and on an undercarriage the margins to tipping.
+    Modes {
+        /// The scene file (TOML).
+        scene: PathBuf,
+        /// Override a scene key, as `run --set` does. May be repeated.
+        #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_override)]
+        overrides: Vec<Override>,
+        /// Also write the modes as JSON to this file.
+        #[arg(long, value_name = "FILE")]
+        json: Option<PathBuf>,
+    },
     /// Check scene files without simulating; prints every problem found.
     Check {
         #[arg(required = true)]

@@ -64,6 +64,7 @@ fn private_runtime_dir() {
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { scene, out, overrides, summary } => run_scene(&scene, &out, &overrides, summary.as_deref()),
+        Command::Modes { scene, overrides, json } => modes(&scene, &overrides, json.as_deref()),
         Command::Check { scenes } => check(&scenes),
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
@@ -186,6 +187,21 @@ fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Opti
     }
     if !broken.is_empty() {
         return Err(BrokenExpectations { count: broken.len(), what: path.display().to_string() }.into());
+    }
+    Ok(())
+}
+
+fn modes(path: &Path, overrides: &[Override], json: Option<&Path>) -> Result<()> {
+    let model = scene::load(path, overrides)?;
+    if let Some(file) = json {
+        record::output::check_target(file, &[path])?;
+    }
+    let modes = koparka_sim::modes(&model).with_context(|| format!("the modes of {}", path.display()))?;
+    print!("{}", koparka_scene::modes::to_text(&path.display().to_string(), &model, &modes));
+    if let Some(file) = json {
+        let report = koparka_scene::modes::Report::new(&modes);
+        record::output::write_file(file, &[path], (report.to_json() + "\n").as_bytes())
+            .with_context(|| format!("writing the modes to {}", file.display()))?;
     }
     Ok(())
 }

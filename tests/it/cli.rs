@@ -197,3 +197,33 @@ fn render_draws_a_recorded_instant_without_re_simulating() {
     assert_eq!(o.status.code(), Some(1));
     assert!(text(&o).contains("has no impact; give --at a time"), "{}", text(&o));
 }
+
+#[test]
+fn modes_prints_the_table_and_writes_the_json_of_the_issues_schema() {
+    let json = temp("modes.json");
+    let o = koparka(&["modes", "scenes/vujic2017_kick.toml", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let printed = text(&o);
+    for needle in
+        ["undamped frequencies", "natural [Hz]", "damping ζ", "damped [Hz]", "dominant", "shape (largest 1):", "stability margins at rest"]
+    {
+        assert!(printed.contains(needle), "`{needle}` missing from:\n{printed}");
+    }
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["coordinates"], serde_json::json!(["heave", "roll", "pitch", "boom", "arm", "bucket"]));
+    assert_eq!(v["undamped_frequencies_hz"].as_array().unwrap().len(), 6);
+    let modes = v["modes"].as_array().unwrap();
+    assert!(!modes.is_empty());
+    let f: Vec<f64> = modes.iter().map(|m| m["natural_frequency_hz"].as_f64().unwrap()).collect();
+    assert!(f.windows(2).all(|w| w[0] <= w[1]), "sorted by natural frequency: {f:?}");
+    assert!(v["stability"]["smallest"]["margin_m"].as_f64().unwrap() > 0.0);
+    // A fixed chassis: the links only, no stability; a bad override is refused by its key.
+    let o = koparka(&["modes", "scenes/krajewski2012_case_a.toml", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", text(&o));
+    let v: Value = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["coordinates"], serde_json::json!(["boom", "arm", "bucket"]));
+    assert!(v.get("stability").is_none());
+    let o = koparka(&["modes", "scenes/krajewski2012_case_a.toml", "--set", "machine.links.0.mass_kg=-1"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(text(&o).contains("machine.links[0].mass_kg"), "{}", text(&o));
+}

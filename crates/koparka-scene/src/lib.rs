@@ -6,6 +6,7 @@ mod file;
 mod geometry;
 mod keys;
 mod mesh;
+pub mod modes;
 pub mod summary;
 
 use std::path::{Path, PathBuf};

@@ -8,6 +8,7 @@ mod factor;
 pub mod geometry;
 mod impact;
 pub mod mechanism;
+pub mod modes;
 pub mod output;
 mod rootfind;
 pub mod stability;
@@ -92,6 +93,8 @@ pub enum SimError {
         margin = koparka_model::units::length(*margin_m)
     )]
     Tips { residual_n_m: f64, margin_m: f64, line: &'static str },
+    #[error("no modes: {what} (is the scene's machine finite?)")]
+    NoModes { what: String },
     #[error("the edge starts {depth} inside obstacle `{obstacle}`: move the obstacle or the pose", depth = koparka_model::units::length(*depth_m))]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
@@ -269,6 +272,18 @@ pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec
         Ok(d.rates.qdd.as_slice().to_vec())
     }
     dispatch!(model, go(model, t, q, qd))
+}
+
+/// The machine's modes at its static balance (docs/model.md §10): at the scene's working angles
+/// at the start, the drive held there and every coordinate at rest, whatever the scene's start.
+pub fn modes(model: &Model) -> Result<modes::Modes, SimError> {
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<modes::Modes, SimError> {
+        let system = system::<N, M>(model)?;
+        let a = system.held_at(&Vector::<N>::from_fn(|i, _| system.drive[i].a0_rad)).a;
+        let q = balance(model, &system, &a)?;
+        modes::analyse(model.machine.coordinate_names(), modes::linearise(&system, &q, &a))
+    }
+    dispatch!(model, go(model))
 }
 
 /// The links' values `v` with the undercarriage's coordinates (zero) before them: a full coordinate vector.
