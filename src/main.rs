@@ -83,6 +83,7 @@ fn private_runtime_dir() {}
 fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Run { scene, out, overrides, summary } => run_scene(&scene, &out, &overrides, summary.as_deref()),
+        Command::Modes { scene, overrides, json } => modes(&scene, &overrides, json.as_deref()),
         Command::Check { scenes } => check(&scenes),
         Command::Info { recording } => info(&recording),
         Command::Export { recording, csv } => export(&recording, &csv),
@@ -291,6 +292,21 @@ impl koparka_sim::Observer for RunProgress {
         let duration = self.every_s * 200.0;
         self.bar.set_position((s.t_s / duration * 1e6).clamp(0.0, 1e6) as u64);
     }
+}
+
+fn modes(path: &Path, overrides: &[Override], json: Option<&Path>) -> Result<()> {
+    let model = scene::load(path, overrides)?;
+    if let Some(file) = json {
+        record::output::check_target(file, &[path])?;
+    }
+    let modes = koparka_sim::modes(&model).with_context(|| format!("the modes of {}", path.display()))?;
+    print!("{}", koparka_scene::modes::to_text(&path.display().to_string(), &model, &modes));
+    if let Some(file) = json {
+        let report = koparka_scene::modes::Report::new(&modes);
+        record::output::write_file(file, &[path], (report.to_json() + "\n").as_bytes())
+            .with_context(|| format!("writing the modes to {}", file.display()))?;
+    }
+    Ok(())
 }
 
 fn info(path: &Path) -> Result<()> {
