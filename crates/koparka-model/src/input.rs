@@ -102,8 +102,26 @@ fn open_without_waiting(path: &Path) -> io::Result<File> {
     if flags < 0 || unsafe { libc::fcntl(file.as_raw_fd(), libc::F_SETFL, flags & !libc::O_NONBLOCK) } < 0 {
         return Err(io::Error::last_os_error());
     }
+    // A FIFO's writer may open it a moment after this reader did (a program started beside this
+    // one): wait for it, a bounded while, rather than read nothing at once and call the input
+    // empty. Linux reports a FIFO that never had a writer as neither readable nor hung up, so
+    // poll returns as soon as a writer has written or come and gone, and the wait stays bounded
+    // whatever the signals (each slice returns on one).
+    if file.metadata().is_ok_and(|m| is_fifo(&m)) {
+        let mut fd = libc::pollfd { fd: file.as_raw_fd(), events: libc::POLLIN, revents: 0 };
+        for _ in 0..FIFO_WRITER_WAIT_SLICES {
+            // SAFETY: one pollfd, valid for the call, on a descriptor `file` keeps open.
+            if unsafe { libc::poll(&mut fd, 1, 100) } > 0 {
+                break;
+            }
+        }
+    }
     Ok(file)
 }
+
+/// How long a FIFO's reader waits for a writer, in slices of 100 ms: ten seconds.
+#[cfg(unix)]
+const FIFO_WRITER_WAIT_SLICES: usize = 100;
 
 #[cfg(not(unix))]
 fn open_without_waiting(path: &Path) -> io::Result<File> {
