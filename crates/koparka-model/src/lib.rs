@@ -225,6 +225,8 @@ named! {
         Exact = "exact",
         /// The paper's first Taylor term.
         Linearized = "linearized",
+        /// The oil column as state: two chamber pressures, valves and reliefs (docs/model.md §9).
+        Hydraulic = "hydraulic",
     }
 }
 
@@ -464,6 +466,27 @@ impl Machine {
             .collect()
     }
 
+    /// The law link `i`'s cylinder follows: its own, or the machine's (`None` without a cylinder).
+    /// A hydraulic law needs the oil's parameters; a cylinder without them follows the exact law.
+    pub fn cylinder_law_of(&self, i: usize) -> Option<CylinderLaw> {
+        let c = self.links.get(i)?.cylinder?;
+        Some(match c.law.unwrap_or(self.cylinder_law) {
+            CylinderLaw::Hydraulic if c.hydraulic.is_none() => CylinderLaw::Exact,
+            law => law,
+        })
+    }
+
+    /// Link `i`'s oil column, if its cylinder follows the hydraulic law.
+    pub fn hydraulic(&self, i: usize) -> Option<&Hydraulic> {
+        let c = self.links.get(i)?.cylinder.as_ref()?;
+        (self.cylinder_law_of(i) == Some(CylinderLaw::Hydraulic)).then_some(c.hydraulic.as_ref()).flatten()
+    }
+
+    /// Whether any cylinder follows the hydraulic law: the run then carries pressures.
+    pub fn any_hydraulic(&self) -> bool {
+        (0..self.links.len()).any(|i| self.hydraulic(i).is_some())
+    }
+
     /// Whether link `i`'s cylinder spans more than its own joint.
     pub fn cylinder_spans(&self, i: usize) -> bool {
         self.links.get(i).and_then(|l| l.cylinder).is_some_and(|c| c.parent_body != i.checked_sub(1))
@@ -529,8 +552,9 @@ impl Link {
     }
 }
 
-/// A Kelvin–Voigt cylinder between a body and this link (docs/model.md §4): its link's parent, or
-/// any body nearer the root, so that it spans several joints.
+/// A cylinder between a body and this link: its link's parent, or any body nearer the root, so
+/// that it spans several joints. A Kelvin–Voigt element (docs/model.md §4), or with the hydraulic
+/// law an oil column (§9).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Cylinder {
     /// The body its first end is on: a link's index, `None` for the world (the chassis).
@@ -539,8 +563,83 @@ pub struct Cylinder {
     pub parent_point_m: [f64; 3],
     /// Attachment on this link, in this link's frame (origin at its proximal joint, x along the link).
     pub child_point_m: [f64; 3],
+    /// The Kelvin–Voigt constants (0 for a hydraulic cylinder, which has none).
     pub stiffness_n_per_m: f64,
     pub damping_n_s_per_m: f64,
+    /// Its own law; `None`: the machine's ([`Machine::cylinder_law`]).
+    pub law: Option<CylinderLaw>,
+    /// The oil column, for the hydraulic law (docs/model.md §9).
+    pub hydraulic: Option<Hydraulic>,
+}
+
+/// A double-acting cylinder's oil column (docs/model.md §9): geometry, oil, valves. Chamber A is
+/// the cap side (under the piston), B the rod side; index 0 of a pair is A, 1 is B.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Hydraulic {
+    /// Piston and rod diameters `D`, `d` (`d < D`).
+    pub bore_m: f64,
+    pub rod_m: f64,
+    /// Pin-to-pin length at zero stroke `L0`, and the piston's travel `S`: `s = L − L0 ∈ [0, S]`.
+    pub closed_length_m: f64,
+    pub stroke_m: f64,
+    /// `[V_A0, V_B0]`: the oil left in each chamber at its end of stroke, hoses to the valve included.
+    pub dead_volume_m3: [f64; 2],
+    /// `β`, the effective bulk modulus of the oil and hoses.
+    pub bulk_modulus_pa: f64,
+    /// `p_back`: the unloaded chamber's pressure at the static start.
+    pub back_pressure_pa: f64,
+    /// `[cap, rod]` cracking pressures of the port relief valves; `None`: no relief valves.
+    pub relief_pa: Option<[f64; 2]>,
+    /// `G_r`: flow past an open relief per pascal above cracking.
+    pub relief_gain_m3_per_s_per_pa: f64,
+    /// `G_m`: flow in through an open make-up (anti-cavitation) check valve per pascal below tank.
+    pub makeup_gain_m3_per_s_per_pa: f64,
+    /// `G_L`: leakage across the piston per pascal of pressure difference.
+    pub leakage_m3_per_s_per_pa: f64,
+    /// `f`: viscous friction on the rod.
+    pub friction_n_s_per_m: f64,
+}
+
+/// A chamber at or below this gauge pressure (vacuum) is cavitating (docs/model.md §9).
+pub const CAVITATION_PA: f64 = -1.0e5;
+
+impl Hydraulic {
+    /// `A = π D²/4`, the cap side's area.
+    pub fn cap_area_m2(&self) -> f64 {
+        std::f64::consts::FRAC_PI_4 * self.bore_m * self.bore_m
+    }
+
+    /// `a = π (D² − d²)/4`, the rod side's annulus.
+    pub fn rod_area_m2(&self) -> f64 {
+        std::f64::consts::FRAC_PI_4 * (self.bore_m * self.bore_m - self.rod_m * self.rod_m)
+    }
+
+    /// `[V_A, V_B]` at stroke `s`: `V_A0 + A s`, `V_B0 + a (S − s)`.
+    pub fn volumes_m3(&self, s: f64) -> [f64; 2] {
+        [self.dead_volume_m3[0] + self.cap_area_m2() * s, self.dead_volume_m3[1] + self.rod_area_m2() * (self.stroke_m - s)]
+    }
+
+    /// `K_h = β (A²/V_A + a²/V_B)`: the oil column's stiffness along the cylinder at stroke `s`, at rest.
+    pub fn stiffness_n_per_m(&self, s: f64) -> f64 {
+        let (big, small) = (self.cap_area_m2(), self.rod_area_m2());
+        let [va, vb] = self.volumes_m3(s);
+        self.bulk_modulus_pa * (big * big / va + small * small / vb)
+    }
+
+    /// `dK_h/ds = β (a³/V_B² − A³/V_A²)`.
+    pub fn stiffness_slope_n_per_m2(&self, s: f64) -> f64 {
+        let (big, small) = (self.cap_area_m2(), self.rod_area_m2());
+        let [va, vb] = self.volumes_m3(s);
+        self.bulk_modulus_pa * (small.powi(3) / (vb * vb) - big.powi(3) / (va * va))
+    }
+
+    /// The stroke at which `K_h` is least, where `V_A/V_B = (A/a)^{3/2}` (it may lie outside `[0, S]`).
+    pub fn softest_stroke_m(&self) -> f64 {
+        let (big, small) = (self.cap_area_m2(), self.rod_area_m2());
+        let r = (big / small).powf(1.5);
+        // V_A0 + A s = r (V_B0 + a (S − s)).
+        (r * (self.dead_volume_m3[1] + small * self.stroke_m) - self.dead_volume_m3[0]) / (big + r * small)
+    }
 }
 
 /// A joint's working angle: `a(0)` plus the integral of a piecewise-linear rate.

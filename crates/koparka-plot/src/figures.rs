@@ -187,7 +187,7 @@ fn kick_figures(out: &Path, kicks: &[(PlotRun, PathBuf, Vec<String>, f64)], size
         let mut rows = Vec::with_capacity(run.states.len());
         for st in run.states.iter().filter(|st| st.phase == koparka_sim::PHASE_STEP) {
             let (q, qd) = (st.coordinates(), st.coordinate_rates());
-            let qdd = koparka_sim::accelerations(&run.model, st.t_s, &q, &qd)?;
+            let qdd = koparka_sim::accelerations(&run.model, st.t_s, &q, &qd, (&st.cylinder_p_cap_pa, &st.cylinder_p_rod_pa))?;
             rows.push((st.t_s, q, qd, qdd));
         }
         series.push(rows);

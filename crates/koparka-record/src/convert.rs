@@ -66,6 +66,16 @@ mirror!(
     support_spring_j = 31,
     support_loss_j = 32,
     obstacle_gap_m = 33,
+    cylinder_p_cap_pa = 34,
+    cylinder_p_rod_pa = 35,
+    cylinder_stroke_m = 36,
+    oil_j = 37,
+    flow_work_j = 38,
+    compressibility_work_j = 39,
+    relief_loss_j = 40,
+    leakage_loss_j = 41,
+    makeup_loss_j = 42,
+    friction_loss_j = 43,
 );
 
 /// A field's protobuf encoding as proto3 gives it: nothing for a default (zero, or empty), else
@@ -324,6 +334,16 @@ mod tests {
             support_spring_j: 28.0,
             support_loss_j: 29.0,
             obstacle_gap_m: vec![f64::INFINITY, -0.5, f64::MIN_POSITIVE],
+            cylinder_p_cap_pa: v(3, 3.1e7),
+            cylinder_p_rod_pa: v(3, -1.2e5),
+            cylinder_stroke_m: v(3, 0.31),
+            oil_j: 37.0,
+            flow_work_j: -38.0,
+            compressibility_work_j: 39.0,
+            relief_loss_j: 40.0,
+            leakage_loss_j: 41.0,
+            makeup_loss_j: 42.0,
+            friction_loss_j: 43.0,
         };
         let check = |r: &StateRecord| {
             let mut ours = Vec::new();
@@ -343,6 +363,8 @@ mod tests {
             |r: &mut StateRecord| r.contact_point_m.clear(),
             |r: &mut StateRecord| r.kinetic_j = 0.0,
             |r: &mut StateRecord| r.obstacle_gap_m.clear(),
+            |r: &mut StateRecord| r.cylinder_stroke_m.clear(),
+            |r: &mut StateRecord| r.friction_loss_j = 0.0,
         ];
         for clear in defaults {
             let mut r = full.clone();

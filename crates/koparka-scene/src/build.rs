@@ -128,6 +128,9 @@ pub fn build(file: SceneFile, name: String, files: &Files<'_>) -> Result<Model, 
     pose(&mut c, &file.pose, &mut model)?;
     check_cylinder_lengths(&mut c, &model);
     c.done()?;
+    check_strokes(&mut c, &model);
+    check_valve_gains(&mut c, &model);
+    c.done()?;
     let mut read = Vec::new();
     model.machine.bucket_mesh = bucket_mesh(&mut c, &file.machine, files, &mut read);
     model.obstacles = obstacles(&mut c, &file.obstacle, &model, files, &mut read);
@@ -275,18 +278,23 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
                         }
                     },
                 };
-                if parent_body != i.checked_sub(1) && m.cylinder_law == CylinderLaw::Linearized {
+                let law = cy.law.unwrap_or(m.cylinder_law);
+                if parent_body != i.checked_sub(1) && law == CylinderLaw::Linearized {
                     c.push(
                         &at.key("parent_body"),
-                        "a cylinder across several joints follows the exact law only: set machine.cylinder_law = \"exact\"",
+                        "a cylinder across several joints follows the exact or the hydraulic law, not the linearized one: \
+                         set machine.cylinder_law = \"exact\" (or this cylinder's law)",
                     );
                 }
+                let (stiffness_n_per_m, damping_n_s_per_m, hydraulic) = cylinder_law(c, &at, cy, law);
                 Cylinder {
                     parent_body,
                     parent_point_m: c.point(&at.key("parent_point_m"), &cy.parent_point_m),
                     child_point_m: c.point(&at.key("child_point_m"), &cy.child_point_m),
-                    stiffness_n_per_m: c.positive(&at.key("stiffness_n_per_m"), cy.stiffness_n_per_m),
-                    damping_n_s_per_m: c.non_negative(&at.key("damping_n_s_per_m"), cy.damping_n_s_per_m),
+                    stiffness_n_per_m,
+                    damping_n_s_per_m,
+                    law: cy.law,
+                    hydraulic,
                 }
             });
             let spans = cylinder.is_some_and(|cy| cy.parent_body != i.checked_sub(1));
@@ -366,6 +374,162 @@ fn machine(c: &mut Check, m: &MachineSection) -> Machine {
     });
     machine.bucket_teeth = teeth;
     machine
+}
+
+/// A cylinder's law and its constants: the Kelvin–Voigt spring and damper for the exact and
+/// linearized laws, the oil column for the hydraulic one (docs/model.md §4, §9); the keys of the
+/// other kind are an error that names the law they belong to.
+fn cylinder_law(c: &mut Check, at: &KeyPath, cy: &CylinderSection, law: CylinderLaw) -> (f64, f64, Option<Hydraulic>) {
+    let whose = match cy.law {
+        Some(_) => "its `law`".to_string(),
+        None => "machine.cylinder_law".to_string(),
+    };
+    if law == CylinderLaw::Hydraulic {
+        for (key, given) in [("stiffness_n_per_m", cy.stiffness_n_per_m.is_some()), ("damping_n_s_per_m", cy.damping_n_s_per_m.is_some())] {
+            if given {
+                c.push(
+                    &at.key(key),
+                    format!(
+                        "`{key}` is a constant of the exact and linearized (Kelvin–Voigt) laws; this cylinder follows the hydraulic law \
+                         ({whose}), whose stiffness and damping come from its oil column: remove it, or set law = \"exact\""
+                    ),
+                );
+            }
+        }
+        let Some(h) = &cy.hydraulic else {
+            c.push(
+                at,
+                format!(
+                    "the hydraulic law ({whose}) needs the oil column: add [machine.links.cylinder.hydraulic] with bore_m, rod_m, \
+                     closed_length_m, stroke_m and dead_volume_m3"
+                ),
+            );
+            return (0.0, 0.0, None);
+        };
+        return (0.0, 0.0, Some(hydraulic(c, &at.key("hydraulic"), h)));
+    }
+    if cy.hydraulic.is_some() {
+        c.push(
+            &at.key("hydraulic"),
+            format!(
+                "[machine.links.cylinder.hydraulic] is the oil column of the hydraulic law; this cylinder follows the {law} law \
+                 ({whose}): set law = \"hydraulic\", or remove the table"
+            ),
+        );
+    }
+    let mut constant = |key: &str, given: Option<f64>, positive: bool| match given {
+        Some(v) if positive => c.positive(&at.key(key), v),
+        Some(v) => c.non_negative(&at.key(key), v),
+        None => {
+            c.push(at, format!("the {law} law ({whose}) is a Kelvin–Voigt spring and damper: give `{key}`"));
+            0.0
+        }
+    };
+    let k = constant("stiffness_n_per_m", cy.stiffness_n_per_m, true);
+    let d = constant("damping_n_s_per_m", cy.damping_n_s_per_m, false);
+    (k, d, None)
+}
+
+/// `[machine.links.cylinder.hydraulic]`, each value checked (docs/model.md §9).
+fn hydraulic(c: &mut Check, at: &KeyPath, h: &HydraulicSection) -> Hydraulic {
+    let bore = c.positive(&at.key("bore_m"), h.bore_m);
+    let rod = c.non_negative(&at.key("rod_m"), h.rod_m);
+    if bore > 0.0 && rod.partial_cmp(&bore) != Some(Ordering::Less) {
+        c.push(
+            &at.key("rod_m"),
+            format!(
+                "the rod ({} m) must be narrower than the bore ({} m), or the rod side has no area",
+                units::number(rod),
+                units::number(bore)
+            ),
+        );
+    }
+    let volumes = at.key("dead_volume_m3");
+    let dead = h.dead_volume_m3.map(|v| c.positive(&volumes, v));
+    let relief = h.relief_pa.map(|r| r.map(|p| c.positive(&at.key("relief_pa"), p)));
+    Hydraulic {
+        bore_m: bore,
+        rod_m: rod,
+        closed_length_m: c.positive(&at.key("closed_length_m"), h.closed_length_m),
+        stroke_m: c.positive(&at.key("stroke_m"), h.stroke_m),
+        dead_volume_m3: dead,
+        bulk_modulus_pa: c.positive(&at.key("bulk_modulus_pa"), h.bulk_modulus_pa),
+        back_pressure_pa: c.non_negative(&at.key("back_pressure_pa"), h.back_pressure_pa),
+        relief_pa: relief,
+        relief_gain_m3_per_s_per_pa: c.non_negative(&at.key("relief_gain_m3_per_s_per_pa"), h.relief_gain_m3_per_s_per_pa),
+        makeup_gain_m3_per_s_per_pa: c.non_negative(&at.key("makeup_gain_m3_per_s_per_pa"), h.makeup_gain_m3_per_s_per_pa),
+        leakage_m3_per_s_per_pa: c.non_negative(&at.key("leakage_m3_per_s_per_pa"), h.leakage_m3_per_s_per_pa),
+        friction_n_s_per_m: c.non_negative(&at.key("friction_n_s_per_m"), h.friction_n_s_per_m),
+    }
+}
+
+/// RK4 follows a decay `ṗ = −λ p` only while `λ dt` stays under 2.78; past that the pressures
+/// grow without bound. An open valve's `λ` is `β G / V` (leakage's `β G_L (1/V_A + 1/V_B)`), largest
+/// in the smallest chamber, the dead volume: each gain must leave that inside the step's reach,
+/// with a margin (2.5).
+fn check_valve_gains(c: &mut Check, model: &Model) {
+    const REACH: f64 = 2.5;
+    let dt = model.sim.dt_s;
+    for i in 0..model.n_links() {
+        let Some(h) = model.machine.hydraulic(i) else { continue };
+        let at = root("machine").key("links").index(i).key("cylinder").key("hydraulic");
+        let [va, vb] = h.dead_volume_m3;
+        let beta = h.bulk_modulus_pa;
+        let valves = [
+            ("relief_gain_m3_per_s_per_pa", h.relief_gain_m3_per_s_per_pa, 1.0 / va.min(vb), h.relief_pa.is_some()),
+            ("makeup_gain_m3_per_s_per_pa", h.makeup_gain_m3_per_s_per_pa, 1.0 / va.min(vb), true),
+            ("leakage_m3_per_s_per_pa", h.leakage_m3_per_s_per_pa, 1.0 / va + 1.0 / vb, true),
+        ];
+        for (key, gain, per_volume, used) in valves {
+            let rate = beta * gain * per_volume;
+            if used && rate * dt > REACH {
+                c.push(
+                    &at.key(key),
+                    format!(
+                        "{} m³/(s·Pa) relaxes the smallest chamber ({} m³ of oil) in {} s, faster than the step of {} s can follow \
+                         (RK4 needs at least {} s there): lower it to at most {:.2e}, raise the dead volume, or lower simulation.dt_s to at most {:.2e}",
+                        units::number(gain),
+                        units::number(1.0 / per_volume),
+                        units::number(1.0 / rate),
+                        units::number(dt),
+                        units::number(dt / REACH),
+                        REACH / (dt * beta * per_volume),
+                        REACH / rate
+                    ),
+                );
+            }
+        }
+    }
+}
+
+/// A hydraulic cylinder must start inside its stroke: `0 ≤ L − L0 ≤ S` at the start's working
+/// angles, which the oil holds (docs/model.md §9).
+fn check_strokes(c: &mut Check, model: &Model) {
+    let a0: Vec<f64> = model.drive.iter().map(|d| d.a0_rad).collect();
+    let Ok(lengths) = sim::cylinder_lengths(model, &a0) else { return };
+    for (i, l) in lengths.iter().enumerate() {
+        let (Some(h), Some(l)) = (model.machine.hydraulic(i), l) else { continue };
+        let s = l - h.closed_length_m;
+        if !(0.0..=h.stroke_m).contains(&s) {
+            let at = root("machine").key("links").index(i).key("cylinder").key("hydraulic");
+            let key = if s < 0.0 { "closed_length_m" } else { "stroke_m" };
+            c.push(
+                &at.key(key),
+                format!(
+                    "the cylinder of link `{}` is {:.4} m pin to pin at the start, but its closed length {} m and stroke {} m allow \
+                     {} to {} m: the start lies {} past its {} end; change closed_length_m or stroke_m, or the pose",
+                    model.machine.links[i].name,
+                    l,
+                    units::number(h.closed_length_m),
+                    units::number(h.stroke_m),
+                    units::number(h.closed_length_m),
+                    units::number(h.closed_length_m + h.stroke_m),
+                    units::length(if s < 0.0 { -s } else { s - h.stroke_m }),
+                    if s < 0.0 { "retracted" } else { "extended" }
+                ),
+            );
+        }
+    }
 }
 
 /// Principal moments of inertia `[x, y, z]`: each positive, and each no more than the other two

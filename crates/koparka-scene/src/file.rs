@@ -185,8 +185,61 @@ pub struct CylinderSection {
     /// `[x, y]` (read as `z = 0`) or `[x, y, z]`.
     pub parent_point_m: Vec<f64>,
     pub child_point_m: Vec<f64>,
-    pub stiffness_n_per_m: f64,
-    pub damping_n_s_per_m: f64,
+    /// The Kelvin–Voigt constants: for the exact and linearized laws only.
+    pub stiffness_n_per_m: Option<f64>,
+    pub damping_n_s_per_m: Option<f64>,
+    /// This cylinder's law; default the machine's `cylinder_law`.
+    pub law: Option<CylinderLaw>,
+    /// The oil column, for `law = "hydraulic"` (docs/model.md §9).
+    pub hydraulic: Option<HydraulicSection>,
+}
+
+/// `[machine.links.cylinder.hydraulic]`: a double-acting cylinder's oil column (docs/model.md §9).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HydraulicSection {
+    pub bore_m: f64,
+    pub rod_m: f64,
+    pub closed_length_m: f64,
+    pub stroke_m: f64,
+    /// `[cap side, rod side]`.
+    pub dead_volume_m3: [f64; 2],
+    #[serde(default = "default_bulk_modulus")]
+    pub bulk_modulus_pa: f64,
+    #[serde(default = "default_back_pressure")]
+    pub back_pressure_pa: f64,
+    /// `[cap, rod]`; none: no relief valves.
+    pub relief_pa: Option<[f64; 2]>,
+    #[serde(default = "default_relief_gain")]
+    pub relief_gain_m3_per_s_per_pa: f64,
+    #[serde(default = "default_makeup_gain")]
+    pub makeup_gain_m3_per_s_per_pa: f64,
+    #[serde(default)]
+    pub leakage_m3_per_s_per_pa: f64,
+    #[serde(default)]
+    pub friction_n_s_per_m: f64,
+}
+
+/// Mineral oil's 1.6–1.8 GPa softened by hoses and a little entrained air: the figure Merritt
+/// and most circuit designers work with.
+pub const DEFAULT_BULK_MODULUS_PA: f64 = 1.4e9;
+fn default_bulk_modulus() -> f64 {
+    DEFAULT_BULK_MODULUS_PA
+}
+/// A return line's usual back pressure, 10 bar.
+pub const DEFAULT_BACK_PRESSURE_PA: f64 = 1.0e6;
+fn default_back_pressure() -> f64 {
+    DEFAULT_BACK_PRESSURE_PA
+}
+/// A port relief that passes 60 l/min at 10 bar above cracking.
+pub const DEFAULT_RELIEF_GAIN: f64 = 1e-9;
+fn default_relief_gain() -> f64 {
+    DEFAULT_RELIEF_GAIN
+}
+/// An anti-cavitation check valve, wide open at a fraction of a bar below tank.
+pub const DEFAULT_MAKEUP_GAIN: f64 = 1e-6;
+fn default_makeup_gain() -> f64 {
+    DEFAULT_MAKEUP_GAIN
 }
 
 #[derive(Debug, Deserialize)]

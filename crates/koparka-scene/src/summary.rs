@@ -23,6 +23,12 @@ pub struct Summary {
     pub phidot_min_rad_per_s: Vec<f64>,
     pub phidot_max_rad_per_s: Vec<f64>,
     pub cylinder_force_max_n: Vec<f64>,
+    /// Every link's cylinder (a link without one is left out): its law and peak force, and an
+    /// oil column's pressures, stroke and reliefs (docs/model.md §9).
+    pub cylinders: Vec<CylinderSummary>,
+    /// The run ended before its duration: a cylinder reached an end of its stroke.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub stroke_end: Option<StrokeEndSummary>,
     /// Every generalized coordinate in order: the undercarriage's (heave, roll, pitch), then the links' joint angles `q`.
     pub coordinates: Vec<CoordinateSummary>,
     /// The undercarriage's supports (empty on a fixed chassis).
@@ -62,6 +68,46 @@ pub struct CoordinateSummary {
     pub max: f64,
     pub rate_min: f64,
     pub rate_max: f64,
+}
+
+/// One cylinder over the run.
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct CylinderSummary {
+    pub link: String,
+    /// `exact`, `linearized` or `hydraulic`; a cylinder replaced by its equivalent torsion
+    /// spring says `torsion_spring`.
+    pub law: String,
+    /// Largest |axial force| (the same as `cylinder_force_max_n`).
+    pub force_max_abs_n: f64,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    pub oil: Option<OilSummary>,
+}
+
+/// An oil column over the run (docs/model.md §9).
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct OilSummary {
+    pub p_cap_max_pa: f64,
+    pub p_rod_max_pa: f64,
+    /// The lowest pressure either chamber reached.
+    pub p_min_pa: f64,
+    /// `K_h` at the start's stroke.
+    pub stiffness_start_n_per_m: f64,
+    pub stroke_start_m: f64,
+    pub stroke_min_m: f64,
+    pub stroke_max_m: f64,
+    /// How long any of its reliefs was open, and the energy they let go.
+    pub relief_open_s: f64,
+    pub relief_loss_j: f64,
+    /// A chamber went below −0.1 MPa gauge.
+    pub cavitated: bool,
+}
+
+#[derive(Clone, Debug, Serialize, PartialEq)]
+pub struct StrokeEndSummary {
+    pub t_s: f64,
+    pub link: String,
+    /// `retracted` (`s = 0`) or `extended` (`s = S`).
+    pub end: String,
 }
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
@@ -104,6 +150,42 @@ pub struct EnergySummary {
     /// The supports' spring energy at the end, and their losses over the run (0 on a fixed chassis).
     pub support_spring_final_j: f64,
     pub support_loss_j: f64,
+    /// The oil columns (docs/model.md §9; all 0 without one): elastic energy at the end; over the
+    /// run the flow and compressibility work put in, and the losses.
+    pub oil_final_j: f64,
+    pub flow_work_j: f64,
+    pub compressibility_work_j: f64,
+    pub relief_loss_j: f64,
+    pub leakage_loss_j: f64,
+    pub makeup_loss_j: f64,
+    pub friction_loss_j: f64,
+}
+
+/// Every link's cylinder over the run, in link order (links without one left out).
+fn cylinders(model: &Model, out: &RunOutput) -> Vec<CylinderSummary> {
+    let m = &model.machine;
+    m.links
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.cylinder.is_some())
+        .map(|(i, l)| {
+            let spring = l.torsion_spring.is_some();
+            let law = if spring { "torsion_spring".to_string() } else { m.cylinder_law_of(i).unwrap_or_default().name().to_string() };
+            let oil = out.cylinders.get(i).and_then(Option::as_ref).map(|c| OilSummary {
+                p_cap_max_pa: c.p_cap_max_pa,
+                p_rod_max_pa: c.p_rod_max_pa,
+                p_min_pa: c.p_min_pa,
+                stiffness_start_n_per_m: c.stiffness_start_n_per_m,
+                stroke_start_m: c.stroke_start_m,
+                stroke_min_m: c.stroke_min_m,
+                stroke_max_m: c.stroke_max_m,
+                relief_open_s: c.relief_open_s,
+                relief_loss_j: c.relief_loss_j,
+                cavitated: c.cavitated(),
+            });
+            CylinderSummary { link: l.name.clone(), law, force_max_abs_n: out.force_max_n.get(i).copied().unwrap_or(0.0), oil }
+        })
+        .collect()
 }
 
 impl Summary {
@@ -126,6 +208,12 @@ impl Summary {
             phidot_min_rad_per_s: out.phidot_min.clone(),
             phidot_max_rad_per_s: out.phidot_max.clone(),
             cylinder_force_max_n: out.force_max_n.clone(),
+            cylinders: cylinders(model, out),
+            stroke_end: out.stroke_end.map(|e| StrokeEndSummary {
+                t_s: e.t_s,
+                link: model.machine.links.get(e.link).map_or_else(String::new, |l| l.name.clone()),
+                end: e.end().to_string(),
+            }),
             coordinates: model
                 .machine
                 .coordinate_names()
@@ -172,6 +260,13 @@ impl Summary {
                 contact_work_j: last.contact_work_j,
                 support_spring_final_j: last.support_spring_j,
                 support_loss_j: last.support_loss_j,
+                oil_final_j: last.oil_j,
+                flow_work_j: last.flow_work_j,
+                compressibility_work_j: last.compressibility_work_j,
+                relief_loss_j: last.relief_loss_j,
+                leakage_loss_j: last.leakage_loss_j,
+                makeup_loss_j: last.makeup_loss_j,
+                friction_loss_j: last.friction_loss_j,
             },
             recording: None,
             pictures: Vec::new(),
@@ -248,6 +343,34 @@ impl Summary {
             let (min, max) = (signed(self.phidot_min_rad_per_s[i], 5), signed(self.phidot_max_rad_per_s[i], 5));
             let _ = writeln!(s, "    {n:<10} min {min}  max {max}   |F| ≤ {:.4e} N", self.cylinder_force_max_n[i]);
         }
+        let oil: Vec<(&CylinderSummary, &OilSummary)> = self.cylinders.iter().filter_map(|c| Some((c, c.oil.as_ref()?))).collect();
+        if !oil.is_empty() {
+            let _ = writeln!(s, "  oil columns [MPa]: peak cap and rod pressure, lowest; stroke [m] start, range; K_h at the start");
+        }
+        for (c, o) in oil {
+            let mpa = |p: f64| fixed(p * 1e-6, 3);
+            let relief = if o.relief_open_s > 0.0 {
+                format!("; relief open {:.6} s, {:.4} J let go", o.relief_open_s, o.relief_loss_j)
+            } else {
+                String::new()
+            };
+            let _ = writeln!(
+                s,
+                "    {:<10} p_A ≤ {}, p_B ≤ {}, p ≥ {}{}; s {:.4} in {:.4} … {:.4}; K_h {:.4e} N/m{relief}",
+                c.link,
+                mpa(o.p_cap_max_pa),
+                mpa(o.p_rod_max_pa),
+                mpa(o.p_min_pa),
+                if o.cavitated { " CAVITATED" } else { "" },
+                o.stroke_start_m,
+                o.stroke_min_m,
+                o.stroke_max_m,
+                o.stiffness_start_n_per_m
+            );
+        }
+        if let Some(e) = &self.stroke_end {
+            let _ = writeln!(s, "  the run ENDED at t = {:.9} s: the cylinder of `{}` reached its {} end of stroke", e.t_s, e.link, e.end);
+        }
         let e = &self.energy;
         let _ = writeln!(
             s,
@@ -260,6 +383,19 @@ impl Summary {
         );
         if model.machine.base.is_some() {
             let _ = writeln!(s, "  supports [J]: spring {:.4}; lost {:.4}", e.support_spring_final_j, e.support_loss_j);
+        }
+        if model.machine.any_hydraulic() {
+            let _ = writeln!(
+                s,
+                "  oil [J]: elastic {:.4}; flow work {}, compressibility work {}; lost {:.4} in reliefs, {:.4} leaking, {:.4} in make-up, {:.4} in friction",
+                e.oil_final_j,
+                signed(e.flow_work_j, 4),
+                signed(e.compressibility_work_j, 4),
+                e.relief_loss_j,
+                e.leakage_loss_j,
+                e.makeup_loss_j,
+                e.friction_loss_j
+            );
         }
         let _ = writeln!(
             s,

@@ -294,6 +294,8 @@ mod tests {
                 child_point_m: [1.0, 0.2, 0.0],
                 stiffness_n_per_m: 1e7,
                 damping_n_s_per_m: 1e4,
+                law: None,
+                hydraulic: None,
             }),
             torsion_spring: None,
         };

@@ -1,7 +1,7 @@
 //! Equations of motion `M q̈ + h = Q_cyl + Q_contact`, solved through a factor of the mass matrix, with holding contacts as unilateral constraints.
 
 use super::chain::sin_cos_near;
-use super::cylinder::{CylinderGeom, CylinderState, Length};
+use super::cylinder::{CylinderGeom, CylinderState, Length, OilColumn, OilState};
 use super::factor::Factor;
 use super::mechanism::Mechanism;
 use super::{Vector, dot3};
@@ -117,12 +117,102 @@ impl Hold {
     }
 }
 
-/// The integrated state: configuration, velocities and the energy ledger's running integrals.
+/// The integrated state: configuration, velocities, the energy ledger's running integrals, and
+/// the oil columns' pressures with their own integrals (docs/model.md §9; all zero, and not
+/// integrated, on a machine without one).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct State<const N: usize> {
     pub q: Vector<N>,
     pub qd: Vector<N>,
     pub work: Work,
+    pub oil: Oil<N>,
+}
+
+/// The oil columns' integrated state, per coordinate (a link's cylinder on the link's
+/// coordinate; zero where none is hydraulic): the two gauge pressures, and the ledger's oil
+/// integrals (docs/model.md §9). Its time derivative has the same shape, the pressures' rates in
+/// the pressures' places and powers in the integrals'.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Oil<const N: usize> {
+    /// `p_A`, `p_B`.
+    pub p_cap: Vector<N>,
+    pub p_rod: Vector<N>,
+    /// `∫ Σ p Q_r dt`, per cylinder (the summary and the sweeps name it per link).
+    pub relief_j: Vector<N>,
+    /// `∫ (p_A Q_A − p_B Q_B) dt`, the metering valves' work.
+    pub flow_j: f64,
+    /// `∫ Σ V̇ p²/(2β) dt`, work the constant-`β` model puts in.
+    pub compress_j: f64,
+    /// `∫ G_L (p_A − p_B)² dt`, `−∫ Σ p Q_m dt`, `∫ f ṡ² dt`.
+    pub leakage_j: f64,
+    pub makeup_j: f64,
+    pub friction_j: f64,
+}
+
+impl<const N: usize> Default for Oil<N> {
+    fn default() -> Self {
+        let z = Vector::<N>::zeros();
+        Self { p_cap: z, p_rod: z, relief_j: z, flow_j: 0.0, compress_j: 0.0, leakage_j: 0.0, makeup_j: 0.0, friction_j: 0.0 }
+    }
+}
+
+impl<const N: usize> Oil<N> {
+    /// `self + h · rate`.
+    #[inline]
+    pub fn axpy(&self, h: f64, r: &Oil<N>) -> Self {
+        Self {
+            p_cap: self.p_cap + r.p_cap * h,
+            p_rod: self.p_rod + r.p_rod * h,
+            relief_j: self.relief_j + r.relief_j * h,
+            flow_j: self.flow_j + h * r.flow_j,
+            compress_j: self.compress_j + h * r.compress_j,
+            leakage_j: self.leakage_j + h * r.leakage_j,
+            makeup_j: self.makeup_j + h * r.makeup_j,
+            friction_j: self.friction_j + h * r.friction_j,
+        }
+    }
+
+    /// The RK4 weighted sum of four stage rates over a step `h`.
+    #[inline]
+    pub fn rk4(&self, h: f64, k: [&Oil<N>; 4]) -> Self {
+        let v = |f: fn(&Oil<N>) -> Vector<N>| (f(k[0]) + (f(k[1]) + f(k[2])) * 2.0 + f(k[3])) * (h / 6.0);
+        let w = |f: fn(&Oil<N>) -> f64| (f(k[0]) + 2.0 * (f(k[1]) + f(k[2])) + f(k[3])) * (h / 6.0);
+        Self {
+            p_cap: self.p_cap + v(|r| r.p_cap),
+            p_rod: self.p_rod + v(|r| r.p_rod),
+            relief_j: self.relief_j + v(|r| r.relief_j),
+            flow_j: self.flow_j + w(|r| r.flow_j),
+            compress_j: self.compress_j + w(|r| r.compress_j),
+            leakage_j: self.leakage_j + w(|r| r.leakage_j),
+            makeup_j: self.makeup_j + w(|r| r.makeup_j),
+            friction_j: self.friction_j + w(|r| r.friction_j),
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        (self.p_cap.sum()
+            + self.p_rod.sum()
+            + self.relief_j.sum()
+            + self.flow_j
+            + self.compress_j
+            + self.leakage_j
+            + self.makeup_j
+            + self.friction_j)
+            .is_finite()
+    }
+
+    /// Coordinate `i`'s column's part of a rate: its pressures' rates and its powers, added in.
+    #[inline(always)]
+    fn add(&mut self, i: usize, o: &OilState) {
+        self.p_cap[i] = o.dp[0];
+        self.p_rod[i] = o.dp[1];
+        self.relief_j[i] = o.relief_w;
+        self.flow_j += o.flow_w;
+        self.compress_j += o.compress_w;
+        self.leakage_j += o.leakage_w;
+        self.makeup_j += o.makeup_w;
+        self.friction_j += o.friction_w;
+    }
 }
 
 /// The energy ledger's running integrals (docs/model.md §5).
@@ -168,9 +258,16 @@ impl Work {
 }
 
 impl<const N: usize> State<N> {
+    /// `self + h · d`; the oil's part only where `oil` (a machine with an oil column), since
+    /// elsewhere it is zero and stays so.
     #[inline]
-    pub fn axpy(&self, h: f64, d: &Rates<N>) -> Self {
-        Self { q: self.q + d.qd * h, qd: self.qd + d.qdd * h, work: self.work.axpy(h, &d.work_rate) }
+    pub fn axpy(&self, h: f64, d: &Rates<N>, oil: bool) -> Self {
+        Self {
+            q: self.q + d.qd * h,
+            qd: self.qd + d.qdd * h,
+            work: self.work.axpy(h, &d.work_rate),
+            oil: if oil { self.oil.axpy(h, &d.oil) } else { self.oil },
+        }
     }
 }
 
@@ -180,6 +277,21 @@ pub struct Rates<const N: usize> {
     pub qd: Vector<N>,
     pub qdd: Vector<N>,
     pub work_rate: Work,
+    pub oil: Oil<N>,
+}
+
+/// The branches in force of the laws with kinks: the supports' (pressing or lifted) and each oil
+/// column's valves (bits of [`crate::cylinder::valve`], per coordinate). Held fixed within a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Modes<const N: usize> {
+    pub supports: SupportModes,
+    pub valves: [u8; N],
+}
+
+impl<const N: usize> Default for Modes<N> {
+    fn default() -> Self {
+        Self { supports: [false; SUPPORTS], valves: [0; N] }
+    }
 }
 
 /// Everything the right-hand side computes at one instant.
@@ -235,6 +347,20 @@ pub enum Actuator {
     /// A cylinder from a body nearer the root than the link's parent (the world for `None`) to
     /// the link, across several joints: its length from its ends' world positions, the exact law.
     Spanning(Span),
+    /// An oil column across the joint (docs/model.md §9): its pressures are part of the state.
+    Hydraulic { geom: CylinderGeom, oil: OilColumn },
+    /// An oil column across several joints.
+    HydraulicSpan(Span, OilColumn),
+    /// An oil column replaced by its equivalent torsion spring at the working angle (docs/model.md
+    /// §8, §9): the linearized law with `K = K_h(s(a))` and the rod's friction as its damper.
+    OilSpring { geom: CylinderGeom, oil: OilColumn },
+}
+
+impl Actuator {
+    /// Whether it is a cylinder (with a length that must not reach zero).
+    pub fn has_length(&self) -> bool {
+        !matches!(self, Actuator::Torsion { .. })
+    }
 }
 
 /// A cylinder across several joints: `L(q) = |p_b(q) − p_a(q)|`, rest length `L(a)` with every
@@ -283,26 +409,57 @@ pub fn actuators<const N: usize>(machine: &Machine) -> [Option<Actuator>; N] {
             let c = koparka_model::Cylinder { parent_point_m: point, ..*c };
             CylinderGeom::new(&c, [t.x, t.y, t.z], &body.placement.rotation.to_rotation_matrix(), [axis.x, axis.y, axis.z])
         });
+        let oil = machine.hydraulic(i).map(OilColumn::new);
         if let (true, Some(c), Some((parent_body, parent_point))) = (machine.cylinder_spans(i), link.cylinder, anchor) {
-            return Some(Actuator::Spanning(Span {
+            let span = Span {
                 parent_body,
                 parent_point,
                 child_body: coordinate,
                 child_point: c.child_point_m,
                 stiffness: c.stiffness_n_per_m,
                 damping: c.damping_n_s_per_m,
-            }));
+            };
+            return Some(match oil {
+                Some(oil) => Actuator::HydraulicSpan(span, oil),
+                None => Actuator::Spanning(span),
+            });
         }
-        match (link.torsion_spring, geom) {
-            (Some(TorsionSpring::Constant { stiffness_n_m_per_rad, damping_n_m_s_per_rad }), _) => {
+        let law = machine.cylinder_law_of(i).unwrap_or_default();
+        match (link.torsion_spring, geom, oil) {
+            (Some(TorsionSpring::Constant { stiffness_n_m_per_rad, damping_n_m_s_per_rad }), _, _) => {
                 Some(Actuator::Torsion { stiffness: stiffness_n_m_per_rad, damping: damping_n_m_s_per_rad })
             }
+            // `K_h L'(a)² φ`, `f L'(a)² φ̇` at the working angle's stroke (docs/model.md §8, §9).
+            (Some(TorsionSpring::FromCylinder), Some(geom), Some(oil)) => Some(Actuator::OilSpring { geom, oil }),
             // `K L'(a)² φ`, `C L'(a)² φ̇`: exactly the linearized cylinder's torque (docs/model.md §4, §8).
-            (Some(TorsionSpring::FromCylinder), Some(geom)) => Some(Actuator::Cylinder { geom, law: CylinderLaw::Linearized }),
-            (_, Some(geom)) => Some(Actuator::Cylinder { geom, law: machine.cylinder_law }),
-            (_, None) => None,
+            (Some(TorsionSpring::FromCylinder), Some(geom), None) => Some(Actuator::Cylinder { geom, law: CylinderLaw::Linearized }),
+            (_, Some(geom), Some(oil)) => Some(Actuator::Hydraulic { geom, oil }),
+            (_, Some(geom), None) => Some(Actuator::Cylinder { geom, law }),
+            (_, None, _) => None,
         }
     })
+}
+
+/// The coordinates an oil column holds at the start (docs/model.md §9): its own link's, and for a
+/// column across several joints every joint between its two ends.
+pub fn oil_held<const N: usize>(machine: &Machine, actuators: &[Option<Actuator>; N]) -> [bool; N] {
+    let mut held = [false; N];
+    let bodies = machine.tree.bodies();
+    for (c, a) in actuators.iter().enumerate() {
+        match a {
+            Some(Actuator::Hydraulic { .. }) => held[c] = true,
+            Some(Actuator::HydraulicSpan(span, _)) => {
+                // From the link's body up the tree to the body its first end is on.
+                let mut body = Some(c);
+                while let Some(b) = body.filter(|&b| Some(b) != span.parent_body && b < N) {
+                    held[b] = true;
+                    body = bodies.get(b).and_then(|x| x.parent);
+                }
+            }
+            _ => {}
+        }
+    }
+    held
 }
 
 /// The machine with its drive and cylinders: the ODE right-hand side.
@@ -323,6 +480,11 @@ pub struct System<const N: usize, M> {
     pub steady: Option<(Vector<N>, Vector<N>)>,
     /// Natural frequency of the constraint-drift correction for holding contacts.
     pub hold_stiffness_rad_per_s: f64,
+    /// Whether any actuator is an oil column whose pressures are state: only then is the oil's
+    /// part of the state integrated.
+    pub hydraulic: bool,
+    /// The coordinates the oil columns hold at the start ([`oil_held`]).
+    pub held: [bool; N],
 }
 
 impl<const N: usize, M: Mechanism<N>> System<N, M> {
@@ -354,8 +516,11 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
             match &self.actuators[i] {
                 // L''(a) only where the linearized law's stiffness reads it.
                 Some(Actuator::Cylinder { geom, law: CylinderLaw::Linearized }) => d.rest[i] = geom.length_trig(d.sc[i].0, d.sc[i].1),
-                Some(Actuator::Cylinder { geom, law: CylinderLaw::Exact }) => d.rest[i] = geom.length_d1(d.sc[i].0, d.sc[i].1),
-                Some(Actuator::Spanning(span)) => {
+                Some(Actuator::Cylinder { geom, law: CylinderLaw::Exact | CylinderLaw::Hydraulic } | Actuator::Hydraulic { geom, .. }) => {
+                    d.rest[i] = geom.length_d1(d.sc[i].0, d.sc[i].1)
+                }
+                Some(Actuator::OilSpring { geom, .. }) => d.rest[i] = geom.length_trig(d.sc[i].0, d.sc[i].1),
+                Some(Actuator::Spanning(span) | Actuator::HydraulicSpan(span, _)) => {
                     let rest = rest.get_or_insert_with(|| self.mech.kinematics(&a));
                     let (l0, g0) = span.length(&self.mech, rest);
                     d.span_rest[i] = (l0, g0.dot(&ad));
@@ -366,15 +531,25 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         d
     }
 
-    /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive`, and
-    /// the generalized force they put on the joints together; a free hinge gives all zero, a
-    /// torsion spring its torque, energy and powers (no length or force). Inlined into every
-    /// evaluation: an inner stage uses three of its outputs, and the rest is then never computed.
+    /// Every actuator's state at configuration `k` (rates `qd`) with the drive at `drive` and
+    /// the oil at `oil` with its valves in `valves`, the generalized force they put on the joints
+    /// together, and the oil's rates; a free hinge gives all zero, a torsion spring its torque,
+    /// energy and powers (no length or force). Inlined into every evaluation: an inner stage uses
+    /// three of its outputs, and the rest is then never computed.
     #[inline(always)]
-    pub fn actuator_forces(&self, k: &M::Kin, q: &Vector<N>, qd: &Vector<N>, drive: &DriveState<N>) -> ([CylinderState; N], Vector<N>) {
+    pub fn actuator_forces(
+        &self,
+        k: &M::Kin,
+        q: &Vector<N>,
+        qd: &Vector<N>,
+        drive: &DriveState<N>,
+        oil: &Oil<N>,
+        valves: &[u8; N],
+    ) -> ([CylinderState; N], Vector<N>, Oil<N>) {
         // Loops rather than `array::from_fn`, whose per-element closure calls were not inlined here.
         let mut out = [CylinderState::default(); N];
         let mut force = Vector::<N>::zeros();
+        let mut rates = Oil::<N>::default();
         for i in 0..N {
             match &self.actuators[i] {
                 Some(Actuator::Cylinder { geom, law }) => {
@@ -414,12 +589,92 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
                         spring_energy_j: 0.5 * span.stiffness * delta * delta,
                         damper_power_w: span.damping * delta_rate * delta_rate,
                         drive_power_w: -f * rest_rate,
+                        ..Default::default()
                     };
+                }
+                Some(Actuator::Hydraulic { geom, oil: column }) => {
+                    let (s, co) = self.mech.joint_sin_cos(k, i);
+                    let (now, rest) = (geom.length_d1(s, co), drive.rest[i]);
+                    let (sdot, cmd) = (now.d1 * qd[i], rest.d1 * drive.ad[i]);
+                    let o = column.state(now.l, sdot, cmd, [oil.p_cap[i], oil.p_rod[i]], valves[i]);
+                    let torque = o.rod_force_n * now.d1;
+                    force[i] += torque;
+                    rates.add(i, &o);
+                    out[i] = oil_cylinder(&o, now.l, now.l - rest.l, sdot - cmd, torque, [oil.p_cap[i], oil.p_rod[i]]);
+                }
+                Some(Actuator::HydraulicSpan(span, column)) => {
+                    let (l, g) = span.length(&self.mech, k);
+                    let (l0, cmd) = drive.span_rest[i];
+                    let sdot = g.dot(qd);
+                    let o = column.state(l, sdot, cmd, [oil.p_cap[i], oil.p_rod[i]], valves[i]);
+                    force += g * o.rod_force_n;
+                    rates.add(i, &o);
+                    out[i] = oil_cylinder(&o, l, l - l0, sdot - cmd, o.rod_force_n * g[i], [oil.p_cap[i], oil.p_rod[i]]);
+                }
+                Some(Actuator::OilSpring { geom, oil: column }) => {
+                    let (s, co) = self.mech.joint_sin_cos(k, i);
+                    let (now, rest) = (geom.length_d1(s, co), drive.rest[i]);
+                    let (stiffness, slope) = column.stiffness(rest.l - column.closed);
+                    let damping = column.friction;
+                    let (phi, ad) = (q[i] - drive.a[i], drive.ad[i]);
+                    let delta = rest.d1 * phi;
+                    let delta_rate = rest.d1 * (qd[i] - ad);
+                    let f = stiffness * delta + damping * delta_rate;
+                    // As the linearized law's (docs/model.md §4), and the spring's own change with
+                    // the stroke, ½ (dK_h/ds) L'(a) ȧ δ², which is the drive's work too.
+                    let extra = stiffness * delta * rest.d2 * ad * phi + 0.5 * slope * rest.d1 * ad * delta * delta;
+                    out[i] = CylinderState {
+                        length_m: now.l,
+                        delta_m: delta,
+                        delta_rate_m_per_s: delta_rate,
+                        force_n: f,
+                        torque_n_m: -f * rest.d1,
+                        spring_energy_j: 0.5 * stiffness * delta * delta,
+                        damper_power_w: damping * delta_rate * delta_rate,
+                        drive_power_w: -f * rest.d1 * ad + extra,
+                        stroke_m: now.l - column.closed,
+                        ..Default::default()
+                    };
+                    force[i] += out[i].torque_n_m;
                 }
                 None => {}
             }
         }
-        (out, force)
+        (out, force, rates)
+    }
+
+    /// The length of coordinate `i`'s oil column at configuration `k` (0 where there is none).
+    pub fn oil_length(&self, k: &M::Kin, i: usize) -> f64 {
+        match &self.actuators[i] {
+            Some(Actuator::Hydraulic { geom, .. }) => {
+                let (s, co) = self.mech.joint_sin_cos(k, i);
+                geom.length_d1(s, co).l
+            }
+            Some(Actuator::HydraulicSpan(span, _)) => span.length(&self.mech, k).0,
+            _ => 0.0,
+        }
+    }
+
+    /// Coordinate `i`'s oil column, if its pressures are state.
+    pub fn oil_column(&self, i: usize) -> Option<&OilColumn> {
+        match &self.actuators[i] {
+            Some(Actuator::Hydraulic { oil, .. } | Actuator::HydraulicSpan(_, oil)) => Some(oil),
+            _ => None,
+        }
+    }
+
+    /// The gradient `∂L/∂q` of coordinate `i`'s oil column at configuration `k` (zero where there is none).
+    pub fn oil_gradient(&self, k: &M::Kin, i: usize) -> Vector<N> {
+        match &self.actuators[i] {
+            Some(Actuator::Hydraulic { geom, .. }) => {
+                let (s, co) = self.mech.joint_sin_cos(k, i);
+                let mut g = Vector::<N>::zeros();
+                g[i] = geom.length_d1(s, co).d1;
+                g
+            }
+            Some(Actuator::HydraulicSpan(span, _)) => span.length(&self.mech, k).1,
+            _ => Vector::<N>::zeros(),
+        }
     }
 
     /// The full right-hand side, with the forces, kinematics and energies an observer reads; the
@@ -430,7 +685,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         drive: &DriveState<N>,
         y: &State<N>,
         holds: &[Hold],
-        modes: &SupportModes,
+        modes: &Modes<N>,
         near: Option<&M::Kin>,
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
         self.evaluate(drive, y, holds, modes, near)
@@ -444,7 +699,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         drive: &DriveState<N>,
         y: &State<N>,
         holds: &[Hold],
-        modes: &SupportModes,
+        modes: &Modes<N>,
         near: &M::Kin,
     ) -> Result<Rates<N>, DynamicsError> {
         self.evaluate(drive, y, holds, modes, Some(near)).map(|d| d.rates)
@@ -456,24 +711,24 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
         drive: &DriveState<N>,
         y: &State<N>,
         holds: &[Hold],
-        modes: &SupportModes,
+        modes: &Modes<N>,
         near: Option<&M::Kin>,
     ) -> Result<Derivative<N, M::Kin>, DynamicsError> {
         let mech = &self.mech;
         let kin = mech.kinematics_near(&y.q, near);
-        let (cylinders, actuated) = self.actuator_forces(&kin, &y.q, &y.qd, drive);
+        let (cylinders, actuated, oil) = self.actuator_forces(&kin, &y.q, &y.qd, drive, &y.oil, &modes.valves);
         let mut force = actuated - mech.bias(&kin, &y.qd);
         let (mut supports, mut support_energy_j, mut support_loss) = ([SupportState::default(); SUPPORTS], 0.0, 0.0);
         if let Some(s) = &self.supports {
             let pushed;
-            (supports, pushed, support_energy_j, support_loss) = s.forces(mech, &kin, &y.qd, Some(modes));
+            (supports, pushed, support_energy_j, support_loss) = s.forces(mech, &kin, &y.qd, Some(&modes.supports));
             force += pushed;
         }
         let mut damper = 0.0;
         let mut drive_power = 0.0;
         for (i, c) in cylinders.iter().enumerate() {
             // The length first: a cylinder's is in hand, and its kind is read only where it is short (or a torsion spring's zero).
-            if !(c.length_m > 1e-9) && matches!(self.actuators[i], Some(Actuator::Cylinder { .. } | Actuator::Spanning(_))) {
+            if !(c.length_m > 1e-9) && self.actuators[i].as_ref().is_some_and(Actuator::has_length) {
                 return Err(DynamicsError::CylinderCollapsed { link: i });
             }
             damper += c.damper_power_w;
@@ -503,6 +758,7 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
                 qd: y.qd,
                 qdd,
                 work_rate: Work { damper_j: damper, drive_j: drive_power, contact_j: contact_power, support_j: support_loss },
+                oil,
             },
             lambda,
             pulling,
@@ -582,6 +838,25 @@ impl<const N: usize, M: Mechanism<N>> System<N, M> {
             pulling[k] = false;
         }
         (lambda, pulling)
+    }
+}
+
+/// An oil column's cylinder state: its length, its extension beyond the drive's rest length and
+/// that extension's rate (the rod's rate less the command's), the axial force `F = −F_rod`
+/// (docs/model.md §9) and its generalized force on its own joint, pressures, stroke and energy.
+#[inline(always)]
+fn oil_cylinder(o: &OilState, l: f64, delta: f64, delta_rate: f64, torque: f64, p: [f64; 2]) -> CylinderState {
+    CylinderState {
+        length_m: l,
+        delta_m: delta,
+        delta_rate_m_per_s: delta_rate,
+        force_n: -o.rod_force_n,
+        torque_n_m: torque,
+        p_cap_pa: p[0],
+        p_rod_pa: p[1],
+        stroke_m: o.stroke_m,
+        oil_energy_j: o.energy_j,
+        ..Default::default()
     }
 }
 

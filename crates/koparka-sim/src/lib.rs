@@ -16,11 +16,13 @@ pub mod tree;
 use nalgebra::{SMatrix, SVector};
 
 use chain::Chain;
-use dynamics::{Derivative, DriveState, DynamicsError, Hold, Rates, SUPPORTS, State, SupportModes, Supports, System, Work};
+use cylinder::valve;
+use dynamics::{Derivative, DriveState, DynamicsError, Hold, Modes, Oil, Rates, SUPPORTS, State, SupportModes, Supports, System, Work};
 use mechanism::{General, Mechanism};
 pub use output::{
-    BaseSample, Cadence, CoordinateStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT, PHASE_STEP,
-    RecordedEvent, ReleaseEvent, RunOutput, Sample, StateRecord, SupportEvent, SupportEventKind, SupportStats, TIPPING_PAIRS,
+    BaseSample, Cadence, CoordinateStats, CylinderStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT,
+    PHASE_STEP, RecordedEvent, ReleaseEvent, RunOutput, Sample, StateRecord, StrokeEnd, SupportEvent, SupportEventKind, SupportStats,
+    TIPPING_PAIRS,
 };
 
 use crate::collision::{Edge, EdgePlace, UnsupportedShape};
@@ -36,6 +38,14 @@ pub fn dot3(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// The first contact is located to this gap.
 pub const GAP_TOL_M: f64 = 1e-10;
+
+/// A valve's opening or closing is located to this pressure from its threshold: at the fastest
+/// rates an oil column reaches (1e10 Pa/s) the instant to 1e-13 s, and far below any pressure
+/// that matters (a relief cracks at tens of megapascals).
+pub const PRESSURE_TOL_PA: f64 = 1e-3;
+
+/// An end of stroke is located to this distance from it.
+pub const STROKE_TOL_M: f64 = 1e-12;
 
 /// Most impacts allowed inside one step before the run is called chattering.
 const MAX_EVENTS_PER_STEP: usize = 32;
@@ -81,6 +91,10 @@ pub enum SimError {
         "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; move the load in over the supports, or let the stabilizers down"
     )]
     Tips { residual_n_m: f64 },
+    #[error(
+        "the oil columns cannot hold the start's pose (torque left over {residual_n_m:.3e} N·m): a joint a hydraulic cylinder spans needs a hydraulic cylinder of its own, or no cylinder may lie at a dead centre (no lever); or set simulation.start = \"rigid\""
+    )]
+    NoOilBalance { residual_n_m: f64 },
     #[error("the edge starts {depth} inside obstacle `{obstacle}`: move the obstacle or the pose", depth = koparka_model::units::length(*depth_m))]
     StartsInside { index: usize, obstacle: String, depth_m: f64 },
 }
@@ -101,6 +115,10 @@ enum Found {
     Contact(usize),
     /// A support's law changes branch.
     Support(usize),
+    /// Coordinate `i`'s oil column's valve (a bit of [`valve`]) opens or closes.
+    Valve(usize, u8),
+    /// Coordinate `i`'s oil column reaches an end of its stroke: `true` the extended end.
+    Stroke(usize, bool),
 }
 
 /// What must stay positive for support `state` to stay in its branch (`pressing` or not), in
@@ -206,7 +224,11 @@ fn system<const N: usize, M: Mechanism<N> + FromModel>(model: &Model) -> Result<
         steady: None,
         // Drift of a held gap is closed on a time scale of a few steps, far from the step's stability limit.
         hold_stiffness_rad_per_s: 0.2 / model.sim.dt_s,
+        hydraulic: false,
+        held: [false; N],
     };
+    system.hydraulic = (0..N).any(|i| system.oil_column(i).is_some());
+    system.held = dynamics::oil_held(machine, &system.actuators);
     if system.drive.iter().all(koparka_model::DriveProfile::is_still) {
         system.still = Some(system.held_at(&Vector::<N>::from_fn(|i, _| system.drive[i].a0_rad)));
     } else if system.drive.iter().all(|d| d.keyframes.len() <= 1) {
@@ -242,20 +264,37 @@ pub fn static_pose(model: &Model, a: &[f64]) -> Result<Vec<f64>, SimError> {
 }
 
 /// Every coordinate's acceleration at time `t` in the state `(q, q̇)` (every coordinate's, the
-/// undercarriage's first), from the equations of motion: no holding contact, each support
-/// pressing where its law says. What a figure of a recording's accelerations draws.
-pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec<f64>, SimError> {
-    fn go<const N: usize, M: Mechanism<N> + FromModel>(model: &Model, t: f64, q: &[f64], qd: &[f64]) -> Result<Vec<f64>, SimError> {
+/// undercarriage's first), with the oil columns' pressures `p = (cap, rod)` per link (empty: none),
+/// from the equations of motion: no holding contact, each support pressing and each valve open
+/// where its law says. What a figure of a recording's accelerations draws.
+pub fn accelerations(model: &Model, t: f64, q: &[f64], qd: &[f64], p: (&[f64], &[f64])) -> Result<Vec<f64>, SimError> {
+    fn go<const N: usize, M: Mechanism<N> + FromModel>(
+        model: &Model,
+        t: f64,
+        q: &[f64],
+        qd: &[f64],
+        p: (&[f64], &[f64]),
+    ) -> Result<Vec<f64>, SimError> {
         let system = system::<N, M>(model)?;
-        let y = State { q: joints::<N>(q)?, qd: joints::<N>(qd)?, work: Work::default() };
-        let modes = match &system.supports {
-            Some(s) => s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0),
-            None => [false; SUPPORTS],
-        };
+        let mut y = State { q: joints::<N>(q)?, qd: joints::<N>(qd)?, work: Work::default(), oil: Oil::default() };
+        let base = model.machine.base_dof();
+        for (i, (&a, &b)) in p.0.iter().zip(p.1).enumerate().filter(|(i, _)| base + i < N) {
+            (y.oil.p_cap[base + i], y.oil.p_rod[base + i]) = (a, b);
+        }
+        let mut modes = Modes::<N>::default();
+        if let Some(s) = &system.supports {
+            modes.supports = s.forces(&system.mech, &system.mech.kinematics(&y.q), &y.qd, None).0.map(|x| x.force_n > 0.0);
+        }
+        modes.valves = valves_at(&system, &y.oil);
         let d = system.derivative(&system.drive_state(t, None), &y, &[], &modes, None).map_err(|e| dynamics_error(model, t, e))?;
         Ok(d.rates.qdd.as_slice().to_vec())
     }
-    dispatch!(model, go(model, t, q, qd))
+    dispatch!(model, go(model, t, q, qd, p))
+}
+
+/// Each oil column's valves in the branches their own laws say at the pressures `oil`.
+fn valves_at<const N: usize, M: Mechanism<N>>(system: &System<N, M>, oil: &Oil<N>) -> [u8; N] {
+    std::array::from_fn(|i| system.oil_column(i).map_or(0, |c| c.modes_at([oil.p_cap[i], oil.p_rod[i]])))
 }
 
 /// The links' values `v` with the undercarriage's coordinates (zero) before them: a full coordinate vector.
@@ -336,8 +375,15 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     /// ([`chain::sin_cos_near`]), never from a chain of earlier series, so nothing accumulates.
     anchor: Option<(M::Kin, DriveState<N>)>,
     holds: Vec<Hold>,
-    /// Which of the undercarriage's supports press; changed only at located events.
-    modes: SupportModes,
+    /// Which of the undercarriage's supports press, and which of the oil columns' valves are
+    /// open; changed only at located events.
+    modes: Modes<N>,
+    /// When each oil column's valve last switched (so that it cannot switch back at the same
+    /// instant), in [`valve::ALL`]'s order, and how long each column has had a relief open.
+    valve_switched_at: [[f64; 4]; N],
+    relief_open_s: [f64; N],
+    /// Where the run ended before its duration: an oil column at an end of its stroke.
+    stroke_end: Option<StrokeEnd>,
     /// How long each support has carried nothing, and when it last switched (so that it cannot switch back at the same instant).
     lifted_s: [f64; SUPPORTS],
     switched_at: [f64; SUPPORTS],
@@ -362,6 +408,9 @@ struct Extremes {
     /// Per link: min and max of the deflection rate, and the largest cylinder force's magnitude.
     phidot: [(f64, f64); MAX_LINKS],
     force: [f64; MAX_LINKS],
+    /// Per link's oil column: largest cap- and rod-side pressure, smallest of either, and the
+    /// stroke's min and max (taken only on a machine with one).
+    oil: [[f64; 5]; MAX_LINKS],
     support_force: [f64; SUPPORTS],
     max_error_j: f64,
     scale_j: f64,
@@ -373,6 +422,7 @@ impl Extremes {
     ///
     /// Plain comparisons rather than `f64::min`/`max`, whose NaN handling tripled the work: the
     /// state is finite (every step checks it), and the ledger's terms are sums of its parts.
+    #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     fn widen<const N: usize, K>(
         &mut self,
@@ -382,6 +432,7 @@ impl Extremes {
         initial_total_j: f64,
         base: usize,
         supports: bool,
+        hydraulic: bool,
     ) {
         let lower = |m: &mut f64, x: f64| *m = if x < *m { x } else { *m };
         let upper = |m: &mut f64, x: f64| *m = if x > *m { x } else { *m };
@@ -405,6 +456,17 @@ impl Extremes {
                 upper(&mut self.support_force[k], d.supports[k].force_n);
             }
         }
+        if hydraulic {
+            for i in base..N {
+                let c = &d.cylinders[i];
+                let o = &mut self.oil[i - base];
+                upper(&mut o[0], c.p_cap_pa);
+                upper(&mut o[1], c.p_rod_pa);
+                lower(&mut o[2], c.p_cap_pa.min(c.p_rod_pa));
+                lower(&mut o[3], c.stroke_m);
+                upper(&mut o[4], c.stroke_m);
+            }
+        }
         upper(&mut self.max_error_j, (ledger.total_j() - initial_total_j).abs());
         upper(&mut self.scale_j, ledger.scale_j());
     }
@@ -416,6 +478,7 @@ impl Default for Extremes {
             range: [[f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY]; MAX_COORDINATES],
             phidot: [(f64::INFINITY, f64::NEG_INFINITY); MAX_LINKS],
             force: [0.0; MAX_LINKS],
+            oil: [[f64::NEG_INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY]; MAX_LINKS],
             support_force: [0.0; SUPPORTS],
             max_error_j: 0.0,
             scale_j: 0.0,
@@ -435,17 +498,20 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             Start::Static => balance(model, &system, &a0)?,
             Start::Rigid => a0,
         };
+        // The oil holds the pose: the pressures that balance the load there (docs/model.md §9).
+        let strict = model.sim.start == Start::Static;
+        let oil = statics::start_oil(&system, &q0, &a0, strict, torque_scale(model))
+            .map_err(|e| SimError::NoOilBalance { residual_n_m: if let statics::BalanceError::NoConvergence(r) = e { r } else { 0.0 } })?;
         let base = model.machine.base_dof();
         let qd0 = ad0 + Vector::<N>::from_fn(|i, _| i.checked_sub(base).and_then(|l| model.initial_phidot.get(l)).copied().unwrap_or(0.0));
-        // The supports press where the law itself says so at the start.
-        let modes = match &system.supports {
-            Some(s) => {
-                let (states, ..) = s.forces(&system.mech, &system.mech.kinematics(&q0), &qd0, None);
-                states.map(|x| x.force_n > 0.0)
-            }
-            None => [false; SUPPORTS],
-        };
-        let y = State { q: q0, qd: qd0, work: Work::default() };
+        // The supports press, and the valves are open, where their laws themselves say so at the start.
+        let mut modes = Modes::<N>::default();
+        if let Some(s) = &system.supports {
+            let (states, ..) = s.forces(&system.mech, &system.mech.kinematics(&q0), &qd0, None);
+            modes.supports = states.map(|x| x.force_n > 0.0);
+        }
+        modes.valves = valves_at(&system, &oil);
+        let y = State { q: q0, qd: qd0, work: Work::default(), oil };
         let here = Box::new(system.derivative(&start, &y, &[], &modes, None).map_err(|e| dynamics_error(model, 0.0, e))?);
         let mut sim = Self {
             model,
@@ -461,6 +527,9 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             anchor: None,
             holds: Vec::new(),
             modes,
+            valve_switched_at: [[f64::NEG_INFINITY; 4]; N],
+            relief_open_s: [0.0; N],
+            stroke_end: None,
             lifted_s: [0.0; SUPPORTS],
             switched_at: [f64::NEG_INFINITY; SUPPORTS],
             retired: vec![false; model.obstacles.len()],
@@ -489,7 +558,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     pub fn finished(&self) -> bool {
-        self.step >= self.steps
+        self.step >= self.steps || self.stroke_end.is_some()
     }
 
     /// Where the cutting edge is at configuration `k`.
@@ -532,13 +601,15 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let mid = self.system.drive_state(t + 0.5 * h, Some(&here.drive));
         let end = self.system.drive_state(t + h, near);
         let (k1, near) = (&here.rates, &here.kin);
-        let k2 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1), near)?;
-        let k3 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2), near)?;
-        let k4 = self.stage(t + h, &end, &y.axpy(h, &k3), near)?;
+        let oil = self.system.hydraulic;
+        let k2 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, k1, oil), near)?;
+        let k3 = self.stage(t + 0.5 * h, &mid, &y.axpy(0.5 * h, &k2, oil), near)?;
+        let k4 = self.stage(t + h, &end, &y.axpy(h, &k3, oil), near)?;
         let next = State {
             q: y.q + (k1.qd + (k2.qd + k3.qd) * 2.0 + k4.qd) * (h / 6.0),
             qd: y.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * (h / 6.0),
             work: y.work.rk4(h, [&k1.work_rate, &k2.work_rate, &k3.work_rate, &k4.work_rate]),
+            oil: if oil { y.oil.rk4(h, [&k1.oil, &k2.oil, &k3.oil, &k4.oil]) } else { y.oil },
         };
         self.check_finite(t + h, &next)?;
         Ok((next, end))
@@ -547,7 +618,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     #[inline(always)]
     fn check_finite(&self, t: f64, y: &State<N>) -> Result<(), SimError> {
         // Any NaN or infinity makes the sum non-finite: one test on the hot path, the search only on failure.
-        if (y.q.sum() + y.qd.sum()).is_finite() && y.work.is_finite() {
+        if (y.q.sum() + y.qd.sum()).is_finite() && y.work.is_finite() && (!self.system.hydraulic || y.oil.is_finite()) {
             return Ok(());
         }
         let names = self.model.machine.coordinate_names();
@@ -562,6 +633,11 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             }
             if !y.qd[i].is_finite() {
                 return bad(format!("the rate of {}", what(i)), y.qd[i]);
+            }
+            for (side, p) in [("cap", y.oil.p_cap[i]), ("rod", y.oil.p_rod[i])] {
+                if !p.is_finite() {
+                    return bad(format!("the {side}-side pressure of link `{}`'s cylinder", names[i]), p);
+                }
             }
         }
         let w = &y.work;
@@ -594,6 +670,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 let done = match found {
                     Found::Contact(obstacle) => self.strike(&trial, obstacle, tau, observer)?,
                     Found::Support(k) => self.switch(&trial, k, tau, observer)?,
+                    Found::Valve(i, bit) => self.switch_valve(&trial, i, bit, tau, observer)?,
+                    Found::Stroke(i, extended) => self.end_of_stroke(i, extended, tau, observer)?,
                 };
                 if done {
                     return Ok(());
@@ -634,10 +712,100 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     fn locate(&mut self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
         let contact = self.first_crossing(&trial.next, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
         let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
-        Ok(match (contact, support) {
+        let found = match (contact, support) {
             (Some(c), Some(s)) => Some(if s.1 < c.1 { s } else { c }),
             (c, s) => c.or(s),
+        };
+        if !self.system.hydraulic {
+            return Ok(found);
+        }
+        Ok(match (found, self.first_valve(trial)?) {
+            (Some(f), Some(v)) => Some(if v.1 < f.1 { v } else { f }),
+            (f, v) => f.or(v),
         })
+    }
+
+    /// The earliest oil-column event inside the trial step — a valve that opens or closes, or an
+    /// end of stroke — and when (docs/model.md §9), located on true RK4 sub-steps.
+    fn first_valve(&self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
+        let mut best: Option<(Found, f64)> = None;
+        let mut consider = |found: Found, tau: f64| {
+            if best.is_none_or(|(_, b)| tau < b) {
+                best = Some((found, tau));
+            }
+        };
+        let sub = |s: f64| -> Result<State<N>, SimError> { Ok(self.rk4(self.t, &self.y, &self.here, s, Some(&self.here.drive))?.0) };
+        for i in 0..N {
+            let Some(column) = self.system.oil_column(i) else { continue };
+            let valves = self.modes.valves[i];
+            let p = |y: &State<N>| [y.oil.p_cap[i], y.oil.p_rod[i]];
+            for (b, bit) in valve::ALL.into_iter().enumerate() {
+                let end = column.valve_signal(p(&trial.next), valves, bit);
+                if !(end < 0.0) {
+                    continue;
+                }
+                let start = column.valve_signal(p(&self.y), valves, bit);
+                let tau = if start > 0.0 {
+                    let at = |s: f64| -> Result<f64, SimError> { Ok(column.valve_signal(p(&sub(s)?), valves, bit)) };
+                    rootfind::illinois(at, (0.0, start), (trial.h, end), None, PRESSURE_TOL_PA)?
+                } else if self.valve_switched_at[i][b] == self.t {
+                    // It switched at this very instant and would switch straight back (a graze): keep its branch.
+                    continue;
+                } else {
+                    0.0
+                };
+                consider(Found::Valve(i, bit), tau);
+            }
+            // The stroke's two ends, `s ≥ 0` and `S − s ≥ 0`.
+            let stroke = |kin: &M::Kin| self.system.oil_length(kin, i) - column.closed;
+            let s_end = self.end.cylinders[i].stroke_m;
+            for (extended, signal) in [(false, s_end), (true, column.stroke - s_end)] {
+                if !(signal < 0.0) {
+                    continue;
+                }
+                let room = |s: f64| if extended { column.stroke - s } else { s };
+                let start = room(self.here.cylinders[i].stroke_m);
+                let tau = if start > 0.0 {
+                    let at = |h: f64| -> Result<f64, SimError> {
+                        let y = sub(h)?;
+                        Ok(room(stroke(&self.system.mech.kinematics(&y.q))))
+                    };
+                    rootfind::illinois(at, (0.0, start), (trial.h, signal), None, STROKE_TOL_M)?
+                } else {
+                    0.0
+                };
+                consider(Found::Stroke(i, extended), tau);
+            }
+        }
+        Ok(best)
+    }
+
+    /// Coordinate `i`'s oil column's valve `bit` opens or closes `tau` into the trial: steps
+    /// there and switches it; `true` when that finished the step.
+    fn switch_valve(&mut self, trial: &Trial<N>, i: usize, bit: u8, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
+        self.modes.valves[i] ^= bit;
+        if let Some(b) = valve::ALL.iter().position(|&v| v == bit) {
+            self.valve_switched_at[i][b] = self.t;
+        }
+        self.end_split(trial, tau, observer)
+    }
+
+    /// Coordinate `i`'s oil column reaches an end of its stroke `tau` into the step: the run
+    /// steps there and ends cleanly (docs/model.md §9), the state there its last sample.
+    fn end_of_stroke(&mut self, i: usize, extended: bool, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
+        self.step += 1;
+        let base = self.model.machine.base_dof();
+        self.stroke_end = Some(StrokeEnd { t_s: self.t, link: i - base, extended });
+        let d = self.now()?;
+        let t = self.t;
+        self.offer(Some(&d), observer);
+        // The last state is recorded whether or not its instant fell due.
+        if !observer.wants(t) {
+            observer.sample(&self.sample_of(&d));
+        }
+        Ok(true)
     }
 
     /// The earliest support whose law changes branch inside the trial step, and when.
@@ -648,14 +816,14 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let c = supports.law.stiffness_n_per_m;
         let mut best: Option<(usize, f64)> = None;
         for k in 0..SUPPORTS {
-            let end = switch_signal(self.modes[k], &self.end.supports[k], c);
+            let end = switch_signal(self.modes.supports[k], &self.end.supports[k], c);
             if !(end < 0.0) {
                 continue;
             }
             let mech = &self.system.mech;
             let signal = |y: &State<N>, kin: &M::Kin| {
-                let (states, ..) = supports.forces(mech, kin, &y.qd, Some(&self.modes));
-                switch_signal(self.modes[k], &states[k], c)
+                let (states, ..) = supports.forces(mech, kin, &y.qd, Some(&self.modes.supports));
+                switch_signal(self.modes.supports[k], &states[k], c)
             };
             let start = signal(&self.y, &self.here.kin);
             let tau = if start > 0.0 {
@@ -682,15 +850,15 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     /// (and a tipping, if its pair is now off); `true` when that finished the step.
     fn switch(&mut self, trial: &Trial<N>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         self.step_into(tau)?;
-        let was = self.modes;
-        self.modes[k] = !self.modes[k];
+        let was = self.modes.supports;
+        self.modes.supports[k] = !self.modes.supports[k];
         self.switched_at[k] = self.t;
         let at = self.sample()?;
-        let kind = if self.modes[k] { SupportEventKind::TouchDown } else { SupportEventKind::LiftOff };
+        let kind = if self.modes.supports[k] { SupportEventKind::TouchDown } else { SupportEventKind::LiftOff };
         observer.support(&SupportEvent { t_s: self.t, kind, support: SUPPORT_NAMES[k] }, &at);
         let off = |m: &SupportModes, pair: &[usize; 2]| pair.iter().all(|&i| !m[i]);
         for (name, pair) in &TIPPING_PAIRS {
-            if off(&self.modes, pair) && !off(&was, pair) {
+            if off(&self.modes.supports, pair) && !off(&was, pair) {
                 observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: name }, &at);
             }
         }
@@ -719,12 +887,20 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok(true)
     }
 
-    /// Time passes by `dt` with the supports' branches as they are.
+    /// Time passes by `dt` with the supports' branches and the valves as they are.
+    #[inline(always)]
     fn advance_lifted(&mut self, dt: f64) {
         if self.system.supports.is_some() {
             for k in 0..SUPPORTS {
-                if !self.modes[k] {
+                if !self.modes.supports[k] {
                     self.lifted_s[k] += dt;
+                }
+            }
+        }
+        if self.system.hydraulic {
+            for i in 0..N {
+                if self.modes.valves[i] & (valve::RELIEF_CAP | valve::RELIEF_ROD) != 0 {
+                    self.relief_open_s[i] += dt;
                 }
             }
         }
@@ -765,7 +941,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let d = fresh.unwrap_or(&self.here);
         let ledger = self.ledger_of(d);
         let (base, supports) = (self.model.machine.base_dof(), self.system.supports.is_some());
-        self.extremes.widen(&self.y, d, &ledger, self.initial_total_j, base, supports);
+        self.extremes.widen(&self.y, d, &ledger, self.initial_total_j, base, supports, self.system.hydraulic);
         if observer.wants(self.t) {
             observer.sample(&self.sample_of(d));
         }
@@ -907,6 +1083,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             contact_work_j: self.y.work.contact_j,
             support_spring_j: d.support_energy_j,
             support_loss_j: self.y.work.support_j,
+            oil_j: if self.system.hydraulic { d.cylinders.iter().map(|c| c.oil_energy_j).sum() } else { 0.0 },
+            flow_work_j: self.y.oil.flow_j,
+            compressibility_work_j: self.y.oil.compress_j,
+            relief_loss_j: self.y.oil.relief_j.sum(),
+            leakage_loss_j: self.y.oil.leakage_j,
+            makeup_loss_j: self.y.oil.makeup_j,
+            friction_loss_j: self.y.oil.friction_j,
         }
     }
 
@@ -929,11 +1112,12 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             holds: self.holds.len(),
             contact_point_m: self.holds.first().map_or([0.0; 3], |h| h.point),
             contact_normal: self.holds.first().map_or([0.0; 3], |h| h.normal),
+            oil: self.system.hydraulic,
             base: (base == BASE_DOF).then(|| BaseSample {
                 q: std::array::from_fn(|i| self.y.q[i]),
                 qd: std::array::from_fn(|i| self.y.qd[i]),
                 supports: d.supports,
-                pressing: self.modes,
+                pressing: self.modes.supports,
             }),
         };
         for i in base..N {
@@ -994,7 +1178,28 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
             None => Vec::new(),
         };
         let links = self.model.n_links();
+        let base = self.model.machine.base_dof();
+        let cylinders = (base..N)
+            .map(|i| {
+                let column = self.system.oil_column(i)?;
+                let o = &x.oil[i - base];
+                let stroke_start = initial.cylinders[i - base].stroke_m;
+                Some(CylinderStats {
+                    p_cap_max_pa: o[0],
+                    p_rod_max_pa: o[1],
+                    p_min_pa: o[2],
+                    stroke_start_m: stroke_start,
+                    stroke_min_m: o[3],
+                    stroke_max_m: o[4],
+                    stiffness_start_n_per_m: column.stiffness(stroke_start).0,
+                    relief_open_s: self.relief_open_s[i],
+                    relief_loss_j: self.y.oil.relief_j[i],
+                })
+            })
+            .collect();
         Ok(RunOutput {
+            cylinders,
+            stroke_end: self.stroke_end,
             coordinates,
             supports,
             support_events: c.support_events,

@@ -21,6 +21,16 @@ pub struct Ledger {
     /// The undercarriage's supports: spring energy `Σ ½ c min(y, 0)²` now, and lost since the start.
     pub support_spring_j: f64,
     pub support_loss_j: f64,
+    /// The oil columns (docs/model.md §9): elastic energy `Σ V p²/(2β)` now; since the start the
+    /// metering valves' flow work and the constant-`β` model's compressibility work (both put
+    /// in), and the losses in the reliefs, the leakage, the make-up valves and the rods' friction.
+    pub oil_j: f64,
+    pub flow_work_j: f64,
+    pub compressibility_work_j: f64,
+    pub relief_loss_j: f64,
+    pub leakage_loss_j: f64,
+    pub makeup_loss_j: f64,
+    pub friction_loss_j: f64,
 }
 
 impl Ledger {
@@ -35,6 +45,13 @@ impl Ledger {
             + self.impact_loss_j
             - self.drive_work_j
             - self.contact_work_j
+            + self.oil_j
+            + self.relief_loss_j
+            + self.leakage_loss_j
+            + self.makeup_loss_j
+            + self.friction_loss_j
+            - self.flow_work_j
+            - self.compressibility_work_j
     }
 
     /// The energy in motion and in the springs, plus what has flowed: the scale the ledger's error is judged against.
@@ -46,6 +63,13 @@ impl Ledger {
             + self.support_loss_j
             + self.impact_loss_j
             + self.drive_work_j.abs()
+            + self.oil_j
+            + self.relief_loss_j
+            + self.leakage_loss_j
+            + self.makeup_loss_j
+            + self.friction_loss_j
+            + self.flow_work_j.abs()
+            + self.compressibility_work_j.abs()
     }
 }
 
@@ -100,6 +124,8 @@ pub struct Sample {
     /// Where the first holding contact touches, and its normal (zero when none holds).
     pub contact_point_m: [f64; 3],
     pub contact_normal: [f64; 3],
+    /// Whether the machine has oil columns (its cylinders' pressures and strokes mean something).
+    pub oil: bool,
     /// The undercarriage, if the machine stands on one.
     pub base: Option<BaseSample>,
 }
@@ -291,9 +317,53 @@ impl Observer for NoObserver {
     }
 }
 
+/// One oil column over a run (docs/model.md §9).
+#[derive(Clone, Debug, PartialEq)]
+pub struct CylinderStats {
+    pub p_cap_max_pa: f64,
+    pub p_rod_max_pa: f64,
+    /// The lowest pressure in either chamber.
+    pub p_min_pa: f64,
+    pub stroke_start_m: f64,
+    pub stroke_min_m: f64,
+    pub stroke_max_m: f64,
+    /// `K_h` at the start's stroke.
+    pub stiffness_start_n_per_m: f64,
+    /// How long any of its reliefs was open, and the energy they let go.
+    pub relief_open_s: f64,
+    pub relief_loss_j: f64,
+}
+
+impl CylinderStats {
+    /// A chamber went below −0.1 MPa gauge.
+    pub fn cavitated(&self) -> bool {
+        self.p_min_pa < koparka_model::CAVITATION_PA
+    }
+}
+
+/// An oil column reached an end of its stroke, which ends the run (docs/model.md §9).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrokeEnd {
+    pub t_s: f64,
+    /// The link whose cylinder it is.
+    pub link: usize,
+    /// The extended end (`s = S`), else the retracted one (`s = 0`).
+    pub extended: bool,
+}
+
+impl StrokeEnd {
+    pub fn end(&self) -> &'static str {
+        if self.extended { "extended" } else { "retracted" }
+    }
+}
+
 /// The totals of a finished run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunOutput {
+    /// Per link, its oil column over the run (`None` for a link without one).
+    pub cylinders: Vec<Option<CylinderStats>>,
+    /// The run ended early, a cylinder at an end of its stroke.
+    pub stroke_end: Option<StrokeEnd>,
     pub steps: u64,
     pub impacts: Vec<ImpactEvent>,
     pub releases: Vec<ReleaseEvent>,
@@ -345,6 +415,12 @@ pub struct StateRecord {
     pub cylinder_extension_m: Vec<f64>,
     pub cylinder_extension_rate_m_per_s: Vec<f64>,
     pub cylinder_force_n: Vec<f64>,
+    /// Each link's oil column's cap- and rod-side gauge pressures and stroke (docs/model.md §9;
+    /// zero for a link without one); empty on a machine without oil columns, and in a recording
+    /// made before them.
+    pub cylinder_p_cap_pa: Vec<f64>,
+    pub cylinder_p_rod_pa: Vec<f64>,
+    pub cylinder_stroke_m: Vec<f64>,
     /// K, the edge's middle (world x, y, z; a recording made before the kinematic tree holds x, y).
     pub edge_m: Vec<f64>,
     pub kinetic_j: f64,
@@ -369,6 +445,14 @@ pub struct StateRecord {
     pub support_height_m: Vec<f64>,
     pub support_spring_j: f64,
     pub support_loss_j: f64,
+    /// The oil's terms of the ledger ([`Ledger`]'s); zero without oil columns.
+    pub oil_j: f64,
+    pub flow_work_j: f64,
+    pub compressibility_work_j: f64,
+    pub relief_loss_j: f64,
+    pub leakage_loss_j: f64,
+    pub makeup_loss_j: f64,
+    pub friction_loss_j: f64,
     /// The gap from the edge's axis to each obstacle, in the scene's order; `+∞` for one farther
     /// than 1 m (the collision layer's prediction distance). Empty when not taken.
     pub obstacle_gap_m: Vec<f64>,
@@ -410,6 +494,11 @@ impl StateRecord {
         put(&mut self.cylinder_extension_m, cyl(|c| c.delta_m));
         put(&mut self.cylinder_extension_rate_m_per_s, cyl(|c| c.delta_rate_m_per_s));
         put(&mut self.cylinder_force_n, cyl(|c| c.force_n));
+        // Pressures and strokes only from a machine with oil columns: the others' recordings stay as they were.
+        let oil = |f: fn(&CylinderState) -> f64| s.cylinders[..if s.oil { n } else { 0 }].iter().map(f);
+        put(&mut self.cylinder_p_cap_pa, oil(|c| c.p_cap_pa));
+        put(&mut self.cylinder_p_rod_pa, oil(|c| c.p_rod_pa));
+        put(&mut self.cylinder_stroke_m, oil(|c| c.stroke_m));
         copy(&mut self.edge_m, &s.edge_m);
         self.kinetic_j = s.ledger.kinetic_j;
         self.gravity_j = s.ledger.gravity_j;
@@ -431,6 +520,14 @@ impl StateRecord {
         put(&mut self.support_height_m, base.flat_map(|b| b.supports.map(|x| x.height_m)));
         self.support_spring_j = s.ledger.support_spring_j;
         self.support_loss_j = s.ledger.support_loss_j;
+        let l = &s.ledger;
+        self.oil_j = l.oil_j;
+        self.flow_work_j = l.flow_work_j;
+        self.compressibility_work_j = l.compressibility_work_j;
+        self.relief_loss_j = l.relief_loss_j;
+        self.leakage_loss_j = l.leakage_loss_j;
+        self.makeup_loss_j = l.makeup_loss_j;
+        self.friction_loss_j = l.friction_loss_j;
     }
 
     /// Every coordinate in the tree's order: the undercarriage's, then the links' joint angles.

@@ -76,7 +76,12 @@ pub fn run_samples(model: &Model) -> (RunOutput, Vec<Sample>) {
 
 /// Case a's text with its `[drive.*]` and `[[obstacle]]` tables removed, for experiments on the bare machine.
 pub fn case_a_machine_only() -> String {
-    let text = std::fs::read_to_string(scenes_dir().join("krajewski2012_case_a.toml")).unwrap();
+    machine_only("krajewski2012_case_a.toml")
+}
+
+/// A bundled scene's text with its `[drive.*]`, `[[obstacle]]` and `[contact]` tables removed.
+pub fn machine_only(scene: &str) -> String {
+    let text = std::fs::read_to_string(scenes_dir().join(scene)).unwrap();
     let mut out = String::new();
     let mut skipping = false;
     for line in text.lines() {
@@ -135,4 +140,54 @@ pub fn record(scene: &str, sets: &[&str], path: &Path) -> Seen {
     let mut seen = Seen::default();
     koparka_record::run_recorded(&model, &info_for(scene, sets), path, &mut seen, None).unwrap();
     seen
+}
+
+/// One link on an oil column (docs/model.md §9), for checks against hand formulas: a 2 m link of
+/// 100 kg, `B` 5 kg·m², its centre of mass 1 m out on the link line, level at the start (`q = 0`),
+/// its cylinder from (0, −1) m on the chassis to (1, 0) m on the link, so `L = √2` m and
+/// `L' = 1/√2` m there; 80 mm bore, 45 mm rod, 0.8 m stroke, half a litre of dead volume a side,
+/// no relief, no leakage, no friction. `closed_length_m` sets where the start lies in the stroke;
+/// `extra` is appended to the scene (a drive, `[pose]` keys, more keys of the hydraulic table are
+/// not: give them through `--set`).
+pub fn one_link_hydraulic(closed_length_m: f64, gravity: f64, phidot_rad_per_s: f64, duration_s: f64) -> String {
+    format!(
+        r#"
+[simulation]
+duration_s = {duration_s}
+gravity_m_per_s2 = {gravity}
+[machine]
+cylinder_law = "hydraulic"
+bucket_width_m = 0.5
+[[machine.links]]
+name = "boom"
+length_m = 2.0
+mass_kg = 100.0
+inertia_kg_m2 = 5.0
+com_m = 1.0
+[machine.links.cylinder]
+parent_point_m = [0.0, -1.0]
+child_point_m = [1.0, 0.0]
+[machine.links.cylinder.hydraulic]
+bore_m = 0.08
+rod_m = 0.045
+closed_length_m = {closed_length_m}
+stroke_m = 0.8
+dead_volume_m3 = [5e-4, 5e-4]
+makeup_gain_m3_per_s_per_pa = 1e-8
+[pose]
+q_deg = [0.0]
+phidot_rad_per_s = [{phidot_rad_per_s}]
+"#
+    )
+}
+
+/// The bundled scenes whose cylinders are oil columns (docs/model.md §9).
+pub fn bundled_hydraulic_scenes() -> Vec<PathBuf> {
+    bundled_scenes()
+        .into_iter()
+        .filter(|p| {
+            let name = p.file_name().and_then(|n| n.to_str()).unwrap_or_default().to_string();
+            load(&name, &[]).machine.any_hydraulic()
+        })
+        .collect()
 }

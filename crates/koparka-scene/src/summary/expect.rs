@@ -42,7 +42,21 @@ const RELEASE: [&str; 1] = ["t_s"];
 const COORDINATE: [&str; 5] = ["start", "min", "max", "rate_min", "rate_max"];
 const SUPPORT: [&str; 2] = ["force_max_n", "time_lifted_s"];
 const SUPPORT_EVENT: [&str; 1] = ["t_s"];
-const ENERGY: [&str; 13] = [
+/// A cylinder's, by its link (the list leaves out links without one, so an index counts cylinders).
+const CYLINDER: [&str; 10] = [
+    "force_max_abs_n",
+    "p_cap_max_pa",
+    "p_rod_max_pa",
+    "p_min_pa",
+    "stiffness_start_n_per_m",
+    "stroke_start_m",
+    "stroke_min_m",
+    "stroke_max_m",
+    "relief_open_s",
+    "relief_loss_j",
+];
+const STROKE_END: [&str; 1] = ["t_s"];
+const ENERGY: [&str; 20] = [
     "initial_j",
     "final_j",
     "max_ledger_error_j",
@@ -56,6 +70,13 @@ const ENERGY: [&str; 13] = [
     "contact_work_j",
     "support_spring_final_j",
     "support_loss_j",
+    "oil_final_j",
+    "flow_work_j",
+    "compressibility_work_j",
+    "relief_loss_j",
+    "leakage_loss_j",
+    "makeup_loss_j",
+    "friction_loss_j",
 ];
 
 /// Every quantity an expectation may name, as a message lists them.
@@ -70,6 +91,8 @@ pub fn valid_quantities() -> String {
     v.extend(COORDINATE.iter().map(|s| format!("coordinates.<coordinate>.{s}")));
     v.extend(SUPPORT.iter().map(|s| format!("supports.<support>.{s}")));
     v.extend(SUPPORT_EVENT.iter().map(|s| format!("support_events[<i>].{s}")));
+    v.extend(CYLINDER.iter().map(|s| format!("cylinders.<link>.{s}")));
+    v.extend(STROKE_END.iter().map(|s| format!("stroke_end.{s}")));
     v.extend(ENERGY.iter().map(|s| format!("energy.{s}")));
     format!(
         "{} (<link> a link's name or index; <coordinate> {} or a link's name, or an index; <support> {} or an index; <i> an index from 0)",
@@ -161,6 +184,17 @@ fn resolve(quantity: &str, links: &[String]) -> Result<Vec<Step>, String> {
         }
         [Step::Key(k), c, f] if k == "supports" && key(f, &SUPPORT) => Ok(vec![s[0].clone(), named(c, &supports, "support")?, f.clone()]),
         [Step::Key(k), i, f] if k == "support_events" && index(i) && key(f, &SUPPORT_EVENT) => Ok(s),
+        [Step::Key(k), c, f] if k == "cylinders" && key(f, &CYLINDER) => {
+            let c = match c {
+                Step::Index(i) => Step::Index(*i),
+                other => match link(other)? {
+                    Step::Index(i) => Step::Named(links[i].clone()),
+                    named => named,
+                },
+            };
+            Ok(vec![s[0].clone(), c, f.clone()])
+        }
+        [Step::Key(k), f] if k == "stroke_end" && key(f, &STROKE_END) => Ok(s),
         [Step::Key(k), f] if k == "energy" && key(f, &ENERGY) => Ok(s),
         _ => Err(bad()),
     }
@@ -225,7 +259,7 @@ pub fn value_of(quantity: &str, summary: &Summary) -> Result<f64, String> {
             (Step::Index(i), Value::Array(a)) => a.get(*i),
             // Named objects by their name; an array of numbers per coordinate by the coordinate's place.
             (Step::Named(n), Value::Array(a)) if a.first().is_some_and(Value::is_object) => {
-                a.iter().find(|o| o.get("name").and_then(Value::as_str) == Some(n))
+                a.iter().find(|o| o.get("name").or_else(|| o.get("link")).and_then(Value::as_str) == Some(n))
             }
             (Step::Named(n), Value::Array(a)) => summary.coordinates.iter().position(|c| &c.name == n).and_then(|i| a.get(i)),
             _ => None,

@@ -83,8 +83,10 @@ fn every_bundled_scene_gives_the_summary_it_gave_before_the_tree_on_both_cores()
     let mut compared = 0;
     for path in bundled_scenes() {
         let stem = path.file_stem().unwrap().to_str().unwrap().to_string();
-        // A machine on an undercarriage came after the tree (and only the tree steps it): no summary from before.
-        if load(&format!("{stem}.toml"), &[]).machine.base.is_some() {
+        // A machine on an undercarriage or on oil columns came after the tree (and only the tree
+        // steps the first): no summary from before. The oil's scenes are held planar against tree in `hydraulic`.
+        let model = load(&format!("{stem}.toml"), &[]);
+        if model.machine.base.is_some() || model.machine.any_hydraulic() {
             continue;
         }
         let want = reference(&stem);
