@@ -99,7 +99,8 @@ pub enum Command {
         #[arg(required = true)]
         recordings: Vec<PathBuf>,
         /// `phidot`, `phi`, `cylinder-force`, `cylinder-extension`, `energy`, or on an undercarriage
-        /// `heave`, `roll-pitch`, `support-force`; `gap` (to each obstacle within 1 m).
+        /// `heave`, `roll-pitch`, `support-force`; `gap` (to each obstacle within 1 m); with oil
+        /// columns `pressure` (each cylinder's cap and rod side).
         #[arg(long, default_value = "phidot")]
         quantity: String,
         /// A link's name (`boom`, `arm`, `bucket`, …) or `all`.

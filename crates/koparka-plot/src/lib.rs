@@ -245,9 +245,11 @@ pub fn figure(runs: &[PlotRun], choice: &Choice) -> Result<Figure, PlotError> {
         let curves = series::curves(&r.model, &r.states, choice.quantity, 4000);
         let mut found = false;
         for c in curves {
+            // A pressure's curves are `<link> cap` and `<link> rod`: a joint asks for both.
             if let Some(j) = &choice.joint
                 && choice.quantity != Quantity::Energy
                 && &c.name != j
+                && !c.name.strip_prefix(j.as_str()).is_some_and(|side| side.starts_with(' '))
             {
                 continue;
             }

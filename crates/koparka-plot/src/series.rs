@@ -24,10 +24,12 @@ pub enum Quantity {
     SupportForce,
     /// The gap from the edge to each obstacle within 1 m, mm: zero at a contact.
     Gap,
+    /// Each oil column's cap- and rod-side gauge pressures (docs/model.md §9), MPa.
+    Pressure,
 }
 
 impl Quantity {
-    pub const ALL: [Quantity; 9] = [
+    pub const ALL: [Quantity; 10] = [
         Quantity::PhiDot,
         Quantity::Phi,
         Quantity::CylinderForce,
@@ -37,6 +39,7 @@ impl Quantity {
         Quantity::RollPitch,
         Quantity::SupportForce,
         Quantity::Gap,
+        Quantity::Pressure,
     ];
 
     /// As `koparka plot --quantity` names it.
@@ -51,12 +54,21 @@ impl Quantity {
             Quantity::RollPitch => "roll-pitch",
             Quantity::SupportForce => "support-force",
             Quantity::Gap => "gap",
+            Quantity::Pressure => "pressure",
         }
     }
 
     /// Whether a machine without an undercarriage has it.
     pub fn applies_without_base(self) -> bool {
         !matches!(self, Quantity::Heave | Quantity::RollPitch | Quantity::SupportForce)
+    }
+
+    /// Whether `model`'s runs have it: the undercarriage's only on one, the pressures only with oil columns.
+    pub fn applies_to(self, model: &Model) -> bool {
+        match self {
+            Quantity::Pressure => model.machine.any_hydraulic(),
+            q => model.machine.base.is_some() || q.applies_without_base(),
+        }
     }
 
     /// The axis label, with its unit.
@@ -71,6 +83,7 @@ impl Quantity {
             Quantity::RollPitch => "undercarriage roll and pitch [mrad]",
             Quantity::SupportForce => "support force [kN]",
             Quantity::Gap => "gap to each obstacle within 1 m [mm]",
+            Quantity::Pressure => "oil pressure, gauge [MPa]",
         }
     }
 }
@@ -100,6 +113,20 @@ pub fn curves(model: &Model, states: &[StateRecord], quantity: Quantity, max_poi
         Quantity::Phi => per_link(|s| &s.phi_rad, 1e3),
         Quantity::CylinderForce => per_link(|s| &s.cylinder_force_n, 1e-3),
         Quantity::CylinderExtension => per_link(|s| &s.cylinder_extension_m, 1e3),
+        Quantity::Pressure => {
+            type Side = (&'static str, fn(&StateRecord) -> &Vec<f64>);
+            let sides: [Side; 2] = [("cap", |s| &s.cylinder_p_cap_pa), ("rod", |s| &s.cylinder_p_rod_pa)];
+            (0..model.n_links())
+                .filter(|&i| model.machine.hydraulic(i).is_some() && model.machine.links[i].torsion_spring.is_none())
+                .flat_map(|i| {
+                    sides.iter().map(move |(side, f)| Curve {
+                        name: format!("{} {side}", model.machine.links[i].name),
+                        points: thin(states, max_points, |s| f(s).get(i).map(|p| p * 1e-6)),
+                    })
+                })
+                .filter(|c| !c.points.is_empty())
+                .collect()
+        }
         Quantity::Gap => model
             .obstacles
             .iter()

@@ -46,8 +46,17 @@ pub fn header(n: usize) -> Vec<String> {
     h.extend(["heave_m", "roll_rad", "pitch_rad", "heave_rate_m_per_s", "roll_rate_rad_per_s", "pitch_rate_rad_per_s"].map(String::from));
     h.extend(SUPPORT_NAMES.iter().map(|n| format!("{n}_force_n")));
     h.extend(["support_spring_j", "support_loss_j"].map(String::from));
+    // The oil columns (docs/model.md §9), per link; empty without one.
+    for (name, unit) in [("cyl_p_cap", "pa"), ("cyl_p_rod", "pa"), ("cyl_stroke", "m")] {
+        h.extend((1..=n).map(|i| format!("{name}{i}_{unit}")));
+    }
+    h.extend(OIL_LEDGER.map(String::from));
     h
 }
+
+/// The oil's ledger columns, in the order of the record's fields.
+const OIL_LEDGER: [&str; 7] =
+    ["oil_j", "flow_work_j", "compressibility_work_j", "relief_loss_j", "leakage_loss_j", "makeup_loss_j", "friction_loss_j"];
 
 fn row(s: &StateRecord, n: usize) -> Vec<String> {
     // Shortest round-trip formatting: the CSV holds the recorded doubles exactly.
@@ -90,6 +99,12 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
     r.extend((0..3).map(|i| cell(&s.base_qd, i)));
     r.extend((0..SUPPORT_NAMES.len()).map(|i| cell(&s.support_force_n, i)));
     r.extend([s.support_spring_j, s.support_loss_j].map(|x| if base { f(x) } else { String::new() }));
+    for v in [&s.cylinder_p_cap_pa, &s.cylinder_p_rod_pa, &s.cylinder_stroke_m] {
+        r.extend((0..n).map(|i| cell(v, i)));
+    }
+    let oil = !s.cylinder_p_cap_pa.is_empty();
+    let ledger = [s.oil_j, s.flow_work_j, s.compressibility_work_j, s.relief_loss_j, s.leakage_loss_j, s.makeup_loss_j, s.friction_loss_j];
+    r.extend(ledger.map(|x| if oil { f(x) } else { String::new() }));
     r
 }
 

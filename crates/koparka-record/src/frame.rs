@@ -200,6 +200,10 @@ pub struct CylinderFrame {
     pub child_end_m: [f64; 3],
     pub extension_m: f64,
     pub force_n: f64,
+    /// An oil column's cap-side gauge pressure (docs/model.md §9); `None` for a Kelvin–Voigt cylinder.
+    pub p_cap_pa: Option<f64>,
+    /// Which of its relief valves are open, cap side and rod side (at or above cracking).
+    pub relief_open: [bool; 2],
 }
 
 /// A contact being drawn: an impact at its instant, or a holding contact.
@@ -461,11 +465,18 @@ impl Frame {
             .into_iter()
             .enumerate()
             .map(|(i, ends)| {
+                // An oil column whose pressures the state carries (not one replaced by its spring).
+                let oil = machine.hydraulic(i).filter(|_| machine.links[i].torsion_spring.is_none());
+                let p = |v: &[f64]| oil.and(v.get(i).copied());
+                let (p_cap, p_rod) = (p(&s.cylinder_p_cap_pa), p(&s.cylinder_p_rod_pa));
+                let relief = oil.and_then(|h| h.relief_pa).unwrap_or([f64::INFINITY; 2]);
                 ends.map(|(parent_end_m, child_end_m)| CylinderFrame {
                     parent_end_m,
                     child_end_m,
                     extension_m: s.cylinder_extension_m.get(i).copied().unwrap_or(0.0),
                     force_n: s.cylinder_force_n.get(i).copied().unwrap_or(0.0),
+                    p_cap_pa: p_cap,
+                    relief_open: [p_cap.is_some_and(|p| p >= relief[0]), p_rod.is_some_and(|p| p >= relief[1])],
                 })
             })
             .collect();

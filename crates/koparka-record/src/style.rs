@@ -57,6 +57,11 @@ pub const IMPULSE_PER_M: f64 = 2.0e3;
 pub const FORCE_PER_M: f64 = 2.0e5;
 /// A cylinder's colour is fully saturated at this extension, either way.
 pub const EXTENSION_SCALE_M: f64 = 2.0e-3;
+/// An oil column's barrel is coloured by its cap-side pressure, fully red at this (the bundled
+/// scenes' reliefs crack at 35 MPa) and blue below tank, on the same diverging map.
+pub const PRESSURE_SCALE_PA: f64 = 3.5e7;
+/// An open relief valve, marked at its port.
+pub const RELIEF_OPEN: Rgba = [1.0, 0.62, 0.0, 1.0];
 
 /// The contact arrow's length: the impulse, or else the holding force, on its scale, kept
 /// between 0.3 and 4 m so it stays visible and in the picture.

@@ -77,8 +77,15 @@ impl Renderer {
                 text::draw(&mut img, x + 10.0, y - 0.5 * size, size, &label, [26, 89, 217]);
             }
             text::caption(&mut img, &caption(model, frame, first_impact_s));
-            let mm = koparka_record::style::EXTENSION_SCALE_M * 1e3;
-            text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), koparka_record::style::diverging);
+            if frame.cylinders.iter().flatten().any(|c| c.p_cap_pa.is_some()) {
+                // Oil columns are coloured by their cap-side pressure; an open relief is ringed in orange.
+                let mpa = koparka_record::style::PRESSURE_SCALE_PA * 1e-6;
+                let title = "cap-side pressure [MPa]; orange ring: relief open";
+                text::legend(&mut img, title, &format!("-{mpa}"), &format!("+{mpa}"), koparka_record::style::diverging);
+            } else {
+                let mm = koparka_record::style::EXTENSION_SCALE_M * 1e3;
+                text::legend(&mut img, "cylinder extension [mm]", &format!("-{mm}"), &format!("+{mm}"), koparka_record::style::diverging);
+            }
         }
         Ok(img)
     }
@@ -194,6 +201,21 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         .collect();
     if !forces.is_empty() {
         lines.push(format!("cylinder forces (+ pulls): {}", forces.join(", ")));
+    }
+    // The oil columns' cap-side pressures, and any relief open (docs/model.md §9).
+    let oil: Vec<String> = frame
+        .links
+        .iter()
+        .zip(&frame.cylinders)
+        .filter_map(|(l, c)| {
+            let c = c.as_ref()?;
+            let open: Vec<&str> = ["cap", "rod"].into_iter().zip(c.relief_open).filter(|(_, o)| *o).map(|(s, _)| s).collect();
+            let relief = if open.is_empty() { String::new() } else { format!(" ({} relief OPEN)", open.join(" and ")) };
+            Some(format!("{} {:.1} MPa{relief}", l.name, c.p_cap_pa? / 1e6))
+        })
+        .collect();
+    if !oil.is_empty() {
+        lines.push(format!("cap-side pressures: {}", oil.join(", ")));
     }
     lines.push(format!(
         "green arrow: 1 m per {:.0} kN·s of impulse, or per {:.0} kN of holding force",

@@ -284,10 +284,22 @@ pub fn scene(model: &Model, frame: &Frame, layers: &Layers) -> Mesh {
         let front = l.pose.rotation * nalgebra::Vector3::z() * zc;
         let shift = |p: [f64; 3]| p3([p[0] + front.x, p[1] + front.y, p[2] + front.z]);
         let (a, b) = (shift(c.parent_end_m), shift(c.child_end_m));
-        let color = if layers.cylinder_colours { diverging(c.extension_m / EXTENSION_SCALE_M) } else { BARREL_PLAIN };
+        // An oil column by its cap-side pressure (docs/model.md §9), a Kelvin–Voigt one by its extension.
+        let shade = match c.p_cap_pa {
+            Some(p) => p / koparka_record::style::PRESSURE_SCALE_PA,
+            None => c.extension_m / EXTENSION_SCALE_M,
+        };
+        let color = if layers.cylinder_colours { diverging(shade) } else { BARREL_PLAIN };
         let split = a + (b - a) * 0.6;
         m.cylinder(a, split, 0.11, 0.11, color);
         m.cylinder(split - (b - a) * 0.05, b, 0.055, 0.055, [0.8, 0.82, 0.86, 1.0]);
+        // An open relief: a bright ring round the barrel at its port, the cap end or the rod end.
+        for (open, at) in c.relief_open.iter().zip([a + (b - a) * 0.06, split - (b - a) * 0.06]) {
+            if *open {
+                let d = (b - a) * 0.03;
+                m.cylinder(at - d, at + d, 0.16, 0.16, koparka_record::style::RELIEF_OPEN);
+            }
+        }
         m.sphere(a, 0.08, PIN);
         m.sphere(b, 0.07, PIN);
     }

@@ -122,6 +122,9 @@ pub struct Plan {
     pub runs: usize,
     /// The links' names of the first scene: the results' per-link columns.
     pub links: Vec<String>,
+    /// Whether the first scene's cylinders (with the sweep's `set`) include oil columns
+    /// (docs/model.md §9): the results then have their pressure and relief columns too.
+    pub hydraulic: bool,
 }
 
 /// One run: its number and the index of its value on each axis.
@@ -251,6 +254,7 @@ impl Plan {
         // or a value of the wrong type is a problem of the sweep file, not a column of errors.
         let sources: Vec<scene::Source> = scenes.iter().map(|s| scene::Source::file(&s.text, &s.path)).collect();
         let mut links = Vec::new();
+        let mut hydraulic = false;
         let mut expect_links: Vec<Vec<String>> = Vec::new();
         for (si, src) in sources.iter().enumerate() {
             let parsed = match scene::Parsed::new(src) {
@@ -279,6 +283,7 @@ impl Plan {
             let names = parsed.link_names();
             if si == 0 {
                 links = names.clone();
+                hydraulic = parsed.model(&sets).is_ok_and(|m| m.machine.any_hydraulic());
             } else if names != links {
                 problems.push(at(
                     &format!("scenes[{si}]"),
@@ -313,6 +318,7 @@ impl Plan {
             expect: file.expect,
             runs,
             links,
+            hydraulic,
         })
     }
 

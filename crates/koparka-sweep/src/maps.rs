@@ -35,6 +35,18 @@ fn quantities(plan: &Plan) -> Vec<Quantity> {
             Some(Quantity { column: at(&format!("{l}_force_max_n"))?, words: format!("peak force, {l} cylinder"), unit: "kN", scale: 1e-3 })
         })
         .collect();
+    // An oil column's peak pressures and relief loss (docs/model.md §9), where the results have them.
+    for l in &plan.links {
+        for (name, words, unit, scale) in [
+            ("p_cap_max_pa", "peak cap-side pressure", "MPa", 1e-6),
+            ("p_rod_max_pa", "peak rod-side pressure", "MPa", 1e-6),
+            ("relief_loss_j", "energy let go by the reliefs", "J", 1.0),
+        ] {
+            if let Some(column) = at(&format!("{l}_{name}")) {
+                q.push(Quantity { column, words: format!("{words}, {l} cylinder"), unit, scale });
+            }
+        }
+    }
     if let Some(c) = at("impulse_n_s") {
         q.push(Quantity { column: c, words: "impulse of the first impact".into(), unit: "N·s", scale: 1.0 });
     }

@@ -29,10 +29,20 @@ pub fn columns(plan: &Plan) -> Vec<String> {
     c.extend(IMPACT_COLUMNS.iter().map(|s| s.to_string()));
     c.extend(plan.links.iter().map(|l| format!("{l}_force_max_n")));
     c.extend(plan.links.iter().map(|l| format!("{l}_phidot_max_abs_rad_per_s")));
+    if plan.hydraulic {
+        for (name, _) in OIL_COLUMNS {
+            c.extend(plan.links.iter().map(|l| format!("{l}_{name}")));
+        }
+    }
     c.push("ledger_error_relative".into());
     c.push("error".into());
     c
 }
+
+/// An oil column's per-link columns (docs/model.md §9), after the link's name, and what gives them.
+type OilColumn = (&'static str, fn(&koparka_scene::summary::OilSummary) -> f64);
+const OIL_COLUMNS: [OilColumn; 3] =
+    [("p_cap_max_pa", |o| o.p_cap_max_pa), ("p_rod_max_pa", |o| o.p_rod_max_pa), ("relief_loss_j", |o| o.relief_loss_j)];
 
 /// A number as a cell: the shortest text that reads back to the same double.
 pub fn number(x: f64) -> String {
@@ -60,11 +70,19 @@ pub fn cells(plan: &Plan, run: usize, outcome: &Result<Summary, String>) -> Vec<
                 (Some(a), Some(b)) => number(a.abs().max(b.abs())),
                 _ => String::new(),
             }));
+            if plan.hydraulic {
+                for (_, of) in OIL_COLUMNS {
+                    // A link without an oil column (or without a cylinder) has an empty cell.
+                    let oil = |l: &String| s.cylinders.iter().find(|c| &c.link == l).and_then(|c| c.oil.as_ref());
+                    c.extend(plan.links.iter().map(|l| oil(l).map_or(String::new(), |o| number(of(o)))));
+                }
+            }
             c.push(number(s.energy.max_ledger_error_relative));
             c.push(String::new());
         }
         Err(e) => {
-            c.extend(std::iter::repeat_n(String::new(), IMPACT_COLUMNS.len() + 2 * n + 1));
+            let oil = if plan.hydraulic { OIL_COLUMNS.len() * n } else { 0 };
+            c.extend(std::iter::repeat_n(String::new(), IMPACT_COLUMNS.len() + 2 * n + oil + 1));
             c.push(e.clone());
         }
     }

@@ -133,9 +133,12 @@ impl App {
                             self.plots.push(q);
                         }
                     }
-                } else {
-                    self.plots.retain(|q| q.applies_without_base());
                 }
+                // Oil columns: their pressures are plotted too.
+                if run.model.machine.any_hydraulic() && !self.plots.contains(&Quantity::Pressure) {
+                    self.plots.push(Quantity::Pressure);
+                }
+                self.plots.retain(|q| q.applies_to(&run.model));
                 self.runs = vec![run];
                 self.active = 0;
                 self.timeline = Timeline::default();

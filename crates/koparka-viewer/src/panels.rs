@@ -241,9 +241,9 @@ impl App {
     pub(super) fn plots_ui(&mut self, ui: &mut Ui) {
         ui.horizontal_wrapped(|ui| {
             ui.checkbox(&mut self.align_on_impact, "time from impact");
-            let base = self.runs.get(self.active).is_some_and(|r| r.model.machine.base.is_some());
-            // The undercarriage's plots only for a machine that has one.
-            for q in Quantity::ALL.into_iter().filter(|q| base || q.applies_without_base()) {
+            let model = self.runs.get(self.active).map(|r| &r.model);
+            // The undercarriage's plots only for a machine that has one, the pressures for one on oil columns.
+            for q in Quantity::ALL.into_iter().filter(|q| model.is_some_and(|m| q.applies_to(m))) {
                 let mut on = self.plots.contains(&q);
                 if ui.checkbox(&mut on, short_name(q)).changed() {
                     if on {
@@ -337,6 +337,7 @@ fn short_name(q: Quantity) -> &'static str {
         Quantity::RollPitch => "roll, pitch",
         Quantity::SupportForce => "supports",
         Quantity::Gap => "gap",
+        Quantity::Pressure => "pressures",
     }
 }
 
