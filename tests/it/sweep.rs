@@ -350,6 +350,7 @@ fn every_number_in_a_summary_is_a_quantity_an_expectation_may_name() {
     for (scene, sets) in [
         ("krajewski2012_case_a.toml", &["simulation.duration_s=0.02", "contact.strikes=all"][..]),
         ("wheeled_case_a_boulder.toml", &["simulation.duration_s=0.02"][..]),
+        ("krajewski2012_case_a_hydraulic.toml", &["simulation.duration_s=0.02"][..]),
     ] {
         let model = koparka_testkit::load(scene, sets);
         let out = koparka_testkit::run(&model);
@@ -478,4 +479,31 @@ fn a_scene_with_a_mesh_sweeps_reading_its_mesh_once() {
     let rows = koparka_sweep::results::read_csv(&String::from_utf8(read(&dir.join("out/results.csv"))).unwrap());
     assert_eq!(rows.len(), 3);
     assert!(rows[1..].iter().all(|r| r.last().unwrap().is_empty()), "every run set up from the mesh read once: {rows:?}");
+}
+
+#[test]
+fn the_stroke_sweep_crosses_the_oil_columns_softest_stroke() {
+    // The first paper's finding on oil columns (docs/model.md §9): more oil under the piston, a
+    // softer column, until the emptying rod side stiffens it again; the sweep's axis crosses the
+    // minimum its comment names, and every run keeps its ledger (its expectation).
+    let dir = fresh("stroke");
+    let o = koparka(&["sweep", "sweeps/stroke_stiffness.toml", "--out", s(&dir), "--jobs", "2"]);
+    assert!(o.status.success(), "{}", text(&o));
+    let csv = koparka_sweep::results::read_csv(&String::from_utf8(read(&dir.join("results.csv"))).unwrap());
+    let header = &csv[0];
+    let col = |name: &str| header.iter().position(|c| c == name).unwrap_or_else(|| panic!("no column {name} in {header:?}"));
+    for link in ["boom", "arm", "bucket"] {
+        for q in ["p_cap_max_pa", "p_rod_max_pa", "relief_loss_j", "stiffness_start_n_per_m"] {
+            col(&format!("{link}_{q}"));
+        }
+    }
+    let k: Vec<f64> = csv[1..].iter().map(|r| r[col("bucket_stiffness_start_n_per_m")].parse().unwrap()).collect();
+    let closed: Vec<f64> = csv[1..].iter().map(|r| r[1].parse().unwrap()).collect();
+    let least = (0..k.len()).min_by(|&a, &b| k[a].total_cmp(&k[b])).unwrap();
+    assert!(least > 0 && least < k.len() - 1, "the minimum lies inside the axis: {k:?}");
+    assert!((closed[least] - 1.25).abs() < 0.026, "K_h least at closed_length_m = {}", closed[least]);
+    // The same strike with more oil under the piston (a shorter closed length) is softer on the cap side.
+    let p: Vec<f64> = csv[1..].iter().map(|r| r[col("bucket_p_cap_max_pa")].parse().unwrap()).collect();
+    assert!(p.windows(2).all(|w| w[1] < w[0]), "{p:?}");
+    assert!(dir.join("plot_bucket_stiffness_start_n_per_m.png").exists() && dir.join("plot_bucket_p_cap_max_pa.png").exists());
 }

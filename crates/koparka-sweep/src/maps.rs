@@ -41,6 +41,7 @@ fn quantities(plan: &Plan) -> Vec<Quantity> {
             ("p_cap_max_pa", "peak cap-side pressure", "MPa", 1e-6),
             ("p_rod_max_pa", "peak rod-side pressure", "MPa", 1e-6),
             ("relief_loss_j", "energy let go by the reliefs", "J", 1.0),
+            ("stiffness_start_n_per_m", "oil column's stiffness K_h at the start", "MN/m", 1e-6),
         ] {
             if let Some(column) = at(&format!("{l}_{name}")) {
                 q.push(Quantity { column, words: format!("{words}, {l} cylinder"), unit, scale });

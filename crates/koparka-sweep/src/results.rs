@@ -41,8 +41,12 @@ pub fn columns(plan: &Plan) -> Vec<String> {
 
 /// An oil column's per-link columns (docs/model.md §9), after the link's name, and what gives them.
 type OilColumn = (&'static str, fn(&koparka_scene::summary::OilSummary) -> f64);
-const OIL_COLUMNS: [OilColumn; 3] =
-    [("p_cap_max_pa", |o| o.p_cap_max_pa), ("p_rod_max_pa", |o| o.p_rod_max_pa), ("relief_loss_j", |o| o.relief_loss_j)];
+const OIL_COLUMNS: [OilColumn; 4] = [
+    ("p_cap_max_pa", |o| o.p_cap_max_pa),
+    ("p_rod_max_pa", |o| o.p_rod_max_pa),
+    ("relief_loss_j", |o| o.relief_loss_j),
+    ("stiffness_start_n_per_m", |o| o.stiffness_start_n_per_m),
+];
 
 /// A number as a cell: the shortest text that reads back to the same double.
 pub fn number(x: f64) -> String {
