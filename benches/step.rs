@@ -46,6 +46,11 @@ fn main() {
     measure("case a, tree core", &case_a, &["simulation.dynamics=tree"], budget);
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
+    // The same strike on oil columns (docs/model.md §9): two pressures per cylinder in the state,
+    // the reliefs' and make-up valves' switches located inside the step.
+    let hydraulic = scenes.join("krajewski2012_case_a_hydraulic.toml");
+    measure("case a, hydraulic cylinders (oil columns)", &hydraulic, &[], budget);
+    measure("case a, hydraulic cylinders, tree core", &hydraulic, &["simulation.dynamics=tree"], budget);
     // docs/model.md §8's machine: heave, roll, pitch and the three links on the general core, the supports pressing.
     measure("six coordinates (vujic2017_kick, 0.1 s)", &scenes.join("vujic2017_kick.toml"), &["simulation.duration_s=0.1"], budget);
     let mut all: Vec<_> = std::fs::read_dir(&scenes)

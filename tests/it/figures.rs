@@ -198,3 +198,35 @@ fn paper_figures_on_a_short_run_writes_both_papers_figures_and_their_index() {
         .expect("the undamped ledger's finding");
     assert!(undamped < 1e-8, "{undamped}");
 }
+
+#[test]
+fn koparka_plot_draws_an_oil_columns_pressures() {
+    // Case a on oil columns, recorded, then `--quantity pressure`: each cylinder's cap and rod side,
+    // a joint's two curves with `--joint`; a Kelvin–Voigt recording has none.
+    let dir = koparka_testkit::tempdir("figures-test-pressure");
+    let (rec, png) = (dir.join("krajewski2012_case_a_hydraulic.mcap"), dir.join("p.png"));
+    let run = koparka(&[
+        "run",
+        "scenes/krajewski2012_case_a_hydraulic.toml",
+        "--out",
+        &dir.display().to_string(),
+        "--set",
+        "simulation.duration_s=0.03",
+    ]);
+    assert!(run.status.success(), "{}", String::from_utf8_lossy(&run.stderr));
+    let plotted = |joint: &str| {
+        let out =
+            koparka(&["plot", &rec.display().to_string(), "--quantity", "pressure", "--joint", joint, "-o", &png.display().to_string()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        String::from_utf8_lossy(&out.stdout).to_string()
+    };
+    assert!(plotted("all").contains(": 6 curves"), "{}", plotted("all"));
+    assert!(plotted("bucket").contains(": 2 curves"), "{}", plotted("bucket"));
+    let recording = koparka_record::Recording::open(&rec).unwrap();
+    let model = recording.model().unwrap();
+    let curves = koparka_plot::series::curves(&model, &recording.states, Quantity::Pressure, 1000);
+    let peak = curves.iter().find(|c| c.name == "bucket cap").unwrap().points.iter().fold(0.0f64, |m, p| m.max(p[1]));
+    assert!(peak > 35.0 && peak < 50.0, "the bucket's cap side past its relief's 35 MPa: {peak} MPa");
+    let out = koparka(&["plot", "recordings/example_case_a.mcap", "--quantity", "pressure", "-o", &png.display().to_string()]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains(": 0 curves") || !out.status.success());
+}

@@ -235,7 +235,7 @@ impl App {
         for line in render::caption(&run.model, &frame, run.impacts_s.first().copied()).iter().skip(1) {
             ui.small(line);
         }
-        legend(ui);
+        legend(ui, frame.cylinders.iter().flatten().any(|c| c.p_cap_pa.is_some()));
     }
 
     pub(super) fn plots_ui(&mut self, ui: &mut Ui) {
@@ -407,9 +407,14 @@ fn scrub_bar(ui: &mut Ui, tl: &mut Timeline, times: &[f64], impacts: &[f64]) {
     response.on_hover_text("click or drag to move; impacts in red");
 }
 
-/// The cylinders' colour legend, as the renderer colours them.
-fn legend(ui: &mut Ui) {
-    ui.small("cylinder extension [mm]");
+/// The cylinders' colour legend, as the renderer colours them: by extension, or on oil columns
+/// by cap-side pressure (docs/model.md §9).
+fn legend(ui: &mut Ui, oil: bool) {
+    let (title, scale) = match oil {
+        true => ("cap-side pressure [MPa]; orange ring: relief open", style::PRESSURE_SCALE_PA * 1e-6),
+        false => ("cylinder extension [mm]", style::EXTENSION_SCALE_M * 1e3),
+    };
+    ui.small(title);
     let (rect, _) = ui.allocate_exact_size(Vec2::new(200.0, 14.0), Sense::hover());
     let n = 50;
     for i in 0..n {
@@ -422,13 +427,12 @@ fn legend(ui: &mut Ui) {
             Color32::from_rgb(r, g, b),
         );
     }
-    let mm = style::EXTENSION_SCALE_M * 1e3;
     ui.horizontal(|ui| {
-        ui.small(format!("−{mm}"));
+        ui.small(format!("−{scale}"));
         ui.add_space(80.0);
         ui.small("0");
         ui.add_space(80.0);
-        ui.small(format!("+{mm}"));
+        ui.small(format!("+{scale}"));
     });
 }
 

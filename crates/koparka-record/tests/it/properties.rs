@@ -124,6 +124,25 @@ proptest! {
     }
 
     #[test]
+    fn any_set_line_on_the_oil_columns_is_an_error_or_a_run(key in prop::sample::select(vec![
+        "machine.cylinder_law", "machine.links[0].cylinder.law", "machine.links[1].cylinder.hydraulic.bore_m",
+        "machine.links[1].cylinder.hydraulic.rod_m", "machine.links[2].cylinder.hydraulic.closed_length_m",
+        "machine.links[2].cylinder.hydraulic.stroke_m", "machine.links[0].cylinder.hydraulic.dead_volume_m3",
+        "machine.links[0].cylinder.hydraulic.dead_volume_m3[1]", "machine.links[2].cylinder.hydraulic.bulk_modulus_pa",
+        "machine.links[2].cylinder.hydraulic.back_pressure_pa", "machine.links[2].cylinder.hydraulic.relief_pa",
+        "machine.links[2].cylinder.hydraulic.relief_pa[0]", "machine.links[2].cylinder.hydraulic.relief_gain_m3_per_s_per_pa",
+        "machine.links[1].cylinder.hydraulic.makeup_gain_m3_per_s_per_pa", "machine.links[1].cylinder.hydraulic.leakage_m3_per_s_per_pa",
+        "machine.links[0].cylinder.hydraulic.friction_n_s_per_m", "machine.links[0].cylinder.stiffness_n_per_m",
+        "machine.links[1].torsion_spring.from_cylinder", "machine.links[2].cylinder.hydraulic",
+    ]), value in values()) {
+        let path = scenes_dir().join("krajewski2012_case_a_hydraulic.toml");
+        let text = std::fs::read_to_string(&path).unwrap();
+        if let Ok(o) = format!("{key}={value}").parse::<Override>() {
+            load_and_run(&text, &path, &[o]);
+        }
+    }
+
+    #[test]
     fn random_bytes_as_a_mesh_file_are_an_error_or_a_mesh(bytes in prop::collection::vec(any::<u8>(), 0..2048), stl in any::<bool>(), text_like in any::<bool>()) {
         let dir = tempdir("prop-mesh");
         let name = if stl { "m.stl" } else { "m.obj" };
