@@ -46,6 +46,9 @@ pub fn header(n: usize) -> Vec<String> {
     h.extend(["heave_m", "roll_rad", "pitch_rad", "heave_rate_m_per_s", "roll_rate_rad_per_s", "pitch_rate_rad_per_s"].map(String::from));
     h.extend(SUPPORT_NAMES.iter().map(|n| format!("{n}_force_n")));
     h.extend(["support_spring_j", "support_loss_j"].map(String::from));
+    // The mass centre's margin to each tipping line (docs/model.md §10); empty on a fixed chassis
+    // and for a recording made before they were recorded.
+    h.extend(koparka_sim::stability::LINES.iter().map(|(n, _)| format!("margin_{n}_m")));
     // The oil columns (docs/model.md §9), per link; empty without one.
     for (name, unit) in [("cyl_p_cap", "pa"), ("cyl_p_rod", "pa"), ("cyl_stroke", "m")] {
         h.extend((1..=n).map(|i| format!("{name}{i}_{unit}")));
@@ -99,6 +102,7 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
     r.extend((0..3).map(|i| cell(&s.base_qd, i)));
     r.extend((0..SUPPORT_NAMES.len()).map(|i| cell(&s.support_force_n, i)));
     r.extend([s.support_spring_j, s.support_loss_j].map(|x| if base { f(x) } else { String::new() }));
+    r.extend((0..koparka_sim::stability::LINES.len()).map(|i| cell(&s.stability_margin_m, i)));
     for v in [&s.cylinder_p_cap_pa, &s.cylinder_p_rod_pa, &s.cylinder_stroke_m] {
         r.extend((0..n).map(|i| cell(v, i)));
     }
@@ -127,10 +131,13 @@ pub struct Csv<W: Write> {
     out: W,
     links: Option<usize>,
     header: bool,
+    /// Rows written so far, the header not counted.
     pub rows: usize,
 }
 
 impl<W: Write> Csv<W> {
+    /// A table into `out`, nothing written yet; `links` fixes the per-link columns (a state with
+    /// fewer links leaves its extra cells empty).
     pub fn new(out: W, links: Option<usize>) -> Self {
         Self { out, links, header: false, rows: 0 }
     }
@@ -144,6 +151,7 @@ impl<W: Write> Csv<W> {
         Ok(())
     }
 
+    /// Writes `s` as the next row, the header first if none is written yet.
     pub fn row(&mut self, s: &StateRecord) -> std::io::Result<()> {
         self.header(s.q_rad.len())?;
         writeln!(self.out, "{}", row(s, self.links.unwrap_or(0)).join(","))?;

@@ -6,14 +6,20 @@ use koparka_model::{Model, Picture, PictureTime};
 use koparka_sim::collision::EdgePlace;
 use koparka_sim::{Cadence, ImpactEvent, Observer, PHASE_POST_IMPACT, PHASE_STEP, Sample, SimError, StateRecord};
 
+/// Everything drawn at one instant, built the same way from a live run's state or a recorded
+/// one ([`Frame::from_state`]).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Frame {
+    /// Time since the run's start, s.
     pub t_s: f64,
+    /// Each link where the tree's forward kinematics puts it, in link order (boom first).
     pub links: Vec<LinkFrame>,
     /// One per link; `None` for a free hinge.
     pub cylinders: Vec<Option<CylinderFrame>>,
     /// The cutting edge: its middle K and its axis (world).
     pub edge: EdgePlace,
+    /// The contact to draw: the impact this state directly follows, else the first holding
+    /// contact; `None` for neither.
     pub contact: Option<ContactFrame>,
     /// Where K has been, oldest first, up to this instant (empty when not known).
     pub trail_m: Vec<[f64; 3]>,
@@ -28,6 +34,9 @@ pub struct Frame {
     /// The plane of motion's frame in the world (`x–y` its plane): the world's own for the paper's
     /// machine, the platform's at its swing on level ground for a machine on an undercarriage.
     pub plane: Isometry3<f64>,
+    /// When and over which tipping line the run first tipped, if it had by this instant and
+    /// whoever built the frame knows (a run's pictures, a recording's).
+    pub tipped: Option<(f64, String)>,
 }
 
 /// The undercarriage, its platform and its supports at one instant (docs/model.md §8).
@@ -37,21 +46,33 @@ pub struct BaseFrame {
     pub undercarriage: Isometry3<f64>,
     /// The platform's frame in the world: origin O1, `x` along the manipulator.
     pub platform: Isometry3<f64>,
-    /// `a` along x, `b` along z, and `h1`.
+    /// The contour of the supports in use, m: `a` along the undercarriage's x, `b` along its z.
     pub spacing_m: [f64; 2],
+    /// The tyres' contour, m, where the wheels are drawn whatever the machine stands on.
+    pub tyre_spacing_m: [f64; 2],
+    /// `h1`: O1's height above the support points with the supports unloaded, m.
     pub com_height_m: f64,
+    /// Whether it stands on its stabilizers (pads let down) rather than its tyres.
     pub stabilizers: bool,
     /// Heave (m), roll and pitch (rad).
     pub coordinates: [f64; 3],
     /// Each support, in [`koparka_model::SUPPORT_NAMES`] order.
     pub supports: Vec<SupportFrame>,
+    /// The support polygon: each support point's ground projection (world, `y = 0`), m, in
+    /// [`koparka_model::SUPPORT_NAMES`] order (docs/model.md §10).
+    pub polygon_m: [[f64; 3]; 4],
+    /// The whole machine's mass centre (world), m.
+    pub mass_centre_m: [f64; 3],
+    /// Its margin to each tipping line, front, rear, left, right, m (negative outside).
+    pub margins_m: [f64; 4],
 }
 
+/// One of the undercarriage's supports at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SupportFrame {
     /// The support point (world).
     pub point_m: [f64; 3],
-    /// Its upward force; 0 when lifted.
+    /// Its upward force, N; 0 when lifted.
     pub force_n: f64,
 }
 
@@ -60,11 +81,29 @@ pub struct SupportFrame {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LinkBody {
     /// A box section from the proximal pin (`h0` deep, `z0` half-wide) tapering to the distal one (`h1`, `z1`).
-    Tapered { h0: f64, h1: f64, z0: f64, z1: f64 },
+    Tapered {
+        /// Depth at the proximal pin, along the link's y, m.
+        h0: f64,
+        /// Depth at the far end of the link line, m.
+        h1: f64,
+        /// Half-width along the pin at the proximal pin, m.
+        z0: f64,
+        /// Half-width along the pin at the far end, m.
+        z1: f64,
+    },
     /// The bucket's shell, bulging to `side` (±1 along the link's y), `z_half` half-wide.
-    Bucket { side: f64, z_half: f64 },
+    Bucket {
+        /// The side of the link line the shell bulges to, ±1 along the link's y: its centre of
+        /// mass's side.
+        side: f64,
+        /// Half its width along the pin (the edge's width), m.
+        z_half: f64,
+    },
     /// The bucket as the scene's mesh (`Machine::bucket_mesh`), `z_half` the edge's half-width.
-    BucketMesh { z_half: f64 },
+    BucketMesh {
+        /// Half the edge's width, m: the bucket pin is drawn across it.
+        z_half: f64,
+    },
 }
 
 /// How deep the links but the last are drawn along their pins, for an edge `width_m` wide.
@@ -137,18 +176,24 @@ pub fn bucket_profile(length_m: f64, side: f64) -> Vec<[f64; 2]> {
 /// A link's drawn body inside an obstacle: what the model does not see.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Overlap {
+    /// The link's name.
     pub link: String,
+    /// The obstacle's name.
     pub obstacle: String,
+    /// How deep the body's hull is inside the obstacle, m.
     pub depth_m: f64,
 }
 
 /// The shortest way from the edge to one obstacle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GapFrame {
+    /// The obstacle's name.
     pub obstacle: String,
-    /// The closest point of the edge's axis, and of the obstacle's surface (world).
+    /// The closest point of the edge's axis (world), m.
     pub from_m: [f64; 3],
+    /// The closest point of the obstacle's surface (world), m.
     pub to_m: [f64; 3],
+    /// The gap between them, m: more than 1 µm, within 1 m.
     pub gap_m: f64,
 }
 
@@ -159,18 +204,24 @@ const OVERLAP_SHOWN_M: f64 = 0.01;
 /// Gaps this small are a contact, not a gap to draw.
 const TOUCHING_M: f64 = 1e-6;
 
+/// How far the edge's axis is inside an obstacle.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Penetration {
+    /// The obstacle's name.
     pub obstacle: String,
+    /// How deep the axis is inside it, m (positive).
     pub depth_m: f64,
 }
 
+/// One link at one instant.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LinkFrame {
+    /// The link's name, as the scene gives it.
     pub name: String,
     /// The link's frame in the world, from the tree's forward kinematics: origin at the proximal
     /// pin, `x` along the link line, `z` along the pin.
     pub pose: Isometry3<f64>,
+    /// The link line's length `l`, m: from the proximal pin to [`LinkFrame::tip`].
     pub length_m: f64,
 }
 
@@ -192,13 +243,16 @@ impl LinkFrame {
     }
 }
 
+/// A link's cylinder at one instant.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct CylinderFrame {
     /// The attachment on the parent body (world).
     pub parent_end_m: [f64; 3],
     /// The attachment on the link (world).
     pub child_end_m: [f64; 3],
+    /// Extension `δ` beyond the rest length the drive sets, m: positive stretched.
     pub extension_m: f64,
+    /// Axial force, N: positive resists extension.
     pub force_n: f64,
     /// An oil column's cap-side gauge pressure (docs/model.md §9); `None` for a Kelvin–Voigt cylinder.
     pub p_cap_pa: Option<f64>,
@@ -209,6 +263,7 @@ pub struct CylinderFrame {
 /// A contact being drawn: an impact at its instant, or a holding contact.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ContactFrame {
+    /// The contact point on the obstacle (world), m.
     pub point_m: [f64; 3],
     /// Unit normal, obstacle towards edge.
     pub normal: [f64; 3],
@@ -268,7 +323,7 @@ pub fn frame_at(model: &Model, states: &[StateRecord], impacts: &[ImpactEvent], 
 }
 
 /// A picture's state, the impact it directly follows, and the edge's trail up to it.
-type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>);
+type Caught = (StateRecord, Option<ImpactEvent>, Vec<[f64; 3]>, Option<(f64, String)>);
 
 /// Where the edge has been, kept to a bounded number of evenly spaced points however long the
 /// run: memory stays flat, and a picture's trail is thinned from it to [`TRAIL_POINTS`] anyway.
@@ -325,10 +380,15 @@ pub struct Snapshots {
     caught: Vec<Option<Caught>>,
     last: Option<Sample>,
     trail: Trail,
+    /// The run's first impact's time, s, once it has come: the instant a picture `at = impact`
+    /// shows.
     pub first_impact_s: Option<f64>,
+    /// When and over which line the run first tipped (docs/model.md §10).
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Snapshots {
+    /// Catches, in a run of `model`, the state each of `pictures` shows.
     pub fn new(model: &Model, pictures: Vec<Picture>) -> Self {
         let n = pictures.len();
         Self {
@@ -340,6 +400,7 @@ impl Snapshots {
             last: None,
             trail: Trail::default(),
             first_impact_s: None,
+            tipped: None,
         }
     }
 
@@ -350,29 +411,49 @@ impl Snapshots {
     /// Each picture with the state it shows, the impact that state directly follows, and the
     /// edge's trail up to it. A picture `at = impact` of a run without one shows its end.
     pub fn into_moments(self) -> Vec<Moment> {
-        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned()));
+        let last = self.last.map(|s| (self.record(&s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
         self.pictures
             .into_iter()
             .zip(self.caught)
-            .filter_map(|(p, c)| c.or_else(|| last.clone()).map(|(s, e, t)| Moment { picture: p, state: s, impact: e, trail: t }))
+            .filter_map(|(p, c)| {
+                c.or_else(|| last.clone()).map(|(s, e, t, tipped)| Moment { picture: p, state: s, impact: e, trail: t, tipped })
+            })
             .collect()
     }
 }
 
 /// What one picture shows.
 pub struct Moment {
+    /// The picture, as the scene asks for it.
     pub picture: Picture,
+    /// The state it shows.
     pub state: StateRecord,
+    /// The impact that state directly follows, if it is the state just after one.
     pub impact: Option<ImpactEvent>,
+    /// Where K has been up to the state (world), m, oldest first, thinned as [`thin_trail`] does.
     pub trail: Vec<[f64; 3]>,
+    /// When and over which line the run had tipped by then.
+    pub tipped: Option<(f64, String)>,
 }
 
 impl Moment {
+    /// The frame to draw: the state's, with its trail.
     pub fn frame(&self, model: &Model) -> Result<Frame, SimError> {
         let mut f = Frame::from_state(model, &self.state, self.impact.as_ref())?;
         f.trail_m = self.trail.clone();
+        f.tipped = self.tipped.clone();
         Ok(f)
     }
+}
+
+/// The first tipping among `events` at or before `t_s`: when and over which line.
+pub fn tipped_by(events: &[koparka_sim::RecordedEvent], t_s: f64) -> Option<(f64, String)> {
+    events.iter().find_map(|e| match e {
+        koparka_sim::RecordedEvent::Support(s) if s.kind == koparka_sim::SupportEventKind::Tipping && s.t_s <= t_s + 1e-12 => {
+            Some((s.t_s, s.support.to_string()))
+        }
+        _ => None,
+    })
 }
 
 impl Snapshots {
@@ -402,7 +483,7 @@ impl Observer for Snapshots {
         self.trail_points.taken(s.t_s);
         for i in 0..self.pictures.len() {
             if self.picture_due(i, s.t_s) {
-                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned()));
+                self.caught[i] = Some((self.record(s, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
             }
         }
         // The last state stands in for a picture not caught; once every one is, it is not kept
@@ -421,8 +502,14 @@ impl Observer for Snapshots {
         self.trail.push(after.edge_m);
         for i in 0..self.pictures.len() {
             if self.caught[i].is_none() && self.pictures[i].at == PictureTime::Impact {
-                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned()));
+                self.caught[i] = Some((self.record(after, PHASE_POST_IMPACT), Some(e.clone()), self.trail.thinned(), self.tipped.clone()));
             }
+        }
+    }
+
+    fn support(&mut self, e: &koparka_sim::SupportEvent, _at: &Sample) {
+        if e.kind == koparka_sim::SupportEventKind::Tipping && self.tipped.is_none() {
+            self.tipped = Some((e.t_s, e.support.to_string()));
         }
     }
 }
@@ -441,7 +528,7 @@ impl Frame {
             .collect();
         let base = machine.base.as_ref().map(|b| {
             let undercarriage = poses[koparka_model::CHASSIS_BODY];
-            let supports = b
+            let supports: Vec<SupportFrame> = b
                 .support_points()
                 .iter()
                 .enumerate()
@@ -450,14 +537,28 @@ impl Frame {
                     SupportFrame { point_m: [w.x, w.y, w.z], force_n: s.support_force_n.get(k).copied().unwrap_or(0.0) }
                 })
                 .collect();
+            // The whole machine's mass centre from every body's pose, and the margins as the run
+            // takes them (docs/model.md §10): a recording made before they were recorded draws them too.
+            let bodies = machine.tree.bodies();
+            let mass: f64 = bodies.iter().map(|b| b.mass_kg).sum();
+            let moment =
+                bodies.iter().zip(&poses).fold(nalgebra::Vector3::zeros(), |m, (b, p)| m + (p * Point3::from(b.com_m)).coords * b.mass_kg);
+            let centre = moment / mass.max(f64::MIN_POSITIVE);
+            let mass_centre_m = [centre.x, centre.y, centre.z];
+            let points: [[f64; 3]; 4] = std::array::from_fn(|k| supports.get(k).map_or([0.0; 3], |s| s.point_m));
+            let margins_m = koparka_sim::stability::margins(&points, mass_centre_m);
             BaseFrame {
                 undercarriage,
                 platform: undercarriage * b.platform_frame(),
-                spacing_m: b.undercarriage.support_spacing_m,
+                spacing_m: b.law().spacing_m,
+                tyre_spacing_m: b.undercarriage.tyres.spacing_m,
                 com_height_m: b.undercarriage.com_height_m,
                 stabilizers: b.undercarriage.supports == koparka_model::SupportKind::Stabilizers,
                 coordinates: std::array::from_fn(|k| q[k]),
                 supports,
+                polygon_m: points.map(|p| [p[0], 0.0, p[2]]),
+                mass_centre_m,
+                margins_m,
             }
         });
         let cylinders = machine
@@ -553,6 +654,7 @@ impl Frame {
             plane,
             gaps,
             overlaps,
+            tipped: None,
         })
     }
 }

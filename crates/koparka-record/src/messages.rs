@@ -21,14 +21,27 @@ pub mod koparka {
 /// `koparka.State` is the recorded [`StateMsg`], `koparka.Event` the [`EventMsg`].
 pub use koparka::{Event as EventMsg, State as StateMsg};
 
+/// [`EventMsg::kind`] of an impact.
 pub const EVENT_IMPACT: u32 = 1;
+/// [`EventMsg::kind`] of a release: a holding contact let go because it would have had to pull.
 pub const EVENT_RELEASE: u32 = 2;
-/// The undercarriage's support events (docs/model.md §8).
+/// [`EventMsg::kind`] of a support's lift-off, one of the undercarriage's support events
+/// (docs/model.md §8).
 pub const EVENT_LIFT_OFF: u32 = 3;
+/// [`EventMsg::kind`] of a support's touch-down.
 pub const EVENT_TOUCH_DOWN: u32 = 4;
-pub const EVENT_TIPPING: u32 = 5;
+/// [`EventMsg::kind`] of a pair lift-off: both supports of a side, or of the front or the rear,
+/// off at once. Recordings made before [`EVENT_TIPPING`] existed recorded this kind under the
+/// name tipping, and it reads back as what it was.
+pub const EVENT_PAIR_LIFT_OFF: u32 = 5;
+/// [`EventMsg::kind`] of the machine tipping: its mass centre leaving the support polygon
+/// (docs/model.md §10).
+pub const EVENT_TIPPING: u32 = 6;
 
+/// The schema name of `/state`'s messages, [`StateMsg`]'s full protobuf name: a reader decodes
+/// `/state` only under this schema.
 pub const STATE_SCHEMA: &str = "koparka.State";
+/// The schema name of `/events`' messages, [`EventMsg`]'s full protobuf name.
 pub const EVENT_SCHEMA: &str = "koparka.Event";
 
 /// The schema data for `koparka.State` and `koparka.Event`: the serialized FileDescriptorSet
@@ -52,7 +65,7 @@ mod tests {
         let set = FileDescriptorSet::decode(descriptor_set().as_slice()).unwrap();
         let [file] = &set.file[..] else { panic!("one file, no imports: {} files", set.file.len()) };
         assert_eq!((file.package(), file.syntax()), ("koparka", "proto3"));
-        for (schema, len) in [(STATE_SCHEMA, 33), (EVENT_SCHEMA, 21)] {
+        for (schema, len) in [(STATE_SCHEMA, 35), (EVENT_SCHEMA, 21)] {
             let name = schema.strip_prefix("koparka.").unwrap();
             let msg = file.message_type.iter().find(|m| m.name() == name).unwrap_or_else(|| panic!("{schema} missing"));
             let mut numbers: Vec<i32> = msg.field.iter().map(|f| f.number()).collect();

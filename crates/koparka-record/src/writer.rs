@@ -41,8 +41,9 @@ const ZSTD_LEVEL: i32 = -7;
 /// What the recording says about how it was made.
 #[derive(Clone, Debug)]
 pub struct RecordInfo {
-    /// The scene file's path as given, and its text exactly as read.
+    /// The scene file's path as given.
     pub scene_path: std::path::PathBuf,
+    /// The scene file's text exactly as read: attached, and hashed into the metadata.
     pub scene_text: String,
     /// The `--set` arguments, in order.
     pub overrides: Vec<String>,
@@ -60,7 +61,9 @@ struct Channels {
 /// What a recorder writes, handed on as it is written: the viewer follows a live run this way,
 /// so what it shows is exactly what the file holds. Called on the recorder's thread.
 pub trait Tap: Send {
+    /// A state as written to `/state`, its obstacle gaps filled in.
     fn state(&mut self, s: &StateRecord);
+    /// An event as written to `/events` (an impact's after the states either side of it).
     fn event(&mut self, e: &RecordedEvent);
 }
 
@@ -70,8 +73,11 @@ pub trait Tap: Send {
 pub enum Note {
     /// A state to record, in its phase.
     State(Sample, u32),
+    /// An impact, with the states just before and just after it.
     Impact(Box<(ImpactEvent, Sample, Sample)>),
+    /// A holding contact let go.
     Release(ReleaseEvent),
+    /// A support's lift-off or touch-down, or the machine tipping, with the state at its instant.
     Support(Box<(SupportEvent, Sample)>),
 }
 
@@ -138,6 +144,8 @@ impl Observer for Feed {
     }
 }
 
+/// The writing side, on a thread of its own: encodes what it is handed, states and events, into
+/// the MCAP container over `W` in the order handed over, and finishes the file.
 pub struct Recorder<'m, W: Write> {
     model: &'m Model,
     tap: Option<&'m mut dyn Tap>,
@@ -370,13 +378,20 @@ impl<W: Write> Recorder<'_, W> {
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 
-    /// A support event, with the state at its instant (where a support's force reaches zero, or starts).
+    /// A support event, with the state at its instant (where a support's force reaches zero, or
+    /// starts; where the mass centre crosses a tipping line). A pair's lift-off is at the
+    /// instant of its second support's, whose state is already recorded.
     fn support(&mut self, e: &SupportEvent, at: &Sample) {
-        if e.kind != SupportEventKind::Tipping {
+        if e.kind != SupportEventKind::PairLiftOff {
             self.state(at, PHASE_STEP);
         }
         self.event(RecordedEvent::Support(e.clone()));
-        let text = format!("{} of {} at t = {:.9} s", e.kind.name().replace('_', "-"), e.support, e.t_s);
+        let text = match e.kind {
+            SupportEventKind::Tipping => {
+                format!("tipping: the mass centre left the support polygon over its {} line at t = {:.9} s", e.support, e.t_s)
+            }
+            kind => format!("{} of {} at t = {:.9} s", kind.name().replace('_', "-"), e.support, e.t_s),
+        };
         let level = if e.kind == SupportEventKind::Tipping { Level::Warning } else { Level::Info };
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, level, text));
     }

@@ -6,11 +6,15 @@ use koparka_model::{Model, Obstacle};
 use koparka_record::frame::Frame;
 use koparka_record::style::*;
 
+/// One vertex, laid out as `shaders/mesh.wgsl` reads it.
 #[repr(C)]
 #[derive(Clone, Copy, Debug, bytemuck::Pod, bytemuck::Zeroable)]
 pub struct Vertex {
+    /// Position (world), m.
     pub position: [f32; 3],
+    /// Unit normal (world) for the lighting; zero on a degenerate triangle.
     pub normal: [f32; 3],
+    /// Linear RGBA ([`Rgba`]); alpha below 1 puts its triangle among the translucent.
     pub color: [f32; 4],
 }
 
@@ -18,8 +22,11 @@ pub struct Vertex {
 /// them, blended (opaque triangles skip blending, which the software driver pays for per sample).
 #[derive(Clone, Debug, Default)]
 pub struct Mesh {
+    /// Every vertex, for both lists.
     pub vertices: Vec<Vertex>,
+    /// The opaque triangles: three indices into `vertices` each.
     pub indices: Vec<u32>,
+    /// The translucent triangles (alpha below 1), likewise: drawn after the opaque, blended.
     pub translucent: Vec<u32>,
 }
 
@@ -28,10 +35,12 @@ impl Mesh {
         if color[3] < 1.0 { &mut self.translucent } else { &mut self.indices }
     }
 
+    /// Whether it has no triangle.
     pub fn is_empty(&self) -> bool {
         self.indices.is_empty() && self.translucent.is_empty()
     }
 
+    /// How many triangles it has, opaque and translucent.
     pub fn triangles(&self) -> usize {
         (self.indices.len() + self.translucent.len()) / 3
     }
@@ -141,6 +150,7 @@ impl Mesh {
         self.list(color).extend([0, 1, 2, 0, 2, 3].map(|q| base + q));
     }
 
+    /// A sphere round `c` of radius `r`: 8 rings of 16 segments.
     pub fn sphere(&mut self, c: Vec3, r: f32, color: Rgba) {
         let (rings, segs) = (8, 16);
         let base = self.vertices.len() as u32;
@@ -183,10 +193,15 @@ fn quat(pose: &nalgebra::Isometry3<f64>) -> Quat {
 /// What a picture may leave out (the viewer's toggles); pictures from the command line show all.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Layers {
+    /// The 1 m grid: a backdrop in the side views, a floor in perspective.
     pub grid: bool,
+    /// The edge's trail.
     pub trail: bool,
+    /// The contact's point, arrow and frame, the gap lines, and the supports' force arrows.
     pub contact: bool,
+    /// Cylinders coloured by their extension ([`diverging`]); plain grey without.
     pub cylinder_colours: bool,
+    /// The obstacles, and in the side views their sections.
     pub obstacles: bool,
     /// Obstacle meshes as wireframes with their face normals, faces wound against a neighbour in red.
     pub wireframe: bool,
@@ -198,8 +213,10 @@ impl Default for Layers {
     }
 }
 
-/// The chassis block round the boom foot pin (world x, y corners).
+/// The chassis block round the boom foot pin, drawn for a machine without an undercarriage: its
+/// lower left corner (world x, y), m.
 pub const CHASSIS_MIN: [f64; 2] = [-1.4, -0.7];
+/// The chassis block's upper right corner (world x, y), m.
 pub const CHASSIS_MAX: [f64; 2] = [0.2, 0.3];
 const BARREL_PLAIN: Rgba = [0.62, 0.64, 0.7, 1.0];
 
@@ -406,7 +423,9 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
         let w = pose * nalgebra::Point3::from(p);
         Vec3::new(w.x as f32, w.y as f32, w.z as f32)
     };
-    let (ha, hb, h1) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1], b.com_height_m);
+    // The wheels at the tyres' contour; stabilizers' pads at theirs, wider (docs/model.md §8).
+    let (ha, hb, h1) = (0.5 * b.tyre_spacing_m[0], 0.5 * b.tyre_spacing_m[1], b.com_height_m);
+    let (pa, pb) = (0.5 * b.spacing_m[0], 0.5 * b.spacing_m[1]);
     let body_y = -h1 + WHEEL_RADIUS_M + 0.05;
     m.cuboid(
         at(u, [0.0, body_y, 0.0]),
@@ -416,12 +435,13 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
     );
     for (k, s) in b.supports.iter().enumerate() {
         let side = if k % 2 == 0 { -1.0 } else { 1.0 };
-        let x = if k < 2 { ha } else { -ha };
+        let (x, px) = if k < 2 { (ha, pa) } else { (-ha, -pa) };
         if b.stabilizers {
-            // Pads let down beside the wheels, the wheels just clear of the ground.
-            let pad = at(u, [x, -h1 + 0.04, side * hb]);
+            // Pads let down at their own contour, each on an outrigger from the body; the wheels
+            // just clear of the ground.
+            let pad = at(u, [px, -h1 + 0.04, side * pb]);
             m.cuboid(pad, quat(u), Vec3::new(0.3, 0.04, 0.3), STEEL);
-            m.cylinder(pad, at(u, [x, body_y, side * (hb - 0.3)]), 0.08, 0.08, STEEL);
+            m.cylinder(pad, at(u, [px.clamp(-ha - 0.5, ha + 0.5), body_y, side * (hb - 0.5 * WHEEL_WIDTH_M - 0.1)]), 0.08, 0.08, STEEL);
         }
         let lift = if b.stabilizers { 0.12 } else { 0.0 };
         let axle = [x, -h1 + WHEEL_RADIUS_M + lift, side * hb];
@@ -445,6 +465,21 @@ fn undercarriage(m: &mut Mesh, b: &koparka_record::frame::BaseFrame, layers: &La
             m.sphere(p, 0.12, [0.9, 0.05, 0.05, 1.0]);
         }
     }
+    // The support polygon on the ground, its tipping lines in the order front, rear, left, right
+    // (docs/model.md §10), one the mass centre is outside of in red; the mass centre itself,
+    // with its plumb line down to its ground projection.
+    let lift = |p: [f64; 3]| Vec3::new(p[0] as f32, 0.012, p[2] as f32);
+    for (k, (_, [i, j])) in koparka_sim::stability::LINES.iter().enumerate() {
+        let colour = if b.margins_m[k] < 0.0 { OVERLAP } else { SUPPORT_POLYGON };
+        m.cylinder(lift(b.polygon_m[*i]), lift(b.polygon_m[*j]), 0.03, 0.03, colour);
+    }
+    let outside = b.margins_m.iter().any(|&x| x < 0.0);
+    let colour = if outside { OVERLAP } else { MASS_CENTRE };
+    let c = b.mass_centre_m;
+    let (top, foot) = (p3(c), lift(c));
+    m.sphere(top, 0.14, colour);
+    m.cylinder(top, foot, 0.02, 0.02, colour);
+    m.cylinder(foot, foot + Vec3::Y * 0.02, 0.16, 0.16, colour);
     let pf = &b.platform;
     m.cuboid(at(pf, [-0.4, 0.45, 0.0]), quat(pf), Vec3::new(1.7, 0.3, 1.15), STEEL_DARK);
     // Counterweight at the back, cab on the right of the boom.
@@ -767,6 +802,7 @@ impl Mesh {
         }
     }
 
+    /// Adds `other`'s vertices and triangles to its own, opaque and translucent alike.
     pub fn append(&mut self, other: &Mesh) {
         let base = self.vertices.len() as u32;
         self.vertices.extend_from_slice(&other.vertices);

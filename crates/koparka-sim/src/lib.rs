@@ -10,6 +10,7 @@ mod impact;
 pub mod mechanism;
 pub mod output;
 mod rootfind;
+pub mod stability;
 pub mod statics;
 pub mod tree;
 
@@ -20,9 +21,9 @@ use cylinder::valve;
 use dynamics::{Derivative, DriveState, DynamicsError, Hold, Modes, Oil, Rates, SUPPORTS, State, SupportModes, Supports, System, Work};
 use mechanism::{General, Mechanism};
 pub use output::{
-    BaseSample, Cadence, CoordinateStats, CylinderStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT, PHASE_PRE_IMPACT,
-    PHASE_STEP, RecordedEvent, ReleaseEvent, RunOutput, Sample, StateRecord, StrokeEnd, SupportEvent, SupportEventKind, SupportStats,
-    TIPPING_PAIRS,
+    BaseSample, Both, Cadence, CoordinateStats, CylinderStats, ImpactEvent, Ledger, NoObserver, Observer, PHASE_POST_IMPACT,
+    PHASE_PRE_IMPACT, PHASE_STEP, RecordedEvent, ReleaseEvent, RunOutput, Sample, StabilityStats, StateRecord, StrokeEnd, SupportEvent,
+    SupportEventKind, SupportStats,
 };
 
 use crate::collision::{Edge, EdgePlace, UnsupportedShape};
@@ -46,6 +47,14 @@ pub const PRESSURE_TOL_PA: f64 = 1e-3;
 
 /// An end of stroke is located to this distance from it.
 pub const STROKE_TOL_M: f64 = 1e-12;
+
+/// A tipping (a margin turning negative) is located to this margin.
+const MARGIN_TOL_M: f64 = 1e-12;
+
+/// A mass centre that has left the polygon over a line is back inside it once its margin is
+/// more than this: well above the located instant's leftover, so that the instant a tipping is
+/// located at cannot count as a way back in.
+const BACK_INSIDE_M: f64 = 1e-9;
 
 /// Most impacts allowed inside one step before the run is called chattering.
 const MAX_EVENTS_PER_STEP: usize = 32;
@@ -88,9 +97,11 @@ pub enum SimError {
     #[error("{got} joint values given for a machine of {expected} coordinates")]
     JointCount { expected: usize, got: usize },
     #[error(
-        "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; move the load in over the supports, or let the stabilizers down"
+        "no static balance on the supports at the working angles (residual {residual_n_m:.3e}): the machine tips over, or its supports are far too soft; standing level, its mass centre is {} its {line} tipping line, the nearest (smallest margin {margin}, docs/model.md §10); move the load in over the supports, or let the stabilizers down",
+        if *margin_m < 0.0 { format!("{} outside", koparka_model::units::length(-*margin_m)) } else { format!("{} inside", koparka_model::units::length(*margin_m)) },
+        margin = koparka_model::units::length(*margin_m)
     )]
-    Tips { residual_n_m: f64 },
+    Tips { residual_n_m: f64, margin_m: f64, line: &'static str },
     #[error(
         "the oil columns cannot hold the start's pose (torque left over {residual_n_m:.3e} N·m): a joint a hydraulic cylinder spans needs a hydraulic cylinder of its own, or no cylinder may lie at a dead centre (no lever); or set simulation.start = \"rigid\""
     )]
@@ -115,6 +126,8 @@ enum Found {
     Contact(usize),
     /// A support's law changes branch.
     Support(usize),
+    /// The mass centre leaves the support polygon over a tipping line.
+    Tipping(usize),
     /// Coordinate `i`'s oil column's valve (a bit of [`valve`]) opens or closes.
     Valve(usize, u8),
     /// Coordinate `i`'s oil column reaches an end of its stroke: `true` the extended end.
@@ -347,8 +360,12 @@ fn balance<const N: usize, M: Mechanism<N>>(model: &Model, system: &System<N, M>
         statics::BalanceError::Collapsed(i) => SimError::CylinderWithoutLength { link: link(i) },
     });
     match q {
-        // On supports the usual reason: too few of them press to hold the machine up.
-        Err(SimError::NoBalance { residual_n_m }) if base > 0 => Err(SimError::Tips { residual_n_m }),
+        // On supports the usual reason: too few of them press to hold the machine up. How far
+        // from standing it is, said by its margins standing level at the working angles.
+        Err(SimError::NoBalance { residual_n_m }) if base > 0 => {
+            let (line, margin_m) = stability::smallest(&system.stability(&system.mech.kinematics(a)).margins_m);
+            Err(SimError::Tips { residual_n_m, margin_m, line: stability::line_name(line) })
+        }
         q => q,
     }
 }
@@ -387,6 +404,9 @@ pub struct Simulation<'m, const N: usize, M: Mechanism<N>> {
     /// How long each support has carried nothing, and when it last switched (so that it cannot switch back at the same instant).
     lifted_s: [f64; SUPPORTS],
     switched_at: [f64; SUPPORTS],
+    /// The tipping lines the mass centre is outside of now (each tipping over one, located,
+    /// sets it; coming back inside by [`BACK_INSIDE_M`] clears it).
+    outside: [bool; SUPPORTS],
     /// Obstacles that take no further part (`first` strikes, once struck).
     retired: Vec<bool>,
     /// The last gap to each obstacle computed exactly, and where the edge was then: the gap can
@@ -414,6 +434,10 @@ struct Extremes {
     support_force: [f64; SUPPORTS],
     max_error_j: f64,
     scale_j: f64,
+    /// The smallest margin to tipping so far, its line and when (docs/model.md §10).
+    margin_min_m: f64,
+    margin_line: usize,
+    margin_at_s: f64,
 }
 
 impl Extremes {
@@ -470,6 +494,16 @@ impl Extremes {
         upper(&mut self.max_error_j, (ledger.total_j() - initial_total_j).abs());
         upper(&mut self.scale_j, ledger.scale_j());
     }
+
+    /// Widens the smallest margin by those at `t_s`.
+    #[inline(always)]
+    fn widen_stability(&mut self, t_s: f64, margins_m: &[f64; SUPPORTS]) {
+        for (line, &m) in margins_m.iter().enumerate() {
+            if m < self.margin_min_m {
+                (self.margin_min_m, self.margin_line, self.margin_at_s) = (m, line, t_s);
+            }
+        }
+    }
 }
 
 impl Default for Extremes {
@@ -482,6 +516,9 @@ impl Default for Extremes {
             support_force: [0.0; SUPPORTS],
             max_error_j: 0.0,
             scale_j: 0.0,
+            margin_min_m: f64::INFINITY,
+            margin_line: 0,
+            margin_at_s: 0.0,
         }
     }
 }
@@ -532,6 +569,7 @@ impl<'m, const N: usize, M: Mechanism<N> + FromModel> Simulation<'m, N, M> {
             stroke_end: None,
             lifted_s: [0.0; SUPPORTS],
             switched_at: [f64::NEG_INFINITY; SUPPORTS],
+            outside: [false; SUPPORTS],
             retired: vec![false; model.obstacles.len()],
             gaps: vec![GapRef { gap_m: f64::INFINITY, edge: EdgePlace::default() }; model.obstacles.len()],
             impact_loss_j: 0.0,
@@ -670,6 +708,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 let done = match found {
                     Found::Contact(obstacle) => self.strike(&trial, obstacle, tau, observer)?,
                     Found::Support(k) => self.switch(&trial, k, tau, observer)?,
+                    Found::Tipping(line) => self.tip(&trial, line, tau, observer)?,
                     Found::Valve(i, bit) => self.switch_valve(&trial, i, bit, tau, observer)?,
                     Found::Stroke(i, extended) => self.end_of_stroke(i, extended, tau, observer)?,
                 };
@@ -706,23 +745,61 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         Ok(Trial { t_end, h, next })
     }
 
-    /// Locate: the earliest event inside the trial step — an obstacle it passes into, or a
-    /// support that lifts off or touches down — and how far into the step.
+    /// Locate: the earliest event inside the trial step — an obstacle it passes into, a
+    /// support that lifts off or touches down, or the mass centre leaving the support polygon —
+    /// and how far into the step.
     #[inline(always)]
     fn locate(&mut self, trial: &Trial<N>) -> Result<Option<(Found, f64)>, SimError> {
         let contact = self.first_crossing(&trial.next, trial.h)?.map(|(i, t)| (Found::Contact(i), t));
         let support = self.first_switch(trial)?.map(|(k, t)| (Found::Support(k), t));
-        let found = match (contact, support) {
-            (Some(c), Some(s)) => Some(if s.1 < c.1 { s } else { c }),
-            (c, s) => c.or(s),
-        };
-        if !self.system.hydraulic {
-            return Ok(found);
+        let tipping = self.first_tipping(trial)?.map(|(l, t)| (Found::Tipping(l), t));
+        // The oil columns' valves and strokes (docs/model.md §9), only on a machine with one.
+        let oil = if self.system.hydraulic { self.first_valve(trial)? } else { None };
+        Ok([contact, support, tipping, oil].into_iter().flatten().fold(None, |best: Option<(Found, f64)>, e| match best {
+            Some(b) if b.1 <= e.1 => Some(b),
+            _ => Some(e),
+        }))
+    }
+
+    /// The earliest tipping line the mass centre passes outside of inside the trial step, and
+    /// when: its margin, positive at the step's start and negative at its end, located to
+    /// [`MARGIN_TOL_M`] on true RK4 sub-steps as a support's switch is.
+    #[inline(always)]
+    fn first_tipping(&self, trial: &Trial<N>) -> Result<Option<(usize, f64)>, SimError> {
+        if self.system.supports.is_none() {
+            return Ok(None);
         }
-        Ok(match (found, self.first_valve(trial)?) {
-            (Some(f), Some(v)) => Some(if v.1 < f.1 { v } else { f }),
-            (f, v) => f.or(v),
-        })
+        let mut best: Option<(usize, f64)> = None;
+        for line in 0..SUPPORTS {
+            let end = self.end.stability.margins_m[line];
+            if self.outside[line] || !(end < 0.0) {
+                continue;
+            }
+            let start = self.here.stability.margins_m[line];
+            let tau = if start > 0.0 {
+                let at = |s: f64| -> Result<f64, SimError> {
+                    let (y, _) = self.rk4(self.t, &self.y, &self.here, s, Some(&self.here.drive))?;
+                    Ok(self.system.stability(&self.system.mech.kinematics(&y.q)).margins_m[line])
+                };
+                rootfind::illinois(at, (0.0, start), (trial.h, end), None, MARGIN_TOL_M)?
+            } else {
+                0.0
+            };
+            if best.is_none_or(|(_, b)| tau < b) {
+                best = Some((line, tau));
+            }
+        }
+        Ok(best)
+    }
+
+    /// The mass centre leaves the support polygon over `line` `tau` into the trial: steps there
+    /// and reports the tipping (docs/model.md §10); `true` when that finished the step.
+    fn tip(&mut self, trial: &Trial<N>, line: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
+        self.step_into(tau)?;
+        self.outside[line] = true;
+        let at = self.sample()?;
+        observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: stability::line_name(line) }, &at);
+        self.end_split(trial, tau, observer)
     }
 
     /// The earliest oil-column event inside the trial step — a valve that opens or closes, or an
@@ -847,7 +924,7 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
     }
 
     /// Support `k` changes branch `tau` into the trial: steps there, switches it, and reports it
-    /// (and a tipping, if its pair is now off); `true` when that finished the step.
+    /// (and a pair lift-off, if its pair is now off); `true` when that finished the step.
     fn switch(&mut self, trial: &Trial<N>, k: usize, tau: f64, observer: &mut dyn Observer) -> Result<bool, SimError> {
         self.step_into(tau)?;
         let was = self.modes.supports;
@@ -857,9 +934,9 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let kind = if self.modes.supports[k] { SupportEventKind::TouchDown } else { SupportEventKind::LiftOff };
         observer.support(&SupportEvent { t_s: self.t, kind, support: SUPPORT_NAMES[k] }, &at);
         let off = |m: &SupportModes, pair: &[usize; 2]| pair.iter().all(|&i| !m[i]);
-        for (name, pair) in &TIPPING_PAIRS {
+        for (name, pair) in &stability::LINES {
             if off(&self.modes.supports, pair) && !off(&was, pair) {
-                observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::Tipping, support: name }, &at);
+                observer.support(&SupportEvent { t_s: self.t, kind: SupportEventKind::PairLiftOff, support: name }, &at);
             }
         }
         self.end_split(trial, tau, observer)
@@ -942,6 +1019,13 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
         let ledger = self.ledger_of(d);
         let (base, supports) = (self.model.machine.base_dof(), self.system.supports.is_some());
         self.extremes.widen(&self.y, d, &ledger, self.initial_total_j, base, supports, self.system.hydraulic);
+        if supports {
+            let margins = &d.stability.margins_m;
+            self.extremes.widen_stability(self.t, margins);
+            for (outside, &m) in self.outside.iter_mut().zip(margins) {
+                *outside &= !(m > BACK_INSIDE_M);
+            }
+        }
         if observer.wants(self.t) {
             observer.sample(&self.sample_of(d));
         }
@@ -1118,6 +1202,8 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 qd: std::array::from_fn(|i| self.y.qd[i]),
                 supports: d.supports,
                 pressing: self.modes.supports,
+                mass_centre_m: d.stability.mass_centre_m,
+                margins_m: d.stability.margins_m,
             }),
         };
         for i in base..N {
@@ -1197,12 +1283,20 @@ impl<const N: usize, M: Mechanism<N>> Simulation<'_, N, M> {
                 })
             })
             .collect();
+        let stability = self.system.supports.map(|_| StabilityStats {
+            start_margins_m: initial.base.map_or([0.0; SUPPORTS], |b| b.margins_m),
+            min_margin_m: x.margin_min_m,
+            min_line: stability::line_name(x.margin_line),
+            min_at_s: x.margin_at_s,
+            tipped: c.support_events.iter().find(|e| e.kind == SupportEventKind::Tipping).map(|e| (e.t_s, e.support)),
+        });
         Ok(RunOutput {
             cylinders,
             stroke_end: self.stroke_end,
             coordinates,
             supports,
             support_events: c.support_events,
+            stability,
             steps: self.step,
             impacts: c.impacts,
             releases: c.releases,
