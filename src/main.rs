@@ -9,11 +9,9 @@ use clap::{CommandFactory, Parser};
 mod cli;
 
 use crate::cli::{Cli, Command};
-use koparka_model::{Picture, PictureTime, View};
-use koparka_record::frame::{Frame, Snapshots};
-use koparka_record::{self as record, RecordInfo, Recording};
+use koparka_model::{PictureTime, View};
+use koparka_record::{self as record, Recording};
 use koparka_render::{self as render, Renderer};
-use koparka_scene::summary::Summary;
 use koparka_scene::summary::expect::BrokenExpectations;
 use koparka_scene::{self as scene, Override};
 
@@ -175,59 +173,32 @@ fn print_written(w: &koparka_sweep::Written) {
 }
 
 fn run_scene(path: &Path, out: &Path, overrides: &[Override], summary_path: Option<&Path>) -> Result<()> {
-    let scene_text = scene::read(path)?;
-    let source = scene::Source::file(&scene_text, path);
-    let parsed = scene::Parsed::new(&source)?;
-    let model = parsed.model(overrides)?;
-    let expect = parsed.expectations(overrides)?;
-    // Every output checked before the run, so that a bad one does not cost the run.
-    record::output::out_dir(out)?;
-    let recording = out.join(format!("{}.mcap", model.name));
-    record::output::check_target(&recording, &[path])?;
-    if let Some(file) = summary_path {
-        record::output::check_target(file, &[path, &recording])?;
-    }
-    let info = RecordInfo { scene_path: path.to_path_buf(), scene_text, overrides: overrides.iter().map(|o| o.arg.clone()).collect() };
-    // The device first: a machine that cannot draw still simulates and records; it says so
-    // before the run and in the summary, and the run is no less complete.
-    let mut not_drawn = None;
-    let renderer = if model.pictures.is_empty() {
-        None
-    } else {
-        match Renderer::new() {
-            Ok(r) => Some(r),
-            Err(e) => {
-                eprintln!("warning: the scene's pictures will not be drawn: {e}");
-                not_drawn = Some(e.to_string());
-                None
-            }
-        }
+    // Recorded as `<scene-stem>.mcap` (the model's name); every output is checked before the run,
+    // so that a bad one does not cost the run.
+    let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("scene");
+    let request = render::run::Request {
+        scene: path,
+        scene_text: None,
+        overrides,
+        record: Some(out.join(format!("{stem}.mcap"))),
+        pictures: true,
+        summary: summary_path.map(Path::to_path_buf),
     };
-    let adapter = renderer.as_ref().map(|r| r.adapter.clone());
-    let mut shots = Snapshots::new(&model, model.pictures.clone());
-    let mut progress = RunProgress::new(&model);
-    let run = record::run_recorded(&model, &info, &recording, &mut koparka_sim::Both(&mut shots, &mut progress), None)
-        .with_context(|| format!("simulating {} (what was simulated is in {})", path.display(), recording.display()))?;
-    progress.bar.finish_and_clear();
-    let pictures = renderer
-        .map_or(Ok(Vec::new()), |mut r| render::pictures::render_all(&mut r, &model, shots, out))
-        .with_context(|| format!("drawing the pictures of {} (the run is recorded in {})", path.display(), recording.display()))?;
-    let mut summary = Summary::new(&path.display().to_string(), &model, &run);
-    summary.recording = Some(recording.display().to_string());
-    summary.pictures = pictures.iter().map(|p| p.display().to_string()).collect();
-    summary.pictures_not_drawn = not_drawn;
-    summary.pictures_adapter = adapter.filter(|_| !summary.pictures.is_empty());
-    print!("{}", summary.to_text(&model));
-    if let Some(file) = summary_path {
-        record::output::write_file(file, &[path, &recording], (summary.to_json() + "\n").as_bytes())
-            .with_context(|| format!("writing the summary to {}", file.display()))?;
+    let prepared = render::run::prepare(request)?;
+    if let Some(e) = &prepared.not_drawn {
+        eprintln!("warning: the scene's pictures will not be drawn: {e}");
     }
-    let broken: Vec<_> = expect.iter().filter_map(|x| x.broken_by(&summary)).collect();
-    for b in &broken {
+    let mut progress = RunProgress::new(&prepared.model);
+    let done = prepared.run(&mut progress, None);
+    progress.bar.finish_and_clear();
+    let done = done?;
+    print!("{}", done.summary.to_text(&done.model));
+    done.write_summary()?;
+    for b in &done.broken {
         eprintln!("expectation broken: {}: {b}", path.display());
     }
-    if !broken.is_empty() {
-        return Err(BrokenExpectations { count: broken.len(), what: path.display().to_string() }.into());
+    if !done.broken.is_empty() {
+        return Err(BrokenExpectations { count: done.broken.len(), what: path.display().to_string() }.into());
     }
     Ok(())
 }
@@ -294,7 +265,11 @@ fn render(input: &Path, instant: PictureTime, size: (u32, u32), view: View, outp
     // Refused before the work: writing the picture over what it is drawn from would destroy it.
     record::output::check_target(output, &[input])?;
     let is_scene = input.extension().is_some_and(|e| e == "toml");
-    let (model, frame, first_impact) = if is_scene { simulate_to(input, &instant)? } else { recorded_at(input, &instant)? };
+    let (model, frame, first_impact) = if is_scene {
+        render::run::simulate_to(input, &[], &instant, &mut koparka_sim::NoObserver)?
+    } else {
+        render::run::recorded_at(input, &instant, &mut |w| eprintln!("warning: {w}"))?
+    };
     let mut renderer = Renderer::new()?;
     if verbose {
         eprintln!("adapter: {}", renderer.adapter);
@@ -304,60 +279,6 @@ fn render(input: &Path, instant: PictureTime, size: (u32, u32), view: View, outp
     record::output::save_png(&picture, output, &[input])?;
     println!("{}: {}×{} at t = {:.6} s from {}", output.display(), width, height, frame.t_s, input.display());
     Ok(())
-}
-
-/// The model, the frame to draw, and when the first impact was.
-type Moment = (koparka_model::Model, Frame, Option<f64>);
-
-fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
-    let rec = Recording::open(path)?;
-    if let Some(w) = &rec.warning {
-        eprintln!("warning: {w}");
-    }
-    let model = rec.model()?;
-    let impacts = rec.impacts();
-    let first = impacts.first().map(|e| e.t_s);
-    if matches!(instant, PictureTime::Impact) && first.is_none() {
-        anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
-    }
-    if let (PictureTime::Seconds(t), Some(start), Some(end)) = (instant, rec.states.first(), rec.states.last())
-        && (*t > end.t_s + 1e-12 || *t < start.t_s - 1e-12)
-    {
-        anyhow::bail!(
-            "--at {t} s is outside {}, which holds {} to {} s: give a time in that range, or `impact`",
-            path.display(),
-            start.t_s,
-            end.t_s
-        );
-    }
-    let index = koparka_record::frame::index_at(&rec.states, first, *instant)
-        .with_context(|| format!("{} holds no state for that instant", path.display()))?;
-    let frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
-        .with_context(|| format!("{} holds no state", path.display()))?;
-    Ok((model, frame, impacts.first().map(|e| e.t_s)))
-}
-
-fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
-    let model = scene::load(path, &[])?;
-    if let PictureTime::Seconds(t) = instant
-        && *t > model.sim.duration_s
-    {
-        anyhow::bail!(
-            "--at {t} s is past the end of {}, which runs 0 to {} s: give a time in that range, or `impact`",
-            path.display(),
-            model.sim.duration_s
-        );
-    }
-    let one = Picture { name: String::new(), at: *instant, camera: View::Side, width: 1, height: 1, wireframe: false };
-    let mut shots = Snapshots::new(&model, vec![one]);
-    koparka_sim::run(&model, &mut shots)?;
-    let first = shots.first_impact_s;
-    let m = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
-    if matches!(instant, PictureTime::Impact) && m.impact.is_none() {
-        anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
-    }
-    let frame = m.frame(&model)?;
-    Ok((model, frame, first))
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -400,7 +321,7 @@ fn plot(
 fn export(path: &Path, csv: &Path) -> Result<()> {
     // The columns follow the machine's links, which the scene attached to the recording names;
     // a recording without a summary (cut short) takes them from its first state.
-    let links = record::preview(path).ok().and_then(|r| r.model().ok()).map(|m| m.machine.links.len());
+    let links = record::export::links(path).map(|l| l.len());
     let mut out = record::output::Output::create(csv, &[path])?;
     let file = out.take_file().context("the CSV's temporary file")?;
     let mut table = record::export::Csv::new(std::io::BufWriter::with_capacity(1 << 16, file), links);

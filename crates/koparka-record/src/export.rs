@@ -49,10 +49,36 @@ pub fn header(n: usize) -> Vec<String> {
     h
 }
 
-fn row(s: &StateRecord, n: usize) -> Vec<String> {
-    // Shortest round-trip formatting: the CSV holds the recorded doubles exactly.
-    let f = |x: f64| format!("{x:?}");
-    let mut r = vec![f(s.t_s), s.step.to_string(), ["step", "pre_impact", "post_impact"].get(s.phase as usize).unwrap_or(&"?").to_string()];
+/// One cell of a state's row, before it is written.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Cell {
+    /// A recorded double.
+    Number(f64),
+    /// A count: the step, the holds.
+    Whole(u64),
+    /// The phase: `step`, `pre_impact` or `post_impact`.
+    Text(&'static str),
+    /// A number this state does not have (the undercarriage's on a fixed chassis, a link past the
+    /// state's own, K's z in a recording made before the kinematic tree).
+    Empty,
+}
+
+/// The phase's name in a row; `?` for a phase this program does not know.
+pub fn phase_name(phase: u32) -> &'static str {
+    PHASES.get(phase as usize).copied().unwrap_or("?")
+}
+
+/// The phases' names, by their number.
+pub const PHASES: [&str; 3] = ["step", "pre_impact", "post_impact"];
+
+/// The cells of `s`'s row for a machine of `n` links, in [`header`]'s order: the one place a
+/// state becomes a row, for the CSV and for [`Columns`] alike.
+#[inline]
+pub fn cells(s: &StateRecord, n: usize, mut put: impl FnMut(Cell)) {
+    let num = |v: &[f64], i: usize| v.get(i).map_or(Cell::Empty, |x| Cell::Number(*x));
+    put(Cell::Number(s.t_s));
+    put(Cell::Whole(s.step));
+    put(Cell::Text(phase_name(s.phase)));
     for v in [
         &s.q_rad,
         &s.qd_rad_per_s,
@@ -65,32 +91,153 @@ fn row(s: &StateRecord, n: usize) -> Vec<String> {
         &s.cylinder_extension_rate_m_per_s,
         &s.cylinder_force_n,
     ] {
-        r.extend((0..n).map(|i| v.get(i).map_or_else(String::new, |x| f(*x))));
+        (0..n).for_each(|i| put(num(v, i)));
     }
     // K in 3D; a recording made before the tree holds (x, y) only, and its z is left empty.
-    r.extend((0..3).map(|i| s.edge_m.get(i).map_or_else(String::new, |x| f(*x))));
-    r.extend(
-        [
-            s.kinetic_j,
-            s.gravity_j,
-            s.spring_j,
-            s.damper_loss_j,
-            s.impact_loss_j,
-            s.drive_work_j,
-            s.contact_work_j,
-            s.ledger_error_j,
-            s.contact_force_n,
-        ]
-        .map(f),
-    );
-    r.push(s.holds.to_string());
+    (0..3).for_each(|i| put(num(&s.edge_m, i)));
+    for x in [
+        s.kinetic_j,
+        s.gravity_j,
+        s.spring_j,
+        s.damper_loss_j,
+        s.impact_loss_j,
+        s.drive_work_j,
+        s.contact_work_j,
+        s.ledger_error_j,
+        s.contact_force_n,
+    ] {
+        put(Cell::Number(x));
+    }
+    put(Cell::Whole(u64::from(s.holds)));
     let base = !s.base_q.is_empty();
-    let cell = |v: &[f64], i: usize| v.get(i).map_or_else(String::new, |x| f(*x));
-    r.extend((0..3).map(|i| cell(&s.base_q, i)));
-    r.extend((0..3).map(|i| cell(&s.base_qd, i)));
-    r.extend((0..SUPPORT_NAMES.len()).map(|i| cell(&s.support_force_n, i)));
-    r.extend([s.support_spring_j, s.support_loss_j].map(|x| if base { f(x) } else { String::new() }));
+    (0..3).for_each(|i| put(num(&s.base_q, i)));
+    (0..3).for_each(|i| put(num(&s.base_qd, i)));
+    (0..SUPPORT_NAMES.len()).for_each(|i| put(num(&s.support_force_n, i)));
+    for x in [s.support_spring_j, s.support_loss_j] {
+        put(if base { Cell::Number(x) } else { Cell::Empty });
+    }
+}
+
+fn row(s: &StateRecord, n: usize) -> Vec<String> {
+    let mut r = Vec::with_capacity(header(n).len());
+    cells(s, n, |c| {
+        r.push(match c {
+            // Shortest round-trip formatting: the CSV holds the recorded doubles exactly.
+            Cell::Number(x) => format!("{x:?}"),
+            Cell::Whole(k) => k.to_string(),
+            Cell::Text(t) => t.to_string(),
+            Cell::Empty => String::new(),
+        })
+    });
     r
+}
+
+/// One column of [`Columns`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Column {
+    /// Doubles, NaN where the CSV's cell is empty.
+    Number(Vec<f64>),
+    /// Counts: the step, the holds.
+    Whole(Vec<u64>),
+    /// The phase, by its number in [`PHASES`] (3 for a phase this program does not know).
+    Phase(Vec<u8>),
+}
+
+impl Column {
+    /// Rows held.
+    pub fn len(&self) -> usize {
+        match self {
+            Column::Number(v) => v.len(),
+            Column::Whole(v) => v.len(),
+            Column::Phase(v) => v.len(),
+        }
+    }
+
+    /// Whether it holds no row.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The rows [`Csv`] writes, kept as columns of values instead of text: the CSV's header, and
+/// per column every row's cell (numbers as the doubles the text reads back to). Filled a state
+/// at a time; for arrays (Python's numpy) without a CSV between.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Columns {
+    links: Option<usize>,
+    /// The CSV's header, once the first state has fixed the number of links.
+    pub names: Vec<String>,
+    /// One per name, in the same order.
+    pub values: Vec<Column>,
+}
+
+impl Columns {
+    /// Columns for `links` links where they are known, else for as many as the first state has.
+    pub fn new(links: Option<usize>) -> Self {
+        Self { links, names: Vec::new(), values: Vec::new() }
+    }
+
+    /// The number of links the per-link columns are for, once known.
+    pub fn links(&self) -> Option<usize> {
+        self.links
+    }
+
+    /// Rows held.
+    pub fn rows(&self) -> usize {
+        self.values.first().map_or(0, Column::len)
+    }
+
+    fn start(&mut self, s: &StateRecord) {
+        let n = *self.links.get_or_insert(s.q_rad.len());
+        self.names = header(n);
+        self.values.clear();
+        cells(s, n, |c| {
+            self.values.push(match c {
+                Cell::Whole(_) => Column::Whole(Vec::new()),
+                Cell::Text(_) => Column::Phase(Vec::new()),
+                Cell::Number(_) | Cell::Empty => Column::Number(Vec::new()),
+            })
+        });
+    }
+
+    /// Makes room for `rows` more.
+    pub fn reserve(&mut self, rows: usize) {
+        for c in &mut self.values {
+            match c {
+                Column::Number(v) => v.reserve(rows),
+                Column::Whole(v) => v.reserve(rows),
+                Column::Phase(v) => v.reserve(rows),
+            }
+        }
+    }
+
+    /// `s` as the next row.
+    pub fn push(&mut self, s: &StateRecord) {
+        if self.values.is_empty() {
+            self.start(s);
+        }
+        let n = self.links.unwrap_or(0);
+        let mut columns = self.values.iter_mut();
+        cells(s, n, |c| {
+            // The columns' kinds are the first row's, and every row's cells come in the same kinds.
+            match (columns.next(), c) {
+                (Some(Column::Number(v)), Cell::Number(x)) => v.push(x),
+                (Some(Column::Number(v)), _) => v.push(f64::NAN),
+                (Some(Column::Whole(v)), Cell::Whole(k)) => v.push(k),
+                (Some(Column::Whole(v)), _) => v.push(0),
+                (Some(Column::Phase(v)), _) => v.push(s.phase.min(PHASES.len() as u32) as u8),
+                (None, _) => {}
+            }
+        });
+    }
+}
+
+/// The names of the links a recording's columns are for: those of the scene attached to it, read
+/// through its summary's indexes (`None` for a recording cut short, whose columns then follow
+/// its first state, as [`Csv`] and [`Columns`] do without them).
+pub fn links(path: &std::path::Path) -> Option<Vec<String>> {
+    let model = crate::preview(path).ok()?.model().ok()?;
+    Some(model.machine.links.iter().map(|l| l.name.clone()).collect())
 }
 
 /// Writes the recording's states; returns the number of rows.

@@ -16,8 +16,8 @@ mod writer;
 use std::path::{Path, PathBuf};
 
 pub use reader::{AttachmentInfo, ChannelInfo, Recording, preview, seek_state};
-use writer::{BATCHES_IN_FLIGHT, Feed};
-pub use writer::{Note, RecordInfo, Recorder, Tap};
+use writer::BATCHES_IN_FLIGHT;
+pub use writer::{Batches, Feed, Hand, Note, RecordInfo, Recorder, States, Tap};
 
 use crate::frame::Frame;
 use koparka_model::{Model, SceneFileData};
@@ -133,7 +133,7 @@ pub fn run_recorded(
                 rec
             })
             .map_err(write_err)?;
-        let mut feed = Feed::new(model, to_writer, spare);
+        let mut feed = Feed::new(model, Batches::new(to_writer, spare));
         let result = sim::run(model, &mut sim::Both(&mut feed, extra));
         feed.flush();
         drop(feed);

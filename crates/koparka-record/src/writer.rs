@@ -86,23 +86,85 @@ pub enum Note {
 const BATCH: usize = 256;
 pub const BATCHES_IN_FLIGHT: usize = 4;
 
+/// Where a [`Feed`] hands the notes it picks: in batches to the recorder's thread, or straight
+/// to a reader on the run's thread ([`States`]).
+pub trait Hand {
+    /// Takes one note, in the run's order.
+    fn note(&mut self, note: Note);
+    /// The run is over: hand on whatever waits.
+    fn flush(&mut self) {}
+}
+
 /// The run's side of the recorder: an observer on the simulation's thread that picks the states
-/// to record (one per interval, the last, every event's) and hands them over in batches, so that
-/// encoding, compression and writing go on beside the stepping rather than inside it.
-pub struct Feed {
+/// to record (one per interval, the last, every event's) and hands them on, in batches to the
+/// recorder so that encoding, compression and writing go on beside the stepping rather than
+/// inside it, or straight to a [`States`]. One choice of states for both, so that a run read
+/// without a file has exactly the states its recording holds.
+pub struct Feed<H: Hand> {
     states: Cadence,
+    hand: H,
+}
+
+impl<H: Hand> Feed<H> {
+    /// Picks `model`'s states at its recording's interval and hands them to `hand`.
+    pub fn new(model: &Model, hand: H) -> Self {
+        Self { states: Cadence::new(model, model.output_interval_s()), hand }
+    }
+
+    /// Hands on what is waiting.
+    pub fn flush(&mut self) {
+        self.hand.flush();
+    }
+
+    /// Where the notes went.
+    pub fn into_hand(mut self) -> H {
+        self.hand.flush();
+        self.hand
+    }
+}
+
+impl<H: Hand> Observer for Feed<H> {
+    fn wants(&self, t_s: f64) -> bool {
+        self.states.due(t_s) || self.states.last(t_s)
+    }
+
+    fn sample(&mut self, s: &Sample) {
+        if self.wants(s.t_s) {
+            self.hand.note(Note::State(*s, PHASE_STEP));
+            self.states.taken(s.t_s);
+        }
+    }
+
+    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
+        self.hand.note(Note::Impact(Box::new((e.clone(), *before, *after))));
+    }
+
+    fn release(&mut self, e: &ReleaseEvent) {
+        self.hand.note(Note::Release(e.clone()));
+    }
+
+    fn support(&mut self, e: &SupportEvent, at: &Sample) {
+        self.hand.note(Note::Support(Box::new((e.clone(), *at))));
+    }
+}
+
+/// Notes on their way to the recorder's thread, a batch at a time through a bounded channel.
+pub struct Batches {
     batch: Vec<Note>,
     to_writer: SyncSender<Vec<Note>>,
     /// Batches the recorder is done with, to be filled again (nothing is allocated per batch).
     spare: Receiver<Vec<Note>>,
 }
 
-impl Feed {
-    pub fn new(model: &Model, to_writer: SyncSender<Vec<Note>>, spare: Receiver<Vec<Note>>) -> Self {
-        Self { states: Cadence::new(model, model.output_interval_s()), batch: Vec::with_capacity(BATCH), to_writer, spare }
+impl Batches {
+    /// Batches sent through `to_writer`, taken back from `spare`.
+    pub fn new(to_writer: SyncSender<Vec<Note>>, spare: Receiver<Vec<Note>>) -> Self {
+        Self { batch: Vec::with_capacity(BATCH), to_writer, spare }
     }
+}
 
-    fn push(&mut self, note: Note) {
+impl Hand for Batches {
+    fn note(&mut self, note: Note) {
         self.batch.push(note);
         if self.batch.len() >= BATCH {
             self.flush();
@@ -110,7 +172,7 @@ impl Feed {
     }
 
     /// Hands over what is waiting. A recorder that is gone (it only goes at the end) drops it.
-    pub fn flush(&mut self) {
+    fn flush(&mut self) {
         if self.batch.is_empty() {
             return;
         }
@@ -119,28 +181,64 @@ impl Feed {
     }
 }
 
-impl Observer for Feed {
-    fn wants(&self, t_s: f64) -> bool {
-        self.states.due(t_s) || self.states.last(t_s)
-    }
-
-    fn sample(&mut self, s: &Sample) {
-        if self.wants(s.t_s) {
-            self.push(Note::State(*s, PHASE_STEP));
-            self.states.taken(s.t_s);
+/// The states a note records, in order, with their phases: a state its own; an impact's the
+/// states just before and just after it; a support event's the state at its instant (tipping
+/// has none of its own).
+fn states_of(note: &Note, mut each: impl FnMut(&Sample, u32)) {
+    match note {
+        Note::State(s, phase) => each(s, *phase),
+        Note::Impact(b) => {
+            each(&b.1, PHASE_PRE_IMPACT);
+            each(&b.2, PHASE_POST_IMPACT);
+        }
+        Note::Release(_) => {}
+        Note::Support(b) => {
+            if b.0.kind != SupportEventKind::Tipping {
+                each(&b.1, PHASE_STEP);
+            }
         }
     }
+}
 
-    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
-        self.push(Note::Impact(Box::new((e.clone(), *before, *after))));
+/// A sample as the recording's `/state` holds it: numbered by its step, its ledger's error taken
+/// from the first state's total. One record, reused: its vectors allocate nothing once grown.
+struct Records {
+    dt_s: f64,
+    initial_total_j: Option<f64>,
+    record: StateRecord,
+}
+
+impl Records {
+    fn new(model: &Model) -> Self {
+        Self { dt_s: model.sim.dt_s, initial_total_j: None, record: StateRecord::default() }
     }
 
-    fn release(&mut self, e: &ReleaseEvent) {
-        self.push(Note::Release(e.clone()));
+    fn make(&mut self, s: &Sample, phase: u32) -> &mut StateRecord {
+        let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
+        self.record.set_from_sample(s, phase, self.dt_s, initial);
+        &mut self.record
     }
+}
 
-    fn support(&mut self, e: &SupportEvent, at: &Sample) {
-        self.push(Note::Support(Box::new((e.clone(), *at))));
+/// A run's `/state` series without a file: each state a recording of the run would hold, made
+/// as the recorder makes it (all but the obstacles' gaps, which only the file carries), handed
+/// to `each` on the run's thread. Feed it through a [`Feed`]: `Feed::new(model, States::new(model, each))`.
+pub struct States<F: FnMut(&StateRecord)> {
+    records: Records,
+    each: F,
+}
+
+impl<F: FnMut(&StateRecord)> States<F> {
+    /// The states of a run of `model`, each handed to `each`.
+    pub fn new(model: &Model, each: F) -> Self {
+        Self { records: Records::new(model), each }
+    }
+}
+
+impl<F: FnMut(&StateRecord)> Hand for States<F> {
+    fn note(&mut self, note: Note) {
+        let (records, each) = (&mut self.records, &mut self.each);
+        states_of(&note, |s, phase| each(records.make(s, phase)));
     }
 }
 
@@ -152,11 +250,10 @@ pub struct Recorder<'m, W: Write> {
     out: Container<W>,
     ch: Channels,
     sequence: u32,
-    initial_total_j: Option<f64>,
     /// The first write error; later writes are skipped and `finish` reports it.
     error: Option<RecordError>,
-    /// Reused for every state.
-    record: StateRecord,
+    /// Each state's record, reused for every state.
+    records: Records,
     /// `/tf`, the cylinders in `/scene` and the held contact are written this often.
     visual: Cadence,
     edge: koparka_sim::collision::Edge,
@@ -204,9 +301,8 @@ impl<'m, W: Write> Recorder<'m, W> {
             out,
             ch,
             sequence: 0,
-            initial_total_j: None,
             error: None,
-            record: StateRecord::default(),
+            records: Records::new(model),
             visual: Cadence::new(model, interval_s.max(DISPLAY_INTERVAL_S)),
             edge: koparka_sim::collision::Edge::new(&model.machine),
         };
@@ -229,10 +325,7 @@ impl<'m, W: Write> Recorder<'m, W> {
     }
 
     fn state(&mut self, s: &Sample, phase: u32) {
-        let initial = *self.initial_total_j.get_or_insert(s.ledger.total_j());
-        // One record, reused: its vectors allocate nothing once they have grown.
-        let record = &mut self.record;
-        record.set_from_sample(s, phase, self.model.sim.dt_s, initial);
+        let record = self.records.make(s, phase);
         // Each obstacle's gap at the recording's rate (the viewer plots it), from the same
         // collision layer the run used.
         let place = koparka_sim::collision::EdgePlace { middle_m: s.edge_m, axis: s.edge_axis };
@@ -244,7 +337,7 @@ impl<'m, W: Write> Recorder<'m, W> {
         if let Some(t) = self.tap.as_deref_mut() {
             t.state(record);
         }
-        let record = &self.record;
+        let record = &self.records.record;
         put(&mut self.out, &mut self.sequence, &mut self.error, self.ch.state, s.t_s, |buf| {
             super::convert::encode_state(record, buf);
             Ok(())
@@ -341,13 +434,14 @@ fn run_metadata(model: &Model, info: &RecordInfo, interval_s: f64) -> BTreeMap<S
 }
 
 impl<W: Write> Recorder<'_, W> {
-    /// Writes what the run handed over.
+    /// Writes what the run handed over: its states (the ones [`States`] makes too), then its event.
     pub fn note(&mut self, note: Note) {
+        states_of(&note, |s, phase| self.state(s, phase));
         match note {
-            Note::State(s, phase) => self.state(&s, phase),
-            Note::Impact(b) => self.impact(&b.0, &b.1, &b.2),
+            Note::State(..) => {}
+            Note::Impact(b) => self.impact(&b.0),
             Note::Release(e) => self.release(&e),
-            Note::Support(b) => self.support(&b.0, &b.1),
+            Note::Support(b) => self.support(&b.0),
         }
     }
 
@@ -361,9 +455,8 @@ impl<W: Write> Recorder<'_, W> {
         }
     }
 
-    fn impact(&mut self, e: &ImpactEvent, before: &Sample, after: &Sample) {
-        self.state(before, PHASE_PRE_IMPACT);
-        self.state(after, PHASE_POST_IMPACT);
+    /// An impact, after the states either side of it.
+    fn impact(&mut self, e: &ImpactEvent) {
         let name = self.model.obstacles.get(e.obstacle).map_or_else(String::new, |o| o.name.clone());
         self.event(RecordedEvent::Impact { obstacle: name.clone(), event: e.clone() });
         self.write(self.ch.contacts, e.t_s, &fx::impact_marker(e, IMPACT_MARKER_S.max(5.0 * self.visual.interval_s())));
@@ -378,11 +471,8 @@ impl<W: Write> Recorder<'_, W> {
         self.write(self.ch.log, e.t_s, &fx::log_line(e.t_s, Level::Info, format!("released from `{name}` at t = {:.9} s", e.t_s)));
     }
 
-    /// A support event, with the state at its instant (where a support's force reaches zero, or starts).
-    fn support(&mut self, e: &SupportEvent, at: &Sample) {
-        if e.kind != SupportEventKind::Tipping {
-            self.state(at, PHASE_STEP);
-        }
+    /// A support event, after the state at its instant (where a support's force reaches zero, or starts).
+    fn support(&mut self, e: &SupportEvent) {
         self.event(RecordedEvent::Support(e.clone()));
         let text = format!("{} of {} at t = {:.9} s", e.kind.name().replace('_', "-"), e.support, e.t_s);
         let level = if e.kind == SupportEventKind::Tipping { Level::Warning } else { Level::Info };

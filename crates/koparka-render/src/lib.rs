@@ -4,6 +4,7 @@ pub mod camera;
 mod gpu;
 pub mod meshes;
 pub mod pictures;
+pub mod run;
 pub mod text;
 
 use image::RgbaImage;

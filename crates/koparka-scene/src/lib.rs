@@ -261,6 +261,36 @@ impl<'a> Parsed<'a> {
         expectations_in(self.src, &mut table, overrides, &links)
     }
 
+    /// Every value the scene file sets, with `overrides` applied, by its dotted key
+    /// (`contact.restitution`, `machine.links[2].mass_kg`), in key order: a table's keys are
+    /// opened, an array of tables by its index, any other array is one value. Keys in degrees
+    /// are given as the radians they became (`pose.q_deg` as `pose.q_rad`).
+    pub fn resolved(&self, overrides: &[Override]) -> Result<Vec<(String, Value)>, SceneError> {
+        fn walk(prefix: &str, value: &Value, out: &mut Vec<(String, Value)>) {
+            match value {
+                Value::Table(t) => {
+                    for (k, v) in t {
+                        let key = if prefix.is_empty() { k.clone() } else { format!("{prefix}.{k}") };
+                        walk(&key, v, out);
+                    }
+                }
+                Value::Array(a) if !a.is_empty() && a.iter().all(Value::is_table) => {
+                    for (i, v) in a.iter().enumerate() {
+                        walk(&format!("{prefix}[{i}]"), v, out);
+                    }
+                }
+                other => out.push((prefix.to_string(), other.clone())),
+            }
+        }
+        let mut table = self.table.clone();
+        for o in overrides {
+            apply_override(&mut table, o)?;
+        }
+        let mut out = Vec::new();
+        walk("", &Value::Table(table), &mut out);
+        Ok(out)
+    }
+
     /// The links' names as the file gives them (`machine.links[*].name`), without building the machine.
     pub fn link_names(&self) -> Vec<String> {
         link_names(&self.table)

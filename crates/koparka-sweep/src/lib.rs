@@ -12,7 +12,7 @@ use std::sync::Mutex;
 use anyhow::{Context, Result, bail};
 
 pub use file::{Plan, Record};
-pub use progress::catch_stop_signals;
+pub use progress::{catch_stop_signals, clear_stop, stop, stopping};
 use results::{Journal, Row, ShardFile};
 
 use koparka_record::{self as record, RecordInfo};

@@ -30,9 +30,16 @@ pub fn stopping() -> bool {
     STOP.load(Ordering::SeqCst)
 }
 
-/// Asks for a stop as a signal would (the test hook `KOPARKA_SWEEP_STOP_AFTER` uses it).
+/// Asks for a stop as a signal would (the test hook `KOPARKA_SWEEP_STOP_AFTER` uses it, and
+/// Python's Ctrl-C).
 pub fn stop() {
     STOP.store(true, Ordering::SeqCst);
+}
+
+/// Forgets a stop asked for before: a process that goes on after a stopped sweep (Python's) starts
+/// its next sweep afresh.
+pub fn clear_stop() {
+    STOP.store(false, Ordering::SeqCst);
 }
 
 /// Runs done of the total, the rate and the time left, on stderr.
