@@ -76,3 +76,15 @@ def test_the_dask_example_writes_the_sweeps_bytes(cli_results, tmp_path):
     )
     assert done.returncode == 0, done.stderr
     assert (tmp_path / "results.csv").read_bytes() == (cli_results / "results.csv").read_bytes()
+
+
+def test_the_impact_study_saves_its_figure(tmp_path):
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "study.png"
+    done = subprocess.run(
+        [sys.executable, str(ROOT / "examples" / "impact_study.py"), "--out", str(out)], cwd=tmp_path, capture_output=True, text=True, timeout=600
+    )
+    assert done.returncode == 0, done.stderr
+    assert out.read_bytes().startswith(b"\x89PNG")
+    lines = done.stdout.splitlines()
+    assert len(lines) == 1 + 9 + 1 and lines[1].split()[:2] == ["a", "0.6"]
