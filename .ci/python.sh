@@ -7,7 +7,11 @@ cd "$(dirname "$0")/.."
 
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-python3 -m venv "$work/venv"
+# Debian's own python3 keeps venv in a package of its own.
+python3 -m venv "$work/venv" 2> /dev/null || {
+    apt-get install -y -qq --no-install-recommends python3-venv > /dev/null
+    python3 -m venv "$work/venv"
+}
 py="$work/venv/bin/python"
 
 # The extension is built with the dev profile into the repository's target/ (python/.cargo/config.toml

@@ -254,9 +254,9 @@ class Run:
     - ``to_pandas()``: the states as a DataFrame.
     """
 
-    def __init__(self, core: Any, scene: Scene, recording: Optional[str]):
+    def __init__(self, core: Any, scene: Union[Scene, Tuple[str, List[str]]], recording: Optional[str]):
         self._core = core
-        self.scene: Scene = scene
+        self._scene = scene
         self.summary: Dict[str, Any] = json.loads(core.summary_json)
         self.impacts: List[Dict[str, Any]] = self.summary["impacts"]
         self.links: List[str] = list(core.links)
@@ -265,13 +265,21 @@ class Run:
         self.recording: Optional[str] = recording
         self.broken: List[str] = list(core.broken)
 
+    @property
+    def scene(self) -> Scene:
+        """The scene run, with its overrides."""
+        if not isinstance(self._scene, Scene):
+            path, overrides = self._scene
+            self._scene = Scene(path, overrides)
+        return self._scene
+
     def to_pandas(self) -> Any:
         """The states as a pandas DataFrame, one column per CSV column (needs pandas)."""
         return _frame(self.states)
 
     def __repr__(self) -> str:
         n = len(self.impacts)
-        return f"<koparka.Run of {self.scene.path}: {n} impact{'s' if n != 1 else ''}, {len(self.states.get('t_s', []))} states>"
+        return f"<koparka.Run of {self.summary['scene']}: {n} impact{'s' if n != 1 else ''}, {len(self.states.get('t_s', []))} states>"
 
 
 def run(
@@ -293,15 +301,18 @@ def run(
     The GIL is released while it runs; Ctrl-C raises ``KeyboardInterrupt``, and a recording cut
     short is never renamed into place. A scene's problem raises :class:`SceneError`.
     """
-    if not isinstance(scene, Scene):
-        scene = Scene(scene, set)
-    elif set is not None:
-        scene = Scene(scene.path, scene.overrides + _overrides(set))
+    if isinstance(scene, Scene):
+        if set is not None:
+            scene = Scene(scene.path, scene.overrides + _overrides(set))
+        path, overrides, text = scene.path, scene.overrides, scene.text
+    else:
+        # Read and checked once, by the run itself; its Scene is made when asked for.
+        path, overrides, text = _path(scene), _overrides(set), None
     rec = None if record is None else _path(record)
     core = _koparka.run(
-        scene.path,
-        scene.overrides,
-        text=scene.text,
+        path,
+        overrides,
+        text=text,
         record=rec,
         pictures=pictures,
         summary=None if summary is None else _path(summary),
@@ -312,7 +323,7 @@ def run(
         warnings.warn(f"the scene's pictures were not drawn: {core.not_drawn}", RuntimeWarning, stacklevel=2)
     for b in core.broken:
         warnings.warn(f"expectation broken: {b}", ExpectationWarning, stacklevel=2)
-    return Run(core, scene, rec)
+    return Run(core, scene if isinstance(scene, Scene) else (path, overrides), rec)
 
 
 class Recording:

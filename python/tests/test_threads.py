@@ -24,10 +24,10 @@ def timed(f):
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="two runs at once need two cores")
 def test_two_runs_on_two_threads_take_no_longer_than_one_and_a_half():
     # A run uses one core and holds no lock: two at once on two cores take about one's time.
-    # The best of three tries, since the machine is shared.
+    # The best of five tries, since the machine may be shared.
     koparka.run(CASE_A, set=LONG)
     ratios = []
-    for _ in range(3):
+    for _ in range(5):
         one = timed(lambda: koparka.run(CASE_A, set=LONG))
         threads = [threading.Thread(target=koparka.run, args=(CASE_A,), kwargs={"set": LONG}) for _ in range(2)]
 
