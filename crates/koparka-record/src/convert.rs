@@ -21,6 +21,11 @@ macro_rules! mirror {
                 StateRecord { $($f: s.$f),* }
             }
         }
+        /// `s` copied into `r`, whose vectors are reused: a reader decoding state after state
+        /// into one message allocates nothing once they have grown.
+        pub fn record_from(r: &mut StateRecord, s: &StateMsg) {
+            $(r.$f.clone_from(&s.$f);)*
+        }
         /// The record as a `koparka.State` message, appended to `buf`: the bytes prost writes for
         /// [`StateMsg`] (a test holds them equal), without the message built first, the length
         /// taken in a pass of its own and a call per field, which were a quarter of the recorder.

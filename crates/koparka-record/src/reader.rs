@@ -67,6 +67,15 @@ pub struct Recording {
     pub state_count: usize,
 }
 
+/// What decoding states reuses from one to the next: the message each is decoded into, and the
+/// records a streamed read has handed over, to be filled again (their vectors keep their room),
+/// so that a stream allocates nothing per state.
+#[derive(Default)]
+struct Reuse {
+    msg: StateMsg,
+    spare: Vec<StateRecord>,
+}
+
 /// Where a streamed read hands each state; `false` stops the read.
 type EachState<'a> = &'a mut dyn FnMut(&StateRecord) -> bool;
 
@@ -164,6 +173,7 @@ impl Recording {
             rec.channels.insert(*id, ChannelInfo { topic: topic.clone(), schema: schema.clone(), messages: 0 });
         }
         let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
+        let mut reuse = Reuse::default();
         let mut off = MAGIC.len() as u64;
         let mut body = Vec::new();
         let cut =
@@ -216,7 +226,7 @@ impl Recording {
                     // inside is damaged costs its own messages only. What it had added before the
                     // damage was found is taken back, so that no half chunk is kept.
                     let (states, count, events) = (rec.states.len(), rec.state_count, rec.events.len());
-                    if let Err(what) = rec.read_chunk(header, &data, &mut schemas) {
+                    if let Err(what) = rec.read_chunk(header, &data, &mut schemas, &mut reuse) {
                         rec.states.truncate(states);
                         rec.state_count = count;
                         rec.events.truncate(events);
@@ -224,7 +234,7 @@ impl Recording {
                     }
                 }
                 other => {
-                    if let Err(what) = rec.take(other, &mut schemas) {
+                    if let Err(what) = rec.take(other, &mut schemas, &mut reuse) {
                         break Some(Stop { offset: off, what });
                     }
                 }
@@ -234,7 +244,7 @@ impl Recording {
             if let Some(each) = &mut each {
                 let mut states = std::mem::take(&mut rec.states);
                 let go_on = states.iter().all(each);
-                states.clear();
+                reuse.spare.append(&mut states);
                 rec.states = states;
                 if !go_on {
                     break Some(Stop { offset: off, what: "the reader stopped here".into() });
@@ -260,20 +270,26 @@ impl Recording {
         Ok(rec)
     }
 
-    fn read_chunk(&mut self, header: ChunkHeader, data: &[u8], schemas: &mut BTreeMap<u16, String>) -> Result<(), String> {
+    fn read_chunk(
+        &mut self,
+        header: ChunkHeader,
+        data: &[u8],
+        schemas: &mut BTreeMap<u16, String>,
+        reuse: &mut Reuse,
+    ) -> Result<(), String> {
         let inner = unpack(&header, data)?;
         let mut off = 0;
         while off < inner.len() {
             let (op, body, next) =
                 frame(&inner, off).ok_or_else(|| format!("a record inside the chunk is cut off at {off} of {}", inner.len()))?;
             let record = mcap::parse_record(op, body).map_err(|e| format!("unreadable record inside the chunk: {e}"))?;
-            self.take(record, schemas)?;
+            self.take(record, schemas, reuse)?;
             off = next;
         }
         Ok(())
     }
 
-    fn take(&mut self, record: Record<'_>, schemas: &mut BTreeMap<u16, String>) -> Result<(), String> {
+    fn take(&mut self, record: Record<'_>, schemas: &mut BTreeMap<u16, String>, reuse: &mut Reuse) -> Result<(), String> {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -291,7 +307,12 @@ impl Recording {
                 self.time_range_ns = Some(self.time_range_ns.map_or((t, t), |(a, b)| (a.min(t), b.max(t))));
                 match ch.topic.as_str() {
                     "/state" if ch.schema == STATE_SCHEMA => {
-                        self.states.push(StateMsg::decode(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?.into());
+                        // Decoded into the one message and copied into a spare record: no allocation per state.
+                        reuse.msg.clear();
+                        reuse.msg.merge(&data[..]).map_err(|e| format!("a /state message does not decode: {e}"))?;
+                        let mut r = reuse.spare.pop().unwrap_or_default();
+                        super::convert::record_from(&mut r, &reuse.msg);
+                        self.states.push(r);
                         self.state_count += 1;
                     }
                     "/events" => {
