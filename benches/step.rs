@@ -47,7 +47,9 @@ fn main() {
     measure("case a, strikes = all (20 strikes, then it holds)", &case_a, &["contact.strikes=all"], budget);
     measure("case a, linearized cylinders", &case_a, &["machine.cylinder_law=linearized"], budget);
     // docs/model.md §8's machine: heave, roll, pitch and the three links on the general core, the supports pressing.
-    measure("six coordinates (vujic2017_kick, 0.1 s)", &scenes.join("vujic2017_kick.toml"), &["simulation.duration_s=0.1"], budget);
+    // The kick as it was measured before it stood on its stabilizers: on tyres, the swing axis through O1.
+    let before = ["machine.undercarriage.supports=tyres", "machine.platform.swing_axis_m=[0, 0]", "simulation.duration_s=0.1"];
+    measure("six coordinates (vujic2017_kick on tyres, 0.1 s)", &scenes.join("vujic2017_kick.toml"), &before, budget);
     let mut all: Vec<_> = std::fs::read_dir(&scenes)
         .expect("scenes/")
         .filter_map(|e| e.ok().map(|e| e.path()))

@@ -59,7 +59,8 @@ pub enum Command {
     Render {
         /// A recording (.mcap) or a scene (.toml).
         input: PathBuf,
-        /// `impact` (just after the first impact) or a time in seconds.
+        /// `impact` (just after the first impact), `tipping` (the first tipping), `end` (the
+        /// run's last state) or a time in seconds.
         #[arg(long, default_value = "impact")]
         at: String,
         /// Picture size, WIDTHxHEIGHT.
@@ -136,8 +137,9 @@ pub enum Command {
     },
     /// Run the first paper's cases a, b, c at k = 0.6, 0.8, 1.0 and draw its Figures 4–12 (φ̇ of
     /// the bucket, arm and boom after the impact), and the second paper's kick of the wheeled
-    /// machine as its Figures 4–21 (each coordinate, its rate and acceleration, damped and
-    /// undamped), with an index comparing them with the papers.
+    /// machine on its stabilizers as its Figures 4–21 (each coordinate's deviation from the static
+    /// balance, its rate and acceleration, damped and undamped) and on tyres, with an index
+    /// comparing them with the papers and saying whether each kick decays, rings or tips.
     PaperFigures {
         #[arg(long, value_name = "DIR", default_value = "figures")]
         out: PathBuf,

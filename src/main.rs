@@ -254,7 +254,11 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
     if matches!(instant, PictureTime::Impact) && first.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
     }
-    let index = koparka_record::frame::index_at(&rec.states, first, *instant)
+    let tipping = koparka_record::frame::tipped_by(&rec.events, f64::INFINITY).map(|t| t.0);
+    if matches!(instant, PictureTime::Tipping) && tipping.is_none() {
+        anyhow::bail!("{} does not tip; give --at a time in seconds", path.display());
+    }
+    let index = koparka_record::frame::index_at_tipping(&rec.states, first, tipping, *instant)
         .with_context(|| format!("{} holds no state for that instant", path.display()))?;
     let mut frame = koparka_record::frame::frame_at(&model, &rec.states, &impacts, index)?
         .with_context(|| format!("{} holds no state", path.display()))?;
@@ -265,8 +269,8 @@ fn recorded_at(path: &Path, instant: &PictureTime) -> Result<Moment> {
 fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let model = scene::load(path, &[])?;
     let at = match instant {
-        PictureTime::Impact => PictureTime::Impact,
         PictureTime::Seconds(t) => PictureTime::Seconds(t.min(model.sim.duration_s)),
+        other => *other,
     };
     let one = Picture { name: String::new(), at, camera: View::Side, width: 1, height: 1, wireframe: false };
     let mut shots = Snapshots::new(&model, vec![one]);
@@ -275,6 +279,9 @@ fn simulate_to(path: &Path, instant: &PictureTime) -> Result<Moment> {
     let m = shots.into_moments().pop().with_context(|| format!("{} recorded no state", path.display()))?;
     if matches!(instant, PictureTime::Impact) && m.impact.is_none() {
         anyhow::bail!("{} has no impact; give --at a time in seconds", path.display());
+    }
+    if matches!(instant, PictureTime::Tipping) && m.tipped.is_none() {
+        anyhow::bail!("{} does not tip; give --at a time in seconds", path.display());
     }
     let frame = m.frame(&model)?;
     Ok((model, frame, first))

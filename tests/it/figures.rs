@@ -154,11 +154,14 @@ fn koparka_plot_writes_the_figure_asked_for_and_refuses_the_rest() {
 fn paper_figures_on_a_short_run_writes_both_papers_figures_and_their_index() {
     let dir = koparka_testkit::tempdir("figures-test-paper");
     let w = koparka_plot::figures::make(&dir, Some(0.02), 0.01, (600, 400)).unwrap();
-    // The first paper's nine runs, then the second's kick, damped and undamped.
-    assert_eq!(w.recordings.len(), 11);
+    // The first paper's nine runs, then the second's kick on the stabilizers, damped and undamped, and on tyres.
+    assert_eq!(w.recordings.len(), 12);
     assert!(w.recordings[9].ends_with("vujic2017_kick.mcap") && w.recordings[10].ends_with("vujic2017_kick_undamped.mcap"));
-    // Nine of the first paper; Vujić's Figs. 4–21 over 0.1 s and over the whole run.
-    assert_eq!(w.figures.len(), 9 + 2 * 18);
+    assert!(w.recordings[11].ends_with("wheeled_tipping.mcap"));
+    // Nine of the first paper; Vujić's Figs. 4–21 over 0.1 s and over the whole run (every
+    // coordinate moves, with the slew ring ahead of O1); the smallest margin of the three runs.
+    assert_eq!(w.figures.len(), 9 + 2 * 18 + 1);
+    assert!(w.figures[45].ends_with("vujic_stability_margin.png"));
     let index = std::fs::read_to_string(&w.index).unwrap();
     for (n, f) in (4..=12).zip(&w.figures) {
         assert_eq!(image::open(f).unwrap().to_rgb8().dimensions(), (600, 400), "{}", f.display());
@@ -182,19 +185,28 @@ fn paper_figures_on_a_short_run_writes_both_papers_figures_and_their_index() {
     assert_eq!(rec.overrides(), ["contact.restitution=0.8", "recording.interval_s=5e-5", "simulation.duration_s=0.02"]);
     assert!(index.contains("`koparka run scenes/krajewski2012_case_b.toml --set contact.restitution=0.8 --set recording.interval_s=5e-5 --set simulation.duration_s=0.02`"));
     // Vujić's: 18 per span, heave first, the bucket's acceleration last; each in the index.
-    for (n, f) in (4..=21).cycle().zip(&w.figures[9..]) {
+    assert!(!index.contains("Identically 0"), "every coordinate of the kick moves");
+    for (n, f) in (4..=21).cycle().zip(&w.figures[9..45]) {
         let name = f.file_name().unwrap().to_string_lossy();
         assert!(name.starts_with(&format!("vujic_fig{n:02}_")), "{name}");
         assert!(index.contains(&format!("![Fig. {n}]({name})")), "the index shows {name}");
     }
     assert!(w.figures[9].ends_with("vujic_fig04_heave_value_0.1s.png"));
     assert!(w.figures[44].ends_with("vujic_fig21_bucket_acceleration_full.png"));
-    // The ledger's verdict on the growing motion, with its number: undamped, constant to far below 1e-8.
-    let undamped: f64 = index
-        .split("the ledger's total stays constant to ")
+    // The verdict on the growing motion, run by run, with its numbers: undamped, nothing is lost
+    // and the ledger closes far below 1e-8; each run's smallest margin.
+    let verdict =
+        |label: &str| index.lines().find(|l| l.starts_with(&format!("- *{label}*"))).unwrap_or_else(|| panic!("{label}:\n{index}"));
+    let undamped = verdict("on its stabilizers, undamped");
+    assert!(undamped.contains("**rings**"), "{undamped}");
+    let error: f64 = undamped
+        .split("The ledger's total stays within ")
         .nth(1)
         .and_then(|r| r.split_whitespace().next())
         .and_then(|v| v.parse().ok())
         .expect("the undamped ledger's finding");
-    assert!(undamped < 1e-8, "{undamped}");
+    assert!(error < 1e-8, "{error}");
+    for label in ["on its stabilizers, damped", "on its stabilizers, undamped", "on tyres, damped"] {
+        assert!(verdict(label).contains("smallest margin to a tipping line is"), "{}", verdict(label));
+    }
 }

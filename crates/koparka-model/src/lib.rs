@@ -99,6 +99,11 @@ pub struct Picture {
 pub enum PictureTime {
     /// Just after the first impact; the end of the run when there is none.
     Impact,
+    /// At the first tipping, the instant the mass centre leaves the support polygon
+    /// (docs/model.md §10); the end of the run when it does not tip.
+    Tipping,
+    /// The run's last state, whatever its length.
+    End,
     Seconds(f64),
 }
 
@@ -106,12 +111,15 @@ impl std::str::FromStr for PictureTime {
     type Err = String;
     /// `impact` or a time in seconds, as `--at` takes it.
     fn from_str(s: &str) -> Result<Self, String> {
-        if s == "impact" {
-            return Ok(Self::Impact);
+        match s {
+            "impact" => return Ok(Self::Impact),
+            "tipping" => return Ok(Self::Tipping),
+            "end" => return Ok(Self::End),
+            _ => {}
         }
         match s.parse::<f64>() {
             Ok(t) if t.is_finite() && t >= 0.0 => Ok(Self::Seconds(t)),
-            _ => Err(format!("--at {s}: give `impact` or a time in seconds (≥ 0)")),
+            _ => Err(format!("--at {s}: give `impact`, `tipping`, `end` or a time in seconds (≥ 0)")),
         }
     }
 }

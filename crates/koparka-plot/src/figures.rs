@@ -1,4 +1,4 @@
-//! `koparka paper-figures`: the first paper's three cases at k = 0.6, 0.8, 1.0 drawn as its Figures 4–12, the second paper's kick as its Figures 4–21, and an index that sets docs/model.md §7's and §8's findings beside what these runs show.
+//! `koparka paper-figures`: the first paper's three cases at k = 0.6, 0.8, 1.0 drawn as its Figures 4–12, the second paper's kick on the stabilizers as its Figures 4–21 (and on tyres, where it tips), and an index that sets docs/model.md §7's, §8's and §10's findings beside what these runs show.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -6,21 +6,26 @@ use std::path::{Path, PathBuf};
 use crate as plot;
 use crate::series::Quantity;
 use crate::{Choice, PlotRun};
+use koparka_model::units::{fixed, signed};
 use koparka_record::{RecordInfo, Recording};
 use koparka_scene::{self as scene, Override, Source};
 use koparka_sim::NoObserver;
 use koparka_sim::{PHASE_POST_IMPACT, PHASE_PRE_IMPACT, StateRecord};
 
 /// The paper's scenes, compiled in so that the command works from any folder.
-/// The second paper's experiment (docs/model.md §8).
+/// The second paper's experiment on its stabilizers (docs/model.md §8), and the same on tyres.
 const KICK: &str = include_str!("../../../scenes/vujic2017_kick.toml");
-/// Every damper of the kick's machine off: the tyres' and the three cylinders'.
-const UNDAMPED: [&str; 4] = [
+const TIPPING: &str = include_str!("../../../scenes/wheeled_tipping.toml");
+/// Every damper of the kick's machine off: the supports' (either kind) and the three cylinders'.
+const UNDAMPED: [&str; 5] = [
     "machine.undercarriage.tyres.damping_n_s_per_m=0",
+    "machine.undercarriage.stabilizers.damping_n_s_per_m=0",
     "machine.links.0.cylinder.damping_n_s_per_m=0",
     "machine.links.1.cylinder.damping_n_s_per_m=0",
     "machine.links.2.cylinder.damping_n_s_per_m=0",
 ];
+/// The kick's runs are at most this long (the scenes' own 3 s).
+const KICK_MAX_S: f64 = 3.0;
 /// The kick recorded every 100 µs: 1000 points over the paper's 0.1 s.
 const KICK_INTERVAL: &str = "recording.interval_s=1e-4";
 
@@ -89,28 +94,28 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
         Ok(CaseRun { case, k, run: PlotRun::from_recording(&rec)?, recording: path, scene: scene_path, sets })
     };
     use rayon::prelude::*;
-    let kick_one = |undamped: bool| -> anyhow::Result<(PlotRun, PathBuf, Vec<String>, f64)> {
-        let scene_path = PathBuf::from("scenes/vujic2017_kick.toml");
+    let kick_one = |&kick: &Kick| -> anyhow::Result<KickRun> {
+        let (scene, text) = kick.scene();
+        let scene_path = PathBuf::from(scene);
         let mut sets = vec![KICK_INTERVAL.to_string()];
-        if undamped {
+        if kick == Kick::Undamped {
             sets.extend(UNDAMPED.iter().map(|s| s.to_string()));
         }
         if let Some(d) = duration_s {
-            sets.push(format!("simulation.duration_s={}", d.min(1.0)));
+            sets.push(format!("simulation.duration_s={}", d.min(KICK_MAX_S)));
         }
         let parsed: Vec<Override> = sets.iter().map(|s| s.parse::<Override>()).collect::<Result<_, _>>().map_err(anyhow::Error::msg)?;
-        let model = scene::from_source(&Source::file(KICK, &scene_path), &parsed)?;
-        let name = if undamped { "vujic2017_kick_undamped.mcap" } else { "vujic2017_kick.mcap" };
-        let path = out.join("recordings").join(name);
-        let info = RecordInfo { scene_path, scene_text: KICK.to_string(), overrides: sets.clone() };
+        let model = scene::from_source(&Source::file(text, &scene_path), &parsed)?;
+        let path = out.join("recordings").join(kick.recording());
+        let info = RecordInfo { scene_path, scene_text: text.to_string(), overrides: sets.clone() };
         let output = koparka_record::run_recorded(&model, &info, &path, &mut NoObserver, None)
-            .with_context(|| format!("running the kick ({name})"))?;
+            .with_context(|| format!("running the kick ({})", kick.recording()))?;
         let rec = Recording::open(&path)?;
-        Ok((PlotRun::from_recording(&rec)?, path, sets, output.relative_ledger_error()))
+        Ok(KickRun { kick, run: PlotRun::from_recording(&rec)?, recording: path, sets, output })
     };
     let (runs, kicks) = rayon::join(
         || jobs.par_iter().map(run_one).collect::<anyhow::Result<Vec<CaseRun>>>(),
-        || [false, true].par_iter().map(|&u| kick_one(u)).collect::<anyhow::Result<Vec<_>>>(),
+        || Kick::ALL.par_iter().map(kick_one).collect::<anyhow::Result<Vec<KickRun>>>(),
     );
     let (runs, kicks) = (runs?, kicks?);
     let mut figures = Vec::new();
@@ -153,116 +158,258 @@ pub fn make(out: &Path, duration_s: Option<f64>, window_s: f64, size: (u32, u32)
         let args: Vec<String> = r.sets.iter().map(|s| format!("--set {s}")).collect();
         let _ = writeln!(index, "- `{}`: `koparka run {} {}`", rel.display(), r.scene.display(), args.join(" "));
     }
-    for (_, path, sets, _) in &kicks {
-        let rel = path.strip_prefix(out).unwrap_or(path);
-        let args: Vec<String> = sets.iter().map(|s| format!("--set {s}")).collect();
-        let _ = writeln!(index, "- `{}`: `koparka run scenes/vujic2017_kick.toml {}`", rel.display(), args.join(" "));
+    for k in &kicks {
+        let rel = k.recording.strip_prefix(out).unwrap_or(&k.recording);
+        let args: Vec<String> = k.sets.iter().map(|s| format!("--set {s}")).collect();
+        let _ = writeln!(index, "- `{}`: `koparka run {} {}`", rel.display(), k.kick.scene().0, args.join(" "));
     }
     let index_path = out.join("index.md");
     koparka_record::output::write_file(&index_path, &[], index.as_bytes())?;
     let mut recordings: Vec<PathBuf> = runs.into_iter().map(|r| r.recording).collect();
-    recordings.extend(kicks.into_iter().map(|k| k.1));
+    recordings.extend(kicks.into_iter().map(|k| k.recording));
     Ok(Written { recordings, figures, index: index_path })
+}
+
+/// The second paper's runs: the kick on its stabilizers, damped and undamped, and the same kick on tyres.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Kick {
+    Damped,
+    Undamped,
+    Tyres,
+}
+
+impl Kick {
+    const ALL: [Kick; 3] = [Kick::Damped, Kick::Undamped, Kick::Tyres];
+
+    fn scene(self) -> (&'static str, &'static str) {
+        match self {
+            Kick::Damped | Kick::Undamped => ("scenes/vujic2017_kick.toml", KICK),
+            Kick::Tyres => ("scenes/wheeled_tipping.toml", TIPPING),
+        }
+    }
+
+    fn recording(self) -> &'static str {
+        match self {
+            Kick::Damped => "vujic2017_kick.mcap",
+            Kick::Undamped => "vujic2017_kick_undamped.mcap",
+            Kick::Tyres => "wheeled_tipping.mcap",
+        }
+    }
+
+    fn label(self) -> &'static str {
+        match self {
+            Kick::Damped => "on its stabilizers, damped",
+            Kick::Undamped => "on its stabilizers, undamped",
+            Kick::Tyres => "on tyres, damped",
+        }
+    }
+}
+
+/// One of the second paper's runs, recorded and read back.
+struct KickRun {
+    kick: Kick,
+    run: PlotRun,
+    recording: PathBuf,
+    sets: Vec<String>,
+    output: koparka_sim::RunOutput,
 }
 
 /// One recorded state of the kick: `(t, q, q̇, q̈)`, every coordinate.
 type Row = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
 
-/// Vujić (2017)'s Figs. 4–21 from the kick, damped and undamped: each coordinate, its rate and
-/// its acceleration (from the equations of motion at each recorded state), over the paper's
-/// 0.1 s and over the whole run; and what the ledger says of the paper's growing motion.
-fn kick_figures(out: &Path, kicks: &[(PlotRun, PathBuf, Vec<String>, f64)], size: (u32, u32)) -> anyhow::Result<(String, Vec<PathBuf>)> {
+/// A quantity whose largest deviation from its static value is below this share of the largest
+/// of its kind (every coordinate's value, rate or acceleration) does not move: what is left is
+/// round-off, which a plot would scale up into smooth curves with every tick "0.0".
+const DOES_NOT_MOVE: f64 = 1e-9;
+
+/// Vujić (2017)'s Figs. 4–21 from the kick on the stabilizers, damped and undamped: each
+/// coordinate's deviation from the static balance, its rate and its acceleration (from the
+/// equations of motion at each recorded state), over the paper's 0.1 s and over the whole run;
+/// the smallest stability margin of all three runs; and what the ledger and the margins say of
+/// the paper's growing motion.
+fn kick_figures(out: &Path, kicks: &[KickRun], size: (u32, u32)) -> anyhow::Result<(String, Vec<PathBuf>)> {
     let mut s = String::new();
     let mut figures = Vec::new();
     let _ = writeln!(s, "# Vujić et al. (2017)'s Figures 4–21, remade\n");
     let _ = writeln!(
         s,
-        "The second paper's experiment (docs/model.md §8, `scenes/vujic2017_kick.toml`): the wheeled machine on tyres at swing 90°, held at case a's impact working angles, kicked at the boom with a deflection rate of 0.5 rad/s after a static start on the tyres. Each figure draws one generalized coordinate — the undercarriage's heave, roll and pitch, then the links' joint angles — its rate, or its acceleration (the equations of motion evaluated at each recorded state), for the machine as it is (damped) and with every damper set to zero (undamped). First over the paper's 0.1 s, then over the whole run.\n"
+        "The second paper's experiment (docs/model.md §8, `scenes/vujic2017_kick.toml`): the wheeled machine on its stabilizers (3.0 × 3.6 m) at swing 90° about a slew ring 0.35 m ahead of O1, held at case a's impact working angles, kicked at the boom with a deflection rate of 0.5 rad/s after a static start. Each figure draws one generalized coordinate — the undercarriage's heave, roll and pitch, then the links' joint angles — as its deviation from the static balance (the static value in the caption), its rate, or its acceleration (the equations of motion evaluated at each recorded state), for the machine as it is (damped) and with every damper set to zero (undamped). A quantity that does not move is said to be identically 0 rather than plotted. First over the paper's 0.1 s, then over the whole run. `koparka modes scenes/vujic2017_kick.toml` gives the frequencies these curves ring at.\n"
     );
-    let names = kicks.first().map(|k| k.0.model.machine.coordinate_names()).unwrap_or_default();
-    let units = |j: usize| if j == 0 { ("mm", 1e3) } else { ("mrad", 1e3) };
+    let figured: Vec<&KickRun> = kicks.iter().filter(|k| k.kick != Kick::Tyres).collect();
+    let names = figured.first().map(|k| k.run.model.machine.coordinate_names()).unwrap_or_default();
+    let units = |j: usize| if j == 0 { ("mm", 1e3, "m") } else { ("mrad", 1e3, "rad") };
     // (t, q, q̇, q̈) per recorded state of each run, every coordinate.
     let mut series: Vec<Vec<Row>> = Vec::new();
-    for (run, ..) in kicks {
-        let mut rows = Vec::with_capacity(run.states.len());
-        for st in run.states.iter().filter(|st| st.phase == koparka_sim::PHASE_STEP) {
+    for k in &figured {
+        let mut rows = Vec::with_capacity(k.run.states.len());
+        for st in k.run.states.iter().filter(|st| st.phase == koparka_sim::PHASE_STEP) {
             let (q, qd) = (st.coordinates(), st.coordinate_rates());
-            let qdd = koparka_sim::accelerations(&run.model, st.t_s, &q, &qd)?;
+            let qdd = koparka_sim::accelerations(&k.run.model, st.t_s, &q, &qd)?;
             rows.push((st.t_s, q, qd, qdd));
         }
         series.push(rows);
     }
-    let label = ["damped", "undamped"];
+    // The static balance: every run starts there (the kick sets rates, not positions).
+    let statics: Vec<f64> = series.first().and_then(|r| r.first()).map(|r| r.1.clone()).unwrap_or_default();
+    let pick = |row: &Row, what: usize, j: usize| match what {
+        0 => row.1[j] - statics.get(j).copied().unwrap_or(0.0),
+        1 => row.2[j],
+        _ => row.3[j],
+    };
+    let whats = ["value", "rate", "acceleration"];
     for (span, window) in [("0.1 s", Some((0.0, 0.1))), ("the whole run", None)] {
         let _ = writeln!(s, "## Over {span}\n");
+        let within = |r: &Row| window.is_none_or(|(_, b): (f64, f64)| r.0 <= b);
+        // The largest deviation of each kind, over every coordinate, in SI units.
+        let peak =
+            |what: usize, j: usize| series.iter().flatten().filter(|r| within(r)).map(|r| pick(r, what, j).abs()).fold(0.0, f64::max);
+        let largest: Vec<f64> = (0..3).map(|w| (0..names.len()).map(|j| peak(w, j)).fold(0.0, f64::max)).collect();
         let mut fig = 4;
         for (j, name) in names.iter().enumerate() {
-            let (unit, scale) = units(j);
-            for (what, y_label) in [
-                ("value", format!("{name} [{unit}]")),
-                ("rate", format!("{name} rate [{unit}/s]")),
-                ("acceleration", format!("{name} acceleration [{unit}/s²]")),
-            ] {
-                let pick = |row: &Row| match what {
-                    "value" => row.1[j],
-                    "rate" => row.2[j],
-                    _ => row.3[j],
+            let (unit, scale, si) = units(j);
+            for (w, what) in whats.iter().enumerate() {
+                let suffix = ["", "/s", "/s²"][w];
+                let tag = if window.is_some() { "0.1s" } else { "full" };
+                let title = format!("Vujić 2017, Fig. {fig} — {name}, {what}, over {span}");
+                let p = peak(w, j);
+                if !(p > DOES_NOT_MOVE * largest[w]) {
+                    let _ = writeln!(
+                        s,
+                        "### Fig. {fig} — {name}, {what}\n\nIdentically 0: it does not move (its largest deviation from the static balance is {p:.1e} {si}{suffix}, round-off, against {:.1e} of the coordinate that moves most).\n",
+                        largest[w]
+                    );
+                    fig += 1;
+                    continue;
+                }
+                let caption = match w {
+                    0 => format!("deviation from its static value {} {unit}", signed(statics.get(j).copied().unwrap_or(0.0) * scale, 3)),
+                    _ => "0 at the static balance".to_string(),
                 };
                 let figure = plot::Figure {
-                    title: format!("Vujić 2017, Fig. {fig} — {name}, {what}, over {span}"),
+                    title: format!("{title} ({caption})"),
                     x_label: "time after the kick t [s]".into(),
-                    y_label,
+                    y_label: format!("{name}{} [{unit}{suffix}]", if w == 0 { " − static" } else { [" ", " rate", " acceleration"][w] }),
                     series: series
                         .iter()
-                        .zip(label)
-                        .map(|(rows, l)| plot::Series {
-                            label: l.to_string(),
-                            points: rows.iter().filter(|r| window.is_none_or(|(_, b)| r.0 <= b)).map(|r| [r.0, pick(r) * scale]).collect(),
+                        .zip(&figured)
+                        .map(|(rows, k)| plot::Series {
+                            label: k.kick.label().to_string(),
+                            points: rows.iter().filter(|r| within(r)).map(|r| [r.0, pick(r, w, j) * scale]).collect(),
                             impacts_s: Vec::new(),
                         })
                         .collect(),
                     x_range: window,
                 };
                 let drawn = plot::draw(&figure, size.0, size.1)?;
-                let tag = if window.is_some() { "0.1s" } else { "full" };
                 let file = format!("vujic_fig{fig:02}_{name}_{what}_{tag}.png");
                 plot::save(&drawn, &out.join(&file), &[])?;
-                let _ = writeln!(s, "### Fig. {fig} — {name}, {what}\n\n![Fig. {fig}]({file})\n");
+                let _ = writeln!(s, "### Fig. {fig} — {name}, {what}\n\n{caption}.\n\n![Fig. {fig}]({file})\n");
                 figures.push(out.join(file));
                 fig += 1;
             }
         }
     }
-    let _ = writeln!(s, "## Does the motion grow?\n");
-    let energy = |r: &PlotRun, at: f64| {
-        r.states.iter().rfind(|st| st.t_s <= at + 1e-12).map(|st| st.kinetic_j + st.spring_j + st.support_spring_j + st.gravity_j)
+    // The smallest margin to tipping over time, every run (docs/model.md §10).
+    let margin = plot::Figure {
+        title: "The mass centre's smallest margin to a tipping line (docs/model.md §10); below 0 it has tipped".into(),
+        x_label: "time after the kick t [s]".into(),
+        y_label: "smallest stability margin [m]".into(),
+        series: kicks
+            .iter()
+            .map(|k| plot::Series {
+                label: k.kick.label().to_string(),
+                points: k
+                    .run
+                    .states
+                    .iter()
+                    .filter(|st| st.phase == koparka_sim::PHASE_STEP && st.stability_margin_m.len() == 4)
+                    .map(|st| [st.t_s, st.stability_margin_m.iter().copied().fold(f64::INFINITY, f64::min)])
+                    .collect(),
+                impacts_s: Vec::new(),
+            })
+            .collect(),
+        x_range: None,
     };
-    if let [(damped, _, _, e_d), (_, _, _, e_u)] = kicks {
-        let end = damped.states.last().map_or(0.0, |st| st.t_s);
-        let first = energy(damped, 0.0).unwrap_or(0.0);
-        let amplitude = |r: &PlotRun, from: f64, to: f64| {
-            r.states.iter().filter(|st| st.t_s >= from && st.t_s <= to).map(|st| st.kinetic_j).fold(0.0, f64::max)
-        };
-        let _ = writeln!(
-            s,
-            "The paper reports amplitudes that grow within 0.1 s and calls the system unstable. A passive machine cannot gain energy, and the energy ledger (docs/model.md §5) shows which it is here:\n"
-        );
-        let _ = writeln!(
-            s,
-            "- *Damped*: the machine's energy (kinetic + gravity + springs, tyres' included) falls by {:.1} J in the first 0.1 s and by {:.1} J over the {end} s run: the cylinders' dampers take {:.1} J and the tyres {:.1} J. The largest kinetic energy in the first 0.1 s is {:.1} J, in the last tenth of the run {:.1} J. The ledger's total stays within {e_d:.1e} of the energy in play.",
-            first - energy(damped, 0.1).unwrap_or(f64::NAN),
-            first - energy(damped, end).unwrap_or(f64::NAN),
-            damped.states.last().map_or(0.0, |st| st.damper_loss_j),
-            damped.states.last().map_or(0.0, |st| st.support_loss_j),
-            amplitude(damped, 0.0, 0.1),
-            amplitude(damped, 0.9 * end, end)
-        );
-        let _ = writeln!(
-            s,
-            "- *Undamped* (every damper set to zero): nothing is lost and nothing can grow; the ledger's total stays constant to {e_u:.1e} relative over the run (the aim: within 1e-8). What looks like growth in a coordinate is energy moving between the undercarriage and the linkage, and the wheels lifting and landing, not energy gained.",
-        );
+    let drawn = plot::draw(&margin, size.0, size.1)?;
+    let file = "vujic_stability_margin.png";
+    plot::save(&drawn, &out.join(file), &[])?;
+    figures.push(out.join(file));
+    let _ = writeln!(s, "## Does the motion decay, ring or tip?\n");
+    let _ = writeln!(
+        s,
+        "The paper reports amplitudes that grow within 0.1 s and calls the system unstable. A passive machine cannot gain energy: with damping, the energy in the motion about the static balance (kinetic + elastic + gravity, measured from the static balance) can only fall, unless the mass centre moves out over a tipping line and gravity feeds the motion (docs/model.md §8, §10). The energy ledger (§5) and the stability margins (§10) say which it is, for each run:\n"
+    );
+    for k in kicks {
+        let _ = writeln!(s, "{}", verdict(k));
     }
+    let _ = writeln!(s, "\n![The smallest stability margin]({file})\n");
     Ok((s, figures))
+}
+
+/// What a kick does, in numbers: whether it decays, rings or tips.
+fn verdict(k: &KickRun) -> String {
+    let states: Vec<&StateRecord> = k.run.states.iter().filter(|st| st.phase == koparka_sim::PHASE_STEP).collect();
+    let (Some(first), Some(last)) = (states.first(), states.last()) else {
+        return format!("- *{}*: no state recorded.", k.kick.label());
+    };
+    let potential = |st: &StateRecord| st.gravity_j + st.spring_j + st.support_spring_j;
+    // The energy in the motion about the static balance: the run starts there, at rest but for the kick.
+    let about = |st: &StateRecord| st.kinetic_j + potential(st) - potential(first);
+    let kick = first.kinetic_j.max(f64::MIN_POSITIVE);
+    let at = |t: f64| states.iter().rfind(|st| st.t_s <= t + 1e-12).map_or(f64::NAN, |st| about(st) / kick);
+    let end = last.t_s;
+    // A share to three figures, however small: "0.00 %" would hide what is left.
+    let percent = |x: f64| if x.abs() >= 1e-3 || x == 0.0 { format!("{:.1} %", 100.0 * x) } else { format!("{:.2e} %", 100.0 * x) };
+    let out = &k.output;
+    let st = out.stability.as_ref();
+    let margins = st.map_or(String::new(), |st| {
+        format!(
+            "the mass centre's smallest margin to a tipping line is {} m ({}) at t = {:.3} s, against {} m at rest",
+            signed(st.min_margin_m, 3),
+            st.min_line,
+            st.min_at_s,
+            signed(st.start_margins_m.iter().copied().fold(f64::INFINITY, f64::min), 3)
+        )
+    });
+    let (word, how) = match st.and_then(|st| st.tipped) {
+        Some((t, line)) => {
+            let tipping = states.iter().rfind(|st| st.t_s <= t + 1e-12).map_or(f64::NAN, |st| st.kinetic_j);
+            let grows = if last.kinetic_j > tipping { ", gravity feeding it as the machine falls over that line" } else { "" };
+            (
+                "tips",
+                format!(
+                    "the mass centre leaves the support polygon over its {line} line at t = {t:.3} s, its kinetic energy {:.2} kJ there and {:.2} kJ at t = {end} s{grows}",
+                    tipping / 1e3,
+                    last.kinetic_j / 1e3
+                ),
+            )
+        }
+        None if at(end) < 0.05 => (
+            "decays",
+            format!(
+                "{} of the kick's energy is still in the motion at t = 0.1 s and {} at t = {end} s: the cylinders' dampers took {:.1} kJ and the supports {:.1} kJ",
+                percent(at(0.1)),
+                percent(at(end)),
+                last.damper_loss_j / 1e3,
+                last.support_loss_j / 1e3
+            ),
+        ),
+        None => (
+            "rings",
+            format!(
+                "{:.4} % of the kick's energy is still in the motion at t = {end} s (lost: {} J in the dampers, {} J in the supports)",
+                100.0 * at(end),
+                fixed(last.damper_loss_j, 1),
+                fixed(last.support_loss_j, 1)
+            ),
+        ),
+    };
+    format!(
+        "- *{}*: **{word}**. The kick puts {:.2} kJ into the machine; {how}; {margins}. The ledger's total stays within {:.1e} of the energy in play.",
+        k.kick.label(),
+        kick / 1e3,
+        out.relative_ledger_error()
+    )
 }
 
 /// φ̇ of link `j` just before and just after the first impact.

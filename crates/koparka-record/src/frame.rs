@@ -251,14 +251,29 @@ pub fn impact_of<'a>(s: &StateRecord, impacts: &'a [ImpactEvent]) -> Option<&'a 
 }
 
 /// The state an instant names: at `impact`, the one just after the first impact (at
-/// `first_impact_s`); at a time, the last at or before it (the first, if all come after).
+/// `first_impact_s`); at `end`, the last; at a time, the last at or before it (the first, if
+/// all come after); at `tipping`, see [`index_at_tipping`] (here, none).
 pub fn index_at(states: &[StateRecord], first_impact_s: Option<f64>, at: koparka_model::PictureTime) -> Option<usize> {
+    index_at_tipping(states, first_impact_s, None, at)
+}
+
+/// [`index_at`], with `tipping` the state at the first tipping (at `first_tipping_s`, which a
+/// recording records).
+pub fn index_at_tipping(
+    states: &[StateRecord],
+    first_impact_s: Option<f64>,
+    first_tipping_s: Option<f64>,
+    at: koparka_model::PictureTime,
+) -> Option<usize> {
+    let at_or_before = |t: f64| states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!states.is_empty()).then_some(0));
     match at {
         koparka_model::PictureTime::Impact => {
             let t = first_impact_s?;
             states.iter().position(|s| s.t_s == t && s.phase == PHASE_POST_IMPACT)
         }
-        koparka_model::PictureTime::Seconds(t) => states.iter().rposition(|s| s.t_s <= t + 1e-12).or((!states.is_empty()).then_some(0)),
+        koparka_model::PictureTime::Tipping => at_or_before(first_tipping_s?),
+        koparka_model::PictureTime::End => states.len().checked_sub(1),
+        koparka_model::PictureTime::Seconds(t) => at_or_before(t),
     }
 }
 
@@ -451,9 +466,18 @@ impl Observer for Snapshots {
         }
     }
 
-    fn support(&mut self, e: &koparka_sim::SupportEvent, _at: &Sample) {
-        if e.kind == koparka_sim::SupportEventKind::Tipping && self.tipped.is_none() {
-            self.tipped = Some((e.t_s, e.support.to_string()));
+    /// The first tipping: when and over which line, and the pictures `at = "tipping"` show.
+    fn support(&mut self, e: &koparka_sim::SupportEvent, at: &Sample) {
+        if e.kind != koparka_sim::SupportEventKind::Tipping || self.tipped.is_some() {
+            return;
+        }
+        self.tipped = Some((e.t_s, e.support.to_string()));
+        self.initial_total_j.get_or_insert(at.ledger.total_j());
+        self.trail.push(at.edge_m);
+        for i in 0..self.pictures.len() {
+            if self.caught[i].is_none() && self.pictures[i].at == PictureTime::Tipping {
+                self.caught[i] = Some((self.record(at, PHASE_STEP), None, self.trail.thinned(), self.tipped.clone()));
+            }
         }
     }
 }

@@ -171,17 +171,14 @@ pub fn caption(model: &Model, frame: &Frame, first_impact_s: Option<f64>) -> Vec
         lines.push(format!("supports [kN] (green arrows, 1 m per {:.0} kN): {}", meshes::SUPPORT_ARROW_N_PER_M / 1e3, forces.join(", ")));
         let margins: Vec<String> =
             koparka_sim::stability::LINES.iter().zip(&b.margins_m).map(|((n, _), m)| format!("{n} {}", signed(*m, 3))).collect();
-        lines.push(format!(
-            "stability margins [m] (teal support polygon, dark blue mass centre over its ground projection): {}",
-            margins.join(", ")
-        ));
+        lines.push(format!("stability margins [m] (teal polygon, blue mass centre): {}", margins.join(", ")));
         let (line, margin) = koparka_sim::stability::smallest(&b.margins_m);
-        if margin < 0.0 {
-            lines.push(format!(
-                "OUTSIDE THE SUPPORT POLYGON (red): the mass centre is {:.3} m beyond its {} tipping line",
-                -margin,
-                koparka_sim::stability::line_name(line)
-            ));
+        let line = koparka_sim::stability::line_name(line);
+        // Said to the millimetre the margins are printed to: at a located tipping the centre is on the line.
+        if margin <= -5e-4 {
+            lines.push(format!("OUTSIDE THE SUPPORT POLYGON (red): the mass centre is {:.3} m beyond its {line} tipping line", -margin));
+        } else if margin < 5e-4 {
+            lines.push(format!("ON THE EDGE OF THE SUPPORT POLYGON: the mass centre is over its {line} tipping line"));
         }
     }
     if let Some((t, line)) = &frame.tipped {

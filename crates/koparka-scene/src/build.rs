@@ -171,8 +171,10 @@ fn pictures(c: &mut Check, list: &[PictureSection], duration: f64, undercarriage
             }
             let time = match &p.at {
                 AtValue::Word(w) if w == "impact" => PictureTime::Impact,
+                AtValue::Word(w) if w == "tipping" => PictureTime::Tipping,
+                AtValue::Word(w) if w == "end" => PictureTime::End,
                 AtValue::Word(w) => {
-                    c.push(&at.key("at"), format!("`{w}`: give \"impact\" or a time in seconds"));
+                    c.push(&at.key("at"), format!("`{w}`: give \"impact\", \"tipping\", \"end\" or a time in seconds"));
                     PictureTime::Impact
                 }
                 AtValue::Seconds(t) => {

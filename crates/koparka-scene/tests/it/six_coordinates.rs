@@ -21,7 +21,9 @@ fn supports(s: &Sample) -> [f64; 4] {
 fn the_static_start_carries_the_weight_sinks_and_rolls_towards_the_boom() {
     for (swing, rolls) in [(90.0, true), (0.0, false)] {
         let swing_set = format!("machine.platform.swing_deg={swing}");
-        let model = load(KICK, &["pose.phidot_rad_per_s=[0.0, 0.0, 0.0]", "simulation.duration_s=0.001", &swing_set]);
+        // On tyres, the swing axis through O1: the symmetric machine whose pitch (or roll) is zero.
+        let sets = ["pose.phidot_rad_per_s=[0.0, 0.0, 0.0]", "simulation.duration_s=0.001", ON_TYRES[0], THROUGH_O1, &swing_set];
+        let model = load(KICK, &sets);
         let out = run(&model);
         let f = supports(&out.initial);
         // Vertical balance: the four supports carry the whole machine.
@@ -95,6 +97,7 @@ fn lift_off_is_located_inside_the_step_where_the_force_reaches_zero() {
 #[test]
 fn undamped_the_ledger_closes_through_lift_off_and_touch_down() {
     let sets = [
+        ON_TYRES[0],
         "machine.undercarriage.tyres.damping_n_s_per_m=0",
         "machine.links.0.cylinder.damping_n_s_per_m=0",
         "machine.links.1.cylinder.damping_n_s_per_m=0",
@@ -109,7 +112,7 @@ fn undamped_the_ledger_closes_through_lift_off_and_touch_down() {
     assert!(out.relative_ledger_error() < 1e-8, "ledger error {:e} relative", out.relative_ledger_error());
     assert!(out.last.ledger.support_loss_j.abs() < 1e-6, "nothing lost without dampers: {}", out.last.ledger.support_loss_j);
     // Damped, the supports lose energy, and the ledger still closes.
-    let damped = run(&load(KICK, &["simulation.duration_s=0.5"]));
+    let damped = run(&load(KICK, &[ON_TYRES[0], "simulation.duration_s=0.5"]));
     assert!(damped.last.ledger.support_loss_j > 1.0);
     assert!(damped.relative_ledger_error() < 1e-8, "{:e}", damped.relative_ledger_error());
 }
@@ -136,7 +139,8 @@ fn a_strike_off_the_edges_centre_pitches_the_machine_and_a_head_on_one_does_not(
 fn a_support_lifted_at_the_start_is_named() {
     // The platform turned to 135°, the linkage out over the rear left wheel: the front right one
     // carries nothing at rest, and the machine stands on the other three.
-    let sets = ["pose.phidot_rad_per_s=[0.0, 0.0, 0.0]", "simulation.duration_s=0.001", "machine.platform.swing_deg=135"];
+    let sets =
+        ["pose.phidot_rad_per_s=[0.0, 0.0, 0.0]", "simulation.duration_s=0.001", "machine.platform.swing_deg=135", ON_TYRES[0], THROUGH_O1];
     let model = load(KICK, &sets);
     let out = run(&model);
     let summary = koparka_scene::summary::Summary::new(KICK, &model, &out);
@@ -175,7 +179,7 @@ fn bad_undercarriage_values_are_refused_by_name() {
     let text = std::fs::read_to_string(scenes_dir().join(KICK)).unwrap();
     let cases = [
         ("mass_kg = 8500", "mass_kg = -1", "machine.undercarriage.mass_kg"),
-        ("supports = \"tyres\"", "supports = \"wheels\"", "supports"),
+        ("supports = \"stabilizers\"", "supports = \"wheels\"", "supports"),
         ("spacing_m = [2.6, 2.4]", "spacing_m = [2.6, 0]", "machine.undercarriage.tyres.spacing_m"),
         ("inertia_kg_m2 = [6000, 9000, 8000]", "inertia_kg_m2 = [6000, 90000, 8000]", "machine.platform.inertia_kg_m2"),
         ("swing_deg = 90", "swing_deg = nan", "machine.platform.swing_rad"),
@@ -188,8 +192,8 @@ fn bad_undercarriage_values_are_refused_by_name() {
     let no_platform = text.split("[machine.platform]").next().unwrap().to_string() + &text[text.find("[[machine.links]]").unwrap()..];
     let e = inline(&no_platform).expect_err("no platform").to_string();
     assert!(e.contains("[machine.platform]"), "{e}");
-    let e = inline(&text.replace("tyres = {", "#")).expect_err("no tyre law").to_string();
-    assert!(e.contains("machine.undercarriage.tyres"), "{e}");
+    let e = inline(&text.replace("stabilizers = {", "#")).expect_err("no stabilizers' law").to_string();
+    assert!(e.contains("machine.undercarriage.stabilizers"), "{e}");
     // A kind given without its contour is refused by its key.
     let e = inline(&text.replacen(", spacing_m = [3.0, 3.6]", "", 1)).expect_err("no stabilizers' contour").to_string();
     assert!(e.contains("machine.undercarriage.stabilizers") && e.contains("spacing_m"), "{e}");
@@ -368,8 +372,10 @@ fn write_rate_tree(model: &koparka_model::Model, mut doc: serde_json::Value, q_s
     std::fs::write(&path, serde_json::to_string_pretty(&doc).unwrap()).unwrap();
 }
 
-/// The kick on tyres, as the issue found it: the run that tips.
+/// The kick on tyres, as the issue found it: the run that tips (`wheeled_tipping.toml`'s machine).
 const ON_TYRES: [&str; 1] = ["machine.undercarriage.supports=tyres"];
+/// The swing axis through O1, where the kick scene's is 0.35 m ahead of it.
+const THROUGH_O1: &str = "machine.platform.swing_axis_m=[0, 0]";
 
 #[test]
 fn the_kick_on_tyres_tips_over_its_left_line_at_an_instant_located_inside_the_step() {

@@ -44,7 +44,9 @@ fn the_run_loop_steps_to_the_same_bits_whichever_copy_runs() {
     // The general tree: the same linkage, and the six-coordinate machine lifting off its supports.
     let tree = load("krajewski2012_case_a.toml", &["simulation.dynamics=tree"]);
     assert_eq!(same_bits("case a on the tree", &tree, by_hand::<3, General<3>>(&tree)).impacts.len(), 1);
-    let kick = load("vujic2017_kick.toml", &[]);
-    let out = same_bits("the kick", &kick, by_hand::<6, General<6>>(&kick));
-    assert!(!out.support_events.is_empty(), "the kick lifts off");
+    // The kick on tyres: lift-offs, touch-downs and the tipping, each located inside its step.
+    let kick = load("wheeled_tipping.toml", &[]);
+    let out = same_bits("the kick on tyres", &kick, by_hand::<6, General<6>>(&kick));
+    assert!(out.support_events.iter().any(|e| e.kind == koparka_sim::SupportEventKind::LiftOff), "the kick lifts off");
+    assert!(out.stability.and_then(|s| s.tipped).is_some(), "and tips the machine");
 }
