@@ -19,7 +19,7 @@ pub struct Cli {
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
-    /// Simulate a scene, record it to <OUT>/<scene>.mcap and print a summary of its impacts,
+    /// Simulate a scene, record it to `<OUT>/<scene>.mcap` and print a summary of its impacts,
     /// deflection rates and energy ledger.
     Run {
         /// The scene file (TOML).

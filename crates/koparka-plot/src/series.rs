@@ -75,7 +75,7 @@ impl Quantity {
     }
 }
 
-/// One curve: its name and (t [s], value) points.
+/// One curve: its name and (t in s, value) points.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Curve {
     pub name: String,

@@ -90,7 +90,7 @@ fn fill(src: &mut dyn Read, buf: &mut [u8]) -> std::io::Result<usize> {
 
 impl Recording {
     /// Reads `path` record by record, each bounded before it is read: never more than the
-    /// file holds (its size when opened), never one record over [`MAX_RECORD_BYTES`]; a pipe
+    /// file holds (its size when opened), never one record over `MAX_RECORD_BYTES`; a pipe
     /// or a device that is not an MCAP file is refused at its first bytes. A damaged or cut
     /// file is an error only if nothing at all can be read from it; otherwise
     /// [`Recording::warning`] says where reading stopped.

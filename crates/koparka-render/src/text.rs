@@ -96,7 +96,7 @@ pub fn width(text: &str, size: f32) -> f32 {
 }
 
 /// Draws `text` with its top left at (`x`, `y`); nothing for a size that is not between 0 and
-/// [`MAX_SIZE_PX`].
+/// `MAX_SIZE_PX`.
 pub fn draw(img: &mut RgbaImage, x: f32, y: f32, size: f32, text: &str, colour: [u8; 3]) {
     let Some(f) = font() else { return };
     if !(size > 0.0 && size <= MAX_SIZE_PX) {

@@ -110,7 +110,7 @@ pub struct Margins {
 }
 
 impl Margins {
-    /// From the margins in [`stability::LINES`] order (front, rear, left, right).
+    /// From the margins in [`koparka_sim::stability::LINES`] order (front, rear, left, right).
     pub fn of(m: [f64; 4]) -> Self {
         Self { front: m[0], rear: m[1], left: m[2], right: m[3] }
     }

@@ -26,7 +26,7 @@ const NEAR_SHORT_RAD: f64 = 1e-3;
 const NEAR_TINY_RAD: f64 = 1e-4;
 
 /// sin and cos of `x`, from those of a nearby angle `near = (x0, (sin x0, cos x0))` when it is
-/// within [`NEAR_RAD`]: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
+/// within `NEAR_RAD`: the series for the difference, cut after d⁷ and d⁸, is exact to round-off
 /// there (the next terms are below 1e-21 relative) and several times cheaper than libm's sincos,
 /// which was a quarter of a step's work. The inner stages of a step are that close to its start.
 /// The coefficients are constants in Horner's form, multiplications where `d² / 6` and the like

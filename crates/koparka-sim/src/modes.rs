@@ -4,7 +4,7 @@
 //! places, marked where they go: each hydraulic cylinder's column is a spring `K_h L'²` on its
 //! joint in the undamped problem ([`Linear::stiffness`] gains it), and its two pressures join
 //! the first-order system as further states ([`first_order`] gains their rows and columns, and
-//! [`roots`] drops their own zero eigenvalues). Nothing else here needs to change.
+//! `roots` drops their own zero eigenvalues). Nothing else here needs to change.
 
 use nalgebra::{Complex, DMatrix, DVector, Schur, SymmetricEigen};
 
@@ -81,7 +81,7 @@ pub struct Root {
     pub shape: Vec<f64>,
 }
 
-/// What [`crate::modes`] finds.
+/// What [`crate::modes()`] finds.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Modes {
     /// Every coordinate's name, the undercarriage's first.
