@@ -40,12 +40,22 @@ def main():
     tmp = Path(tempfile.mkdtemp(prefix="koparka-bench-"))
     cli = [a.koparka]
     start, _ = best(lambda: subprocess.run(cli + ["--version"], check=True, capture_output=True), a.rounds * 4)
-    whole, _ = best(lambda: subprocess.run(cli + ["run", str(CASE_A), "--out", str(tmp / "cli")], check=True, capture_output=True), a.rounds)
-    py, _ = best(lambda: koparka.run(CASE_A, record=tmp / "py" / "krajewski2012_case_a.mcap", pictures=True), a.rounds)
+    # In rounds, the command line and then Python in each, since a shared machine drifts: the
+    # median of the rounds' ratios, with their range.
+    ratios, wholes, pys = [], [], []
+    for _ in range(a.rounds):
+        whole, _ = best(lambda: subprocess.run(cli + ["run", str(CASE_A), "--out", str(tmp / "cli")], check=True, capture_output=True), 3)
+        py, _ = best(lambda: koparka.run(CASE_A, record=tmp / "py" / "krajewski2012_case_a.mcap", pictures=True), 3)
+        wholes.append(whole)
+        pys.append(py)
+        ratios.append(py / (whole - start))
+    ratios.sort()
+    whole, py = sorted(wholes)[len(wholes) // 2], sorted(pys)[len(pys) // 2]
     bare, _ = best(lambda: koparka.run(CASE_A), a.rounds)
     print(f"process start (koparka --version)            {start * 1e3:8.1f} ms")
-    print(f"koparka run case a (record + 2 pictures)     {whole * 1e3:8.1f} ms, less the start {(whole - start) * 1e3:.1f} ms")
-    print(f"koparka.run(case a, record=, pictures=True)  {py * 1e3:8.1f} ms = {py / (whole - start):.3f} × the CLI less its start")
+    print(f"koparka run case a (record + 2 pictures)     {whole * 1e3:8.1f} ms (median round), less the start {(whole - start) * 1e3:.1f} ms")
+    print(f"koparka.run(case a, record=, pictures=True)  {py * 1e3:8.1f} ms (median round)")
+    print(f"  Python / (CLI less its start): median {ratios[len(ratios) // 2]:.3f}, rounds {ratios[0]:.3f}–{ratios[-1]:.3f}")
     print(f"koparka.run(case a)  (no file, no pictures)  {bare * 1e3:8.1f} ms")
     long = tmp / "long.mcap"
     t = time.perf_counter()

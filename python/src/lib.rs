@@ -232,8 +232,7 @@ fn toml_value(py: Python<'_>, v: &toml::Value) -> PyResult<Py<PyAny>> {
 
 /// Columns as numpy arrays, without copying their values: the names, and per name its array
 /// (`float64`, `int64` for counts, `uint8` for the phase's number).
-fn arrays(py: Python<'_>, columns: Columns) -> PyResult<(Vec<String>, Vec<Py<PyAny>>)> {
-    let Columns { names, values, .. } = columns;
+fn arrays(py: Python<'_>, (names, values): (Vec<String>, Vec<Column>)) -> PyResult<(Vec<String>, Vec<Py<PyAny>>)> {
     let mut out = Vec::with_capacity(values.len());
     for v in values {
         out.push(match v {
@@ -361,11 +360,14 @@ fn run(
             let prepared = runs::prepare(request)?;
             let not_drawn = prepared.not_drawn.clone();
             let mut watch = Watch::new(prepared.model.sim.duration_s, progress);
-            let mut columns = Columns::new(Some(prepared.model.machine.links.len()));
+            let model = &prepared.model;
+            // The states at the interval, the last, and a few events' (each impact adds two).
+            let rows = (model.sim.duration_s / model.output_interval_s()).ceil() as usize + 8;
+            let mut columns = Columns::with_rows(Some(model.machine.links.len()), rows);
             let mut each = |s: &koparka_sim::StateRecord| columns.push(s);
             let done = prepared.run(&mut watch, if states { Some(&mut each) } else { None })?;
             done.write_summary()?;
-            Ok((done, columns, not_drawn))
+            Ok((done, columns.into_columns(), not_drawn))
         })
     })?;
     let (done, columns, not_drawn) = outcome.map_err(|e| to_py(py, e, &scene))?;
@@ -456,12 +458,18 @@ impl RecordingCore {
         let path = &self.path;
         let read = py.detach(|| {
             interruptible(|| {
-                let mut columns = Columns::new(links);
+                // Room for every state the file can hold (a state takes 300 bytes or more of it),
+                // so that nothing is copied as the rows come; untouched room costs no memory.
+                let most = std::fs::metadata(path).map_or(0, |m| m.len() / 300) as usize;
+                let mut columns = Columns::with_rows(links, most);
                 let (lo, hi) = (t0.unwrap_or(f64::NEG_INFINITY), t1.unwrap_or(f64::INFINITY));
                 let mut last = Instant::now();
+                let mut seen = 0u32;
                 let mut stopped_early = false;
                 let rec = Recording::stream_states(path, &mut |s| {
-                    if last.elapsed() >= CHECK_EVERY {
+                    // The clock read every 256 states, the GIL taken every CHECK_EVERY.
+                    seen = seen.wrapping_add(1);
+                    if seen.is_multiple_of(256) && last.elapsed() >= CHECK_EVERY {
                         last = Instant::now();
                         if let Err(e) = Python::attach(|py| py.check_signals()) {
                             std::panic::resume_unwind(Box::new(Interrupted(e)));
@@ -476,15 +484,10 @@ impl RecordingCore {
                     }
                     true
                 });
-                rec.map(|r| (columns, if stopped_early { None } else { r.warning }))
+                rec.map(|r| (columns.into_columns(), if stopped_early { None } else { r.warning }))
             })
         })?;
         let (columns, warning) = read.map_err(|e| KoparkaError::new_err(e.to_string()))?;
-        let mut columns = columns;
-        if columns.values.is_empty() {
-            // No state in the range: the header's columns, empty.
-            columns = empty_columns(links.unwrap_or(0));
-        }
         let (names, arrays) = arrays(py, columns)?;
         Ok((names, arrays, warning))
     }
@@ -537,22 +540,6 @@ impl RecordingCore {
             None => Ok(found(self.survey(py)?)),
         }
     }
-}
-
-/// The header's columns with no row in them.
-fn empty_columns(links: usize) -> Columns {
-    let mut c = Columns::new(Some(links));
-    c.names = record::export::header(links);
-    c.values = c
-        .names
-        .iter()
-        .map(|n| match n.as_str() {
-            "step" | "holds" => Column::Whole(Vec::new()),
-            "phase" => Column::Phase(Vec::new()),
-            _ => Column::Number(Vec::new()),
-        })
-        .collect();
-    c
 }
 
 /// Draws one instant of a recording, or of a scene simulated up to it, as `koparka render` does.

@@ -2,6 +2,8 @@
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 
@@ -21,26 +23,37 @@ def timed(f):
     return time.perf_counter() - start
 
 
+def two_at_once(f):
+    threads = [threading.Thread(target=f) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+
+
+def one_process():
+    code = f"import koparka; koparka.run({str(CASE_A)!r}, set={LONG!r})"
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
 @pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="two runs at once need two cores")
 def test_two_runs_on_two_threads_take_no_longer_than_one_and_a_half():
     # A run uses one core and holds no lock: two at once on two cores take about one's time.
     # The best of five tries, since the machine may be shared.
-    koparka.run(CASE_A, set=LONG)
+    run = lambda: koparka.run(CASE_A, set=LONG)  # noqa: E731
+    run()
     ratios = []
     for _ in range(5):
-        one = timed(lambda: koparka.run(CASE_A, set=LONG))
-        threads = [threading.Thread(target=koparka.run, args=(CASE_A,), kwargs={"set": LONG}) for _ in range(2)]
-
-        def both():
-            for t in threads:
-                t.start()
-            for t in threads:
-                t.join()
-
-        ratios.append(timed(both) / one)
+        one = timed(run)
+        ratios.append(timed(lambda: two_at_once(run)) / one)
         if ratios[-1] < 1.5:
-            break
-    assert min(ratios) < 1.5, ratios
+            return
+    # A machine busy with other work cannot give two cores at once: then two processes, which
+    # share no lock at all, are no faster than two threads, and the threads are held to them.
+    alone = timed(one_process)
+    processes = timed(lambda: two_at_once(one_process)) / alone
+    assert processes >= 1.5, f"two processes took {processes:.2f} × one, but two threads {min(ratios):.2f} × one: a lock?"
+    assert min(ratios) < 1.15 * processes, (ratios, processes)
 
 
 def interrupt_after(seconds):

@@ -159,22 +159,39 @@ impl Column {
     }
 }
 
-/// The rows [`Csv`] writes, kept as columns of values instead of text: the CSV's header, and
-/// per column every row's cell (numbers as the doubles the text reads back to). Filled a state
-/// at a time; for arrays (Python's numpy) without a CSV between.
+/// What a column of [`Columns`] holds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Kind {
+    Number,
+    Whole,
+    Phase,
+}
+
+/// The rows [`Csv`] writes, kept as values instead of text, for arrays (Python's numpy) without
+/// a CSV between: the CSV's header, and per name its column of every row's cell (numbers as the
+/// doubles the text reads back to). Filled a state at a time, each cell pushed onto its column
+/// as a double (counts and the phase's number are exact in one, an empty cell is NaN), and
+/// given out typed at the end ([`Columns::into_columns`]).
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Columns {
     links: Option<usize>,
-    /// The CSV's header, once the first state has fixed the number of links.
-    pub names: Vec<String>,
-    /// One per name, in the same order.
-    pub values: Vec<Column>,
+    /// Rows to make room for when the first comes.
+    rows_hint: usize,
+    names: Vec<String>,
+    kinds: Vec<Kind>,
+    values: Vec<Vec<f64>>,
 }
 
 impl Columns {
     /// Columns for `links` links where they are known, else for as many as the first state has.
     pub fn new(links: Option<usize>) -> Self {
-        Self { links, names: Vec::new(), values: Vec::new() }
+        Self { links, ..Self::default() }
+    }
+
+    /// [`Columns::new`] with room for `rows` rows made when the first comes: no column is then
+    /// copied as it grows, up to that many (room no row takes costs address space, not memory).
+    pub fn with_rows(links: Option<usize>, rows: usize) -> Self {
+        Self { rows_hint: rows, ..Self::new(links) }
     }
 
     /// The number of links the per-link columns are for, once known.
@@ -184,51 +201,75 @@ impl Columns {
 
     /// Rows held.
     pub fn rows(&self) -> usize {
-        self.values.first().map_or(0, Column::len)
+        self.values.first().map_or(0, Vec::len)
     }
 
     fn start(&mut self, s: &StateRecord) {
         let n = *self.links.get_or_insert(s.q_rad.len());
         self.names = header(n);
-        self.values.clear();
+        let kinds = &mut self.kinds;
+        kinds.clear();
         cells(s, n, |c| {
-            self.values.push(match c {
-                Cell::Whole(_) => Column::Whole(Vec::new()),
-                Cell::Text(_) => Column::Phase(Vec::new()),
-                Cell::Number(_) | Cell::Empty => Column::Number(Vec::new()),
+            kinds.push(match c {
+                Cell::Whole(_) => Kind::Whole,
+                Cell::Text(_) => Kind::Phase,
+                Cell::Number(_) | Cell::Empty => Kind::Number,
             })
         });
-    }
-
-    /// Makes room for `rows` more.
-    pub fn reserve(&mut self, rows: usize) {
-        for c in &mut self.values {
-            match c {
-                Column::Number(v) => v.reserve(rows),
-                Column::Whole(v) => v.reserve(rows),
-                Column::Phase(v) => v.reserve(rows),
-            }
-        }
+        let rows = self.rows_hint;
+        self.values = self.kinds.iter().map(|_| Vec::with_capacity(rows)).collect();
     }
 
     /// `s` as the next row.
     pub fn push(&mut self, s: &StateRecord) {
-        if self.values.is_empty() {
+        if self.kinds.is_empty() {
             self.start(s);
         }
         let n = self.links.unwrap_or(0);
+        let phase = f64::from(s.phase.min(PHASES.len() as u32));
         let mut columns = self.values.iter_mut();
         cells(s, n, |c| {
-            // The columns' kinds are the first row's, and every row's cells come in the same kinds.
-            match (columns.next(), c) {
-                (Some(Column::Number(v)), Cell::Number(x)) => v.push(x),
-                (Some(Column::Number(v)), _) => v.push(f64::NAN),
-                (Some(Column::Whole(v)), Cell::Whole(k)) => v.push(k),
-                (Some(Column::Whole(v)), _) => v.push(0),
-                (Some(Column::Phase(v)), _) => v.push(s.phase.min(PHASES.len() as u32) as u8),
-                (None, _) => {}
+            if let Some(column) = columns.next() {
+                column.push(match c {
+                    Cell::Number(x) => x,
+                    Cell::Whole(k) => k as f64,
+                    Cell::Text(_) => phase,
+                    Cell::Empty => f64::NAN,
+                });
             }
         });
+    }
+
+    /// The header's names, and per name its column: doubles (NaN where the CSV's cell is empty),
+    /// counts, or the phase's number. With no row, the header of [`Columns::links`] links (none
+    /// if unknown) and empty columns.
+    pub fn into_columns(self) -> (Vec<String>, Vec<Column>) {
+        let Columns { links, names, kinds, values, .. } = self;
+        if kinds.is_empty() {
+            let names = header(links.unwrap_or(0));
+            let columns = names
+                .iter()
+                .map(|n| match n.as_str() {
+                    "step" | "holds" => Column::Whole(Vec::new()),
+                    "phase" => Column::Phase(Vec::new()),
+                    _ => Column::Number(Vec::new()),
+                })
+                .collect();
+            return (names, columns);
+        }
+        let columns = kinds
+            .iter()
+            .zip(values)
+            .map(|(k, mut v)| match k {
+                Kind::Number => {
+                    v.shrink_to_fit();
+                    Column::Number(v)
+                }
+                Kind::Whole => Column::Whole(v.into_iter().map(|x| x as u64).collect()),
+                Kind::Phase => Column::Phase(v.into_iter().map(|x| x as u8).collect()),
+            })
+            .collect();
+        (names, columns)
     }
 }
 
