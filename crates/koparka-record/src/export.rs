@@ -334,3 +334,69 @@ impl<W: Write> Csv<W> {
         Ok(self.out)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn state(t_s: f64, phase: u32, base: bool) -> StateRecord {
+        let v = |k: f64| vec![t_s * k, -t_s / k, 0.1 + k];
+        let mut s = StateRecord {
+            t_s,
+            step: (t_s * 1e5) as u64,
+            phase,
+            q_rad: v(1.0),
+            qd_rad_per_s: v(2.0),
+            phidot_rad_per_s: v(3.0),
+            cylinder_force_n: v(1e5),
+            edge_m: vec![1.2, -4.0, 1e-17],
+            kinetic_j: 1.0 / 3.0,
+            ledger_error_j: -2.5e-12,
+            holds: phase,
+            ..Default::default()
+        };
+        if base {
+            s.base_q = vec![0.01, -0.002, 0.003];
+            s.base_qd = vec![0.1, 0.2, 0.3];
+            s.support_force_n = vec![1e4, 2e4, 3e4, 4e4];
+            s.support_spring_j = 7.0;
+        }
+        s
+    }
+
+    /// Every column's values are the CSV's cells read back: numbers to the last bit, NaN where a
+    /// cell is empty, counts and the phase as written.
+    #[test]
+    fn columns_hold_the_csvs_rows() {
+        for base in [false, true] {
+            let states: Vec<StateRecord> = (0..5).map(|i| state(f64::from(i) * 1e-4 + 0.1 / 3.0, i as u32 % 3, base)).collect();
+            let mut csv = Csv::new(Vec::new(), Some(3));
+            let mut columns = Columns::with_rows(Some(3), 2);
+            for s in &states {
+                csv.row(s).unwrap();
+                columns.push(s);
+            }
+            assert_eq!(columns.rows(), states.len());
+            let text = String::from_utf8(csv.finish().unwrap()).unwrap();
+            let mut lines = text.lines();
+            let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+            let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+            let (names, values) = columns.into_columns();
+            assert_eq!(names, head);
+            for (j, column) in values.iter().enumerate() {
+                for (i, row) in rows.iter().enumerate() {
+                    let cell = row[j];
+                    match column {
+                        Column::Number(v) if cell.is_empty() => assert!(v[i].is_nan(), "{} row {i}", names[j]),
+                        Column::Number(v) => assert_eq!(v[i].to_bits(), cell.parse::<f64>().unwrap().to_bits(), "{}", names[j]),
+                        Column::Whole(v) => assert_eq!(v[i].to_string(), cell),
+                        Column::Phase(v) => assert_eq!(PHASES[v[i] as usize], cell),
+                    }
+                }
+            }
+        }
+        let (names, values) = Columns::new(Some(2)).into_columns();
+        assert_eq!(names, header(2));
+        assert!(values.iter().all(Column::is_empty));
+    }
+}
