@@ -18,7 +18,12 @@ py="$work/venv/bin/python"
 # names it): its dependencies are then the ones `cargo test` built, where a release build would
 # compile every one again. Give KOPARKA_PYTHON_PROFILE=release to build as `pip install ./python` does.
 export MATURIN_PEP517_ARGS="--profile ${KOPARKA_PYTHON_PROFILE:-dev}"
-"$py" -m pip install --quiet --disable-pip-version-check ./python pytest numpy pandas dask distributed matplotlib
+"$py" -m pip install --quiet --disable-pip-version-check ./python pytest numpy pandas dask distributed matplotlib mypy
+
+# The stubs say what the extension has (stubtest imports it), and the package and the examples
+# type-check against them.
+"$py" -m mypy.stubtest koparka._koparka
+"$py" -m mypy --ignore-missing-imports python/koparka examples/dask_sweep.py examples/impact_study.py
 
 # The command line whose answers the tests hold the package to.
 if [ -z "${KOPARKA_BIN:-}" ]; then

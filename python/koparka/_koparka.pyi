@@ -1,9 +1,23 @@
 """Type stubs of koparka's extension module (the Rust side); use the package ``koparka`` itself."""
 
-from typing import Any, Callable, Dict, List, Optional, Tuple
+from typing import Any, Callable, Dict, List, Optional, Tuple, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "KoparkaError",
+    "SceneError",
+    "Image",
+    "RunCore",
+    "RecordingCore",
+    "SweepPlan",
+    "scene_info",
+    "run",
+    "render",
+    "sweep",
+    "version",
+]
 
 class KoparkaError(Exception):
     """What koparka could not do: a recording it cannot read, an output it refuses, a run that failed."""
@@ -26,6 +40,7 @@ class SceneError(KoparkaError):
     problems: List[Dict[str, Any]]
     """Every problem: ``line``, ``column``, ``key``, ``message``, ``set_by``."""
 
+@final
 class Image:
     @property
     def width(self) -> int: ...
@@ -38,6 +53,7 @@ class Image:
     def save(self, path: str) -> None:
         """Writes it to ``path`` as PNG."""
 
+@final
 class RunCore:
     summary_json: str
     names: List[str]
@@ -47,9 +63,10 @@ class RunCore:
     links: List[str]
     not_drawn: Optional[str]
 
+@final
 class RecordingCore:
     links: Optional[List[str]]
-    def __init__(self, path: str) -> None: ...
+    def __new__(cls, path: str) -> "RecordingCore": ...
     def info(self) -> Dict[str, Any]: ...
     def states(
         self, t0: Optional[float] = None, t1: Optional[float] = None
@@ -58,13 +75,14 @@ class RecordingCore:
     def impacts(self) -> List[str]: ...
     def scene(self) -> Optional[Tuple[str, str]]: ...
 
+@final
 class SweepPlan:
     path: str
     title: str
     record: str
     runs: List[Tuple[int, str, List[str]]]
     columns: List[str]
-    def __init__(self, path: str) -> None: ...
+    def __new__(cls, path: str) -> "SweepPlan": ...
     def row(self, i: int, run: Optional[RunCore] = None, error: Optional[str] = None) -> List[str]: ...
     def csv(self, rows: List[List[str]]) -> str: ...
     def write_csv(self, path: str, rows: List[List[str]]) -> None: ...
@@ -86,7 +104,7 @@ def render(
     input: str,
     overrides: List[str],
     at: Optional[float] = None,
-    camera: str = "side",
+    camera: str = ...,
     width: int = 1280,
     height: int = 720,
     wireframe: bool = False,
